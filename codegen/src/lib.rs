@@ -1,0 +1,12 @@
+//! Build-time side of tfa.
+//!
+//! - [`urdf`]: URDF import into a validated kinematic tree (never panics).
+//! - [`expr`]: the hash-consed expression DAG (`Id(u32)`, children before
+//!   parents) with constant folding.
+//! - [`diff`]: symbolic differentiation into the same DAG.
+//! - [`geom`]: vectors, rotations and frames over scalar nodes.
+//! - [`kinematics`]: symbolic link frames of a URDF robot.
+//! - [`interp`]: the reference interpreter (flat tape, allocation-free
+//!   evaluation).
+
+pub mod urdf;

@@ -1,0 +1,1 @@
+//! Example programs of tfa; task files and robots live beside this crate.

@@ -1,0 +1,1 @@
+//! Shared helpers for tfa's workspace-level integration tests.
