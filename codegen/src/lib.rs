@@ -9,4 +9,9 @@
 //! - [`interp`]: the reference interpreter (flat tape, allocation-free
 //!   evaluation).
 
+pub mod diff;
+pub mod expr;
+pub mod geom;
+pub mod interp;
+pub mod kinematics;
 pub mod urdf;

@@ -3,3 +3,4 @@
 //! `#![no_std]`, no `alloc`, no `unsafe`, no build script. The generator
 //! (a later issue) writes its modules here.
 #![no_std]
+#![forbid(unsafe_code)]

@@ -1,0 +1,138 @@
+//! `tfa-fk`: the pose and geometric Jacobian of a link of a URDF robot at
+//! given joint values, through tfa's symbolic kinematics and reference
+//! interpreter.
+//!
+//! ```text
+//! cargo run -p tfa-examples --bin tfa-fk -- 0 -1.5708 1.5708 0 1.5708 0
+//! ```
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use tfa_codegen::expr::Graph;
+use tfa_codegen::interp::Tape;
+use tfa_codegen::kinematics::{Kinematics, geometric_jacobian};
+use tfa_codegen::urdf::Robot;
+
+/// Prints the pose of `--tip` in `--base` and its geometric Jacobian.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// URDF file (plain URDF, no xacro). Default: the bundled UR10.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// Link whose pose is printed.
+    #[arg(long, default_value = "tool0")]
+    tip: String,
+    /// Link the pose is expressed in. Default: the URDF's root link.
+    #[arg(long)]
+    base: Option<String>,
+    /// Joint values in URDF order of the independent joints (rad or m).
+    #[arg(allow_negative_numbers = true)]
+    q: Vec<f64>,
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tfa-fk: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<(), String> {
+    let path = args
+        .urdf
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur10.urdf")));
+    let robot = Robot::from_file(&path).map_err(|e| e.to_string())?;
+    let names: Vec<&str> = robot
+        .actuated_joints()
+        .iter()
+        .map(|j| robot.joints()[j.index()].name.as_str())
+        .collect();
+    if args.q.len() != names.len() {
+        return Err(format!(
+            "{} has {} independent joints ({}), got {} values",
+            path.display(),
+            names.len(),
+            names.join(", "),
+            args.q.len()
+        ));
+    }
+    if let Some(i) = args.q.iter().position(|v| !v.is_finite()) {
+        return Err(format!("value of joint `{}` is not finite", names[i]));
+    }
+    let link = |name: &str| {
+        robot
+            .link(name)
+            .ok_or_else(|| format!("{}: no link named `{name}`", path.display()))
+    };
+    let tip = link(&args.tip)?;
+    let base = match &args.base {
+        Some(b) => link(b)?,
+        None => robot.root(),
+    };
+
+    let mut g = Graph::new();
+    let kin = Kinematics::new(&mut g, &robot).map_err(|e| e.to_string())?;
+    let f = kin.frame(&mut g, tip, base);
+    let joints = kin.joint_symbols();
+    let rpy = f.rot.rpy(&mut g);
+    let rv = f.rot.rotation_vector(&mut g);
+    let mut outs = f.pos.0.to_vec();
+    for row in &f.rot.0 {
+        outs.extend_from_slice(row);
+    }
+    outs.extend_from_slice(&rpy);
+    outs.extend_from_slice(&rv.0);
+    for row in geometric_jacobian(&mut g, &f, &joints) {
+        outs.extend_from_slice(&row);
+    }
+    let mut tape = Tape::compile(&g, &outs);
+    let mut symbols = vec![0.0; g.symbols().len()];
+    for (s, &v) in joints.iter().zip(&args.q) {
+        symbols[s.index()] = v;
+    }
+    let mut o = vec![0.0; outs.len()];
+    tape.eval(&symbols, &mut o).map_err(|e| e.to_string())?;
+
+    let base_name = &robot.links()[base.index()].name;
+    println!("pose of `{}` in `{base_name}` (m, rad):", args.tip);
+    for r in 0..3 {
+        println!(
+            "  [{:>10.6} {:>10.6} {:>10.6} | {:>10.6}]",
+            o[3 + 3 * r],
+            o[4 + 3 * r],
+            o[5 + 3 * r],
+            o[r]
+        );
+    }
+    println!(
+        "  rpy             = [{:.6} {:.6} {:.6}]",
+        o[12], o[13], o[14]
+    );
+    println!(
+        "  rotation vector = [{:.6} {:.6} {:.6}]",
+        o[15], o[16], o[17]
+    );
+    println!(
+        "geometric Jacobian [v; w] in `{base_name}`, columns {}:",
+        names.join(", ")
+    );
+    let n = names.len();
+    for r in 0..6 {
+        let row: Vec<String> = (0..n)
+            .map(|c| format!("{:>10.6}", o[18 + r * n + c]))
+            .collect();
+        println!(
+            "  {} [{}]",
+            ["vx", "vy", "vz", "wx", "wy", "wz"][r],
+            row.join(" ")
+        );
+    }
+    println!("({} tape instructions)", tape.len());
+    Ok(())
+}

@@ -1,0 +1,52 @@
+//! Interpreter speed: UR10 tcp pose (position + rotation matrix) and the
+//! 6x6 geometric Jacobian, per configuration.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use tfa_codegen::expr::Graph;
+use tfa_codegen::interp::Tape;
+use tfa_codegen::kinematics::{Kinematics, geometric_jacobian};
+use tfa_codegen::urdf::Robot;
+use tfa_tests::examples_path;
+
+fn ur10_pose_and_jacobian(c: &mut Criterion) {
+    let robot = Robot::from_file(examples_path("robots/ur10.urdf")).unwrap();
+    let mut g = Graph::new();
+    let kin = Kinematics::new(&mut g, &robot).unwrap();
+    let tip = robot.link("tool0").unwrap();
+    let base = robot.link("base_link").unwrap();
+    let f = kin.frame(&mut g, tip, base);
+    let joints = kin.joint_symbols();
+    let mut outs = f.pos.0.to_vec();
+    for row in &f.rot.0 {
+        outs.extend_from_slice(row);
+    }
+    for row in geometric_jacobian(&mut g, &f, &joints) {
+        outs.extend_from_slice(&row);
+    }
+    let mut tape = Tape::compile(&g, &outs);
+    eprintln!(
+        "UR10 pose + 6x6 Jacobian: {} outputs, {} tape instructions",
+        outs.len(),
+        tape.len()
+    );
+    let mut symbols = vec![0.0; g.symbols().len()];
+    let mut out = vec![0.0; outs.len()];
+    let q = [0.3, -1.2, 1.4, -0.7, 1.1, 0.2];
+    c.bench_function("interp/ur10_pose_jacobian", |b| {
+        let mut k = 0u32;
+        b.iter(|| {
+            // Vary the configuration so nothing is constant across calls.
+            k = k.wrapping_add(1);
+            for (i, s) in joints.iter().enumerate() {
+                symbols[s.index()] = q[i] + f64::from(k & 255) * 1e-3;
+            }
+            tape.eval(black_box(&symbols), &mut out).unwrap();
+            black_box(out[0])
+        })
+    });
+}
+
+criterion_group!(benches, ur10_pose_and_jacobian);
+criterion_main!(benches);
