@@ -174,6 +174,8 @@ pub enum Node {
 }
 
 /// Scalar semantics of a unary operator (libm, as in generated code).
+// Inlined so that each interpreter arm specializes on its operator.
+#[inline(always)]
 pub fn apply_un(op: UnOp, x: f64) -> f64 {
     match op {
         UnOp::Neg => -x,
@@ -193,6 +195,8 @@ pub fn apply_un(op: UnOp, x: f64) -> f64 {
 }
 
 /// Scalar semantics of a binary operator (libm, as in generated code).
+// Inlined so that each interpreter arm specializes on its operator.
+#[inline(always)]
 pub fn apply_bin(op: BinOp, a: f64, b: f64) -> f64 {
     match op {
         BinOp::Add => a + b,
@@ -208,16 +212,19 @@ pub fn apply_bin(op: BinOp, a: f64, b: f64) -> f64 {
 }
 
 /// `x ^ c`.
+#[inline]
 pub fn apply_pow(x: f64, c: f64) -> f64 {
     libm::pow(x, c)
 }
 
 /// `a` if `c >= 0`, else `b`.
+#[inline]
 pub fn apply_cond(c: f64, a: f64, b: f64) -> f64 {
     if c >= 0.0 { a } else { b }
 }
 
 /// Wraps an angle into `[-pi, pi)`.
+#[inline]
 pub fn wrap_angle(d: f64) -> f64 {
     d - TAU * libm::floor((d + PI) / TAU)
 }
