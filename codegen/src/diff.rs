@@ -223,3 +223,158 @@ impl Graph {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use crate::expr::{Graph, Id, SymId, SymbolKind};
+    use crate::interp::Tape;
+
+    fn eval(g: &Graph, outs: &[Id], vals: &[(SymId, f64)]) -> Vec<f64> {
+        let mut tape = Tape::compile(g, outs);
+        let mut v = vec![0.0; g.symbols().len()];
+        for &(s, x) in vals {
+            v[s.index()] = x;
+        }
+        let mut out = vec![0.0; outs.len()];
+        tape.eval(&v, &mut out).unwrap();
+        out
+    }
+
+    type Build = fn(&mut Graph, Id, Id) -> Id;
+
+    /// Every operator's derivative against central finite differences, at
+    /// points where the function is smooth.
+    #[test]
+    fn every_rule_matches_finite_differences() {
+        let cases: &[(&str, Build, f64, f64)] = &[
+            ("add", |g, a, b| g.add(a, b), 0.3, -0.7),
+            ("sub", |g, a, b| g.sub(a, b), 0.3, -0.7),
+            ("mul", |g, a, b| g.mul(a, b), 0.3, -0.7),
+            ("div", |g, a, b| g.div(a, b), 0.3, -0.7),
+            ("neg", |g, a, _| g.neg(a), 0.3, 0.0),
+            ("sin", |g, a, _| g.sin(a), 0.3, 0.0),
+            ("cos", |g, a, _| g.cos(a), 0.3, 0.0),
+            ("tan", |g, a, _| g.tan(a), 0.3, 0.0),
+            ("asin", |g, a, _| g.asin(a), 0.3, 0.0),
+            ("acos", |g, a, _| g.acos(a), 0.3, 0.0),
+            ("atan", |g, a, _| g.atan(a), 0.3, 0.0),
+            ("atan2", |g, a, b| g.atan2(a, b), 0.3, -0.7),
+            ("sqrt", |g, a, _| g.sqrt(a), 0.3, 0.0),
+            ("exp", |g, a, _| g.exp(a), 0.3, 0.0),
+            ("log", |g, a, _| g.log(a), 0.3, 0.0),
+            ("abs+", |g, a, _| g.abs(a), 0.3, 0.0),
+            ("abs-", |g, a, _| g.abs(a), -0.3, 0.0),
+            ("sqr", |g, a, _| g.sqr(a), 0.3, 0.0),
+            ("pow", |g, a, _| g.pow(a, 2.5), 0.3, 0.0),
+            ("pow-", |g, a, _| g.pow(a, -1.5), 0.3, 0.0),
+            ("hypot", |g, a, b| g.hypot(a, b), 0.3, -0.7),
+            ("min", |g, a, b| g.min(a, b), 0.3, -0.7),
+            ("max", |g, a, b| g.max(a, b), 0.3, -0.7),
+            ("angle_diff", |g, a, b| g.angle_diff(a, b), 3.0, -3.0),
+            (
+                "conditional",
+                |g, a, b| {
+                    let s = g.sin(a);
+                    let c = g.cos(b);
+                    g.conditional(a, s, c)
+                },
+                0.3,
+                -0.7,
+            ),
+            (
+                "chain",
+                |g, a, b| {
+                    let m = g.mul(a, b);
+                    let e = g.exp(m);
+                    let s = g.sin(e);
+                    g.div(s, a)
+                },
+                0.3,
+                -0.7,
+            ),
+        ];
+        let h = 1e-6;
+        for &(name, build, x0, y0) in cases {
+            let mut g = Graph::new();
+            let x = g.symbol("x", SymbolKind::Joint, None).unwrap();
+            let y = g.symbol("y", SymbolKind::Virtual, None).unwrap();
+            let (xn, yn) = (g.sym(x), g.sym(y));
+            let f = build(&mut g, xn, yn);
+            let dfx = g.derivative(f, x);
+            let dfy = g.derivative(f, y);
+            let at = |dx: f64, dy: f64| eval(&g, &[f], &[(x, x0 + dx), (y, y0 + dy)])[0];
+            let fdx = (at(h, 0.0) - at(-h, 0.0)) / (2.0 * h);
+            let fdy = (at(0.0, h) - at(0.0, -h)) / (2.0 * h);
+            let d = eval(&g, &[dfx, dfy], &[(x, x0), (y, y0)]);
+            assert!((d[0] - fdx).abs() <= 1e-7, "{name}: d/dx {} vs {fdx}", d[0]);
+            assert!((d[1] - fdy).abs() <= 1e-7, "{name}: d/dy {} vs {fdy}", d[1]);
+        }
+    }
+
+    #[test]
+    fn time_inputs_parameters_and_make_constant() {
+        let mut g = Graph::new();
+        let t = g.time_symbol();
+        let tn = g.time();
+        let q = g.symbol("q", SymbolKind::Joint, None).unwrap();
+        let qn = g.sym(q);
+        let vd = g.symbol("v_d", SymbolKind::Input, None).unwrap();
+        let vdn = g.sym(vd);
+        let k = g.symbol("K", SymbolKind::Parameter, Some(2.0)).unwrap();
+        let kn = g.sym(k);
+        // y = K * q - v_d * t
+        let kq = g.mul(kn, qn);
+        let vt = g.mul(vdn, tn);
+        let y = g.sub(kq, vt);
+        let dt = g.derivative(y, t);
+        assert_eq!(dt, g.neg(vdn));
+        assert_eq!(g.derivative(y, q), kn);
+        assert_eq!(g.derivative(y, k), qn);
+        let zero = g.constant(0.0);
+        // make_constant blocks every derivative but keeps the value.
+        let m = g.make_constant(y);
+        assert_eq!(g.derivative(m, q), zero);
+        assert_eq!(g.derivative(m, t), zero);
+        let v = eval(&g, &[m, y], &[(q, 1.5), (vd, 0.5), (k, 2.0), (t, 4.0)]);
+        assert_eq!(v[0], v[1]);
+        assert_eq!(v[0], 1.0);
+        // Something independent of q has a structurally zero derivative.
+        let s = g.sin(tn);
+        assert_eq!(g.derivative(s, q), zero);
+    }
+
+    #[test]
+    fn derivatives_are_memoized_and_shared() {
+        let mut g = Graph::new();
+        let q = g.symbol("q", SymbolKind::Joint, None).unwrap();
+        let qn = g.sym(q);
+        let s = g.sin(qn);
+        let c = g.cos(qn);
+        let p = g.mul(s, c);
+        let d1 = g.derivative(p, q);
+        let n = g.len();
+        let d2 = g.derivative(p, q);
+        assert_eq!(d1, d2);
+        assert_eq!(g.len(), n, "second request adds no node");
+        let j = g.jacobian(&[p, s], &[q]);
+        assert_eq!(j[0][0], d1);
+        assert_eq!(j[1][0], c, "d sin = cos reuses the existing cos node");
+    }
+
+    #[test]
+    fn conditional_branch_not_taken_never_leaks() {
+        // sqrt(x) is NaN for x < 0, and so is its derivative; the select
+        // keeps both out.
+        let mut g = Graph::new();
+        let x = g.symbol("x", SymbolKind::Joint, None).unwrap();
+        let xn = g.sym(x);
+        let r = g.sqrt(xn);
+        let sq = g.sqr(xn);
+        let f = g.conditional(xn, r, sq);
+        let df = g.derivative(f, x);
+        let v = eval(&g, &[f, df], &[(x, -2.0)]);
+        assert_eq!(v, vec![4.0, -4.0]);
+    }
+}

@@ -263,3 +263,127 @@ impl Tape {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use crate::expr::SymbolKind;
+
+    type Build = fn(&mut Graph, Id, Id) -> Id;
+
+    const OPS: &[Build] = &[
+        |g, a, b| g.add(a, b),
+        |g, a, b| g.sub(a, b),
+        |g, a, b| g.mul(a, b),
+        |g, a, b| g.div(a, b),
+        |g, a, b| g.atan2(a, b),
+        |g, a, b| g.hypot(a, b),
+        |g, a, b| g.min(a, b),
+        |g, a, b| g.max(a, b),
+        |g, a, b| g.angle_diff(a, b),
+        |g, a, b| g.conditional(a, b, a),
+        |g, a, _| g.neg(a),
+        |g, a, _| g.sin(a),
+        |g, a, _| g.cos(a),
+        |g, a, _| g.tan(a),
+        |g, a, _| g.asin(a),
+        |g, a, _| g.acos(a),
+        |g, a, _| g.atan(a),
+        |g, a, _| g.sqrt(a),
+        |g, a, _| g.exp(a),
+        |g, a, _| g.log(a),
+        |g, a, _| g.abs(a),
+        |g, a, _| g.sqr(a),
+        |g, a, _| g.pow(a, 1.7),
+        |g, a, _| g.make_constant(a),
+    ];
+
+    /// The interpreter computes bit for bit what constant folding computes,
+    /// special values included.
+    #[test]
+    fn interpreter_agrees_with_constant_folding_bitwise() {
+        let values = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            2.0,
+            -3.5,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for (k, build) in OPS.iter().enumerate() {
+            for &a in &values {
+                for &b in &values {
+                    let mut sym = Graph::new();
+                    let x = sym.symbol("x", SymbolKind::Joint, None).unwrap();
+                    let y = sym.symbol("y", SymbolKind::Joint, None).unwrap();
+                    let (xn, yn) = (sym.sym(x), sym.sym(y));
+                    let f = build(&mut sym, xn, yn);
+                    let mut tape = Tape::compile(&sym, &[f]);
+                    let mut vals = vec![0.0; sym.symbols().len()];
+                    vals[x.index()] = a;
+                    vals[y.index()] = b;
+                    let mut out = [0.0];
+                    tape.eval(&vals, &mut out).unwrap();
+
+                    let mut cg = Graph::new();
+                    let (ca, cb) = (cg.constant(a), cg.constant(b));
+                    let c = build(&mut cg, ca, cb);
+                    let folded = cg.as_const(c).unwrap();
+                    let same = (out[0].is_nan() && folded.is_nan())
+                        || out[0].to_bits() == folded.to_bits();
+                    assert!(
+                        same,
+                        "op {k} at ({a}, {b}): interp {} folded {folded}",
+                        out[0]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn wrong_slice_lengths_are_errors() {
+        let mut g = Graph::new();
+        let x = g.symbol("x", SymbolKind::Joint, None).unwrap();
+        let xn = g.sym(x);
+        let s = g.sin(xn);
+        let mut tape = Tape::compile(&g, &[s, xn]);
+        let mut out = [0.0; 2];
+        assert_eq!(
+            tape.eval(&[0.0], &mut out),
+            Err(EvalError::SymbolCount {
+                expected: 2,
+                got: 1
+            })
+        );
+        assert_eq!(
+            tape.eval(&[0.0, 1.0], &mut out[..1]),
+            Err(EvalError::OutputCount {
+                expected: 2,
+                got: 1
+            })
+        );
+        tape.eval(&[0.0, 1.0], &mut out).unwrap();
+        assert_eq!(out, [libm::sin(1.0), 1.0]);
+    }
+
+    #[test]
+    fn constant_outputs_and_make_constant_need_no_instruction() {
+        let mut g = Graph::new();
+        let x = g.symbol("x", SymbolKind::Joint, None).unwrap();
+        let xn = g.sym(x);
+        let m = g.make_constant(xn);
+        let c = g.constant(2.5);
+        let mut tape = Tape::compile(&g, &[m, c]);
+        assert_eq!(tape.len(), 0);
+        let mut out = [0.0; 2];
+        tape.eval(&[0.0, 7.0], &mut out).unwrap();
+        assert_eq!(out, [7.0, 2.5]);
+    }
+}

@@ -103,7 +103,11 @@ fn parser_panic_is_caught() {
             assert!(e.to_string().contains("overflow"), "{e}");
         }
         // Release builds wrap instead of panicking.
-        other => assert!(!cfg!(debug_assertions), "{other:?}"),
+        other => {
+            if cfg!(debug_assertions) {
+                panic!("expected a caught parser panic, got {other:?}");
+            }
+        }
     }
 }
 
@@ -131,7 +135,10 @@ fn io_error_names_the_path() {
     let path = PathBuf::from("/nonexistent/dir/robot.urdf");
     let e = Robot::from_file(&path).unwrap_err();
     assert!(matches!(e, UrdfError::Io { .. }), "{e:?}");
-    assert!(e.to_string().starts_with("/nonexistent/dir/robot.urdf: "), "{e}");
+    assert!(
+        e.to_string().starts_with("/nonexistent/dir/robot.urdf: "),
+        "{e}"
+    );
     assert!(std::error::Error::source(&e).is_some());
 }
 
@@ -147,7 +154,13 @@ fn from_file_uses_the_path_as_source() {
 fn floating_joint() {
     let e = err(&doc(&["a", "b"], &joint("free", "floating", "a", "b", "")));
     assert!(
-        matches!(e, UrdfError::UnsupportedJointType { kind: "floating", .. }),
+        matches!(
+            e,
+            UrdfError::UnsupportedJointType {
+                kind: "floating",
+                ..
+            }
+        ),
         "{e:?}"
     );
     assert_names(&e, &["free", "floating"]);
@@ -167,7 +180,13 @@ fn planar_joint() {
 fn spherical_joint() {
     let e = err(&doc(&["a", "b"], &joint("ball", "spherical", "a", "b", "")));
     assert!(
-        matches!(e, UrdfError::UnsupportedJointType { kind: "spherical", .. }),
+        matches!(
+            e,
+            UrdfError::UnsupportedJointType {
+                kind: "spherical",
+                ..
+            }
+        ),
         "{e:?}"
     );
     assert_names(&e, &["ball", "spherical"]);
@@ -275,7 +294,13 @@ fn urdf_1_2_omitted_position_limits_are_rejected_for_revolute() {
         .replace(r#"<robot name="r">"#, r#"<robot name="r" version="1.2">"#);
     let e = err(&text);
     assert!(
-        matches!(e, UrdfError::NonFinite { field: "limit lower", .. }),
+        matches!(
+            e,
+            UrdfError::NonFinite {
+                field: "limit lower",
+                ..
+            }
+        ),
         "{e:?}"
     );
 }
@@ -288,7 +313,10 @@ fn non_finite_mimic() {
         doc(&["a", "b", "c"], &joints)
     };
     for (mimic, field) in [
-        (r#"<mimic joint="j0" multiplier="nan"/>"#, "mimic multiplier"),
+        (
+            r#"<mimic joint="j0" multiplier="nan"/>"#,
+            "mimic multiplier",
+        ),
         (r#"<mimic joint="j0" offset="1e999"/>"#, "mimic offset"),
     ] {
         let e = err(&text(mimic));

@@ -78,15 +78,41 @@ const SNIPPETS: &[&str] = &[
 
 #[derive(Debug, Clone)]
 enum Mutation {
-    Delete { at: usize, len: usize },
-    InsertBytes { at: usize, bytes: Vec<u8> },
-    InsertSnippet { at: usize, snippet: usize },
-    Replace { at: usize, len: usize, bytes: Vec<u8> },
-    SetAttribute { nth: usize, value: usize },
-    SetAttributeNumber { nth: usize, value: f64 },
-    DuplicateElement { nth: usize },
-    DeleteElement { nth: usize },
-    Nest { at: usize, depth: usize },
+    Delete {
+        at: usize,
+        len: usize,
+    },
+    InsertBytes {
+        at: usize,
+        bytes: Vec<u8>,
+    },
+    InsertSnippet {
+        at: usize,
+        snippet: usize,
+    },
+    Replace {
+        at: usize,
+        len: usize,
+        bytes: Vec<u8>,
+    },
+    SetAttribute {
+        nth: usize,
+        value: usize,
+    },
+    SetAttributeNumber {
+        nth: usize,
+        value: f64,
+    },
+    DuplicateElement {
+        nth: usize,
+    },
+    DeleteElement {
+        nth: usize,
+    },
+    Nest {
+        at: usize,
+        depth: usize,
+    },
 }
 
 fn mutation() -> impl Strategy<Value = Mutation> {
@@ -230,7 +256,14 @@ fn check_invariants(robot: &Robot) {
     }
     for (i, joint) in robot.joints().iter().enumerate() {
         assert_eq!(robot.joint(&joint.name).unwrap().index(), i);
-        assert!(joint.origin.xyz.iter().chain(&joint.origin.rpy).all(|v| v.is_finite()));
+        assert!(
+            joint
+                .origin
+                .xyz
+                .iter()
+                .chain(&joint.origin.rpy)
+                .all(|v| v.is_finite())
+        );
         let norm = joint.axis.iter().map(|c| c * c).sum::<f64>().sqrt();
         assert!((norm - 1.0).abs() < 1e-12, "{joint:?}");
         match (joint.kind, joint.limits) {
@@ -280,7 +313,10 @@ proptest! {
 
 #[test]
 fn urdf_bundled_robots_satisfy_invariants() {
-    for (text, source) in [(UR10_URDF, "ur10.urdf"), (TEST_MIXED_URDF, "test_mixed.urdf")] {
+    for (text, source) in [
+        (UR10_URDF, "ur10.urdf"),
+        (TEST_MIXED_URDF, "test_mixed.urdf"),
+    ] {
         check_invariants(&Robot::from_urdf_str(text, source).unwrap());
     }
 }

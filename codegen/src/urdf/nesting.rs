@@ -246,11 +246,7 @@ mod tests {
 
     #[test]
     fn urdf_nesting_skips_comments_cdata_pi_doctype() {
-        for (prefix, suffix) in [
-            ("<!--", "-->"),
-            ("<![CDATA[", "]]>"),
-            ("<?pi", "?>"),
-        ] {
+        for (prefix, suffix) in [("<!--", "-->"), ("<![CDATA[", "]]>"), ("<?pi", "?>")] {
             // Closing tags hidden in a construct must not be counted...
             let hidden = format!("<a><a>{prefix} </a></a></a> {suffix}<a><a>");
             assert!(nests_deeper_than(&hidden, 3), "{prefix}");

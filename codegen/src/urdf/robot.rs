@@ -83,7 +83,8 @@ impl Robot {
     /// The joints whose parent `link` is, in document order (empty for a
     /// foreign index).
     pub fn child_joints(&self, link: LinkIdx) -> &[JointIdx] {
-        self.get_link(link).map_or(&[], |l| l.child_joints.as_slice())
+        self.get_link(link)
+            .map_or(&[], |l| l.child_joints.as_slice())
     }
 
     /// The child links of `link`, in document order of their joints.

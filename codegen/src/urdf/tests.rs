@@ -141,7 +141,10 @@ fn urdf_ur10_matches_dh_forward_kinematics() {
     for case in 0..1000 {
         let q: [f64; 6] = std::array::from_fn(|_| 2.0 * std::f64::consts::TAU * rng.next());
         let diff = max_abs_diff(&fk(&robot, tool0, &q), &dh_fk(&q));
-        assert!(diff < 1e-12, "case {case}: q = {q:?}, max difference {diff}");
+        assert!(
+            diff < 1e-12,
+            "case {case}: q = {q:?}, max difference {diff}"
+        );
         worst = worst.max(diff);
     }
     // Zero configuration: the well-known UR10 home pose (arm stretched
@@ -175,6 +178,8 @@ fn urdf_ur10_joints_and_limits() {
             "wrist_3_joint"
         ]
     );
+    // UR's published 120 and 180 deg/s, to 4 decimals (not pi).
+    #[allow(clippy::approx_constant)]
     let velocity = [2.0944, 2.0944, 3.1416, 3.1416, 3.1416, 3.1416];
     let effort = [330.0, 330.0, 150.0, 56.0, 56.0, 56.0];
     for (k, &j) in robot.actuated_joints().iter().enumerate() {
@@ -227,7 +232,12 @@ fn urdf_test_mixed_structure() {
         .collect();
     assert_eq!(
         names,
-        ["j1_revolute", "j2_prismatic", "j4_continuous", "side_revolute"]
+        [
+            "j1_revolute",
+            "j2_prismatic",
+            "j4_continuous",
+            "side_revolute"
+        ]
     );
 
     let j1 = &robot[j("j1_revolute")];
@@ -276,7 +286,10 @@ fn urdf_test_mixed_structure() {
     assert!(!j5.is_actuated());
     assert_eq!(robot.actuated_index(j("j5_mimic")), None);
     let q = [0.8, 0.1, -0.3, 0.5];
-    assert_eq!(robot.joint_position(j("j5_mimic"), &q), Some(-0.5 * 0.8 + 0.2));
+    assert_eq!(
+        robot.joint_position(j("j5_mimic"), &q),
+        Some(-0.5 * 0.8 + 0.2)
+    );
     assert_eq!(robot.joint_position(j("j4_continuous"), &q), Some(-0.3));
     assert_eq!(robot.joint_position(j("j3_fixed"), &q), None);
     assert_eq!(robot.joint_position(j("j4_continuous"), &q[..2]), None);
@@ -301,7 +314,10 @@ fn urdf_test_mixed_structure() {
         ]
     );
     let link1 = robot.link("link1").unwrap();
-    assert_eq!(robot.child_joints(link1), &[j("j2_prismatic"), j("side_revolute")]);
+    assert_eq!(
+        robot.child_joints(link1),
+        &[j("j2_prismatic"), j("side_revolute")]
+    );
 
     // The FK helper runs through every joint kind (smoke test of the data).
     let t = fk(&robot, tip, &q);

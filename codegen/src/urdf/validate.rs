@@ -153,21 +153,21 @@ impl Converter<'_> {
             urdf_rs::JointType::Planar => return Err(self.unsupported(name, "planar")),
             urdf_rs::JointType::Spherical => return Err(self.unsupported(name, "spherical")),
         };
-        let parent = *link_names.get(&uj.parent.link).ok_or_else(|| {
-            UrdfError::UnknownParentLink {
-                file: self.file(),
-                joint: name.clone(),
-                link: uj.parent.link.clone(),
-            }
-        })?;
-        let child =
+        let parent =
             *link_names
-                .get(&uj.child.link)
-                .ok_or_else(|| UrdfError::UnknownChildLink {
+                .get(&uj.parent.link)
+                .ok_or_else(|| UrdfError::UnknownParentLink {
                     file: self.file(),
                     joint: name.clone(),
-                    link: uj.child.link.clone(),
+                    link: uj.parent.link.clone(),
                 })?;
+        let child = *link_names
+            .get(&uj.child.link)
+            .ok_or_else(|| UrdfError::UnknownChildLink {
+                file: self.file(),
+                joint: name.clone(),
+                link: uj.child.link.clone(),
+            })?;
 
         const XYZ: [&str; 3] = ["origin xyz[0]", "origin xyz[1]", "origin xyz[2]"];
         const RPY: [&str; 3] = ["origin rpy[0]", "origin rpy[1]", "origin rpy[2]"];
@@ -468,7 +468,10 @@ impl Converter<'_> {
                         joint: name.clone(),
                         target: d.target.to_owned(),
                     })?;
-            if joints.get(target.0).is_none_or(|t| t.kind == JointKind::Fixed) {
+            if joints
+                .get(target.0)
+                .is_none_or(|t| t.kind == JointKind::Fixed)
+            {
                 return Err(UrdfError::MimicOfFixed {
                     file: self.file(),
                     joint: name,
@@ -519,7 +522,11 @@ impl Converter<'_> {
                 target = next;
             }
             let name = joint_name(joints, JointIdx(i));
-            self.finite(&name, "mimic multiplier (composed along a mimic chain)", multiplier)?;
+            self.finite(
+                &name,
+                "mimic multiplier (composed along a mimic chain)",
+                multiplier,
+            )?;
             self.finite(&name, "mimic offset (composed along a mimic chain)", offset)?;
             resolved.push(Some(Mimic {
                 joint: target,
