@@ -1,7 +1,12 @@
 //! Build time of pose plus full geometric Jacobian of synthetic serial
 //! chains (URDF import, symbolic kinematics, differentiation, tape
 //! compilation), 6 to 48 revolute joints.
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::needless_range_loop,
+    missing_docs
+)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use tfa_codegen::urdf::Robot;

@@ -1,6 +1,11 @@
 //! Interpreter speed: UR10 tcp pose (position + rotation matrix) and the
 //! 6x6 geometric Jacobian, per configuration.
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::needless_range_loop,
+    missing_docs
+)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;

@@ -3,6 +3,9 @@
 //! independently of the code generator (nalgebra, numeric), so that a
 //! generator error shows up as a mismatch instead of cancelling out.
 
+// Test support code: a failed lookup is a failed test.
+#![allow(clippy::expect_used, clippy::needless_range_loop)]
+
 use nalgebra::{Matrix3, Matrix4, Rotation3, Unit, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

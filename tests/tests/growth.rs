@@ -1,6 +1,11 @@
 //! Node counts of pose plus full Jacobian grow about quadratically with the
 //! number of joints of a serial chain (no exponential blow-up).
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::needless_range_loop,
+    missing_docs
+)]
 
 use tfa_codegen::urdf::Robot;
 use tfa_tests::{SymbolicPose, chain_urdf, numeric_geometric_jacobian, rng, uniform};

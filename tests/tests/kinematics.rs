@@ -1,7 +1,12 @@
 //! Symbolic kinematics against independent references: the UR10 DH closed
 //! form, an independently coded geometric Jacobian, and central finite
 //! differences of the generated values.
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::needless_range_loop,
+    missing_docs
+)]
 
 use nalgebra::Matrix4;
 use tfa_codegen::urdf::Robot;

@@ -29,9 +29,13 @@ pub enum UrdfError {
     /// urdf-rs rejected the text (malformed XML, a missing required
     /// attribute, an unknown joint type, a malformed number...).
     ///
-    /// `message` is urdf-rs' own message; it carries a line and column when
-    /// the XML layer reports one (syntax errors), not for errors found while
-    /// mapping elements to URDF types.
+    /// `message` is urdf-rs' own message. XML syntax errors found by its
+    /// first pass carry the line and column in the original text
+    /// (`Parse error; Line: L, Column: C, Reason: ...`). Its second pass
+    /// runs serde-xml-rs on a re-serialized one-line copy, so a position in
+    /// such a message (`Syntax: 1:C ...`) is in that copy, not in the
+    /// original; errors mapping elements to URDF types (a missing
+    /// attribute, an unknown joint type) carry none.
     #[error("{file}: URDF parse error: {message}")]
     Parse {
         /// The source name.
