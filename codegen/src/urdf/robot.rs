@@ -123,6 +123,14 @@ impl Robot {
         &self.actuated
     }
 
+    /// The names of [`Robot::actuated_joints`], in the same order.
+    pub fn actuated_joint_names(&self) -> Vec<&str> {
+        self.actuated
+            .iter()
+            .filter_map(|&j| self.get_joint(j).map(|joint| joint.name.as_str()))
+            .collect()
+    }
+
     /// The position of `joint` in [`Robot::actuated_joints`], if it is an
     /// independent actuated joint.
     pub fn actuated_index(&self, joint: JointIdx) -> Option<usize> {

@@ -162,11 +162,7 @@ fn urdf_ur10_joints_and_limits() {
     let robot = ur10();
     assert_eq!(robot.name(), "ur10");
     assert_eq!(robot.source(), "ur10.urdf");
-    let names: Vec<&str> = robot
-        .actuated_joints()
-        .iter()
-        .map(|&j| robot[j].name.as_str())
-        .collect();
+    let names = robot.actuated_joint_names();
     assert_eq!(
         names,
         [
@@ -225,11 +221,7 @@ fn urdf_ur10_joints_and_limits() {
 fn urdf_test_mixed_structure() {
     let robot = mixed();
     let j = |n: &str| robot.joint(n).unwrap();
-    let names: Vec<&str> = robot
-        .actuated_joints()
-        .iter()
-        .map(|&j| robot[j].name.as_str())
-        .collect();
+    let names = robot.actuated_joint_names();
     assert_eq!(
         names,
         [

@@ -48,11 +48,7 @@ fn run(args: Args) -> Result<(), String> {
         .urdf
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/ur10.urdf")));
     let robot = Robot::from_file(&path).map_err(|e| e.to_string())?;
-    let names: Vec<&str> = robot
-        .actuated_joints()
-        .iter()
-        .map(|j| robot.joints()[j.index()].name.as_str())
-        .collect();
+    let names = robot.actuated_joint_names();
     if args.q.len() != names.len() {
         return Err(format!(
             "{} has {} independent joints ({}), got {} values",
