@@ -14,4 +14,6 @@ pub mod expr;
 pub mod geom;
 pub mod interp;
 pub mod kinematics;
+pub mod qp;
+pub mod task;
 pub mod urdf;

@@ -1,0 +1,1 @@
+//! The task function approach QP (being written).

@@ -1,0 +1,157 @@
+//! Errors of building a task; each names the declaration and where it is.
+
+use super::model::{ConstraintKind, Origin};
+
+/// An error in a task's declarations or constraints.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskError {
+    /// A name declared twice.
+    #[error("{origin}: `{name}` is already declared (at {first})")]
+    Duplicate {
+        /// The name.
+        name: String,
+        /// The first declaration.
+        first: Origin,
+        /// The second.
+        origin: Origin,
+    },
+    /// A second robot declaration.
+    #[error("{origin}: a task has one robot; the first is declared at {first}")]
+    SecondRobot {
+        /// The first robot.
+        first: Origin,
+        /// The second.
+        origin: Origin,
+    },
+    /// A link frame asked for before any robot is declared.
+    #[error("{origin}: no robot is declared, so there are no links")]
+    NoRobot {
+        /// Where.
+        origin: Origin,
+    },
+    /// A link the URDF does not have.
+    #[error("{origin}: robot {robot} has no link `{link}`")]
+    UnknownLink {
+        /// The link asked for.
+        link: String,
+        /// The URDF's source.
+        robot: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A joint the URDF does not have among its independent movable joints.
+    #[error("{origin}: robot {robot} has no independent movable joint `{joint}` (it has: {})", available.join(", "))]
+    UnknownJoint {
+        /// The joint asked for.
+        joint: String,
+        /// The URDF's source.
+        robot: String,
+        /// Its movable joints.
+        available: Vec<String>,
+        /// Where.
+        origin: Origin,
+    },
+    /// A non-finite number in a declaration.
+    #[error("{origin}: `{name}` has a non-finite value {value}")]
+    NonFinite {
+        /// The declaration.
+        name: String,
+        /// The value.
+        value: f64,
+        /// Where.
+        origin: Origin,
+    },
+    /// A negative regularization weight.
+    #[error("{origin}: weight of `{name}` is negative ({value})")]
+    NegativeWeight {
+        /// The declaration.
+        name: String,
+        /// The value.
+        value: f64,
+        /// Where.
+        origin: Origin,
+    },
+    /// `reject` given something that is not a switch input.
+    #[error("{origin}: the `reject` switch of `{what}` must be a declared switch input")]
+    NotASwitch {
+        /// The uncertainty.
+        what: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A position-level or range constraint without a gain.
+    #[error("{origin}: constraint `{constraint}` needs a gain (`K = ...` for a task row, `L = ...` for a measurement)")]
+    MissingGain {
+        /// The constraint.
+        constraint: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A velocity-level constraint with a gain.
+    #[error("{origin}: constraint `{constraint}` is velocity-level (`->vel`), which takes no gain")]
+    GainOnVelocity {
+        /// The constraint.
+        constraint: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A measurement constraint whose target is not a measured value.
+    #[error("{origin}: measurement constraint `{constraint}` must have the form `zhat -> z_m`")]
+    MeasurementTarget {
+        /// The constraint.
+        constraint: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A constraint using a symbol that was not declared through the builder.
+    #[error("{origin}: constraint `{constraint}` uses `{symbol}`, which is not declared")]
+    Undeclared {
+        /// The symbol.
+        symbol: String,
+        /// The constraint.
+        constraint: String,
+        /// Where.
+        origin: Origin,
+    },
+    /// A row whose Jacobian is structurally zero.
+    #[error("{origin}: {} `{constraint}` does not depend on any {}, so it cannot be {}", match kind { ConstraintKind::Task => "task constraint", ConstraintKind::Measurement => "measurement constraint" }, match kind { ConstraintKind::Task => "controllable state (robot joint or virtual state)", ConstraintKind::Measurement => "uncontrollable state" }, match kind { ConstraintKind::Task => "controlled", ConstraintKind::Measurement => "used for estimation" })]
+    NoDependence {
+        /// The constraint.
+        constraint: String,
+        /// Task or measurement.
+        kind: ConstraintKind,
+        /// Where.
+        origin: Origin,
+    },
+    /// An error of the expression graph.
+    #[error("{origin}: {message}")]
+    Expr {
+        /// The graph's message.
+        message: String,
+        /// Where.
+        origin: Origin,
+    },
+}
+
+impl TaskError {
+    /// Where the error is.
+    pub fn origin(&self) -> &Origin {
+        match self {
+            TaskError::Duplicate { origin, .. }
+            | TaskError::SecondRobot { origin, .. }
+            | TaskError::NoRobot { origin }
+            | TaskError::UnknownLink { origin, .. }
+            | TaskError::UnknownJoint { origin, .. }
+            | TaskError::NonFinite { origin, .. }
+            | TaskError::NegativeWeight { origin, .. }
+            | TaskError::NotASwitch { origin, .. }
+            | TaskError::MissingGain { origin, .. }
+            | TaskError::GainOnVelocity { origin, .. }
+            | TaskError::MeasurementTarget { origin, .. }
+            | TaskError::Undeclared { origin, .. }
+            | TaskError::NoDependence { origin, .. }
+            | TaskError::Expr { origin, .. } => origin,
+        }
+    }
+}

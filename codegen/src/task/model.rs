@@ -1,0 +1,299 @@
+//! The validated task: declarations and constraints over one expression
+//! graph. Built by [`TaskBuilder`](super::TaskBuilder), from Rust or from a
+//! task file.
+
+use crate::expr::{Graph, Id, SymId};
+use crate::kinematics::Kinematics;
+use crate::urdf::{JointIdx, Robot};
+
+/// Where a declaration came from, for messages: a task file position, or
+/// nothing for declarations made from Rust.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub struct Origin {
+    /// The file (as given to the parser), empty when built from Rust.
+    pub file: String,
+    /// 1-based line; 0 when unknown.
+    pub line: usize,
+    /// 1-based column; 0 when unknown.
+    pub column: usize,
+}
+
+impl Origin {
+    /// A file position.
+    pub fn new(file: impl Into<String>, line: usize, column: usize) -> Self {
+        Origin {
+            file: file.into(),
+            line,
+            column,
+        }
+    }
+
+    /// Whether a position is known.
+    pub fn is_known(&self) -> bool {
+        !self.file.is_empty()
+    }
+}
+
+impl std::fmt::Display for Origin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_known() {
+            write!(f, "{}:{}:{}", self.file, self.line, self.column)
+        } else {
+            f.write_str("<builder>")
+        }
+    }
+}
+
+/// The robot of a task.
+#[derive(Clone, Debug)]
+pub struct TaskRobot {
+    /// The name the task gave it.
+    pub name: String,
+    /// The validated URDF.
+    pub robot: Robot,
+    /// Symbolic link frames.
+    pub kinematics: Kinematics,
+    /// The link every `link` frame is expressed in by default.
+    pub base: crate::urdf::LinkIdx,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// A controlled robot joint: a component of `x_q`, with its URDF limits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointState {
+    /// URDF joint name (also the symbol's name).
+    pub name: String,
+    /// The symbol.
+    pub sym: SymId,
+    /// The URDF joint.
+    pub joint: JointIdx,
+    /// Lower position limit (`-inf` for none).
+    pub lower: f64,
+    /// Upper position limit (`+inf` for none).
+    pub upper: f64,
+    /// Velocity limit (`+inf` for none).
+    pub velocity: f64,
+}
+
+/// A virtual state `x_v` (integrated by the controller, eq. 3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VirtualState {
+    /// Name (also the symbol's name).
+    pub name: String,
+    /// The symbol.
+    pub sym: SymId,
+    /// Initial value.
+    pub init: f64,
+    /// Weight `w_j` of its velocity in the regularization `mu w_j u_j^2`.
+    pub weight: f64,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// An uncontrollable state `x_u` (a geometric uncertainty, estimated).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Uncertainty {
+    /// Name (also the symbol's name).
+    pub name: String,
+    /// The symbol (its value is the estimate `xhat_u`).
+    pub sym: SymId,
+    /// Initial estimate.
+    pub init: f64,
+    /// Weight of its rate in the estimator's regularization.
+    pub weight: f64,
+    /// The switch input that turns rejection of its disturbance on (value
+    /// >= 0.5) or off at run time; `None`: always rejected.
+    pub reject: Option<SymId>,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// What kind of run-time input a declaration is.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum InputKind {
+    /// A scalar signal or set-point.
+    Scalar,
+    /// A 3-vector signal (three scalar symbols `name.x`, `name.y`, `name.z`).
+    Vector,
+    /// An on/off switch (0 or 1).
+    Switch,
+}
+
+/// A run-time input: a measured signal, a set-point or a switch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputDecl {
+    /// Name as declared.
+    pub name: String,
+    /// Kind.
+    pub kind: InputKind,
+    /// One symbol (scalar, switch) or three (vector).
+    pub syms: Vec<SymId>,
+    /// Default value per symbol.
+    pub default: Vec<f64>,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// A named parameter: a constant with a default the caller may override at
+/// run time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDecl {
+    /// Name (also the symbol's name).
+    pub name: String,
+    /// The symbol.
+    pub sym: SymId,
+    /// Default value.
+    pub default: f64,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// Hard rows hold exactly; soft rows are weighted least squares.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Priority {
+    /// Holds exactly (an equality or inequality of the QP).
+    Hard,
+    /// Weighted slack: `weight` (a node, so it may be a parameter).
+    Soft(Id),
+}
+
+/// Which side of the dual problem a constraint belongs to.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ConstraintKind {
+    /// A task constraint on `y = g(x, t)`: a controller row (eq. 15).
+    Task,
+    /// A measurement constraint `zhat -> z_m`: an estimator row (eq. 20).
+    Measurement,
+}
+
+/// The desired behaviour of a constraint's expression.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Target {
+    /// `y -> y_d` with gain `K` (eq. 8); `y_d` may depend on time and inputs.
+    /// For a measurement constraint, `y_d` is the measured value `z_m`.
+    Value(Id),
+    /// `y ->vel ydot_d`: velocity level (eq. 9-11), no gain.
+    Velocity(Id),
+    /// `lower <= y <= upper` with gain `K`: the distance to a violated side
+    /// decays at least as `exp(-K t)`. `None` is an open side.
+    Range(Option<Id>, Option<Id>),
+}
+
+/// One scalar constraint row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Constraint {
+    /// Name, unique in the task (vector constraints get `name.x` ...).
+    pub name: String,
+    /// Task or measurement.
+    pub kind: ConstraintKind,
+    /// The model expression `y` (its Jacobians define the row).
+    pub expr: Id,
+    /// The measured value standing in for `y` in the error (eTaSL's `meas`):
+    /// the row's error is `meas - y_d`, its Jacobian still that of `expr`.
+    pub meas: Option<Id>,
+    /// Desired behaviour.
+    pub target: Target,
+    /// Gain `K` or `L` (1/s); `None` only for velocity targets.
+    pub gain: Option<Id>,
+    /// Hard or soft.
+    pub priority: Priority,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// A monitor: raises the named event while `value > 0`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Monitor {
+    /// The event's name.
+    pub name: String,
+    /// Fires when positive (for `a > b` this is `a - b`).
+    pub value: Id,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
+/// Options of the dual problem that are not constraints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskOptions {
+    /// Gain of the automatic joint position limit rows (1/s).
+    pub joint_limit_gain: f64,
+    /// Fraction of each URDF velocity limit used as the bound on `u_q`.
+    pub velocity_limit_scale: f64,
+    /// Whether joint position and velocity limits from the URDF are added.
+    pub joint_limits: bool,
+}
+
+impl Default for TaskOptions {
+    fn default() -> Self {
+        TaskOptions {
+            joint_limit_gain: 1.0,
+            velocity_limit_scale: 1.0,
+            joint_limits: true,
+        }
+    }
+}
+
+/// A complete, validated task.
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// Name (the task file's stem, or as given to the builder).
+    pub name: String,
+    /// The expression graph every node lives in.
+    pub graph: Graph,
+    /// The robot, if the task has one.
+    pub robot: Option<TaskRobot>,
+    /// Controlled joints `x_q`, in URDF order.
+    pub joints: Vec<JointState>,
+    /// Robot joints that are not controlled: their positions are run-time
+    /// inputs named like the joint.
+    pub held_joints: Vec<JointState>,
+    /// Virtual states `x_v`.
+    pub virtuals: Vec<VirtualState>,
+    /// Uncontrollable states `x_u`.
+    pub uncertainties: Vec<Uncertainty>,
+    /// Run-time inputs.
+    pub inputs: Vec<InputDecl>,
+    /// Named parameters.
+    pub params: Vec<ParamDecl>,
+    /// Constraint rows, in declaration order.
+    pub constraints: Vec<Constraint>,
+    /// Monitors.
+    pub monitors: Vec<Monitor>,
+    /// Options of the dual problem.
+    pub options: TaskOptions,
+    /// Every file the task was read from (task file, includes, URDFs), for
+    /// build scripts' `rerun-if-changed`; empty when built from Rust.
+    pub sources: Vec<std::path::PathBuf>,
+}
+
+impl Task {
+    /// Symbols of the controllable states `x_c = [x_q; x_v]`, in order.
+    pub fn controllable_symbols(&self) -> Vec<SymId> {
+        self.joints
+            .iter()
+            .map(|j| j.sym)
+            .chain(self.virtuals.iter().map(|v| v.sym))
+            .collect()
+    }
+
+    /// Symbols of the uncontrollable states `x_u`, in order.
+    pub fn uncontrollable_symbols(&self) -> Vec<SymId> {
+        self.uncertainties.iter().map(|u| u.sym).collect()
+    }
+
+    /// The input declaration called `name`.
+    pub fn input(&self, name: &str) -> Option<&InputDecl> {
+        self.inputs.iter().find(|i| i.name == name)
+    }
+
+    /// The parameter called `name`.
+    pub fn param(&self, name: &str) -> Option<&ParamDecl> {
+        self.params.iter().find(|p| p.name == name)
+    }
+
+    /// The constraint called `name`.
+    pub fn constraint(&self, name: &str) -> Option<&Constraint> {
+        self.constraints.iter().find(|c| c.name == name)
+    }
+}
