@@ -13,6 +13,8 @@ pub mod diff;
 pub mod expr;
 pub mod geom;
 pub mod interp;
+pub mod interpreted;
+pub mod ir;
 pub mod kinematics;
 pub mod qp;
 pub mod task;

@@ -352,7 +352,12 @@ impl TaskBuilder {
     ///
     /// # Errors
     /// A name clash, a non-finite value, or a `reject` that is not a switch.
-    pub fn uncertainty(&mut self, name: &str, init: f64, reject: Option<Id>) -> Result<Id, TaskError> {
+    pub fn uncertainty(
+        &mut self,
+        name: &str,
+        init: f64,
+        reject: Option<Id>,
+    ) -> Result<Id, TaskError> {
         self.finite(name, init)?;
         let reject = match reject {
             None => None,
@@ -470,7 +475,11 @@ impl TaskBuilder {
         let declared = |s: SymId| {
             let name = &g.symbol_info(s).name;
             s == g.time_symbol()
-                || task.joints.iter().chain(&task.held_joints).any(|j| j.sym == s)
+                || task
+                    .joints
+                    .iter()
+                    .chain(&task.held_joints)
+                    .any(|j| j.sym == s)
                 || task.virtuals.iter().any(|v| v.sym == s)
                 || task.uncertainties.iter().any(|u| u.sym == s)
                 || task.inputs.iter().any(|i| i.syms.contains(&s))

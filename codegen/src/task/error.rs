@@ -81,7 +81,9 @@ pub enum TaskError {
         origin: Origin,
     },
     /// A position-level or range constraint without a gain.
-    #[error("{origin}: constraint `{constraint}` needs a gain (`K = ...` for a task row, `L = ...` for a measurement)")]
+    #[error(
+        "{origin}: constraint `{constraint}` needs a gain (`K = ...` for a task row, `L = ...` for a measurement)"
+    )]
     MissingGain {
         /// The constraint.
         constraint: String,

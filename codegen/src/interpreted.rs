@@ -1,0 +1,636 @@
+//! The interpreted controller and estimator: one tick evaluates the dual
+//! problem with the reference interpreter, solves the estimator (eq. 20) and
+//! then the controller (eq. 15) as QPs with clarabel, and integrates the
+//! internal states (eq. 16 and 3).
+//!
+//! This is the general, slower path (a task file can be run without a
+//! rebuild) and the reference the generated code is held against.
+//!
+//! ```
+//! use tfa_codegen::interpreted::Interpreted;
+//! use tfa_codegen::task::{Constraint, TaskBuilder, Target};
+//! // Drive a virtual state to 1 with gain 2.
+//! let mut b = TaskBuilder::new("toy");
+//! let x = b.virtual_state("x", 0.0, 1.0).unwrap();
+//! let one = b.graph().constant(1.0);
+//! let k = b.graph().constant(2.0);
+//! b.constraint(Constraint::task("reach", x, Target::Value(one)).with_gain(k)).unwrap();
+//! let mut ctl = Interpreted::new(&b.build().unwrap()).unwrap();
+//! let out = ctl.step(&[], 0.001).unwrap();
+//! assert!((out.u_v[0] - 2.0).abs() < 1e-6); // u = -K (x - 1)
+//! ```
+
+use crate::expr::{Graph, SymId};
+use crate::interp::Tape;
+use crate::ir::{DualProblem, RowLayout, RowSet};
+use crate::qp::{self, Problem, QpError, Row};
+use crate::task::{InputKind, Priority, Task};
+
+/// Which solve a row or error belongs to.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// The estimator (eq. 20).
+    Estimator,
+    /// The controller (eq. 15).
+    Controller,
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Estimator => "estimator",
+            Side::Controller => "controller",
+        })
+    }
+}
+
+/// Errors of a tick or of setting run-time values.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A joint position, input, parameter or time step is NaN or infinite.
+    #[error("non-finite value {value} for `{name}`")]
+    NonFiniteInput {
+        /// What was given.
+        name: String,
+        /// The value.
+        value: f64,
+    },
+    /// The number of joint positions does not match the task.
+    #[error("expected {expected} joint positions ({names}), got {got}")]
+    JointCount {
+        /// Controlled joints.
+        expected: usize,
+        /// Their names.
+        names: String,
+        /// Values given.
+        got: usize,
+    },
+    /// No input, switch or parameter of that name.
+    #[error("the task has no {what} called `{name}`")]
+    Unknown {
+        /// `input`, `vector input`, `switch`, `parameter` or `uncertainty`.
+        what: &'static str,
+        /// The name asked for.
+        name: String,
+    },
+    /// The time step is not positive.
+    #[error("time step must be positive and finite, got {0}")]
+    TimeStep(f64),
+    /// A row evaluated to a non-finite value at the current state.
+    #[error("{side} row {row}: {what} is not finite at the current state")]
+    NonFiniteRow {
+        /// Estimator or controller.
+        side: Side,
+        /// The row (name and position in the task file).
+        row: String,
+        /// `error`, `bound`, `weight`, `Jacobian entry k`.
+        what: String,
+    },
+    /// The QP failed (infeasible rows are named in the message).
+    #[error("{side}: {source}")]
+    Qp {
+        /// Estimator or controller.
+        side: Side,
+        /// The solver's error.
+        source: QpError,
+    },
+}
+
+/// Settings of the interpreted tick.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Options {
+    /// QP settings (regularization `mu`, default `1e-5`, and tolerances).
+    pub qp: qp::Options,
+}
+
+/// What one tick produced.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepOutput {
+    /// Joint velocities to command, in the task's joint order (rad/s, m/s).
+    pub u_q: Vec<f64>,
+    /// Virtual state rates.
+    pub u_v: Vec<f64>,
+    /// The estimator's solution `xhat_u_dot`.
+    pub xhat_u_dot: Vec<f64>,
+    /// The disturbance estimates the controller used (`xhat_u_dot` where
+    /// rejection is on, 0 where it is off).
+    pub dhat: Vec<f64>,
+    /// The estimates `xhat_u` after this tick's integration.
+    pub xhat_u: Vec<f64>,
+    /// The virtual states after this tick's integration.
+    pub x_v: Vec<f64>,
+    /// Per controller row: the task error (model value for range rows).
+    pub task_errors: Vec<f64>,
+    /// Per estimator row: the prediction error `e_z`.
+    pub prediction_errors: Vec<f64>,
+    /// Per monitor: whether its event is raised.
+    pub events: Vec<bool>,
+    /// Per `x_c`: whether its velocity bound is active.
+    pub saturated: Vec<bool>,
+    /// Time at which this tick was evaluated.
+    pub time: f64,
+}
+
+/// The interpreted controller and estimator of one task, with its state.
+#[derive(Clone, Debug)]
+pub struct Interpreted {
+    dual: DualProblem,
+    tape: Tape,
+    layout_c: RowLayout,
+    layout_e: RowLayout,
+    layout_m: Vec<usize>,
+    row_names_c: Vec<String>,
+    row_names_e: Vec<String>,
+    joints: Vec<(String, SymId)>,
+    virtuals: Vec<SymId>,
+    inputs: Vec<(String, InputKind, Vec<SymId>)>,
+    params: Vec<(String, SymId)>,
+    uncertainties: Vec<(String, SymId)>,
+    monitor_names: Vec<String>,
+    values: Vec<f64>,
+    out: Vec<f64>,
+    est: Problem,
+    ctl: Problem,
+    opts: Options,
+    output: StepOutput,
+    row: Vec<f64>,
+}
+
+impl Interpreted {
+    /// The interpreted controller and estimator of `task`, with default
+    /// options, states at their initial values and inputs at their
+    /// defaults.
+    ///
+    /// # Errors
+    /// Invalid weights (reported as a QP error of the side concerned).
+    pub fn new(task: &Task) -> Result<Self, StepError> {
+        Self::with_options(task, Options::default())
+    }
+
+    /// As [`Interpreted::new`], with options.
+    ///
+    /// # Errors
+    /// Invalid weights (reported as a QP error of the side concerned).
+    pub fn with_options(task: &Task, opts: Options) -> Result<Self, StepError> {
+        let mut g: Graph = task.graph.clone();
+        let dual = DualProblem::new(task, &mut g);
+        let (nodes, layout_c, layout_e, layout_m) = dual.outputs();
+        let tape = Tape::compile(&g, &nodes);
+        let mut values = vec![0.0; g.symbols().len()];
+        for (i, s) in g.symbols().iter().enumerate() {
+            values[i] = s.default.unwrap_or(0.0);
+        }
+        let n_c = dual.x_c.len();
+        let n_u = dual.x_u.len();
+        let mut ctl = Problem::new(n_c);
+        let mut est = Problem::new(n_u);
+        let qp_err = |side| move |source| StepError::Qp { side, source };
+        for (j, &s) in dual.x_c.iter().enumerate() {
+            ctl.set_unknown_name(j, &g.symbol_info(s).name)
+                .map_err(qp_err(Side::Controller))?;
+            ctl.set_reg_weight(j, dual.weight_c[j])
+                .map_err(qp_err(Side::Controller))?;
+            let v = dual.velocity_limit[j];
+            ctl.set_bounds(j, -v, v).map_err(qp_err(Side::Controller))?;
+        }
+        for (j, &s) in dual.x_u.iter().enumerate() {
+            est.set_unknown_name(j, &g.symbol_info(s).name)
+                .map_err(qp_err(Side::Estimator))?;
+            est.set_reg_weight(j, dual.weight_u[j])
+                .map_err(qp_err(Side::Estimator))?;
+        }
+        let names = |set: &RowSet| set.rows.iter().map(|r| r.describe()).collect();
+        Ok(Interpreted {
+            row_names_c: names(&dual.controller),
+            row_names_e: names(&dual.estimator),
+            joints: task
+                .joints
+                .iter()
+                .map(|j| (j.name.clone(), j.sym))
+                .collect(),
+            virtuals: task.virtuals.iter().map(|v| v.sym).collect(),
+            inputs: task
+                .inputs
+                .iter()
+                .map(|i| (i.name.clone(), i.kind, i.syms.clone()))
+                .chain(
+                    task.held_joints
+                        .iter()
+                        .map(|j| (j.name.clone(), InputKind::Scalar, vec![j.sym])),
+                )
+                .collect(),
+            params: task
+                .params
+                .iter()
+                .map(|p| (p.name.clone(), p.sym))
+                .collect(),
+            uncertainties: task
+                .uncertainties
+                .iter()
+                .map(|u| (u.name.clone(), u.sym))
+                .collect(),
+            monitor_names: dual.monitors.iter().map(|(n, _)| n.clone()).collect(),
+            out: vec![0.0; nodes.len()],
+            row: vec![0.0; n_c.max(n_u)],
+            dual,
+            tape,
+            layout_c,
+            layout_e,
+            layout_m,
+            values,
+            est,
+            ctl,
+            opts,
+            output: StepOutput::default(),
+        })
+    }
+
+    /// The dual problem being interpreted.
+    pub fn dual(&self) -> &DualProblem {
+        &self.dual
+    }
+
+    /// Controller row names (with task file positions), in row order.
+    pub fn controller_rows(&self) -> &[String] {
+        &self.row_names_c
+    }
+
+    /// Estimator row names (with task file positions), in row order.
+    pub fn estimator_rows(&self) -> &[String] {
+        &self.row_names_e
+    }
+
+    /// Monitor (event) names, in order.
+    pub fn monitors(&self) -> &[String] {
+        &self.monitor_names
+    }
+
+    /// Names of the controlled joints, in the order `step` expects them.
+    pub fn joint_names(&self) -> Vec<&str> {
+        self.joints.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    fn finite(name: &str, v: f64) -> Result<(), StepError> {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(StepError::NonFiniteInput {
+                name: name.to_owned(),
+                value: v,
+            })
+        }
+    }
+
+    fn input_syms(&self, name: &str, kind: InputKind) -> Option<&[SymId]> {
+        self.inputs
+            .iter()
+            .find(|(n, k, _)| n == name && *k == kind)
+            .map(|(_, _, s)| s.as_slice())
+    }
+
+    /// Sets a scalar input (a signal, a set-point, or a held joint's
+    /// position).
+    ///
+    /// # Errors
+    /// Unknown name or non-finite value.
+    pub fn set_input(&mut self, name: &str, value: f64) -> Result<(), StepError> {
+        Self::finite(name, value)?;
+        let s = self
+            .input_syms(name, InputKind::Scalar)
+            .and_then(|s| s.first().copied())
+            .ok_or_else(|| StepError::Unknown {
+                what: "input",
+                name: name.to_owned(),
+            })?;
+        self.values[s.index()] = value;
+        Ok(())
+    }
+
+    /// Sets a vector input.
+    ///
+    /// # Errors
+    /// Unknown name or non-finite value.
+    pub fn set_input_vector(&mut self, name: &str, value: [f64; 3]) -> Result<(), StepError> {
+        for v in value {
+            Self::finite(name, v)?;
+        }
+        let syms: Vec<SymId> = self
+            .input_syms(name, InputKind::Vector)
+            .ok_or_else(|| StepError::Unknown {
+                what: "vector input",
+                name: name.to_owned(),
+            })?
+            .to_vec();
+        for (s, v) in syms.iter().zip(value) {
+            self.values[s.index()] = v;
+        }
+        Ok(())
+    }
+
+    /// Turns a switch on or off.
+    ///
+    /// # Errors
+    /// Unknown name.
+    pub fn set_switch(&mut self, name: &str, on: bool) -> Result<(), StepError> {
+        let s = self
+            .input_syms(name, InputKind::Switch)
+            .and_then(|s| s.first().copied())
+            .ok_or_else(|| StepError::Unknown {
+                what: "switch",
+                name: name.to_owned(),
+            })?;
+        self.values[s.index()] = if on { 1.0 } else { 0.0 };
+        Ok(())
+    }
+
+    /// Overrides a parameter.
+    ///
+    /// # Errors
+    /// Unknown name or non-finite value.
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), StepError> {
+        Self::finite(name, value)?;
+        let s = self
+            .params
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| *s)
+            .ok_or_else(|| StepError::Unknown {
+                what: "parameter",
+                name: name.to_owned(),
+            })?;
+        self.values[s.index()] = value;
+        Ok(())
+    }
+
+    /// Overrides the estimate of an uncertainty.
+    ///
+    /// # Errors
+    /// Unknown name or non-finite value.
+    pub fn set_estimate(&mut self, name: &str, value: f64) -> Result<(), StepError> {
+        Self::finite(name, value)?;
+        let s = self
+            .uncertainties
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| *s)
+            .ok_or_else(|| StepError::Unknown {
+                what: "uncertainty",
+                name: name.to_owned(),
+            })?;
+        self.values[s.index()] = value;
+        Ok(())
+    }
+
+    /// The current value of any symbol (state, estimate, input, parameter,
+    /// time) by name.
+    pub fn value(&self, g: &Graph, name: &str) -> Option<f64> {
+        g.symbol_by_name(name)
+            .and_then(|s| self.values.get(s.index()).copied())
+    }
+
+    /// The task time.
+    pub fn time(&self) -> f64 {
+        self.values[0]
+    }
+
+    /// Sets the task time.
+    ///
+    /// # Errors
+    /// A non-finite time.
+    pub fn set_time(&mut self, t: f64) -> Result<(), StepError> {
+        Self::finite("time", t)?;
+        self.values[0] = t;
+        Ok(())
+    }
+
+    /// One tick at measured joint positions `q` (task joint order): solves
+    /// the estimator then the controller, integrates virtual states and
+    /// estimates over `dt`, and advances time.
+    ///
+    /// # Errors
+    /// Non-finite inputs or rows, wrong joint count, or a QP failure; the
+    /// state is left unchanged on error.
+    pub fn step(&mut self, q: &[f64], dt: f64) -> Result<&StepOutput, StepError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(StepError::TimeStep(dt));
+        }
+        if q.len() != self.joints.len() {
+            return Err(StepError::JointCount {
+                expected: self.joints.len(),
+                names: self.joint_names().join(", "),
+                got: q.len(),
+            });
+        }
+        for ((name, s), &v) in self.joints.iter().zip(q) {
+            Self::finite(name, v)?;
+            self.values[s.index()] = v;
+        }
+        // Inputs and parameters were checked when set; evaluate.
+        self.tape
+            .eval(&self.values, &mut self.out)
+            .map_err(|e| StepError::NonFiniteRow {
+                side: Side::Controller,
+                row: "<tape>".into(),
+                what: e.to_string(),
+            })?;
+        check_rows(
+            &self.out,
+            &self.layout_e,
+            &self.dual.estimator,
+            &self.row_names_e,
+            Side::Estimator,
+        )?;
+        check_rows(
+            &self.out,
+            &self.layout_c,
+            &self.dual.controller,
+            &self.row_names_c,
+            Side::Controller,
+        )?;
+
+        let n_c = self.dual.x_c.len();
+        let n_u = self.dual.x_u.len();
+        let mu_opts = &self.opts.qp;
+
+        // Estimator (eq. 20): J_z,xu xhat_u_dot = -L e_z - de_z/dt.
+        let xhat_u_dot = if n_u == 0 || self.dual.estimator.is_empty() {
+            vec![0.0; n_u]
+        } else {
+            self.est.clear();
+            for i in 0..self.dual.estimator.len() {
+                push_row(
+                    &mut self.est,
+                    &self.out,
+                    &self.layout_e,
+                    &self.dual.estimator,
+                    &self.row_names_e,
+                    i,
+                    n_u,
+                    None,
+                    &mut self.row,
+                )
+                .map_err(|source| StepError::Qp {
+                    side: Side::Estimator,
+                    source,
+                })?;
+            }
+            qp::solve(&self.est, mu_opts)
+                .map_err(|source| StepError::Qp {
+                    side: Side::Estimator,
+                    source,
+                })?
+                .x
+        };
+        let dhat: Vec<f64> = xhat_u_dot
+            .iter()
+            .zip(&self.dual.reject)
+            .map(|(&r, sw)| match sw {
+                Some(s) if self.values[s.index()] < 0.5 => 0.0,
+                _ => r,
+            })
+            .collect();
+
+        // Controller (eq. 15): J_y,xc u = -K e_y - de_y/dt - J_y,xu dhat.
+        let (u, saturated) = if n_c == 0 {
+            (Vec::new(), Vec::new())
+        } else {
+            self.ctl.clear();
+            for i in 0..self.dual.controller.len() {
+                push_row(
+                    &mut self.ctl,
+                    &self.out,
+                    &self.layout_c,
+                    &self.dual.controller,
+                    &self.row_names_c,
+                    i,
+                    n_c,
+                    Some(&dhat),
+                    &mut self.row,
+                )
+                .map_err(|source| StepError::Qp {
+                    side: Side::Controller,
+                    source,
+                })?;
+            }
+            let sol = qp::solve(&self.ctl, mu_opts).map_err(|source| StepError::Qp {
+                side: Side::Controller,
+                source,
+            })?;
+            let sat = sol
+                .bound_activity
+                .iter()
+                .map(|a| *a != qp::Activity::Inactive)
+                .collect();
+            (sol.x, sat)
+        };
+
+        // Outputs at the evaluated state, then integrate (eq. 3 and 16).
+        let o = &mut self.output;
+        o.time = self.values[0];
+        o.task_errors = self.layout_c.error.iter().map(|&k| self.out[k]).collect();
+        o.prediction_errors = self.layout_e.error.iter().map(|&k| self.out[k]).collect();
+        o.events = self.layout_m.iter().map(|&k| self.out[k] > 0.0).collect();
+        let n_q = self.joints.len();
+        o.u_q = u[..n_q].to_vec();
+        o.u_v = u[n_q..].to_vec();
+        o.saturated = saturated;
+        for (s, &rate) in self.virtuals.iter().zip(&o.u_v) {
+            self.values[s.index()] += dt * rate;
+        }
+        for (s, &rate) in self.dual.x_u.iter().zip(&xhat_u_dot) {
+            self.values[s.index()] += dt * rate;
+        }
+        self.values[0] += dt;
+        o.x_v = self
+            .virtuals
+            .iter()
+            .map(|s| self.values[s.index()])
+            .collect();
+        o.xhat_u = self
+            .dual
+            .x_u
+            .iter()
+            .map(|s| self.values[s.index()])
+            .collect();
+        o.xhat_u_dot = xhat_u_dot;
+        o.dhat = dhat;
+        Ok(&self.output)
+    }
+}
+
+fn check_rows(
+    out: &[f64],
+    layout: &RowLayout,
+    set: &RowSet,
+    names: &[String],
+    side: Side,
+) -> Result<(), StepError> {
+    for i in 0..set.len() {
+        let bad = |what: String| StepError::NonFiniteRow {
+            side,
+            row: names[i].clone(),
+            what,
+        };
+        if !out[layout.error[i]].is_finite() {
+            return Err(bad("error value".into()));
+        }
+        for (k, b) in [layout.lower[i], layout.upper[i]]
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
+            if !out[b].is_finite() {
+                return Err(bad(if k == 0 { "bound" } else { "upper bound" }.into()));
+            }
+        }
+        if let Some(w) = layout.weight[i]
+            && !out[w].is_finite()
+        {
+            return Err(bad("weight".into()));
+        }
+        let n = set.jacobian[i].len();
+        for k in 0..n {
+            if !out[layout.jacobian[i] + k].is_finite() {
+                return Err(bad(format!("Jacobian entry {k}")));
+            }
+        }
+        for k in 0..set.j_u[i].len() {
+            if !out[layout.j_u[i] + k].is_finite() {
+                return Err(bad(format!("uncertainty Jacobian entry {k}")));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn push_row(
+    p: &mut Problem,
+    out: &[f64],
+    layout: &RowLayout,
+    set: &RowSet,
+    names: &[String],
+    i: usize,
+    n: usize,
+    dhat: Option<&[f64]>,
+    row: &mut [f64],
+) -> Result<usize, QpError> {
+    let a = &mut row[..n];
+    a.copy_from_slice(&out[layout.jacobian[i]..layout.jacobian[i] + n]);
+    // Disturbance rejection moves J_u dhat to the right-hand side.
+    let shift: f64 = match dhat {
+        Some(d) => d
+            .iter()
+            .enumerate()
+            .map(|(k, dk)| out[layout.j_u[i] + k] * dk)
+            .sum(),
+        None => 0.0,
+    };
+    let lower = layout.lower[i].map_or(f64::NEG_INFINITY, |k| out[k] - shift);
+    let upper = layout.upper[i].map_or(f64::INFINITY, |k| out[k] - shift);
+    let priority = match (set.rows[i].priority, layout.weight[i]) {
+        (Priority::Soft(_), Some(w)) => qp::Priority::Soft { weight: out[w] },
+        _ => qp::Priority::Hard,
+    };
+    p.push_row(Row::between(&names[i], a, lower, upper, priority))
+}

@@ -1,0 +1,365 @@
+//! The dual problem: controller rows (eq. 15) and estimator rows (eq. 20)
+//! of a task, as expression nodes.
+//!
+//! Every row reads `lower <= J_c u + J_u dhat <= upper` (controller) or
+//! `lower <= J_u xhat_u_dot <= upper` (estimator), with equality rows having
+//! `lower == upper`. The bound nodes hold everything but the disturbance
+//! term, which is only known at run time (it is the estimator's solution):
+//!
+//! | constraint | bound(s) |
+//! | --- | --- |
+//! | `y -> y_d`, gain `K` | `-K e - de/dt`, `e = y - y_d` (`meas - y_d` with a model/measurement split), `de/dt = dy/dt - dy_d/dt` |
+//! | `y ->vel v` | `v - dy/dt` |
+//! | `lo <= y <= hi`, gain `K` | `-K (y - lo) - dy/dt + dlo/dt` and `-K (y - hi) - dy/dt + dhi/dt` |
+//! | `zhat -> z_m`, gain `L` | `-L e_z - de_z/dt`, `e_z = zhat - z_m` |
+//!
+//! Partial time derivatives are symbolic (`d/dt` with all states held).
+//! Joint position limits of the URDF become range rows named
+//! `joint_limit.<joint>` with [`TaskOptions::joint_limit_gain`], velocity
+//! limits become bounds on `u_q`.
+//!
+//! [`TaskOptions::joint_limit_gain`]: crate::task::TaskOptions::joint_limit_gain
+
+use crate::expr::{Graph, Id, SymId};
+use crate::task::{Constraint, ConstraintKind, Origin, Priority, Target, Task};
+
+/// Whether a row is an equality or an inequality.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RowKind {
+    /// `lower == upper`.
+    Equality,
+    /// A range; either side may be open.
+    Inequality,
+}
+
+/// Description of one row of a [`RowSet`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowInfo {
+    /// The constraint's name (`joint_limit.<joint>` for automatic rows).
+    pub name: String,
+    /// Where it was declared (unknown for automatic rows).
+    pub origin: Origin,
+    /// Equality or inequality.
+    pub kind: RowKind,
+    /// Hard or soft (with a weight node).
+    pub priority: Priority,
+}
+
+impl RowInfo {
+    /// `name (file:line:col)`, for messages.
+    pub fn describe(&self) -> String {
+        if self.origin.is_known() {
+            format!("{} ({})", self.name, self.origin)
+        } else {
+            self.name.clone()
+        }
+    }
+}
+
+/// Rows of one side of the dual problem, as nodes.
+#[derive(Clone, Debug, Default)]
+pub struct RowSet {
+    /// Per row: description.
+    pub rows: Vec<RowInfo>,
+    /// Per row: the error value reported (task error `e_y` or prediction
+    /// error `e_z`; for a range row the model value `y`).
+    pub error: Vec<Id>,
+    /// Per row: lower bound of the row (`None` open).
+    pub lower: Vec<Option<Id>>,
+    /// Per row: upper bound of the row (`None` open).
+    pub upper: Vec<Option<Id>>,
+    /// Per row: Jacobian with respect to the unknowns of this side's
+    /// solve (`x_c` for the controller, `x_u` for the estimator).
+    pub jacobian: Vec<Vec<Id>>,
+    /// Per row: Jacobian with respect to `x_u` (controller only: the
+    /// disturbance-rejection term; empty rows for the estimator).
+    pub j_u: Vec<Vec<Id>>,
+}
+
+impl RowSet {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether there is no row.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Every node of the set, in a fixed order: per row error, lower,
+    /// upper, weight, Jacobian, `J_u` (absent optional nodes are skipped;
+    /// [`RowSet::layout`] records where each landed).
+    fn push_nodes(&self, out: &mut Vec<Id>) -> RowLayout {
+        let mut layout = RowLayout::default();
+        for i in 0..self.len() {
+            layout.error.push(out.len());
+            out.push(self.error[i]);
+            layout.lower.push(self.lower[i].map(|n| {
+                out.push(n);
+                out.len() - 1
+            }));
+            layout.upper.push(self.upper[i].map(|n| {
+                out.push(n);
+                out.len() - 1
+            }));
+            layout.weight.push(match self.rows[i].priority {
+                Priority::Hard => None,
+                Priority::Soft(w) => {
+                    out.push(w);
+                    Some(out.len() - 1)
+                }
+            });
+            layout.jacobian.push(out.len());
+            out.extend_from_slice(&self.jacobian[i]);
+            layout.j_u.push(out.len());
+            out.extend_from_slice(&self.j_u[i]);
+        }
+        layout
+    }
+
+    /// Where the nodes of each row sit in a flat output vector.
+    pub fn layout(&self, offset: usize) -> RowLayout {
+        let mut v = Vec::new();
+        let mut l = self.push_nodes(&mut v);
+        l.shift(offset);
+        l
+    }
+}
+
+/// Positions of a [`RowSet`]'s values in a flat output vector.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RowLayout {
+    /// Per row: the error value.
+    pub error: Vec<usize>,
+    /// Per row: the lower bound, if any.
+    pub lower: Vec<Option<usize>>,
+    /// Per row: the upper bound, if any.
+    pub upper: Vec<Option<usize>>,
+    /// Per row: the soft weight, if any.
+    pub weight: Vec<Option<usize>>,
+    /// Per row: first entry of the Jacobian row (contiguous).
+    pub jacobian: Vec<usize>,
+    /// Per row: first entry of the `J_u` row (contiguous).
+    pub j_u: Vec<usize>,
+}
+
+impl RowLayout {
+    fn shift(&mut self, by: usize) {
+        for v in self
+            .error
+            .iter_mut()
+            .chain(&mut self.jacobian)
+            .chain(&mut self.j_u)
+        {
+            *v += by;
+        }
+        for v in self
+            .lower
+            .iter_mut()
+            .chain(&mut self.upper)
+            .chain(&mut self.weight)
+        {
+            if let Some(x) = v {
+                *x += by;
+            }
+        }
+    }
+}
+
+/// The controller and estimator of a task, as nodes of its graph.
+#[derive(Clone, Debug)]
+pub struct DualProblem {
+    /// Controllable states `x_c = [x_q; x_v]` (the controller's unknowns
+    /// are their rates `u`).
+    pub x_c: Vec<SymId>,
+    /// Uncontrollable states `x_u` (the estimator's unknowns are their
+    /// rates `xhat_u_dot`).
+    pub x_u: Vec<SymId>,
+    /// Controller rows (eq. 15).
+    pub controller: RowSet,
+    /// Estimator rows (eq. 20).
+    pub estimator: RowSet,
+    /// Per `x_c`: bound on `|u_j|` (`+inf` for none).
+    pub velocity_limit: Vec<f64>,
+    /// Per `x_c`: regularization weight `w_j`.
+    pub weight_c: Vec<f64>,
+    /// Per `x_u`: regularization weight.
+    pub weight_u: Vec<f64>,
+    /// Per `x_u`: the switch enabling rejection of its disturbance.
+    pub reject: Vec<Option<SymId>>,
+    /// Monitors: event name and value node (fires when `> 0`).
+    pub monitors: Vec<(String, Id)>,
+}
+
+impl DualProblem {
+    /// Builds the dual problem of `task`, adding derivative nodes to `g`
+    /// (the task's own graph, or a clone of it).
+    pub fn new(task: &Task, g: &mut Graph) -> DualProblem {
+        let x_c = task.controllable_symbols();
+        let x_u = task.uncontrollable_symbols();
+        let t = g.time_symbol();
+        let mut controller = RowSet::default();
+        let mut estimator = RowSet::default();
+        for c in &task.constraints {
+            match c.kind {
+                ConstraintKind::Task => push_task_row(g, &mut controller, c, &x_c, &x_u, t),
+                ConstraintKind::Measurement => push_measurement_row(g, &mut estimator, c, &x_u, t),
+            }
+        }
+        let opts = &task.options;
+        if opts.joint_limits {
+            for j in &task.joints {
+                if !(j.lower.is_finite() && j.upper.is_finite()) {
+                    continue;
+                }
+                let q = g.sym(j.sym);
+                let lo = g.constant(j.lower);
+                let hi = g.constant(j.upper);
+                let k = g.constant(opts.joint_limit_gain);
+                let c = Constraint {
+                    name: format!("joint_limit.{}", j.name),
+                    kind: ConstraintKind::Task,
+                    expr: q,
+                    meas: None,
+                    target: Target::Range(Some(lo), Some(hi)),
+                    gain: Some(k),
+                    priority: Priority::Hard,
+                    origin: Origin::default(),
+                };
+                push_task_row(g, &mut controller, &c, &x_c, &x_u, t);
+            }
+        }
+        let velocity_limit = task
+            .joints
+            .iter()
+            .map(|j| {
+                if opts.joint_limits {
+                    j.velocity * opts.velocity_limit_scale
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .chain(task.virtuals.iter().map(|_| f64::INFINITY))
+            .collect();
+        let weight_c = task
+            .joints
+            .iter()
+            .map(|_| 1.0)
+            .chain(task.virtuals.iter().map(|v| v.weight))
+            .collect();
+        DualProblem {
+            x_c,
+            x_u,
+            controller,
+            estimator,
+            velocity_limit,
+            weight_c,
+            weight_u: task.uncertainties.iter().map(|u| u.weight).collect(),
+            reject: task.uncertainties.iter().map(|u| u.reject).collect(),
+            monitors: task
+                .monitors
+                .iter()
+                .map(|m| (m.name.clone(), m.value))
+                .collect(),
+        }
+    }
+
+    /// Every node the run-time tick needs, in one flat vector, with the
+    /// positions of the controller rows, estimator rows and monitors.
+    pub fn outputs(&self) -> (Vec<Id>, RowLayout, RowLayout, Vec<usize>) {
+        let mut out = Vec::new();
+        let c = self.controller.push_nodes(&mut out);
+        let e = self.estimator.push_nodes(&mut out);
+        let m = self
+            .monitors
+            .iter()
+            .map(|(_, id)| {
+                out.push(*id);
+                out.len() - 1
+            })
+            .collect();
+        (out, c, e, m)
+    }
+}
+
+fn row_info(c: &Constraint, kind: RowKind) -> RowInfo {
+    RowInfo {
+        name: c.name.clone(),
+        origin: c.origin.clone(),
+        kind,
+        priority: c.priority,
+    }
+}
+
+fn push_task_row(
+    g: &mut Graph,
+    set: &mut RowSet,
+    c: &Constraint,
+    x_c: &[SymId],
+    x_u: &[SymId],
+    t: SymId,
+) {
+    let y = c.expr;
+    let value = c.meas.unwrap_or(y);
+    let dy_dt = g.derivative(y, t);
+    let zero = g.constant(0.0);
+    let k = c.gain.unwrap_or(zero);
+    let (kind, error, lower, upper) = match c.target {
+        Target::Value(y_d) => {
+            let e = g.sub(value, y_d);
+            let dyd = g.derivative(y_d, t);
+            let de = g.sub(dy_dt, dyd);
+            let ke = g.mul(k, e);
+            let nke = g.neg(ke);
+            let b = g.sub(nke, de);
+            (RowKind::Equality, e, Some(b), Some(b))
+        }
+        Target::Velocity(v) => {
+            let b = g.sub(v, dy_dt);
+            (RowKind::Equality, zero, Some(b), Some(b))
+        }
+        Target::Range(lo, hi) => {
+            let mut side = |bound: Id| {
+                let d = g.sub(value, bound);
+                let kd = g.mul(k, d);
+                let nkd = g.neg(kd);
+                let db = g.derivative(bound, t);
+                let r = g.sub(nkd, dy_dt);
+                g.add(r, db)
+            };
+            let lower = lo.map(&mut side);
+            let upper = hi.map(&mut side);
+            (RowKind::Inequality, value, lower, upper)
+        }
+    };
+    set.rows.push(row_info(c, kind));
+    set.error.push(error);
+    set.lower.push(lower);
+    set.upper.push(upper);
+    set.jacobian.push(g.gradient(y, x_c));
+    set.j_u.push(g.gradient(y, x_u));
+}
+
+fn push_measurement_row(g: &mut Graph, set: &mut RowSet, c: &Constraint, x_u: &[SymId], t: SymId) {
+    let zhat = c.expr;
+    let z_m = match c.target {
+        Target::Value(z) => z,
+        // The builder only accepts value targets for measurements.
+        Target::Velocity(z) => z,
+        Target::Range(lo, _) => lo.unwrap_or(zhat),
+    };
+    let zero = g.constant(0.0);
+    let l = c.gain.unwrap_or(zero);
+    let e = g.sub(zhat, z_m);
+    let de = g.derivative(e, t);
+    let le = g.mul(l, e);
+    let nle = g.neg(le);
+    let b = g.sub(nle, de);
+    set.rows.push(row_info(c, RowKind::Equality));
+    set.error.push(e);
+    set.lower.push(Some(b));
+    set.upper.push(Some(b));
+    set.jacobian.push(g.gradient(zhat, x_u));
+    set.j_u.push(Vec::new());
+}
