@@ -68,7 +68,8 @@ pub enum StepError {
     /// No input, switch or parameter of that name.
     #[error("the task has no {what} called `{name}`")]
     Unknown {
-        /// `input`, `vector input`, `switch`, `parameter` or `uncertainty`.
+        /// `input`, `vector input`, `switch`, `parameter`, `virtual state`
+        /// or `uncertainty`.
         what: &'static str,
         /// The name asked for.
         name: String,
@@ -143,6 +144,7 @@ pub struct Interpreted {
     row_names_e: Vec<String>,
     joints: Vec<(String, SymId)>,
     virtuals: Vec<SymId>,
+    virtual_names: Vec<String>,
     inputs: Vec<(String, InputKind, Vec<SymId>)>,
     params: Vec<(String, SymId)>,
     uncertainties: Vec<(String, SymId)>,
@@ -209,6 +211,7 @@ impl Interpreted {
                 .map(|j| (j.name.clone(), j.sym))
                 .collect(),
             virtuals: task.virtuals.iter().map(|v| v.sym).collect(),
+            virtual_names: task.virtuals.iter().map(|v| v.name.clone()).collect(),
             inputs: task
                 .inputs
                 .iter()
@@ -375,6 +378,25 @@ impl Interpreted {
             .map(|(_, s)| *s)
             .ok_or_else(|| StepError::Unknown {
                 what: "uncertainty",
+                name: name.to_owned(),
+            })?;
+        self.values[s.index()] = value;
+        Ok(())
+    }
+
+    /// Overrides a virtual state.
+    ///
+    /// # Errors
+    /// Unknown name or non-finite value.
+    pub fn set_virtual(&mut self, name: &str, value: f64) -> Result<(), StepError> {
+        Self::finite(name, value)?;
+        let s = self
+            .virtual_names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.virtuals[i])
+            .ok_or_else(|| StepError::Unknown {
+                what: "virtual state",
                 name: name.to_owned(),
             })?;
         self.values[s.index()] = value;
