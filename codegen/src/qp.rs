@@ -22,30 +22,56 @@
 //!
 //! # Formulation for clarabel
 //!
-//! Variables `z = [x; s]` with one slack per soft row, `P = diag(μ r_j, w_i)`
-//! divided by its largest entry (the minimizer does not change; it keeps
-//! clarabel's duality-gap tolerance meaningful when `μ` is tiny), `q = 0`.
-//! Equality rows and fixed bounds (`lo == hi`) go to a zero cone; every finite
-//! side of an inequality row or bound becomes one row of a nonnegative cone
-//! (`a·x ≤ hi` as `a·x + s = hi`, `a·x ≥ lo` as `-a·x + s = -lo`, `s ≥ 0`);
-//! infinite sides are dropped. Each constraint row (including its slack
-//! coefficient) is first divided by `‖a_i‖∞` ([`Options::equilibrate_rows`]),
-//! so that rows in newtons and rows in metres enter with comparable
-//! magnitudes; clarabel's own Ruiz equilibration then works on top. The
-//! scaling changes nothing about the solution, and every reported quantity
-//! is in the caller's units.
+//! Variables `z = [x; s̃]` with one slack per soft row, entering as
+//! `s = s̃ / √w` so that every slack costs `½ s̃²` whatever the weights;
+//! `P = diag(μ r_j, 1)` divided by its largest entry (the minimizer does not
+//! change; with hard rows only it keeps clarabel's gap tolerance meaningful
+//! although `μ` is tiny), `q = 0`. Equality rows and fixed bounds
+//! (`lo == hi`) go to a zero cone; every finite side of an inequality row or
+//! bound becomes one row of a nonnegative cone (`a·x ≤ hi` as
+//! `a·x + s = hi`, `a·x ≥ lo` as `-a·x + s = -lo`, `s ≥ 0`); infinite sides
+//! are dropped. Each constraint row (with its slack coefficient) is first
+//! divided by `‖a_i‖∞` ([`Options::equilibrate_rows`]), so that rows in
+//! newtons and rows in metres enter with comparable magnitudes; clarabel's
+//! own Ruiz equilibration then works on top. Dense rows become CSC without
+//! the exact zeros. None of this changes the solution, and everything
+//! reported is in the caller's units.
+//!
+//! The interior point solution is then *polished* ([`Options::polish`]):
+//! the equality-constrained QP on the active set clarabel found is solved by
+//! a dense `LDLᵀ` with iterative refinement and kept if it is optimal (see
+//! [`Solution::polished`]). This removes the pull that inactive inequalities
+//! still exert on an interior point, which is visible (`~1e-6`) in the
+//! directions only `μ = 1e-5` determines, and makes the result agree with a
+//! dense factorization of the same equality-constrained problem (what the
+//! generated code computes) to rounding.
 //!
 //! # Tolerances
 //!
-//! The defaults ([`Options::default`]) set clarabel's gap and feasibility
-//! tolerances to `1e-10` (its own defaults are `1e-8`). On the tests in this
-//! module (well-scaled random problems with n ≤ 8, up to 12 rows, plus rows with
-//! coefficients of 1e3 and 1e-3 side by side) hard equality rows hold to
-//! about `1e-15 … 1e-12` absolute (well below the `1e-9` asked for), the
-//! solution matches closed-form weighted least squares / min-norm / KKT
-//! solutions to about `1e-12 … 1e-9` relative (asked: `1e-7`), and active
-//! bounds are respected to within `1e-10`. Solving takes a handful of interior
-//! point iterations (roughly 5-15).
+//! The defaults ([`Options::default`]) set clarabel's gap, feasibility and
+//! infeasibility tolerances to `1e-10` (its own defaults are `1e-8`) and its
+//! iterative refinement tolerances to `1e-16`, i.e. "refine until it stops
+//! improving" (with its defaults, `1e-12`/`1e-13`, the directions that only
+//! `μ` determines come out wrong by up to `~1e-7` relative). The tests of
+//! this module measure (well-scaled random problems, n ≤ 10, up to 16 rows,
+//! and rows with coefficients of 1e3 and 1e-3 side by side):
+//!
+//! - hard equality rows hold to `≤ 2e-15` absolute (`≤ 5e-16` relative to
+//!   their scale for the mixed-scale rows); `1e-9` was asked for;
+//! - `x` matches the closed-form min-norm, weighted least-squares and
+//!   null-space (hard + soft) solutions to `≤ 2e-10` relative, and the
+//!   closed-form solution on the reported active set to `≤ 3e-15` (asked:
+//!   `1e-7`); the reference itself is only good to the conditioning of the
+//!   problem (`~1e-16 · w/μ`);
+//! - active bounds and inequality rows hold to rounding;
+//! - without polishing the interior point solution alone is within `4e-10`
+//!   of the equality-only references and within `2e-9` on problems with
+//!   active inequalities;
+//! - a tick of the paper's size (10 unknowns, 9 hard rows, 3 soft rows,
+//!   bounds on 6 joints) takes about 8 iterations and 0.1 ms.
+//!
+//! Equality-only problems take clarabel 0 iterations (its initial point
+//! already satisfies the termination criteria).
 //!
 //! # Infeasibility
 //!
@@ -63,6 +89,7 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
+mod polish;
 #[cfg(test)]
 mod tests;
 
@@ -173,6 +200,9 @@ pub struct Options {
     /// relative to the regularization (the regularization is divided by this);
     /// `1e6`.
     pub diagnostic_weight: f64,
+    /// Polish the interior point solution on its active set (see
+    /// [`Solution::polished`]); `true`.
+    pub polish: bool,
 }
 
 impl Default for Options {
@@ -189,6 +219,7 @@ impl Default for Options {
             accept_tol: 1e-7,
             infeasibility_tol: 1e-6,
             diagnostic_weight: 1e6,
+            polish: true,
         }
     }
 }
@@ -466,6 +497,12 @@ pub struct Solution {
     pub status: Status,
     /// Interior point iterations taken.
     pub iterations: u32,
+    /// Whether `x` comes from the active-set polish: the equality-constrained
+    /// QP on the active rows and bounds solved by a dense `LDLᵀ` factorization
+    /// with iterative refinement, accepted because it is optimal (the
+    /// inactive rows hold, the active inequality multipliers are `≥ 0`). If
+    /// `false`, `x` is clarabel's interior point solution.
+    pub polished: bool,
 }
 
 /// Solves `problem` (see the [module documentation](self)).
@@ -623,8 +660,9 @@ fn inf_norm(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m: f64, c| m.max(c.abs()))
 }
 
-/// Standard form `min ½ zᵀ diag(p) z` s.t. `A z + s = b`, the first `m_eq`
-/// rows with `s = 0`, the others with `s ≥ 0`. `a` is dense, row-major.
+/// Standard form `min ½ zᵀ diag(p) z` s.t. `A z + s = b` with `s = 0` on the
+/// equality rows (`eq_a z = eq_b`) and `s ≥ 0` on the inequality rows
+/// (`in_a z ≤ in_b`); the matrices are dense, row-major, `nz` columns.
 #[derive(Debug, Default)]
 struct Standard {
     nz: usize,
@@ -654,7 +692,7 @@ impl Standard {
         upper: f64,
         scale: f64,
     ) {
-        let mut push = |a: &mut Vec<f64>, b: &mut Vec<f64>, sign: f64, rhs: f64| {
+        let push = |a: &mut Vec<f64>, b: &mut Vec<f64>, sign: f64, rhs: f64| {
             let start = a.len();
             a.resize(start + self.nz, 0.0);
             for (dst, c) in a[start..].iter_mut().zip(coeffs) {
@@ -684,8 +722,18 @@ fn unit(n: usize, j: usize) -> Vec<f64> {
     e
 }
 
-/// The QP proper; also returns the slack variable index of each soft row.
-fn build_main(problem: &Problem, opts: &Options, scales: &[f64]) -> (Standard, Vec<Option<usize>>) {
+/// The QP proper.
+///
+/// A soft row's slack enters as `s = s̃ / √w` so that its cost is `½ s̃²`:
+/// all slacks have unit curvature, whatever the weights (normalizing a `P`
+/// with weights of 1e-6 and 1e6 side by side would push the regularization
+/// below the solver's own static regularization). Each soft row comes with
+/// its slack's index and `1/√w`.
+fn build_main(
+    problem: &Problem,
+    opts: &Options,
+    scales: &[f64],
+) -> (Standard, Vec<Option<(usize, f64)>>) {
     let n = problem.n;
     let mut p: Vec<f64> = problem
         .reg
@@ -697,8 +745,8 @@ fn build_main(problem: &Problem, opts: &Options, scales: &[f64]) -> (Standard, V
         match priority {
             Priority::Hard => slack_of.push(None),
             Priority::Soft { weight } => {
-                slack_of.push(Some(p.len()));
-                p.push(weight);
+                slack_of.push(Some((p.len(), 1.0 / weight.sqrt())));
+                p.push(1.0);
             }
         }
     }
@@ -706,7 +754,7 @@ fn build_main(problem: &Problem, opts: &Options, scales: &[f64]) -> (Standard, V
     for (i, &scale) in scales.iter().enumerate() {
         std.add(
             problem.coeffs_of(i),
-            slack_of[i].map(|k| (k, -1.0)),
+            slack_of[i].map(|(k, f)| (k, -f)),
             problem.lower[i],
             problem.upper[i],
             scale,
@@ -728,6 +776,7 @@ struct Outcome {
     status: SolverStatus,
     z: Vec<f64>,
     iterations: u32,
+    polished: bool,
 }
 
 /// Dense row-major `m × nz` to clarabel CSC, skipping exact zeros.
@@ -765,19 +814,21 @@ fn run(std: &Standard, opts: &Options) -> Result<Outcome, QpError> {
             status: SolverStatus::Solved,
             z: vec![0.0; nz],
             iterations: 0,
+            polished: false,
         });
     }
     // P = diag(p) / max(p), upper triangular CSC without stored zeros.
     let pmax = std.p.iter().fold(0.0, |m: f64, &v| m.max(v));
     let pscale = if pmax > 0.0 { 1.0 / pmax } else { 1.0 };
+    let p_normalized: Vec<f64> = std.p.iter().map(|v| v * pscale).collect();
     let mut colptr = Vec::with_capacity(nz + 1);
     let mut rowval = Vec::with_capacity(nz);
     let mut nzval = Vec::with_capacity(nz);
     colptr.push(0);
-    for (j, &v) in std.p.iter().enumerate() {
+    for (j, &v) in p_normalized.iter().enumerate() {
         if v != 0.0 {
             rowval.push(j);
-            nzval.push(v * pscale);
+            nzval.push(v);
         }
         colptr.push(rowval.len());
     }
@@ -802,6 +853,11 @@ fn run(std: &Standard, opts: &Options) -> Result<Outcome, QpError> {
         tol_feas: opts.eps_feas,
         tol_infeas_abs: opts.eps_infeas,
         tol_infeas_rel: opts.eps_infeas,
+        // Refine each KKT solve until it stops improving (clarabel's
+        // defaults, 1e-12 absolute and 1e-13 relative, limit the accuracy of
+        // directions that only the tiny regularization determines to ~1e-7).
+        iterative_refinement_abstol: 1e-16,
+        iterative_refinement_reltol: 1e-16,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
@@ -810,11 +866,33 @@ fn run(std: &Standard, opts: &Options) -> Result<Outcome, QpError> {
         }
     })?;
     solver.solve();
-    Ok(Outcome {
-        status: solver.solution.status,
-        z: solver.solution.x.clone(),
-        iterations: solver.solution.iterations,
-    })
+    let sol = &solver.solution;
+    let mut outcome = Outcome {
+        status: sol.status,
+        z: sol.x.clone(),
+        iterations: sol.iterations,
+        polished: false,
+    };
+    if opts.polish
+        && matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+    {
+        let data = polish::Data {
+            nz,
+            p: &p_normalized,
+            eq_a: &std.eq_a,
+            eq_b: &std.eq_b,
+            in_a: &std.in_a,
+            in_b: &std.in_b,
+        };
+        if let Some(z) = polish::polish(&data, &sol.s, &sol.z) {
+            outcome.z = z;
+            outcome.polished = true;
+        }
+    }
+    Ok(outcome)
 }
 
 fn dot(a: &[f64], x: &[f64]) -> f64 {
@@ -854,7 +932,7 @@ fn finish(
     problem: &Problem,
     opts: &Options,
     outcome: &Outcome,
-    slack_of: &[Option<usize>],
+    slack_of: &[Option<(usize, f64)>],
 ) -> Result<Solution, QpError> {
     let n = problem.n;
     let x = outcome.z[..n].to_vec();
@@ -865,16 +943,15 @@ fn finish(
     let mut row_activity = Vec::with_capacity(m);
     let mut objective = 0.0;
     let mut worst = (0.0, String::new());
-    for i in 0..m {
+    for (i, &slack_of) in slack_of.iter().enumerate() {
         let a = problem.coeffs_of(i);
         let (lower, upper) = (problem.lower[i], problem.upper[i]);
-        let norm = inf_norm(a);
-        let measure = if norm > 0.0 { 1.0 / norm } else { 1.0 };
+        let measure = row_measure(a);
         let value = dot(a, &x);
         let violation = outside(value, lower, upper);
         // A soft row is judged at `a·x - s`, so that "beyond its side"
         // counts as active.
-        let slack = slack_of[i].map_or(0.0, |k| outcome.z[k]);
+        let slack = slack_of.map_or(0.0, |(k, f)| f * outcome.z[k]);
         row_activity.push(activity(
             value - slack,
             lower,
@@ -895,14 +972,14 @@ fn finish(
         violations.push(violation);
     }
     let mut bound_activity = Vec::with_capacity(n);
-    for j in 0..n {
+    for (j, &xj) in x.iter().enumerate() {
         let (lower, upper) = (problem.bound_lower[j], problem.bound_upper[j]);
-        let v = outside(x[j], lower, upper).abs();
+        let v = outside(xj, lower, upper).abs();
         if v > worst.0 {
             worst = (v, problem.bound_label(j));
         }
-        bound_activity.push(activity(x[j], lower, upper, 1.0, opts.active_tol));
-        objective += 0.5 * opts.regularization * problem.reg[j] * x[j] * x[j];
+        bound_activity.push(activity(xj, lower, upper, 1.0, opts.active_tol));
+        objective += 0.5 * opts.regularization * problem.reg[j] * xj * xj;
     }
     if worst.0 > opts.accept_tol * xnorm {
         return Err(QpError::SolverFailed {
@@ -927,11 +1004,16 @@ fn finish(
         max_hard_violation: worst.0,
         status,
         iterations: outcome.iterations,
+        polished: outcome.polished,
     })
 }
 
 /// The diagnostic relaxation: names the hard rows and bounds that take part
-/// in an infeasibility (see the module documentation).
+/// in an infeasibility (see the module documentation). If no relaxed
+/// violation exceeds [`Options::infeasibility_tol`] (a conflict smaller than
+/// the tolerance that clarabel still certified), the rows within a factor
+/// 1000 of the largest violation are named; none if that is at the level of
+/// rounding (`1e-12 · max(1, ‖x‖∞)`) or the relaxation fails.
 fn diagnose(problem: &Problem, opts: &Options) -> Vec<String> {
     let n = problem.n;
     let mut p: Vec<f64> = problem
@@ -1000,11 +1082,13 @@ fn diagnose(problem: &Problem, opts: &Options) -> Vec<String> {
     let mut threshold = opts.infeasibility_tol;
     if largest <= threshold {
         // clarabel certified infeasibility, but the conflict is smaller than
-        // the tolerance: report the rows carrying most of it.
-        threshold = 1e-3 * largest;
-        if largest == 0.0 {
+        // the tolerance: report the rows carrying most of it, unless even
+        // the largest violation is rounding noise.
+        let noise = 1e-12 * inf_norm(&outcome.z[..n]).max(1.0);
+        if largest <= noise {
             return Vec::new();
         }
+        threshold = 1e-3 * largest;
     }
     viol.into_iter()
         .take_while(|v| v.0 > threshold)
@@ -1012,9 +1096,9 @@ fn diagnose(problem: &Problem, opts: &Options) -> Vec<String> {
         .collect()
 }
 
-/// The factor a row is multiplied by in the diagnosis: `1/‖a_i‖∞` (1 for a
-/// zero row), independent of [`Options::equilibrate_rows`], so that the
-/// relaxed violations of all rows are comparable.
+/// `1/‖a_i‖∞` (1 for a zero row), independent of
+/// [`Options::equilibrate_rows`]: the factor by which hard-row violations are
+/// measured (acceptance, diagnosis), so that rows in different units compare.
 fn row_measure(a: &[f64]) -> f64 {
     let norm = inf_norm(a);
     if norm > 0.0 { 1.0 / norm } else { 1.0 }

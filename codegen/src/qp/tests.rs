@@ -60,7 +60,12 @@ fn max_eq_residual(problem: &Problem, x: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// `min ½‖W^½(A_s x - b_s)‖² + ½ μ xᵀRx  s.t.  A_h x = b_h` by its KKT system.
+/// `min ½‖W^½(A_s x - b_s)‖² + ½ μ xᵀRx  s.t.  A_h x = b_h`, in closed form
+/// by the null-space method: `x = x_p + N y` with `x_p` the minimum-norm
+/// solution of the (row-equilibrated) hard rows and `N` a basis of their null
+/// space (both by SVD), and `y` the least-squares solution of the stacked
+/// system `[W^½ A_s; (μR)^½] (x_p + N y) ≈ [W^½ b_s; 0]` (by SVD, so that the
+/// reference does not square the condition number).
 fn kkt_reference(
     hard: &[(Vec<f64>, f64)],
     softs: &[(Vec<f64>, f64, f64)],
@@ -68,33 +73,62 @@ fn kkt_reference(
     mu: f64,
 ) -> DVector<f64> {
     let n = reg.len();
-    let mh = hard.len();
-    let mut h = DMatrix::<f64>::zeros(n, n);
-    let mut g = DVector::<f64>::zeros(n);
-    for j in 0..n {
-        h[(j, j)] += mu * reg[j];
-    }
-    for (a, b, w) in softs {
-        for r in 0..n {
-            g[r] += w * a[r] * b;
-            for c in 0..n {
-                h[(r, c)] += w * a[r] * a[c];
+    let (xp, null) = if hard.is_empty() {
+        (DVector::zeros(n), DMatrix::identity(n, n))
+    } else {
+        assert!(hard.len() <= n);
+        // Pad to n × n so that the SVD has a full V.
+        let mut ah = DMatrix::<f64>::zeros(n, n);
+        let mut bh = DVector::<f64>::zeros(n);
+        for (i, (a, b)) in hard.iter().enumerate() {
+            let s = 1.0 / a.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+            for j in 0..n {
+                ah[(i, j)] = s * a[j];
+            }
+            bh[i] = s * b;
+        }
+        let svd = ah.svd(true, true);
+        let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+        let smax = svd.singular_values.max();
+        let mut xp = DVector::<f64>::zeros(n);
+        let mut null_cols = Vec::new();
+        for k in 0..n {
+            let sk = svd.singular_values[k];
+            let vk = vt.row(k).transpose();
+            if sk > 1e-12 * smax {
+                xp += vk * (u.column(k).dot(&bh) / sk);
+            } else {
+                null_cols.push(vk);
             }
         }
+        let null = if null_cols.is_empty() {
+            DMatrix::zeros(n, 0)
+        } else {
+            DMatrix::from_columns(&null_cols)
+        };
+        (xp, null)
+    };
+    if null.ncols() == 0 {
+        return xp;
     }
-    let mut k = DMatrix::<f64>::zeros(n + mh, n + mh);
-    let mut rhs = DVector::<f64>::zeros(n + mh);
-    k.view_mut((0, 0), (n, n)).copy_from(&h);
-    rhs.rows_mut(0, n).copy_from(&g);
-    for (i, (a, b)) in hard.iter().enumerate() {
+    let m = softs.len() + n;
+    let mut stack = DMatrix::<f64>::zeros(m, n);
+    let mut rhs = DVector::<f64>::zeros(m);
+    for (i, (a, b, w)) in softs.iter().enumerate() {
         for j in 0..n {
-            k[(n + i, j)] = a[j];
-            k[(j, n + i)] = a[j];
+            stack[(i, j)] = w.sqrt() * a[j];
         }
-        rhs[n + i] = *b;
+        rhs[i] = w.sqrt() * b;
     }
-    let sol = k.lu().solve(&rhs).expect("KKT reference is regular");
-    sol.rows(0, n).into_owned()
+    for j in 0..n {
+        stack[(softs.len() + j, j)] = (mu * reg[j]).sqrt();
+    }
+    let rhs = rhs - &stack * &xp;
+    let y = (&stack * &null)
+        .svd(true, true)
+        .solve(&rhs, 1e-14)
+        .expect("reference least squares");
+    xp + null * y
 }
 
 #[test]
@@ -193,82 +227,185 @@ fn cheap_virtual_state_takes_the_motion() {
 
 #[test]
 fn soft_rows_match_weighted_least_squares() {
-    let mut worst = 0.0f64;
-    for seed in 0..20 {
-        let mut rng = Rng::new(100 + seed);
-        let n = 2 + (seed as usize % 6);
-        // Over- and underdetermined both.
-        let m = 1 + (seed as usize * 7 % (2 * n));
-        let mu = if seed % 2 == 0 { 1e-5 } else { 1e-2 };
-        let reg: Vec<f64> = (0..n).map(|_| rng.range(0.01, 2.0)).collect();
-        let mut p = Problem::new(n);
-        for (j, &r) in reg.iter().enumerate() {
-            p.set_reg_weight(j, r).unwrap();
+    for polish in [true, false] {
+        let mut worst = 0.0f64;
+        for seed in 0..20 {
+            let mut rng = Rng::new(100 + seed);
+            let n = 2 + (seed as usize % 6);
+            // Over- and underdetermined both.
+            let m = 1 + (seed as usize * 7 % (2 * n));
+            let mu = if seed % 2 == 0 { 1e-5 } else { 1e-2 };
+            let reg: Vec<f64> = (0..n).map(|_| rng.range(0.01, 2.0)).collect();
+            let mut p = Problem::new(n);
+            for (j, &r) in reg.iter().enumerate() {
+                p.set_reg_weight(j, r).unwrap();
+            }
+            let softs: Vec<(Vec<f64>, f64, f64)> = (0..m)
+                .map(|_| (rng.vec(n), rng.next() * 3.0, rng.range(0.1, 10.0)))
+                .collect();
+            for (i, (a, b, w)) in softs.iter().enumerate() {
+                p.push_row(Row::equal(&format!("s{i}"), a, *b, soft(*w)))
+                    .unwrap();
+            }
+            let opts = Options {
+                regularization: mu,
+                polish,
+                ..Options::default()
+            };
+            let s = solve(&p, &opts).unwrap();
+            assert_eq!(s.polished, polish);
+            let x = kkt_reference(&[], &softs, &reg, mu);
+            let err = rel_err(&s.x, &x);
+            worst = worst.max(err);
+            assert!(err < 1e-7, "seed {seed} (n {n}, m {m}): rel err {err:e}");
+            // Violations are the slacks a·x - b.
+            for (i, (a, b, _)) in softs.iter().enumerate() {
+                let v = dot(a, &s.x) - b;
+                assert!((s.violations[i] - v).abs() < 1e-12);
+            }
         }
-        let softs: Vec<(Vec<f64>, f64, f64)> = (0..m)
-            .map(|_| (rng.vec(n), rng.next() * 3.0, rng.range(0.1, 10.0)))
-            .collect();
-        for (i, (a, b, w)) in softs.iter().enumerate() {
+        eprintln!("weighted least squares (polish {polish}): worst rel err {worst:e}");
+    }
+}
+
+/// Hard equality rows `(a, b)`.
+type HardRows = Vec<(Vec<f64>, f64)>;
+/// Soft equality rows `(a, b, w)`.
+type SoftRows = Vec<(Vec<f64>, f64, f64)>;
+
+/// A random problem with hard and soft equality rows (interleaved).
+fn random_mixed(seed: u64) -> (Problem, HardRows, SoftRows) {
+    let mut rng = Rng::new(200 + seed);
+    let n = 3 + (seed as usize % 6);
+    let mh = 1 + (seed as usize % (n - 1));
+    let ms = 1 + (seed as usize * 5 % (2 * n));
+    let reg: Vec<f64> = (0..n).map(|_| rng.range(0.01, 2.0)).collect();
+    let hard: Vec<(Vec<f64>, f64)> = (0..mh).map(|_| (rng.vec(n), rng.next())).collect();
+    let softs: Vec<(Vec<f64>, f64, f64)> = (0..ms)
+        .map(|_| (rng.vec(n), rng.next() * 3.0, rng.range(0.1, 10.0)))
+        .collect();
+    let mut p = Problem::new(n);
+    for (j, &r) in reg.iter().enumerate() {
+        p.set_reg_weight(j, r).unwrap();
+    }
+    for i in 0..mh.max(ms) {
+        if let Some((a, b)) = hard.get(i) {
+            p.push_row(Row::equal(&format!("h{i}"), a, *b, HARD))
+                .unwrap();
+        }
+        if let Some((a, b, w)) = softs.get(i) {
             p.push_row(Row::equal(&format!("s{i}"), a, *b, soft(*w)))
                 .unwrap();
         }
-        let opts = Options {
-            regularization: mu,
-            ..Options::default()
-        };
-        let s = solve(&p, &opts).unwrap();
-        let x = kkt_reference(&[], &softs, &reg, mu);
-        let err = rel_err(&s.x, &x);
-        worst = worst.max(err);
-        assert!(err < 1e-7, "seed {seed} (n {n}, m {m}): rel err {err:e}");
-        // Violations are the slacks a·x - b.
-        for (i, (a, b, _)) in softs.iter().enumerate() {
-            let v = dot(a, &s.x) - b;
-            assert!((s.violations[i] - v).abs() < 1e-12);
-        }
     }
-    eprintln!("weighted least squares: worst rel err {worst:e}");
+    (p, hard, softs)
 }
 
 #[test]
 fn mixed_hard_and_soft_match_null_space_solution() {
-    let mut worst = (0.0f64, 0.0f64);
-    for seed in 0..20 {
-        let mut rng = Rng::new(200 + seed);
-        let n = 3 + (seed as usize % 6);
-        let mh = 1 + (seed as usize % (n - 1));
-        let ms = 1 + (seed as usize * 5 % (2 * n));
-        let reg: Vec<f64> = (0..n).map(|_| rng.range(0.01, 2.0)).collect();
-        let hard: Vec<(Vec<f64>, f64)> = (0..mh).map(|_| (rng.vec(n), rng.next())).collect();
-        let softs: Vec<(Vec<f64>, f64, f64)> = (0..ms)
-            .map(|_| (rng.vec(n), rng.next() * 3.0, rng.range(0.1, 10.0)))
-            .collect();
-        let mut p = Problem::new(n);
-        for (j, &r) in reg.iter().enumerate() {
-            p.set_reg_weight(j, r).unwrap();
+    for polish in [true, false] {
+        let mut worst = (0.0f64, 0.0f64);
+        for seed in 0..20 {
+            let (p, hard, softs) = random_mixed(seed);
+            let reg: Vec<f64> = (0..p.n()).map(|j| p.reg_weight(j).unwrap()).collect();
+            let opts = Options {
+                polish,
+                ..Options::default()
+            };
+            let s = solve(&p, &opts).unwrap();
+            let x = kkt_reference(&hard, &softs, &reg, 1e-5);
+            let err = rel_err(&s.x, &x);
+            let res = max_eq_residual(&p, &s.x);
+            worst = (worst.0.max(err), worst.1.max(res));
+            assert!(err < 1e-7, "seed {seed}: rel err {err:e}");
+            assert!(res < 1e-9, "seed {seed}: hard residual {res:e}");
         }
-        // Interleave hard and soft rows.
-        for i in 0..mh.max(ms) {
-            if let Some((a, b)) = hard.get(i) {
-                p.push_row(Row::equal(&format!("h{i}"), a, *b, HARD))
-                    .unwrap();
-            }
-            if let Some((a, b, w)) = softs.get(i) {
-                p.push_row(Row::equal(&format!("s{i}"), a, *b, soft(*w)))
-                    .unwrap();
-            }
+        eprintln!(
+            "mixed (polish {polish}): worst rel err {:e}, worst hard residual {:e}",
+            worst.0, worst.1
+        );
+    }
+}
+
+#[test]
+fn random_inequality_problems_match_their_active_set() {
+    // Hard and soft equality rows, hard inequality rows and box bounds; the
+    // soft targets are pushed out so that several sides become active. The
+    // solution must be feasible, and equal the closed-form solution of the
+    // problem with the reported active sides turned into hard equalities.
+    let mut worst = (0.0f64, 0.0f64, 0usize, 0.0f64);
+    for seed in 0..30 {
+        let mut rng = Rng::new(500 + seed);
+        let n = 6;
+        let mut p = Problem::new(n);
+        for j in 0..n {
+            p.set_bounds(j, -0.5, 0.5).unwrap();
+        }
+        let hard: Vec<(Vec<f64>, f64)> = (0..2).map(|_| (rng.vec(n), 0.2 * rng.next())).collect();
+        let softs: Vec<(Vec<f64>, f64, f64)> = (0..4)
+            .map(|_| (rng.vec(n), 3.0 * rng.next(), rng.range(0.5, 2.0)))
+            .collect();
+        let ineq: Vec<(Vec<f64>, f64)> = (0..2).map(|_| (rng.vec(n), 0.3)).collect();
+        for (i, (a, b)) in hard.iter().enumerate() {
+            p.push_row(Row::equal(&format!("h{i}"), a, *b, HARD))
+                .unwrap();
+        }
+        for (i, (a, b, w)) in softs.iter().enumerate() {
+            p.push_row(Row::equal(&format!("s{i}"), a, *b, soft(*w)))
+                .unwrap();
+        }
+        for (i, (a, hi)) in ineq.iter().enumerate() {
+            p.push_row(Row::at_most(&format!("i{i}"), a, *hi, HARD))
+                .unwrap();
         }
         let s = solve(&p, &Options::default()).unwrap();
-        let x = kkt_reference(&hard, &softs, &reg, 1e-5);
+        assert!(s.polished, "seed {seed}");
+        let mut eqs = hard.clone();
+        for (i, (a, hi)) in ineq.iter().enumerate() {
+            assert!(s.row_values[6 + i] <= hi + 1e-9, "seed {seed}");
+            if s.row_activity[6 + i] == Activity::AtUpper {
+                eqs.push((a.clone(), *hi));
+            }
+        }
+        for j in 0..n {
+            assert!(s.x[j].abs() <= 0.5 + 1e-9, "seed {seed}");
+            match s.bound_activity[j] {
+                Activity::AtUpper => eqs.push((unit(n, j), 0.5)),
+                Activity::AtLower => eqs.push((unit(n, j), -0.5)),
+                _ => {}
+            }
+        }
+        let x = kkt_reference(&eqs, &softs, &[1.0; 6], 1e-5);
         let err = rel_err(&s.x, &x);
         let res = max_eq_residual(&p, &s.x);
-        worst = (worst.0.max(err), worst.1.max(res));
+        worst = (
+            worst.0.max(err),
+            worst.1.max(res),
+            worst.2 + eqs.len() - 2,
+            worst.3,
+        );
         assert!(err < 1e-7, "seed {seed}: rel err {err:e}");
         assert!(res < 1e-9, "seed {seed}: hard residual {res:e}");
+        // Without polishing, the interior point solution is close to it.
+        let ipm = solve(
+            &p,
+            &Options {
+                polish: false,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        let ipm_err = rel_err(&ipm.x, &x);
+        worst.3 = worst.3.max(ipm_err);
+        assert!(
+            ipm_err < 1e-5,
+            "seed {seed}: interior point rel err {ipm_err:e}"
+        );
     }
     eprintln!(
-        "mixed: worst rel err {:e}, worst hard residual {:e}",
-        worst.0, worst.1
+        "inequalities: worst rel err {:e}, worst hard residual {:e}, {} active sides in all; \
+         without polish: worst rel err {:e}",
+        worst.0, worst.1, worst.2, worst.3
     );
 }
 
@@ -436,9 +573,11 @@ fn wildly_different_row_scales() {
                 (small(&mut rng), 1e-3 * rng.next()),
                 (small(&mut rng), 1e-3 * rng.next()),
             ];
+            // Soft rows weighted the way a user normalizes units: weights of
+            // 1e-6 on newton rows, 1e6 on metre rows.
             let softs = vec![
-                (big(&mut rng), 10.0 * rng.next(), 1.0),
-                (small(&mut rng), 1e-3 * rng.next(), 1.0),
+                (big(&mut rng), 10.0 * rng.next(), 1e-6),
+                (small(&mut rng), 1e-3 * rng.next(), 1e6),
                 (rng.vec(n), rng.next(), 1.0),
             ];
             let mut p = Problem::new(n);
@@ -625,6 +764,29 @@ fn contradicting_hard_rows_are_named() {
 }
 
 #[test]
+fn tiny_conflicts() {
+    // A conflict of 1e-7 (below `infeasibility_tol`, above clarabel's
+    // tolerances) is still infeasible, and both rows are named.
+    let mut p = Problem::new(2);
+    p.push_row(Row::equal("a", &[1.0, 0.0], 1.0, HARD)).unwrap();
+    p.push_row(Row::equal("b", &[1.0, 0.0], 1.0 + 1e-7, HARD))
+        .unwrap();
+    p.push_row(Row::equal("c", &[0.0, 1.0], 1.0, HARD)).unwrap();
+    let mut rows = infeasible_rows(&p);
+    rows.sort();
+    assert_eq!(rows, vec!["a".to_string(), "b".to_string()]);
+    // A conflict of 1e-13 is rounding: solved, with the rows split evenly.
+    let mut p = Problem::new(1);
+    p.push_row(Row::equal("a", &[1.0], 1.0, HARD)).unwrap();
+    p.push_row(Row::equal("b", &[1.0], 1.0 + 1e-13, HARD))
+        .unwrap();
+    match solve(&p, &Options::default()) {
+        Ok(s) => assert!(s.max_hard_violation < 1e-12, "{s:?}"),
+        Err(e) => panic!("{e}"),
+    }
+}
+
+#[test]
 fn hard_row_against_bound_is_named() {
     let mut p = Problem::new(2);
     p.set_unknown_name(0, "q1").unwrap();
@@ -655,6 +817,23 @@ fn conflicting_inequalities_are_named() {
     eprintln!("inequalities: {rows:?}");
     rows.sort();
     assert_eq!(rows, vec!["bounds of x[0]", "bounds of x[1]", "reach"]);
+}
+
+#[test]
+fn zero_rows() {
+    // A zero soft row only costs its target; a zero hard row with a nonzero
+    // target is infeasible, with a zero target harmless.
+    let mut p = Problem::new(2);
+    p.push_row(Row::equal("zero soft", &[0.0, 0.0], 2.0, soft(1.0)))
+        .unwrap();
+    p.push_row(Row::equal("zero hard ok", &[0.0, 0.0], 0.0, HARD))
+        .unwrap();
+    p.push_row(Row::equal("x", &[1.0, 1.0], 1.0, HARD)).unwrap();
+    let s = solve(&p, &Options::default()).unwrap();
+    assert!((s.x[0] - 0.5).abs() < 1e-12 && (s.violations[0] + 2.0).abs() < 1e-12);
+    p.push_row(Row::equal("zero hard", &[0.0, 0.0], 1.0, HARD))
+        .unwrap();
+    assert_eq!(infeasible_rows(&p), vec!["zero hard".to_string()]);
 }
 
 #[test]
@@ -719,4 +898,45 @@ fn iteration_limit_is_a_solver_failure() {
         solve(&p, &opts),
         Err(QpError::SolverFailed { .. })
     ));
+}
+
+#[test]
+fn typical_tick_size() {
+    // The paper's combined controller/estimator: 10 unknowns, 9 hard rows,
+    // plus 3 soft rows and position-derived velocity bounds on 6 joints.
+    let mut rng = Rng::new(900);
+    let n = 10;
+    let mut p = Problem::new(n);
+    p.set_reg_weight(6, 0.01).unwrap();
+    let rows: Vec<(Vec<f64>, f64)> = (0..9).map(|_| (rng.vec(n), rng.next())).collect();
+    let softs: Vec<(Vec<f64>, f64)> = (0..3).map(|_| (rng.vec(n), rng.next())).collect();
+    let solve_tick = |p: &mut Problem| {
+        p.clear();
+        for (i, (a, b)) in rows.iter().enumerate() {
+            p.push_row(Row::equal(&format!("g{i}"), a, *b, HARD))
+                .unwrap();
+        }
+        for (i, (a, b)) in softs.iter().enumerate() {
+            p.push_row(Row::equal(&format!("s{i}"), a, *b, soft(0.1)))
+                .unwrap();
+        }
+        for j in 0..6 {
+            p.set_bounds(j, -3.0, 3.0).unwrap();
+        }
+        solve(p, &Options::default()).unwrap()
+    };
+    let first = solve_tick(&mut p);
+    assert!(first.max_hard_violation < 1e-9);
+    let reps = 200;
+    let start = std::time::Instant::now();
+    for _ in 0..reps {
+        let s = solve_tick(&mut p);
+        assert_eq!(s.x, first.x);
+    }
+    eprintln!(
+        "typical tick: {:.1} us per solve, {} iterations, polished {}",
+        start.elapsed().as_secs_f64() * 1e6 / reps as f64,
+        first.iterations,
+        first.polished
+    );
 }

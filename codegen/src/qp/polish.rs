@@ -1,0 +1,232 @@
+//! Active-set polishing of an interior point solution.
+//!
+//! An interior point solution stays a little inside every inequality: an
+//! inactive side still pulls on `x` with a multiplier of the order of the
+//! final barrier parameter, and in directions that only the tiny
+//! regularization `μ` determines that pull is visible (about `1e-6` with
+//! `μ = 1e-5` and clarabel's tolerances at `1e-10`). Polishing guesses the
+//! active set from the interior point solution (a nonnegative-cone row is
+//! active when its dual exceeds its slack), solves the equality-constrained
+//! QP on that set exactly, and keeps the result only if it is optimal: every
+//! KKT equation holds, the inactive rows still hold and the multipliers of
+//! the active inequality rows have the right sign. The result is then the
+//! same solution a dense factorization of the equality-constrained problem
+//! gives (what the generated code computes where no inequality is active).
+//!
+//! The KKT matrix `[P A_actᵀ; A_act 0]` is factored as the quasi-definite
+//! `[P + δI A_actᵀ; A_act -δI]` with a dense `LDLᵀ` (no pivoting needed for
+//! quasi-definite matrices), and iterative refinement against the
+//! unregularized matrix removes the effect of `δ`. Linearly dependent (but
+//! consistent) active rows are fine: the regularized matrix stays regular
+//! and the refinement converges to a solution of the singular system.
+
+/// The standard-form data polishing works on: `min ½ zᵀ diag(p) z` subject to
+/// `a z = b` on the first `m_eq` rows and `a z ≤ b` on the others (dense,
+/// row-major, `nz` columns).
+pub(super) struct Data<'a> {
+    pub nz: usize,
+    pub p: &'a [f64],
+    pub eq_a: &'a [f64],
+    pub eq_b: &'a [f64],
+    pub in_a: &'a [f64],
+    pub in_b: &'a [f64],
+}
+
+/// Relative regularization `δ` of the factorization.
+const DELTA: f64 = 1e-10;
+/// Maximum number of refinement steps.
+const REFINE_MAX: usize = 30;
+/// Tolerance of the optimality checks (relative, on normalized data).
+const CHECK_TOL: f64 = 1e-9;
+
+/// Polishes the interior point solution (`z` primal, `s` cone slacks, `y`
+/// duals, all in the standard form of `data`). Returns the polished `z`, or
+/// `None` if the guessed active set does not yield an optimal point.
+pub(super) fn polish(data: &Data<'_>, s: &[f64], y: &[f64]) -> Option<Vec<f64>> {
+    let nz = data.nz;
+    let m_eq = data.eq_b.len();
+    let m_in = data.in_b.len();
+    let in_row = |k: usize| &data.in_a[k * nz..(k + 1) * nz];
+    let active: Vec<bool> = (0..m_in).map(|k| y[m_eq + k] > s[m_eq + k]).collect();
+    // Active rows: all equality rows, then the active inequality rows.
+    let rows: Vec<(&[f64], f64)> = (0..m_eq)
+        .map(|r| (&data.eq_a[r * nz..(r + 1) * nz], data.eq_b[r]))
+        .chain(
+            (0..m_in)
+                .filter(|&k| active[k])
+                .map(|k| (in_row(k), data.in_b[k])),
+        )
+        .collect();
+    let n = nz + rows.len();
+    let mut kkt = vec![0.0; n * n];
+    let mut rhs = vec![0.0; n];
+    for (j, &pj) in data.p.iter().enumerate() {
+        kkt[j * n + j] = pj;
+    }
+    for (i, (a, b)) in rows.iter().enumerate() {
+        for (j, &c) in a.iter().enumerate() {
+            kkt[(nz + i) * n + j] = c;
+            kkt[j * n + nz + i] = c;
+        }
+        rhs[nz + i] = *b;
+    }
+    let scale = kkt.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
+    let delta = DELTA * scale;
+    let mut factor = kkt.clone();
+    for j in 0..n {
+        factor[j * n + j] += if j < nz { delta } else { -delta };
+    }
+    if !ldl_factor(&mut factor, n) {
+        return None;
+    }
+    let mut v = rhs.clone();
+    ldl_solve(&factor, n, &mut v);
+    let mut res = residual(&kkt, n, &v, &rhs);
+    let mut norm = inf_norm(&res);
+    let rhs_norm = inf_norm(&rhs).max(1.0);
+    for _ in 0..REFINE_MAX {
+        if norm <= 1e-16 * rhs_norm {
+            break;
+        }
+        ldl_solve(&factor, n, &mut res);
+        let candidate: Vec<f64> = v.iter().zip(&res).map(|(v, d)| v + d).collect();
+        let cres = residual(&kkt, n, &candidate, &rhs);
+        let cnorm = inf_norm(&cres);
+        if cnorm.is_nan() || cnorm >= norm {
+            break;
+        }
+        v = candidate;
+        res = cres;
+        norm = cnorm;
+    }
+    if norm.is_nan() || norm > CHECK_TOL * rhs_norm {
+        return None;
+    }
+    let z = &v[..nz];
+    let lambda = &v[nz..];
+    let lambda_norm = inf_norm(lambda).max(1.0);
+    // Multipliers of the active inequality rows must be nonnegative.
+    if lambda[m_eq..].iter().any(|&l| l < -CHECK_TOL * lambda_norm) {
+        return None;
+    }
+    // The inactive rows must still hold.
+    for k in (0..m_in).filter(|&k| !active[k]) {
+        let value: f64 = in_row(k).iter().zip(z).map(|(a, z)| a * z).sum();
+        let b = data.in_b[k];
+        if value.is_nan() || value - b > CHECK_TOL * b.abs().max(1.0) {
+            return None;
+        }
+    }
+    Some(z.to_vec())
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m: f64, c| m.max(c.abs()))
+}
+
+/// `rhs - K v` for the dense symmetric `n × n` matrix `k`.
+fn residual(k: &[f64], n: usize, v: &[f64], rhs: &[f64]) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let kv: f64 = k[i * n..(i + 1) * n]
+                .iter()
+                .zip(v)
+                .map(|(a, b)| a * b)
+                .sum();
+            rhs[i] - kv
+        })
+        .collect()
+}
+
+/// In-place dense `LDLᵀ` of the symmetric `n × n` matrix `k` (row-major, the
+/// lower triangle is used): afterwards the strict lower triangle holds `L`,
+/// the diagonal `D`. Returns `false` on a zero or non-finite pivot.
+fn ldl_factor(k: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = k[j * n + j];
+        for l in 0..j {
+            d -= k[j * n + l] * k[j * n + l] * k[l * n + l];
+        }
+        if d == 0.0 || !d.is_finite() {
+            return false;
+        }
+        k[j * n + j] = d;
+        for i in j + 1..n {
+            let mut v = k[i * n + j];
+            for l in 0..j {
+                v -= k[i * n + l] * k[j * n + l] * k[l * n + l];
+            }
+            k[i * n + j] = v / d;
+        }
+    }
+    true
+}
+
+/// Solves `L D Lᵀ x = b` in place with the output of [`ldl_factor`].
+fn ldl_solve(f: &[f64], n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut v = x[i];
+        for l in 0..i {
+            v -= f[i * n + l] * x[l];
+        }
+        x[i] = v;
+    }
+    for i in 0..n {
+        x[i] /= f[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = x[i];
+        for l in i + 1..n {
+            v -= f[l * n + i] * x[l];
+        }
+        x[i] = v;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ldl_solves_a_quasi_definite_system() {
+        // [2 0 1; 0 3 1; 1 1 -1]
+        let k = vec![2.0, 0.0, 1.0, 0.0, 3.0, 1.0, 1.0, 1.0, -1.0];
+        let mut f = k.clone();
+        assert!(ldl_factor(&mut f, 3));
+        let mut x = vec![1.0, 2.0, 3.0];
+        ldl_solve(&f, 3, &mut x);
+        let r = residual(&k, 3, &x, &[1.0, 2.0, 3.0]);
+        assert!(inf_norm(&r) < 1e-14, "{r:?}");
+    }
+
+    /// `min ½ z²` subject to the one inequality row `c z ≤ b`.
+    fn one_row(c: f64, b: f64) -> Data<'static> {
+        Data {
+            nz: 1,
+            p: &[1.0],
+            eq_a: &[],
+            eq_b: &[],
+            in_a: Box::leak(Box::new([c])),
+            in_b: Box::leak(Box::new([b])),
+        }
+    }
+
+    #[test]
+    fn a_right_active_set_is_accepted() {
+        // z ≥ 1 (as -z ≤ -1) is active at z = 1.
+        assert_eq!(
+            polish(&one_row(-1.0, -1.0), &[0.0], &[1.0]),
+            Some(vec![1.0])
+        );
+        // z ≤ 1 is inactive at z = 0.
+        assert_eq!(polish(&one_row(1.0, 1.0), &[1.0], &[0.0]), Some(vec![0.0]));
+    }
+
+    #[test]
+    fn a_wrong_active_set_is_rejected() {
+        // z ≤ 1 guessed active: z = 1 with a negative multiplier.
+        assert_eq!(polish(&one_row(1.0, 1.0), &[0.0], &[1.0]), None);
+        // z ≥ 1 guessed inactive: z = 0 violates it.
+        assert_eq!(polish(&one_row(-1.0, -1.0), &[1.0], &[0.0]), None);
+    }
+}
