@@ -159,10 +159,9 @@ impl RowLayout {
             .iter_mut()
             .chain(&mut self.upper)
             .chain(&mut self.weight)
+            .flatten()
         {
-            if let Some(x) = v {
-                *x += by;
-            }
+            *v += by;
         }
     }
 }

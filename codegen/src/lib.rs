@@ -10,12 +10,14 @@
 //!   evaluation).
 
 pub mod diff;
+pub mod emit;
 pub mod expr;
 pub mod geom;
 pub mod interp;
 pub mod interpreted;
 pub mod ir;
 pub mod kinematics;
+pub mod lang;
 pub mod qp;
 pub mod task;
 pub mod urdf;

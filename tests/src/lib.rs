@@ -13,10 +13,11 @@ use tfa_codegen::urdf::{JointKind, LinkIdx, Robot};
 
 /// Path of a file under the workspace's `examples/` folder.
 pub fn examples_path(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join("examples")
-        .join(rel)
+        .join(rel);
+    p.canonicalize().unwrap_or(p)
 }
 
 /// A seeded random source, so that every run sees the same samples.

@@ -1,0 +1,201 @@
+//! The statements of a task file. Expressions stay `syn::Expr` (Rust's
+//! expression grammar); statements are the task language's own.
+
+use syn::Expr;
+
+use super::source::{FileId, Loc};
+
+/// A name with its location.
+#[derive(Clone, Debug)]
+pub(super) struct Name {
+    pub text: String,
+    pub loc: Loc,
+}
+
+/// A string literal with its location.
+#[derive(Clone, Debug)]
+pub(super) struct Str {
+    pub value: String,
+    pub loc: Loc,
+}
+
+/// A value type, as written in `input x: vector` or `let x: frame = ..`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub(super) enum Ty {
+    Scalar,
+    Vector,
+    Rotation,
+    Frame,
+}
+
+impl Ty {
+    pub fn name(self) -> &'static str {
+        match self {
+            Ty::Scalar => "scalar",
+            Ty::Vector => "vector",
+            Ty::Rotation => "rotation",
+            Ty::Frame => "frame",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Ty> {
+        Some(match s {
+            "scalar" => Ty::Scalar,
+            "vector" => Ty::Vector,
+            "rotation" => Ty::Rotation,
+            "frame" => Ty::Frame,
+            _ => return None,
+        })
+    }
+}
+
+/// One statement (includes are already expanded in place).
+#[derive(Clone, Debug)]
+pub(super) struct Stmt {
+    /// The file the statement is in; every span inside is in it.
+    pub file: FileId,
+    /// The keyword's location.
+    pub loc: Loc,
+    pub kind: StmtKind,
+}
+
+/// `task` or `measure`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub(super) enum RowKind {
+    Task,
+    Measure,
+}
+
+/// A relational operator in a constraint range or a monitor.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub(super) enum Cmp {
+    Lt,
+    Le,
+    Gt,
+    Ge,
+}
+
+/// What a constraint asks of its expression.
+// Built once per statement: the size of a variant does not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub(super) enum Body {
+    /// `e -> target`
+    Value { expr: Expr, target: Expr },
+    /// `e ->vel target`
+    Velocity { expr: Expr, target: Expr },
+    /// `lo <= e <= hi`, `e <= hi`, `e >= lo` (and `hi >= e >= lo`)
+    Range {
+        expr: Expr,
+        lower: Option<Expr>,
+        upper: Option<Expr>,
+    },
+}
+
+/// A constraint's `, key = value` options.
+#[derive(Clone, Debug, Default)]
+pub(super) struct RowOpts {
+    /// `K = ..` (task) or `L = ..` (measure), with the key's location.
+    pub gain: Option<(Loc, Expr)>,
+    /// `soft = w`, `soft` (weight 1; `None` inside) or `hard`.
+    pub soft: Option<(Loc, Option<Expr>)>,
+    /// `meas = ..`
+    pub meas: Option<Expr>,
+}
+
+/// What a statement is.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub(super) enum StmtKind {
+    Robot {
+        name: Name,
+        path: Str,
+        base: Option<Str>,
+        joints: Option<Vec<Str>>,
+    },
+    Param {
+        name: Name,
+        value: Expr,
+    },
+    Input {
+        name: Name,
+        ty: Option<(Ty, Loc)>,
+        default: Option<Expr>,
+    },
+    Switch {
+        name: Name,
+        default: bool,
+    },
+    Virtual {
+        name: Name,
+        init: Option<Expr>,
+        weight: Option<Expr>,
+    },
+    Uncontrollable {
+        name: Name,
+        init: Option<Expr>,
+        reject: Option<Name>,
+    },
+    Let {
+        name: Name,
+        ty: Option<(Ty, Loc)>,
+        value: Expr,
+    },
+    Row {
+        kind: RowKind,
+        name: Name,
+        body: Body,
+        opts: RowOpts,
+    },
+    Monitor {
+        name: Name,
+        lhs: Expr,
+        cmp: Option<(Cmp, Expr)>,
+    },
+    Options {
+        items: Vec<(Name, Expr)>,
+    },
+    /// A declaration that did not parse: its name is known (so that its
+    /// users fail quietly), its value is not.
+    Broken {
+        name: Name,
+    },
+}
+
+impl StmtKind {
+    /// The declared name, if the statement declares one.
+    pub fn name(&self) -> Option<&Name> {
+        match self {
+            StmtKind::Robot { name, .. }
+            | StmtKind::Param { name, .. }
+            | StmtKind::Input { name, .. }
+            | StmtKind::Switch { name, .. }
+            | StmtKind::Virtual { name, .. }
+            | StmtKind::Uncontrollable { name, .. }
+            | StmtKind::Let { name, .. }
+            | StmtKind::Row { name, .. }
+            | StmtKind::Monitor { name, .. }
+            | StmtKind::Broken { name } => Some(name),
+            StmtKind::Options { .. } => None,
+        }
+    }
+}
+
+/// The statement keywords; they cannot be used as names.
+pub(super) const KEYWORDS: &[&str] = &[
+    "include",
+    "robot",
+    "param",
+    "input",
+    "switch",
+    "virtual",
+    "uncontrollable",
+    "let",
+    "task",
+    "measure",
+    "monitor",
+    "options",
+];
+
+/// Names with a fixed meaning.
+pub(super) const RESERVED: &[&str] = &["pi", "time", "t"];

@@ -1,0 +1,940 @@
+//! Statements from tokens.
+//!
+//! The token stream of a file is cut into statements at top-level `;`
+//! (a statement keyword where a statement cannot continue also ends one,
+//! with a "missing `;`" error, so one forgotten `;` costs one message).
+//! Each statement is parsed on its own with a small cursor; expressions
+//! are parsed by syn (`syn::Expr`, Rust's expression grammar). Constraint
+//! bodies are split at top-level `->`, `<=`, `>=` (and `<`, `>` for
+//! monitors) before syn sees them, since those are not Rust operators in
+//! the sense wanted here. An error skips the rest of its statement only.
+
+use proc_macro2::{Spacing, TokenStream, TokenTree};
+use syn::Expr;
+use syn::ext::IdentExt;
+use syn::spanned::Spanned;
+
+use super::ast::*;
+use super::source::{FileId, Loc};
+
+/// Tokens in one statement beyond which it is refused (syn's expression
+/// parser is recursive; this bounds its depth).
+const MAX_STMT_TOKENS: usize = 10_000;
+
+/// A parse error: where and what.
+pub(super) type PError = (Loc, String);
+
+/// A parsed item of a file: a statement, or an include to expand.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+pub(super) enum Item {
+    Stmt(Stmt),
+    Include(Str),
+}
+
+fn tloc(file: FileId, tt: &TokenTree) -> Loc {
+    let s = tt.span();
+    Loc {
+        file,
+        start: s.start(),
+        end: s.end(),
+    }
+}
+
+/// The location of a syntax node, or `fallback` if it has no real span.
+pub(super) fn node_loc(file: FileId, node: &impl Spanned, fallback: Loc) -> Loc {
+    Loc::of(file, node.span()).unwrap_or(fallback)
+}
+
+fn is_punct(tt: &TokenTree, c: char) -> bool {
+    matches!(tt, TokenTree::Punct(p) if p.as_char() == c)
+}
+
+fn keyword_of(tt: &TokenTree) -> Option<String> {
+    match tt {
+        TokenTree::Ident(id) => {
+            let s = id.to_string();
+            KEYWORDS.contains(&s.as_str()).then_some(s)
+        }
+        _ => None,
+    }
+}
+
+/// Parses the tokens of file `file` into items; errors go to `errors`.
+pub(super) fn parse_file(file: FileId, tokens: TokenStream, errors: &mut Vec<PError>) -> Vec<Item> {
+    let toks: Vec<TokenTree> = tokens.into_iter().collect();
+    let mut items = Vec::new();
+    let mut start = 0;
+    let mut i = 0;
+    while i <= toks.len() {
+        let at_end = i == toks.len();
+        let semi = !at_end && is_punct(&toks[i], ';');
+        // A keyword right after the statement's keyword is a (bad) name.
+        let new_stmt = !at_end && i > start + 1 && keyword_of(&toks[i]).is_some();
+        if at_end || semi || new_stmt {
+            if i > start {
+                let chunk = &toks[start..i];
+                let end = if semi {
+                    tloc(file, &toks[i])
+                } else {
+                    tloc(file, &toks[i - 1]).after()
+                };
+                if new_stmt {
+                    let kw = keyword_of(&toks[i]).unwrap_or_default();
+                    errors.push((end, format!("expected `;`, found `{kw}`")));
+                } else if at_end {
+                    errors.push((end, "expected `;` at the end of the statement".to_owned()));
+                }
+                if chunk.len() > MAX_STMT_TOKENS {
+                    errors.push((
+                        tloc(file, &chunk[0]),
+                        format!(
+                            "statement has more than {MAX_STMT_TOKENS} tokens; split it with `let`"
+                        ),
+                    ));
+                } else {
+                    match statement(file, chunk, end) {
+                        Ok(item) => items.push(item),
+                        Err(e) => {
+                            errors.push(e);
+                            if let Some(b) = broken(file, chunk) {
+                                items.push(b);
+                            }
+                        }
+                    }
+                }
+            }
+            start = if semi { i + 1 } else { i };
+        }
+        i += 1;
+    }
+    items
+}
+
+/// The name a statement that failed to parse declares, if it can be told.
+fn broken(file: FileId, chunk: &[TokenTree]) -> Option<Item> {
+    let kw = keyword_of(chunk.first()?)?;
+    if kw == "include" || kw == "options" {
+        return None;
+    }
+    match chunk.get(1)? {
+        t @ TokenTree::Ident(id) => {
+            let text = id.unraw().to_string();
+            if KEYWORDS.contains(&text.as_str()) || RESERVED.contains(&text.as_str()) {
+                return None;
+            }
+            Some(Item::Stmt(Stmt {
+                file,
+                loc: tloc(file, &chunk[0]),
+                kind: StmtKind::Broken {
+                    name: Name {
+                        text,
+                        loc: tloc(file, t),
+                    },
+                },
+            }))
+        }
+        _ => None,
+    }
+}
+
+/// A cursor over one statement's tokens.
+struct Cur<'a> {
+    file: FileId,
+    toks: &'a [TokenTree],
+    i: usize,
+    /// Where a token missing at the end would go (the `;`).
+    end: Loc,
+}
+
+impl<'a> Cur<'a> {
+    fn peek(&self) -> Option<&'a TokenTree> {
+        self.toks.get(self.i)
+    }
+
+    fn here(&self) -> Loc {
+        self.peek().map_or(self.end, |t| tloc(self.file, t))
+    }
+
+    fn found(&self) -> String {
+        match self.peek() {
+            Some(t) => format!("found `{}`", short(t)),
+            None => "found `;`".to_owned(),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.i >= self.toks.len()
+    }
+
+    fn peek_punct(&self, c: char) -> bool {
+        self.peek().is_some_and(|t| is_punct(t, c))
+    }
+
+    fn eat_punct(&mut self, c: char) -> bool {
+        let yes = self.peek_punct(c);
+        if yes {
+            self.i += 1;
+        }
+        yes
+    }
+
+    fn expect_punct(&mut self, c: char, after: &str) -> Result<(), PError> {
+        if self.eat_punct(c) {
+            Ok(())
+        } else {
+            Err((
+                self.here(),
+                format!("expected `{c}` {after}, {}", self.found()),
+            ))
+        }
+    }
+
+    fn ident(&mut self, what: &str) -> Result<Name, PError> {
+        match self.peek() {
+            Some(TokenTree::Ident(id)) => {
+                self.i += 1;
+                Ok(Name {
+                    text: id.unraw().to_string(),
+                    loc: tloc(self.file, &self.toks[self.i - 1]),
+                })
+            }
+            _ => Err((self.here(), format!("expected {what}, {}", self.found()))),
+        }
+    }
+
+    /// A name being declared: an identifier that is no keyword.
+    fn decl_name(&mut self, what: &str) -> Result<Name, PError> {
+        let n = self.ident(what)?;
+        check_name(&n)?;
+        Ok(n)
+    }
+
+    /// A name being declared for use in expressions: also no Rust keyword.
+    fn value_name(&mut self, what: &str) -> Result<Name, PError> {
+        let tok = self.peek().cloned();
+        let n = self.decl_name(what)?;
+        // syn's `Ident` refuses Rust keywords (a raw `r#type` is fine):
+        // such a name could be declared but never used in an expression.
+        if let Some(t) = tok
+            && syn::parse2::<syn::Ident>(TokenStream::from(t)).is_err()
+        {
+            return Err((
+                n.loc,
+                format!("`{0}` is a Rust keyword: write the name as `r#{0}`", n.text),
+            ));
+        }
+        Ok(n)
+    }
+
+    fn rest(&mut self) -> &'a [TokenTree] {
+        let r = &self.toks[self.i.min(self.toks.len())..];
+        self.i = self.toks.len();
+        r
+    }
+
+    /// Tokens up to the next top-level `,` (which is consumed).
+    fn until_comma(&mut self) -> &'a [TokenTree] {
+        let start = self.i;
+        while self.i < self.toks.len() && !is_punct(&self.toks[self.i], ',') {
+            self.i += 1;
+        }
+        let r = &self.toks[start..self.i];
+        if self.i < self.toks.len() {
+            self.i += 1;
+        }
+        r
+    }
+
+    fn finish(&self) -> Result<(), PError> {
+        match self.peek() {
+            None => Ok(()),
+            Some(t) => Err((tloc(self.file, t), format!("unexpected `{}`", short(t)))),
+        }
+    }
+
+    /// The expression in the rest of the statement.
+    fn expr_rest(&mut self, eof: Loc) -> Result<Expr, PError> {
+        let toks = self.rest();
+        parse_expr(self.file, toks, eof)
+    }
+
+    /// The expression up to the next top-level `,`.
+    fn expr_until_comma(&mut self, eof: Loc) -> Result<Expr, PError> {
+        let toks = self.until_comma();
+        parse_expr(self.file, toks, eof)
+    }
+}
+
+/// A short rendering of a token for messages.
+fn short(t: &TokenTree) -> String {
+    match t {
+        TokenTree::Group(g) => {
+            let (o, c) = match g.delimiter() {
+                proc_macro2::Delimiter::Parenthesis => ("(", ")"),
+                proc_macro2::Delimiter::Brace => ("{", "}"),
+                proc_macro2::Delimiter::Bracket => ("[", "]"),
+                proc_macro2::Delimiter::None => ("", ""),
+            };
+            let inner = g.stream().to_string();
+            if inner.chars().count() > 20 {
+                format!("{o}...{c}")
+            } else {
+                format!("{o}{inner}{c}")
+            }
+        }
+        t => t.to_string(),
+    }
+}
+
+fn check_name(n: &Name) -> Result<(), PError> {
+    if KEYWORDS.contains(&n.text.as_str()) {
+        return Err((
+            n.loc,
+            format!("`{}` is a keyword and cannot be used as a name", n.text),
+        ));
+    }
+    if RESERVED.contains(&n.text.as_str()) {
+        let what = match n.text.as_str() {
+            "pi" => "the constant pi",
+            _ => "time",
+        };
+        return Err((n.loc, format!("`{}` is reserved (it is {what})", n.text)));
+    }
+    Ok(())
+}
+
+/// Parses one expression from `toks` with syn.
+pub(super) fn parse_expr(file: FileId, toks: &[TokenTree], eof: Loc) -> Result<Expr, PError> {
+    let Some(last) = toks.last() else {
+        return Err((eof, "expected an expression".to_owned()));
+    };
+    let end = tloc(file, last).after();
+    let ts: TokenStream = toks.iter().cloned().collect();
+    syn::parse2::<Expr>(ts).map_err(|e| {
+        let msg = e.to_string();
+        match Loc::of(file, e.span()) {
+            Some(loc) => {
+                let msg = if msg == "unexpected token" {
+                    let text = e.span().source_text().unwrap_or_default();
+                    format!("unexpected `{text}` in expression")
+                } else {
+                    msg
+                };
+                (loc, msg)
+            }
+            None => (end, msg),
+        }
+    })
+}
+
+fn statement(file: FileId, toks: &[TokenTree], end: Loc) -> Result<Item, PError> {
+    let mut c = Cur {
+        file,
+        toks,
+        i: 0,
+        end,
+    };
+    let kw = c.ident("a statement")?;
+    let loc = kw.loc;
+    let stmt = |kind| Ok(Item::Stmt(Stmt { file, loc, kind }));
+    match kw.text.as_str() {
+        "include" => {
+            let path = string_lit(&mut c, "a file name in quotes after `include`")?;
+            c.finish()?;
+            Ok(Item::Include(path))
+        }
+        "robot" => {
+            let name = c.value_name("the robot's name")?;
+            c.expect_punct('=', "after the robot's name")?;
+            let eof = c.here();
+            let value = c.expr_rest(eof)?;
+            let (path, base, joints) = robot_args(file, &value, eof)?;
+            stmt(StmtKind::Robot {
+                name,
+                path,
+                base,
+                joints,
+            })
+        }
+        "param" => {
+            let name = c.value_name("the parameter's name")?;
+            c.expect_punct('=', "and a default value after the parameter's name")?;
+            let eof = c.here();
+            let value = c.expr_rest(eof)?;
+            stmt(StmtKind::Param { name, value })
+        }
+        "input" => {
+            let name = c.value_name("the input's name")?;
+            let ty = if c.eat_punct(':') {
+                let t = c.ident("`scalar` or `vector`")?;
+                match Ty::from_name(&t.text) {
+                    Some(ty @ (Ty::Scalar | Ty::Vector)) => Some((ty, t.loc)),
+                    _ => {
+                        return Err((
+                            t.loc,
+                            format!("an input is a `scalar` or a `vector`, not `{}`", t.text),
+                        ));
+                    }
+                }
+            } else {
+                None
+            };
+            let default = if c.eat_punct('=') {
+                let eof = c.here();
+                Some(c.expr_rest(eof)?)
+            } else {
+                None
+            };
+            c.finish()?;
+            stmt(StmtKind::Input { name, ty, default })
+        }
+        "switch" => {
+            let name = c.value_name("the switch's name")?;
+            let default = if c.eat_punct('=') {
+                let eof = c.here();
+                let e = c.expr_rest(eof)?;
+                on_off(file, &e, eof)?
+            } else {
+                false
+            };
+            c.finish()?;
+            stmt(StmtKind::Switch { name, default })
+        }
+        "virtual" | "uncontrollable" => {
+            let what = if kw.text == "virtual" {
+                "the virtual state's name"
+            } else {
+                "the uncontrollable state's name"
+            };
+            let name = c.value_name(what)?;
+            let init = if c.eat_punct('=') {
+                let eof = c.here();
+                Some(c.expr_until_comma(eof)?)
+            } else {
+                if !c.is_empty() {
+                    c.expect_punct(',', "or `=` and an initial value after the name")?;
+                }
+                None
+            };
+            let mut weight = None;
+            let mut reject = None;
+            while !c.is_empty() {
+                let key = c.ident("an option name")?;
+                let allowed = if kw.text == "virtual" {
+                    "weight"
+                } else {
+                    "reject"
+                };
+                if key.text != allowed {
+                    return Err((
+                        key.loc,
+                        format!(
+                            "unknown option `{}` for `{}` (expected `{allowed}`)",
+                            key.text, kw.text
+                        ),
+                    ));
+                }
+                if weight.is_some() || reject.is_some() {
+                    return Err((key.loc, format!("`{}` given twice", key.text)));
+                }
+                c.expect_punct('=', &format!("after `{}`", key.text))?;
+                let eof = c.here();
+                let e = c.expr_until_comma(eof)?;
+                if key.text == "weight" {
+                    weight = Some(e);
+                } else {
+                    match &e {
+                        Expr::Path(p) if p.qself.is_none() && p.path.get_ident().is_some() => {
+                            let id = p
+                                .path
+                                .get_ident()
+                                .map(|i| i.unraw().to_string())
+                                .unwrap_or_default();
+                            reject = Some(Name {
+                                text: id,
+                                loc: node_loc(file, &e, eof),
+                            });
+                        }
+                        _ => {
+                            return Err((
+                                node_loc(file, &e, eof),
+                                "`reject` takes the name of a switch input".to_owned(),
+                            ));
+                        }
+                    }
+                }
+            }
+            if kw.text == "virtual" {
+                stmt(StmtKind::Virtual { name, init, weight })
+            } else {
+                stmt(StmtKind::Uncontrollable { name, init, reject })
+            }
+        }
+        "let" => {
+            let name = c.value_name("the name being defined")?;
+            let ty = if c.eat_punct(':') {
+                let t = c.ident("a type (`scalar`, `vector`, `rotation` or `frame`)")?;
+                match Ty::from_name(&t.text) {
+                    Some(ty) => Some((ty, t.loc)),
+                    None => {
+                        return Err((
+                            t.loc,
+                            format!(
+                                "unknown type `{}` (expected `scalar`, `vector`, `rotation` or `frame`)",
+                                t.text
+                            ),
+                        ));
+                    }
+                }
+            } else {
+                None
+            };
+            c.expect_punct('=', "and a value after the name")?;
+            let eof = c.here();
+            let value = c.expr_rest(eof)?;
+            stmt(StmtKind::Let { name, ty, value })
+        }
+        "task" | "measure" => {
+            let kind = if kw.text == "task" {
+                RowKind::Task
+            } else {
+                RowKind::Measure
+            };
+            let name = c.decl_name("the constraint's name")?;
+            c.expect_punct(':', "after the constraint's name")?;
+            let eof = c.here();
+            let body_toks = c.until_comma();
+            let body = row_body(file, kind, body_toks, eof)?;
+            let opts = row_opts(&mut c, kind)?;
+            stmt(StmtKind::Row {
+                kind,
+                name,
+                body,
+                opts,
+            })
+        }
+        "monitor" => {
+            let name = c.decl_name("the monitor's name")?;
+            c.expect_punct(':', "after the monitor's name")?;
+            let eof = c.here();
+            let toks = c.rest();
+            let (segs, ops) = split_rel(file, toks);
+            let lhs = parse_expr(file, segs[0], ops.first().map_or(eof, |o| o.1))?;
+            let cmp = match ops.as_slice() {
+                [] => None,
+                [(RelOp::Cmp(op), l)] => Some((*op, parse_expr(file, segs[1], *l)?)),
+                [(op, l)] | [(op, l), ..] => {
+                    let msg = match op {
+                        RelOp::Cmp(_) => "a monitor compares two expressions once".to_owned(),
+                        _ => format!(
+                            "a monitor's condition uses `>`, `>=`, `<` or `<=`, not `{}`",
+                            op.text()
+                        ),
+                    };
+                    let l = if matches!(op, RelOp::Cmp(_)) {
+                        ops[1].1
+                    } else {
+                        *l
+                    };
+                    return Err((l, msg));
+                }
+            };
+            stmt(StmtKind::Monitor { name, lhs, cmp })
+        }
+        "options" => {
+            let mut items: Vec<(Name, Expr)> = Vec::new();
+            while !c.is_empty() {
+                let key = c.ident("an option name")?;
+                if !OPTION_KEYS.contains(&key.text.as_str()) {
+                    return Err((
+                        key.loc,
+                        format!(
+                            "unknown option `{}` (expected one of: {})",
+                            key.text,
+                            OPTION_KEYS.join(", ")
+                        ),
+                    ));
+                }
+                if items.iter().any(|(k, _)| k.text == key.text) {
+                    return Err((key.loc, format!("option `{}` given twice", key.text)));
+                }
+                c.expect_punct('=', &format!("after `{}`", key.text))?;
+                let eof = c.here();
+                let e = c.expr_until_comma(eof)?;
+                items.push((key, e));
+            }
+            if items.is_empty() {
+                return Err((
+                    end,
+                    "expected at least one `name = value` after `options`".to_owned(),
+                ));
+            }
+            stmt(StmtKind::Options { items })
+        }
+        other => {
+            let hint = super::suggest(other, KEYWORDS.iter().copied())
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            Err((
+                kw.loc,
+                format!(
+                    "expected a statement ({}), found `{other}`{hint}",
+                    KEYWORDS.join(", ")
+                ),
+            ))
+        }
+    }
+}
+
+/// Keys of the `options` statement.
+pub(super) const OPTION_KEYS: &[&str] =
+    &["joint_limit_gain", "velocity_limit_scale", "joint_limits"];
+
+fn string_lit(c: &mut Cur, what: &str) -> Result<Str, PError> {
+    if let Some(TokenTree::Literal(l)) = c.peek()
+        && let syn::Lit::Str(s) = syn::Lit::new(l.clone())
+    {
+        let loc = c.here();
+        c.i += 1;
+        return Ok(Str {
+            value: s.value(),
+            loc,
+        });
+    }
+    Err((c.here(), format!("expected {what}, {}", c.found())))
+}
+
+fn lit_str(file: FileId, e: &Expr, fallback: Loc, what: &str) -> Result<Str, PError> {
+    let loc = node_loc(file, e, fallback);
+    match e {
+        Expr::Lit(syn::ExprLit {
+            lit: syn::Lit::Str(s),
+            ..
+        }) => Ok(Str {
+            value: s.value(),
+            loc,
+        }),
+        _ => Err((loc, format!("expected {what} in quotes"))),
+    }
+}
+
+/// The URDF path, base link and controlled joints of a `robot` statement.
+type RobotArgs = (Str, Option<Str>, Option<Vec<Str>>);
+
+/// `urdf("path", base = "link", joints = ["a", "b"])`
+fn robot_args(file: FileId, e: &Expr, fallback: Loc) -> Result<RobotArgs, PError> {
+    let loc = node_loc(file, e, fallback);
+    let Expr::Call(call) = e else {
+        return Err((
+            loc,
+            "expected `urdf(\"file.urdf\", base = \"link\")`".to_owned(),
+        ));
+    };
+    let is_urdf = matches!(&*call.func, Expr::Path(p) if p.path.is_ident("urdf"));
+    if !is_urdf {
+        return Err((
+            node_loc(file, &*call.func, loc),
+            "a robot is loaded with `urdf(\"file.urdf\", base = \"link\")`".to_owned(),
+        ));
+    }
+    let mut args = call.args.iter();
+    let Some(first) = args.next() else {
+        return Err((
+            loc,
+            "`urdf` needs the URDF file's path as its first argument".to_owned(),
+        ));
+    };
+    let path = lit_str(file, first, loc, "the URDF file's path")?;
+    let (mut base, mut joints) = (None, None);
+    for a in args {
+        let aloc = node_loc(file, a, loc);
+        let Expr::Assign(assign) = a else {
+            return Err((
+                aloc,
+                "expected `base = \"link\"` or `joints = [\"joint\", ...]`".to_owned(),
+            ));
+        };
+        let key = match &*assign.left {
+            Expr::Path(p) => p.path.get_ident().map(|i| i.unraw().to_string()),
+            _ => None,
+        };
+        match key.as_deref() {
+            Some("base") if base.is_none() => {
+                base = Some(lit_str(file, &assign.right, aloc, "the base link's name")?);
+            }
+            Some("joints") if joints.is_none() => {
+                let Expr::Array(arr) = &*assign.right else {
+                    return Err((
+                        node_loc(file, &*assign.right, aloc),
+                        "expected a list of joint names: `[\"joint_a\", \"joint_b\"]`".to_owned(),
+                    ));
+                };
+                let mut list = Vec::new();
+                for j in &arr.elems {
+                    list.push(lit_str(file, j, aloc, "a joint name")?);
+                }
+                joints = Some(list);
+            }
+            Some(k @ ("base" | "joints")) => {
+                return Err((aloc, format!("`{k}` given twice")));
+            }
+            _ => {
+                return Err((
+                    node_loc(file, &*assign.left, aloc),
+                    "unknown argument of `urdf` (expected `base` or `joints`)".to_owned(),
+                ));
+            }
+        }
+    }
+    Ok((path, base, joints))
+}
+
+/// `on | off | true | false | 1 | 0`
+pub(super) fn on_off(file: FileId, e: &Expr, fallback: Loc) -> Result<bool, PError> {
+    let loc = node_loc(file, e, fallback);
+    let v = match e {
+        Expr::Lit(l) => match &l.lit {
+            syn::Lit::Bool(b) => Some(b.value),
+            syn::Lit::Int(i) if i.suffix().is_empty() => match i.base10_digits() {
+                "1" => Some(true),
+                "0" => Some(false),
+                _ => None,
+            },
+            _ => None,
+        },
+        Expr::Path(p) => match p.path.get_ident().map(|i| i.to_string()).as_deref() {
+            Some("on") => Some(true),
+            Some("off") => Some(false),
+            _ => None,
+        },
+        _ => None,
+    };
+    v.ok_or((
+        loc,
+        "expected `on` or `off` (or `true`, `false`, `1`, `0`)".to_owned(),
+    ))
+}
+
+/// A relational token in a constraint or monitor body.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum RelOp {
+    Arrow,
+    Vel,
+    Cmp(Cmp),
+}
+
+impl RelOp {
+    fn text(self) -> &'static str {
+        match self {
+            RelOp::Arrow => "->",
+            RelOp::Vel => "->vel",
+            RelOp::Cmp(Cmp::Lt) => "<",
+            RelOp::Cmp(Cmp::Le) => "<=",
+            RelOp::Cmp(Cmp::Gt) => ">",
+            RelOp::Cmp(Cmp::Ge) => ">=",
+        }
+    }
+}
+
+type Segments<'a> = (Vec<&'a [TokenTree]>, Vec<(RelOp, Loc)>);
+
+/// Splits `toks` at top-level `->`, `->vel`, `<=`, `>=`, `<`, `>`:
+/// `n + 1` segments around `n` operators.
+fn split_rel(file: FileId, toks: &[TokenTree]) -> Segments<'_> {
+    let punct = |k: usize| match toks.get(k) {
+        Some(TokenTree::Punct(p)) => Some((p.as_char(), p.spacing())),
+        _ => None,
+    };
+    let mut segs = Vec::new();
+    let mut ops = Vec::new();
+    let mut start = 0;
+    let mut i = 0;
+    while i < toks.len() {
+        let here = tloc(file, &toks[i]);
+        let span_to = |k: usize| Loc {
+            end: tloc(file, &toks[k]).end,
+            ..here
+        };
+        let (op, len) = match (punct(i), punct(i + 1)) {
+            (Some(('-', Spacing::Joint)), Some(('>', _))) => {
+                let vel = matches!(toks.get(i + 2), Some(TokenTree::Ident(id)) if id == "vel")
+                    && toks.len() > i + 3;
+                if vel {
+                    (Some(RelOp::Vel), 3)
+                } else {
+                    (Some(RelOp::Arrow), 2)
+                }
+            }
+            (Some(('<', Spacing::Joint)), Some(('=', _))) => (Some(RelOp::Cmp(Cmp::Le)), 2),
+            (Some(('>', Spacing::Joint)), Some(('=', _))) => (Some(RelOp::Cmp(Cmp::Ge)), 2),
+            (Some(('<', _)), _) => (Some(RelOp::Cmp(Cmp::Lt)), 1),
+            (Some(('>', _)), _) => (Some(RelOp::Cmp(Cmp::Gt)), 1),
+            // `=>`, `==`, `!=`: leave the `>`/`=` inside the segment.
+            (Some(('=' | '!', Spacing::Joint)), Some(('>' | '=', _))) => (None, 2),
+            _ => (None, 1),
+        };
+        if let Some(op) = op {
+            segs.push(&toks[start..i]);
+            ops.push((op, span_to(i + len - 1)));
+            start = i + len;
+        }
+        i += len;
+    }
+    segs.push(&toks[start..]);
+    (segs, ops)
+}
+
+fn row_body(file: FileId, kind: RowKind, toks: &[TokenTree], eof: Loc) -> Result<Body, PError> {
+    let (segs, ops) = split_rel(file, toks);
+    let e = |k: usize, at: Loc| parse_expr(file, segs[k], at);
+    use Cmp::*;
+    let body = match ops.as_slice() {
+        [] => {
+            let loc = toks.first().map_or(eof, |t| tloc(file, t));
+            let forms = match kind {
+                RowKind::Task => {
+                    "`e -> target`, `e ->vel target`, `lo <= e <= hi`, `e <= hi` or `e >= lo`"
+                }
+                RowKind::Measure => "`zhat -> z_m`",
+            };
+            return Err((loc, format!("expected a constraint: {forms}")));
+        }
+        [(RelOp::Arrow, l)] => Body::Value {
+            expr: e(0, *l)?,
+            target: e(1, *l)?,
+        },
+        [(RelOp::Vel, l)] => Body::Velocity {
+            expr: e(0, *l)?,
+            target: e(1, *l)?,
+        },
+        [(RelOp::Cmp(Le), l)] => Body::Range {
+            expr: e(0, *l)?,
+            lower: None,
+            upper: Some(e(1, *l)?),
+        },
+        [(RelOp::Cmp(Ge), l)] => Body::Range {
+            expr: e(0, *l)?,
+            lower: Some(e(1, *l)?),
+            upper: None,
+        },
+        [(RelOp::Cmp(Le), l1), (RelOp::Cmp(Le), l2)] => Body::Range {
+            lower: Some(e(0, *l1)?),
+            expr: e(1, *l1)?,
+            upper: Some(e(2, *l2)?),
+        },
+        [(RelOp::Cmp(Ge), l1), (RelOp::Cmp(Ge), l2)] => Body::Range {
+            upper: Some(e(0, *l1)?),
+            expr: e(1, *l1)?,
+            lower: Some(e(2, *l2)?),
+        },
+        [(op @ RelOp::Cmp(Lt | Gt), l), ..] => {
+            let fix = if *op == RelOp::Cmp(Lt) { "<=" } else { ">=" };
+            return Err((
+                *l,
+                format!("constraint ranges use `{fix}`, not `{}`", op.text()),
+            ));
+        }
+        [_, (op, l), ..] => {
+            let msg = match op {
+                RelOp::Cmp(Lt | Gt) => {
+                    let fix = if *op == RelOp::Cmp(Lt) { "<=" } else { ">=" };
+                    format!("constraint ranges use `{fix}`, not `{}`", op.text())
+                }
+                _ => format!(
+                    "unexpected `{}`: a constraint is `e -> target`, `e ->vel target`, `lo <= e <= hi`, `e <= hi` or `e >= lo`",
+                    op.text()
+                ),
+            };
+            return Err((*l, msg));
+        }
+    };
+    if kind == RowKind::Measure && !matches!(body, Body::Value { .. }) {
+        let l = ops[0].1;
+        return Err((
+            l,
+            "a measurement constraint has the form `zhat -> z_m`".to_owned(),
+        ));
+    }
+    Ok(body)
+}
+
+fn row_opts(c: &mut Cur, kind: RowKind) -> Result<RowOpts, PError> {
+    let mut o = RowOpts::default();
+    let mut priority_given = false;
+    while !c.is_empty() {
+        let key =
+            c.ident("a constraint option (`K = ..`, `L = ..`, `soft`, `hard`, `meas = ..`)")?;
+        let value = if c.eat_punct('=') {
+            let eof = c.here();
+            Some(c.expr_until_comma(eof)?)
+        } else {
+            if !c.is_empty() {
+                c.expect_punct(',', &format!("or `=` after `{}`", key.text))?;
+            }
+            None
+        };
+        let twice = || Err((key.loc, format!("`{}` given twice", key.text)));
+        let need = |v: Option<Expr>| {
+            v.ok_or_else(|| {
+                (
+                    key.loc.after(),
+                    format!("expected `=` and a value after `{}`", key.text),
+                )
+            })
+        };
+        match (key.text.as_str(), kind) {
+            ("K", RowKind::Task) | ("L", RowKind::Measure) => {
+                if o.gain.is_some() {
+                    return twice();
+                }
+                o.gain = Some((key.loc, need(value)?));
+            }
+            ("K", RowKind::Measure) => {
+                return Err((
+                    key.loc,
+                    "a measurement constraint takes its gain as `L = ...`; `K` is for task constraints".to_owned(),
+                ));
+            }
+            ("L", RowKind::Task) => {
+                return Err((
+                    key.loc,
+                    "a task constraint takes its gain as `K = ...`; `L` is for measurement constraints".to_owned(),
+                ));
+            }
+            ("soft" | "hard", _) => {
+                if priority_given {
+                    return Err((key.loc, "a constraint is `soft` or `hard`, once".to_owned()));
+                }
+                priority_given = true;
+                if key.text == "hard" {
+                    if value.is_some() {
+                        return Err((key.loc, "`hard` takes no value".to_owned()));
+                    }
+                } else {
+                    o.soft = Some((key.loc, value));
+                }
+            }
+            ("meas", RowKind::Task) => {
+                if o.meas.is_some() {
+                    return twice();
+                }
+                o.meas = Some(need(value)?);
+            }
+            ("meas", RowKind::Measure) => {
+                return Err((key.loc, "`meas` is for task constraints".to_owned()));
+            }
+            (other, _) => {
+                let expected = match kind {
+                    RowKind::Task => "`K`, `soft`, `hard` or `meas`",
+                    RowKind::Measure => "`L`, `soft` or `hard`",
+                };
+                return Err((
+                    key.loc,
+                    format!("unknown constraint option `{other}` (expected {expected})"),
+                ));
+            }
+        }
+    }
+    Ok(o)
+}

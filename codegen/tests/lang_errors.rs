@@ -1,0 +1,403 @@
+//! Malformed task files: each error's message fragment and its exact line
+//! and column (1-based, in characters), and that loading keeps going after
+//! an error and reports every independent one, in order.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+/// Named `lang` so that `cargo test lang` selects these tests.
+mod lang {
+    use std::path::PathBuf;
+
+    use tfa_codegen::lang::{Diagnostics, load_task, parse_task};
+
+    fn lang_dir() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/lang")
+    }
+
+    const UR10: &str =
+        "robot ur10 = urdf(\"../../../examples/robots/ur10.urdf\", base = \"base_link\");";
+
+    fn fails(text: &str) -> Diagnostics {
+        match parse_task(text, "err.tfa", &lang_dir()) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(d) => d,
+        }
+    }
+
+    /// Asserts that `d` holds exactly `expected` (line, column, message
+    /// fragment), in order.
+    fn assert_diags(d: &Diagnostics, expected: &[(usize, usize, &str)]) {
+        let got: Vec<(usize, usize, &str)> =
+            d.0.iter()
+                .map(|x| (x.line, x.column, x.message.as_str()))
+                .collect();
+        assert_eq!(got.len(), expected.len(), "diagnostics:\n{d}");
+        for (g, e) in got.iter().zip(expected) {
+            assert_eq!((g.0, g.1), (e.0, e.1), "position of `{}`; all:\n{d}", e.2);
+            assert!(g.2.contains(e.2), "`{}` does not contain `{}`", g.2, e.2);
+        }
+    }
+
+    fn check(text: &str, expected: &[(usize, usize, &str)]) {
+        assert_diags(&fails(text), expected);
+    }
+
+    #[test]
+    fn unknown_name() {
+        check(
+            "virtual x = 0;\nlet y = x + z;",
+            &[(2, 13, "unknown name `z`")],
+        );
+        // with a suggestion
+        check(
+            "virtual x_v1 = 0;\ntask g: x_v2 -> 0, K = 1;",
+            &[(2, 9, "unknown name `x_v2` (did you mean `x_v1`?)")],
+        );
+    }
+
+    #[test]
+    fn undefined_variable_in_a_constraint() {
+        check(
+            "virtual x = 0;\ntask g: x - offset -> 0, K = 1;",
+            &[(2, 13, "unknown name `offset`")],
+        );
+    }
+
+    #[test]
+    fn wrong_type() {
+        let text = format!("{UR10}\nlet tf = ur10.link(\"tool0\");\ntask a: tf -> 0, K = 1;");
+        check(
+            &text,
+            &[(
+                3,
+                9,
+                "the expression of a constraint must be a scalar or a vector, found frame",
+            )],
+        );
+        let text = format!("{UR10}\nlet tf = ur10.link(\"tool0\");\ntask b: sin(tf) -> 0, K = 1;");
+        check(
+            &text,
+            &[(3, 13, "the argument of `sin` must be a scalar, found frame")],
+        );
+        check(
+            "virtual x = 0;\ntask v: vector(x, 0, 0) * vector(1, 0, 0) -> 0, K = 1;",
+            &[(
+                2,
+                25,
+                "cannot apply `*` to vector and vector (use `dot(a, b)` or `cross(a, b)`)",
+            )],
+        );
+        check(
+            "let r: frame = rot_x(1);",
+            &[(1, 8, "`r` is declared frame but its value is a rotation")],
+        );
+    }
+
+    #[test]
+    fn duplicate_declaration() {
+        check(
+            "param K = 1;\nvirtual K = 0;",
+            &[(2, 9, "`K` is already declared (at err.tfa:1:7)")],
+        );
+        // A joint name of the robot is taken by the robot.
+        check(
+            &format!("{UR10}\nparam elbow_joint = 1;"),
+            &[(2, 7, "`elbow_joint` is already declared (at err.tfa:1:7)")],
+        );
+    }
+
+    #[test]
+    fn missing_gain() {
+        check(
+            "virtual x = 0;\ntask g1: x -> 1;",
+            &[(
+                2,
+                6,
+                "constraint `g1` needs a gain (`K = ...` for a task row, `L = ...` for a measurement)",
+            )],
+        );
+    }
+
+    #[test]
+    fn gain_on_a_velocity_row() {
+        check(
+            "virtual x = 0;\ntask g6: x ->vel 0.04, K = 3;",
+            &[(
+                2,
+                24,
+                "constraint `g6` is velocity-level (`->vel`), which takes no gain",
+            )],
+        );
+    }
+
+    #[test]
+    fn unknown_urdf_link() {
+        check(
+            "robot ur10 = urdf(\"../../../examples/robots/ur10.urdf\");\nlet p = origin(ur10.link(\"tool9\"));",
+            &[(2, 26, "has no link `tool9` (did you mean `tool0`?)")],
+        );
+        // The base link of the robot statement.
+        check(
+            "robot ur10 = urdf(\"../../../examples/robots/ur10.urdf\", base = \"bse_link\");",
+            &[(1, 64, "has no link `bse_link` (did you mean `base_link`?)")],
+        );
+    }
+
+    #[test]
+    fn unknown_joint() {
+        check(
+            &format!("{UR10}\nlet q = joint(ur10, \"elbow\");"),
+            &[(2, 21, "has no joint `elbow`")],
+        );
+        check(
+            "robot ur10 = urdf(\"../../../examples/robots/ur10.urdf\", joints = [\"elbow_joint\", \"wrist_9_joint\"]);",
+            &[(
+                1,
+                82,
+                "has no independent movable joint `wrist_9_joint` (it has: shoulder_pan_joint,",
+            )],
+        );
+    }
+
+    #[test]
+    fn cyclic_definition() {
+        check(
+            "virtual x = 0;\nlet a = b + 1;\nlet b = a * 2;\ntask g: x + a -> 0, K = 1;",
+            &[(2, 5, "cyclic definition: `a` -> `b` -> `a`")],
+        );
+        check("let a = a + 1;", &[(1, 5, "cyclic definition: `a` -> `a`")]);
+    }
+
+    #[test]
+    fn bad_include() {
+        let d = load_task(lang_dir().join("bad_include.tfa")).unwrap_err();
+        assert_diags(&d, &[(3, 9, "cannot read included file")]);
+        assert!(d.0[0].message.contains("no_such_file.tfa"), "{d}");
+        assert!(d.0[0].file.ends_with("bad_include.tfa"));
+    }
+
+    #[test]
+    fn include_cycle() {
+        let d = load_task(lang_dir().join("cycle_a.tfa")).unwrap_err();
+        assert_diags(&d, &[(2, 9, "include cycle: `")]);
+        let m = &d.0[0].message;
+        assert!(
+            m.contains("cycle_a.tfa` includes `") && m.contains("cycle_b.tfa` includes `"),
+            "{m}"
+        );
+        assert!(m.ends_with("cycle_a.tfa`"), "{m}");
+        assert!(d.0[0].file.ends_with("cycle_b.tfa"), "{}", d.0[0].file);
+    }
+
+    #[test]
+    fn syntax_errors() {
+        check(
+            "param K1 = 3\nparam K2 = 4;",
+            &[(1, 13, "expected `;`, found `param`")],
+        );
+        check("param K = 3 4;", &[(1, 13, "unexpected `4` in expression")]);
+        check("param K = 3 +;", &[(1, 14, "expected an expression")]);
+        check(
+            "virtual x = 0;\ntask g: x => 1, K = 1;",
+            &[(2, 9, "expected a constraint")],
+        );
+        check(
+            "tsk g: x -> 1;",
+            &[(1, 1, "found `tsk` (did you mean `task`?)")],
+        );
+        check(
+            "param in = 2;",
+            &[(1, 7, "`in` is a Rust keyword: write the name as `r#in`")],
+        );
+        check(
+            "param task = 2;",
+            &[(1, 7, "`task` is a keyword and cannot be used as a name")],
+        );
+        check(
+            "virtual x = 0;\ntask r: x < 1, K = 1;",
+            &[(2, 11, "constraint ranges use `<=`, not `<`")],
+        );
+        check(
+            "virtual x = 0;\ntask g: x -> 1, K = 1",
+            &[(2, 22, "expected `;` at the end of the statement")],
+        );
+    }
+
+    #[test]
+    fn lexer_errors() {
+        check(
+            "robot r = urdf(\"ur10.urdf);\nparam K = 1;",
+            &[(1, 16, "unterminated string literal")],
+        );
+        check(
+            "let x = 1 ¤ 2;",
+            &[(1, 11, "unrecognized token starting with `¤`")],
+        );
+        check(
+            "let x = (1 + 2;\nparam K = 1;",
+            &[(1, 9, "unclosed delimiter `(`")],
+        );
+        check(
+            "param K = 1; /* no end",
+            &[(1, 14, "unterminated block comment")],
+        );
+    }
+
+    #[test]
+    fn wrong_number_of_arguments() {
+        check(
+            "let z = atan2(1);",
+            &[(1, 9, "`atan2` takes 2 arguments (`atan2(y, x)`), found 1")],
+        );
+        check(
+            &format!("{UR10}\nlet l = link(ur10);"),
+            &[(2, 9, "`link` takes 2 to 3 arguments")],
+        );
+    }
+
+    #[test]
+    fn unknown_function() {
+        check(
+            "let y = sinn(2);",
+            &[(1, 9, "unknown function `sinn` (did you mean `sin`?)")],
+        );
+    }
+
+    #[test]
+    fn non_constant_pow_exponent() {
+        check(
+            "virtual x = 0;\nparam e = 2;\ntask g: pow(x, e) -> 1, K = 1;",
+            &[(
+                3,
+                16,
+                "the exponent of `pow` must be a constant expression, but it depends on `e`",
+            )],
+        );
+        check(
+            "virtual x = 0;\nparam K = x * 2;",
+            &[(
+                2,
+                11,
+                "the default of parameter `K` must be a constant expression, but it depends on `x`",
+            )],
+        );
+    }
+
+    #[test]
+    fn gain_keys_per_kind() {
+        check(
+            "virtual x = 0;\nuncontrollable u = 0;\ntask g: x -> 1, L = 2;\nmeasure h: u -> 1, K = 2;",
+            &[
+                (3, 17, "a task constraint takes its gain as `K = ...`"),
+                (
+                    4,
+                    20,
+                    "a measurement constraint takes its gain as `L = ...`",
+                ),
+            ],
+        );
+    }
+
+    #[test]
+    fn urdf_file_missing() {
+        let d = fails("robot ur10 = urdf(\"missing.urdf\");");
+        assert_diags(&d, &[(1, 19, "cannot load robot `ur10`")]);
+        let m = &d.0[0].message;
+        assert!(
+            m.contains("missing.urdf") && m.contains("cannot read URDF file"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn urdf_with_an_error() {
+        let d = fails("robot bad = urdf(\"bad_axis.urdf\");");
+        assert_diags(
+            &d,
+            &[(
+                1,
+                18,
+                "bad_axis.urdf: joint `shoulder`: axis (0, 0, 0) has zero length",
+            )],
+        );
+    }
+
+    #[test]
+    fn measure_without_uncertainty() {
+        check(
+            "virtual x = 0;\nmeasure h: 2 * x -> 1, L = 3;",
+            &[(
+                2,
+                9,
+                "measurement constraint `h` does not depend on any uncontrollable state",
+            )],
+        );
+    }
+
+    #[test]
+    fn other_declaration_errors() {
+        check(
+            "virtual x = 0;\nuncontrollable u = 0, reject = x;",
+            &[(
+                2,
+                32,
+                "the `reject` switch of `u` must be a declared switch input",
+            )],
+        );
+        check(
+            "virtual x = 0;\ntask b: 1 <= x <= -1, K = 1;",
+            &[(
+                2,
+                14,
+                "empty range: the lower bound 1 exceeds the upper bound -1",
+            )],
+        );
+        check(
+            "virtual x = 0;\ntask g: x -> 0, K = 1;\nmonitor m: g > 1;",
+            &[(3, 12, "`g` names a constraint, not a value")],
+        );
+        check(
+            "virtual x = 0, weight = -1;",
+            &[(1, 25, "must not be negative")],
+        );
+        check(
+            "options joint_limit_gain = 0;",
+            &[(1, 28, "must be positive")],
+        );
+    }
+
+    #[test]
+    fn many_errors_are_all_reported_in_order() {
+        let d = load_task(lang_dir().join("multi.tfa")).unwrap_err();
+        assert_diags(
+            &d,
+            &[
+                (4, 9, "unknown name `unknown_thing`"),
+                (6, 21, "unknown function `sinn`"),
+                (8, 16, "must be a scalar or a vector, found rotation"),
+                (9, 28, "expected `;` at the end of the statement"),
+            ],
+        );
+        assert!(d.0.iter().all(|x| x.file.ends_with("multi.tfa")));
+    }
+
+    #[test]
+    fn a_broken_declaration_does_not_cascade() {
+        // K1's value does not parse; its users fail quietly.
+        check(
+            "param K1 = 3 +;\nvirtual v = 0;\ntask g: K1 * v -> 0, K = K1;",
+            &[(1, 15, "expected an expression")],
+        );
+    }
+
+    #[test]
+    fn display_is_rustc_like() {
+        let d = fails("virtual x = 0;\nlet y = x + zed;");
+        assert_eq!(
+            d.to_string(),
+            "err.tfa:2:13: error: unknown name `zed`\n  |\n2 | let y = x + zed;\n  |             ^^^"
+        );
+        let e: &dyn std::error::Error = &d;
+        assert!(e.to_string().starts_with("err.tfa:2:13"));
+    }
+}
