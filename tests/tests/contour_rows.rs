@@ -15,9 +15,9 @@
 
 use tfa_codegen::interp::Tape;
 use tfa_codegen::interpreted::{Interpreted, StepError};
-use tfa_codegen::qp::QpError;
 use tfa_codegen::ir::{DualProblem, RowKind, RowLayout};
 use tfa_codegen::lang::load_task;
+use tfa_codegen::qp::QpError;
 use tfa_codegen::task::{Priority, Task};
 use tfa_tests::{examples_path, rng, uniform};
 
@@ -180,10 +180,7 @@ fn check_scenario(file: &str, configure: fn(&mut Task), seed: u64) -> Stats {
                 ..
             }) => {
                 // Only velocity bounds can make these rows conflict.
-                assert!(
-                    rows.iter().any(|r| r.starts_with("bounds of ")),
-                    "{rows:?}"
-                );
+                assert!(rows.iter().any(|r| r.starts_with("bounds of ")), "{rows:?}");
                 infeasible += 1;
             }
             Err(e) => panic!("unexpected error: {e}"),
@@ -251,6 +248,10 @@ fn active_velocity_limit_is_respected() {
          max hard-row residual {:.2e}",
         s.feasible, s.saturated, s.infeasible, s.worst
     );
-    assert!(s.saturated >= 100, "only {} states with an active bound", s.saturated);
+    assert!(
+        s.saturated >= 100,
+        "only {} states with an active bound",
+        s.saturated
+    );
     assert!(s.worst <= 1e-8, "residual {:e}", s.worst);
 }
