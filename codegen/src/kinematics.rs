@@ -43,8 +43,18 @@ pub struct Kinematics {
     joint_position: Vec<Option<Id>>,
     /// Independent movable joints and their symbols, in document order.
     actuated: Vec<(JointIdx, SymId)>,
-    /// Per URDF joint: the pose of its child link in its parent link.
-    local: Vec<Frame>,
+    /// Per URDF joint: its motion (rotation or translation by the joint
+    /// position; identity for fixed joints). The child link's pose in the
+    /// parent link is `origin * motion`.
+    motions: Vec<Frame>,
+    /// Per URDF joint: its origin (the joint frame at zero position) in its
+    /// parent link.
+    origins: Vec<Frame>,
+    /// Per URDF joint: `(column in joints(), factor)` of its position, for
+    /// an actuated joint `(k, 1)`, for a mimic `(k of the followed, m)`.
+    column: Vec<Option<(usize, f64)>>,
+    /// Per URDF joint: kind and unit axis.
+    axes: Vec<(JointKind, [f64; 3])>,
     /// Per link: the pose in the root link.
     in_root: Vec<Frame>,
     /// Per link: the joints from the root down to the link.
@@ -80,9 +90,11 @@ impl Kinematics {
                 }
             }
         }
-        let mut local = Vec::with_capacity(n_joints);
+        let mut motions = Vec::with_capacity(n_joints);
+        let mut origins = Vec::with_capacity(n_joints);
         for (i, joint) in robot.joints().iter().enumerate() {
             let origin = Frame::from_origin(g, joint.origin.xyz, joint.origin.rpy);
+            origins.push(origin);
             let motion = match (joint.kind, joint_position[i]) {
                 (JointKind::Revolute | JointKind::Continuous, Some(q)) => {
                     let axis = Vector3::constant(g, joint.axis);
@@ -97,7 +109,7 @@ impl Kinematics {
                 }
                 _ => Frame::identity(g),
             };
-            local.push(origin.compose(g, &motion));
+            motions.push(motion);
         }
         let n_links = robot.links().len();
         let mut chain = vec![Vec::new(); n_links];
@@ -119,14 +131,33 @@ impl Kinematics {
         for c in &chain {
             let mut f = Frame::identity(g);
             for j in c {
-                f = f.compose(g, &local[j.index()]);
+                // (f * origin) * motion: the joint frame f * origin is a
+                // node the geometric Jacobian reuses.
+                let jf = f.compose(g, &origins[j.index()]);
+                f = jf.compose(g, &motions[j.index()]);
             }
             in_root.push(f);
         }
+        let column = robot
+            .joints()
+            .iter()
+            .enumerate()
+            .map(|(i, joint)| {
+                let col = |j: JointIdx| actuated.iter().position(|&(a, _)| a == j);
+                match joint.mimic {
+                    Some(m) => col(m.joint).map(|k| (k, m.multiplier)),
+                    None => col(JointIdx(i)).map(|k| (k, 1.0)),
+                }
+            })
+            .collect();
+        let axes = robot.joints().iter().map(|j| (j.kind, j.axis)).collect();
         Ok(Kinematics {
             joint_position,
             actuated,
-            local,
+            motions,
+            origins,
+            column,
+            axes,
             in_root,
             chain,
             root: robot.root(),
@@ -163,19 +194,82 @@ impl Kinematics {
     /// The pose of link `of` expressed in link `base` (`base_T_of`), built
     /// through their common ancestor.
     pub fn frame(&self, g: &mut Graph, of: LinkIdx, base: LinkIdx) -> Frame {
+        self.frame_and_joints(g, of, base, false).0
+    }
+
+    /// `base_T_of`, and for every joint on the path the pose of its joint
+    /// frame in `base` with the sign of its motion's effect (+1 on the
+    /// branch down to `of`, -1 on the branch down to `base`).
+    fn frame_and_joints(
+        &self,
+        g: &mut Graph,
+        of: LinkIdx,
+        base: LinkIdx,
+        with_joints: bool,
+    ) -> (Frame, Vec<(JointIdx, Frame, f64)>) {
         let a = &self.chain[of.index()];
         let b = &self.chain[base.index()];
         let common = a.iter().zip(b).take_while(|(x, y)| x == y).count();
-        let mut anc_t_of = Frame::identity(g);
-        for j in &a[common..] {
-            anc_t_of = anc_t_of.compose(g, &self.local[j.index()]);
-        }
-        let mut anc_t_base = Frame::identity(g);
-        for j in &b[common..] {
-            anc_t_base = anc_t_base.compose(g, &self.local[j.index()]);
-        }
+        let walk = |g: &mut Graph, path: &[JointIdx]| {
+            let mut f = Frame::identity(g);
+            let mut joints = Vec::with_capacity(path.len());
+            for j in path {
+                let jf = f.compose(g, &self.origins[j.index()]);
+                joints.push((*j, jf));
+                f = jf.compose(g, &self.motions[j.index()]);
+            }
+            (f, joints)
+        };
+        let (anc_t_of, down_of) = walk(g, &a[common..]);
+        let (anc_t_base, down_base) = walk(g, &b[common..]);
         let base_t_anc = anc_t_base.inverse(g);
-        base_t_anc.compose(g, &anc_t_of)
+        let base_t_of = base_t_anc.compose(g, &anc_t_of);
+        let mut joints = Vec::with_capacity(down_of.len() + down_base.len());
+        if !with_joints {
+            return (base_t_of, joints);
+        }
+        for (list, sign) in [(down_of, 1.0), (down_base, -1.0)] {
+            for (j, anc_t_j) in list {
+                joints.push((j, base_t_anc.compose(g, &anc_t_j), sign));
+            }
+        }
+        (base_t_of, joints)
+    }
+
+    /// The geometric Jacobian `[v; w]` of `base_T_of` with respect to
+    /// [`Kinematics::joints`], built from the kinematic structure rather
+    /// than by differentiation: a revolute joint with axis `z` through `p`
+    /// (in `base`) contributes `[z x (p_of - p); z]`, a prismatic one
+    /// `[z; 0]`, a mimic joint its multiplier times that to the joint it
+    /// follows, and joints between the common ancestor and `base` the
+    /// opposite. Equal to [`geometric_jacobian`] of the same frame (the
+    /// tests hold them to 1e-12), with far fewer nodes. Result `[row][col]`.
+    pub fn geometric_jacobian(&self, g: &mut Graph, of: LinkIdx, base: LinkIdx) -> [Vec<Id>; 6] {
+        let (f, joints) = self.frame_and_joints(g, of, base, true);
+        let n = self.actuated.len();
+        let zero = g.constant(0.0);
+        let mut rows: [Vec<Id>; 6] = std::array::from_fn(|_| vec![zero; n]);
+        for (j, jf, sign) in joints {
+            let Some((col, factor)) = self.column[j.index()] else {
+                continue;
+            };
+            let (kind, axis) = self.axes[j.index()];
+            let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
+            let z = jf.rot.apply(g, &a);
+            let (v, w) = match kind {
+                JointKind::Revolute | JointKind::Continuous => {
+                    let r = f.pos.sub(g, &jf.pos);
+                    (z.cross(g, &r), z)
+                }
+                JointKind::Prismatic => (z, Vector3::zero(g)),
+                JointKind::Fixed => continue,
+            };
+            for k in 0..3 {
+                rows[k][col] = g.add(rows[k][col], v.0[k]);
+                rows[3 + k][col] = g.add(rows[3 + k][col], w.0[k]);
+            }
+        }
+        rows
     }
 }
 

@@ -11,7 +11,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
-use tfa_codegen::kinematics::{Kinematics, geometric_jacobian};
+use tfa_codegen::kinematics::Kinematics;
 use tfa_codegen::urdf::Robot;
 use tfa_tests::examples_path;
 
@@ -27,7 +27,7 @@ fn ur10_pose_and_jacobian(c: &mut Criterion) {
     for row in &f.rot.0 {
         outs.extend_from_slice(row);
     }
-    for row in geometric_jacobian(&mut g, &f, &joints) {
+    for row in kin.geometric_jacobian(&mut g, tip, base) {
         outs.extend_from_slice(&row);
     }
     let mut tape = Tape::compile(&g, &outs);

@@ -219,8 +219,9 @@ pub struct SymbolicPose {
     /// Joint symbols, ordered like [`Robot::actuated_joints`].
     pub joints: Vec<tfa_codegen::expr::SymId>,
     /// Tape of: position (3), rotation row-major (9), rotation vector (3),
-    /// geometric Jacobian (6 x n, row-major), rotation-vector Jacobian
-    /// (3 x n, row-major).
+    /// geometric Jacobian by differentiation (6 x n, row-major),
+    /// rotation-vector Jacobian (3 x n, row-major), geometric Jacobian from
+    /// the kinematic structure (6 x n, row-major).
     pub tape: tfa_codegen::interp::Tape,
     /// Number of joints `n`.
     pub n: usize,
@@ -241,6 +242,9 @@ pub struct PoseValues {
     pub jac: Vec<Vec<f64>>,
     /// Jacobian of the rotation vector, `[row][col]`.
     pub rotvec_jac: Vec<Vec<f64>>,
+    /// Geometric Jacobian from [`Kinematics::geometric_jacobian`]
+    /// (`tfa_codegen::kinematics`), `[row][col]`.
+    pub screw_jac: Vec<Vec<f64>>,
 }
 
 impl SymbolicPose {
@@ -271,6 +275,9 @@ impl SymbolicPose {
         let rvj = g.jacobian(&rv.0, &joints);
         for row in &rvj {
             outs.extend_from_slice(row);
+        }
+        for row in kin.geometric_jacobian(&mut g, tip, base) {
+            outs.extend_from_slice(&row);
         }
         let cone_nodes = g.cone(&outs).len();
         let tape = tfa_codegen::interp::Tape::compile(&g, &outs);
@@ -314,11 +321,16 @@ impl SymbolicPose {
         let rotvec_jac = (0..3)
             .map(|r| o[b + r * n..b + (r + 1) * n].to_vec())
             .collect();
+        let c = b + 3 * n;
+        let screw_jac = (0..6)
+            .map(|r| o[c + r * n..c + (r + 1) * n].to_vec())
+            .collect();
         PoseValues {
             pose,
             rotvec,
             jac,
             rotvec_jac,
+            screw_jac,
         }
     }
 }

@@ -32,6 +32,18 @@ fn max_abs(a: &Matrix4<f64>, b: &Matrix4<f64>) -> f64 {
     (a - b).abs().max()
 }
 
+/// Largest difference between the Jacobian by differentiation and the one
+/// from the kinematic structure.
+fn screw_vs_diff(v: &PoseValues) -> f64 {
+    let mut worst = 0.0f64;
+    for (a, b) in v.jac.iter().zip(&v.screw_jac) {
+        for (x, y) in a.iter().zip(b) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    worst
+}
+
 /// Checks the symbolic Jacobians at `q` against central finite differences
 /// of the symbolic pose; returns the largest deviation (linear, angular,
 /// rotation vector).
@@ -82,11 +94,13 @@ fn ur10_jacobians_match_geometric_and_finite_differences() {
     let mut sp = SymbolicPose::new(&robot, "tool0", "base_link");
     let mut r = rng(2);
     let (mut geo, mut lin, mut ang, mut rv) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut screw = 0.0f64;
     let mut checked_rv = 0;
     for _ in 0..300 {
         let q: [f64; 6] = std::array::from_fn(|_| uniform(&mut r, -TAU, TAU));
         let v = sp.eval(&q);
         let reference = ur10_dh_jacobian(&q);
+        screw = screw.max(screw_vs_diff(&v));
         for row in 0..6 {
             for col in 0..6 {
                 geo = geo.max((v.jac[row][col] - reference[row][col]).abs());
@@ -106,7 +120,9 @@ fn ur10_jacobians_match_geometric_and_finite_differences() {
         "UR10 Jacobian, 300 configurations: vs geometric {geo:.3e}, vs FD linear {lin:.3e}, \
          angular {ang:.3e}, rotation vector {rv:.3e} ({checked_rv} configurations)"
     );
+    println!("UR10 Jacobian from the kinematic structure vs by differentiation: {screw:.3e}");
     assert!(geo <= 1e-12, "geometric {geo:e}");
+    assert!(screw <= 1e-12, "structural vs differentiated {screw:e}");
     assert!(lin <= 1e-6 && ang <= 1e-6, "fd {lin:e} {ang:e}");
     assert!(rv <= 1e-6, "rotvec fd {rv:e}");
     assert!(checked_rv > 200);
@@ -123,6 +139,7 @@ fn mixed_joint_types_match_numeric_kinematics() {
     for _ in 0..500 {
         let q: Vec<f64> = (0..sp.n).map(|_| uniform(&mut r, -2.0, 2.0)).collect();
         let v = sp.eval(&q);
+        assert!(screw_vs_diff(&v) <= 1e-12);
         fk = fk.max(max_abs(&v.pose, &numeric_fk(&robot, &q, tip)));
         let cols = numeric_geometric_jacobian(&robot, &q, tip);
         for (c, col) in cols.iter().enumerate() {
@@ -155,6 +172,12 @@ fn frame_between_arbitrary_links_is_consistent() {
     let mut r = rng(4);
     for _ in 0..100 {
         let q: [f64; 6] = std::array::from_fn(|_| uniform(&mut r, -TAU, TAU));
+        // Both Jacobians agree also across the tree (joints on the base's
+        // branch count negatively).
+        for sp in [&mut a, &mut b, &mut d] {
+            let v = sp.eval(&q);
+            assert!(screw_vs_diff(&v) <= 1e-12, "{:e}", screw_vs_diff(&v));
+        }
         let ab = a.eval(&q).pose * b.eval(&q).pose;
         let cp = c.eval(&q).pose;
         assert!(max_abs(&ab, &cp) <= 1e-12);

@@ -26,6 +26,13 @@ const HESSIAN_FLOOR: f64 = 1e-12;
 /// weight of a hard row's violation (on the equilibrated row) relative to
 /// the largest regularization or soft weight.
 const RELAX_WEIGHT: f64 = 1e6;
+/// Fast path: a Cholesky pivot of the Schur complement below this times its
+/// diagonal entry (`sin²` of the angle of a row to the previous ones, in the
+/// `H⁻¹` metric) hands the problem to the orthogonal method.
+const SCHUR_PIVOT_TOL: f64 = 1e-8;
+/// Fast path: the equality residuals after the first solve must be below
+/// this, relative to `|side| + Σ|a_j x_j|` (else the orthogonal method).
+const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
 /// Iterative refinement steps on the final active set.
 const REFINE_STEPS: usize = 2;
 /// Activity reporting: a side is active when the (equilibrated) row value is
@@ -165,8 +172,11 @@ impl<const N: usize, const M: usize> Default for Solution<N, M> {
 /// controller struct (its size is about `2 C² + C (N + 10)` words).
 #[derive(Clone, Debug)]
 pub struct Workspace<const N: usize, const C: usize> {
-    /// Equilibrated rows (first `m` used).
+    /// Equilibrated rows (first `m` used), divided by a power of two.
     a: [[f64; N]; C],
+    /// Per row, `max_j |a_ij|` after equilibration (in `[1, 2)`; 1 for a
+    /// zero row).
+    amax: [f64; C],
     /// Equilibrated lower sides of the rows, then the lower bounds.
     lo: [f64; C],
     /// Equilibrated upper sides of the rows, then the upper bounds.
@@ -175,6 +185,12 @@ pub struct Workspace<const N: usize, const C: usize> {
     slack: [usize; C],
     /// Diagonal of the Hessian in `z = [x; slacks]`.
     h: [f64; C],
+    /// `1 / √h`.
+    dinv: [f64; C],
+    /// Householder vectors of the equality QR.
+    hh: [[f64; C]; C],
+    /// Householder factors `β` (0: no reflection).
+    hb: [f64; C],
     /// The iterate `z`.
     z: [f64; C],
     /// Columns of `J = L⁻ᵀ Q` (`H = L Lᵀ`, `L⁻¹ N_active = Q [R; 0]`).
@@ -185,6 +201,8 @@ pub struct Workspace<const N: usize, const C: usize> {
     d: [f64; C],
     /// The primal step direction `J₂ d₂`.
     dir: [f64; C],
+    /// Scratch vector of the Householder update.
+    w: [f64; C],
     /// `R⁻¹ d₁`, the change of the active multipliers per unit step.
     rv: [f64; C],
     /// Multipliers by active position (position `q`: the pending one).
@@ -201,6 +219,8 @@ pub struct Workspace<const N: usize, const C: usize> {
     nz: usize,
     /// Number of active constraints.
     q: usize,
+    /// Whether `jt` holds `J` (built on the first inequality addition).
+    j_ready: bool,
 }
 
 impl<const N: usize, const C: usize> Workspace<N, C> {
@@ -208,15 +228,20 @@ impl<const N: usize, const C: usize> Workspace<N, C> {
     pub const fn new() -> Self {
         Self {
             a: [[0.0; N]; C],
+            amax: [0.0; C],
             lo: [0.0; C],
             up: [0.0; C],
             slack: [C; C],
             h: [0.0; C],
+            dinv: [0.0; C],
+            hh: [[0.0; C]; C],
+            hb: [0.0; C],
             z: [0.0; C],
             jt: [[0.0; C]; C],
             rt: [[0.0; C]; C],
             d: [0.0; C],
             dir: [0.0; C],
+            w: [0.0; C],
             rv: [0.0; C],
             u: [0.0; C],
             act: [0; C],
@@ -224,6 +249,7 @@ impl<const N: usize, const C: usize> Workspace<N, C> {
             m: 0,
             nz: 0,
             q: 0,
+            j_ready: false,
         }
     }
 }
@@ -242,8 +268,106 @@ enum Outcome {
     Infeasible,
 }
 
+/// `(2^-e, 2^e)` for the binary exponent `e` of `v ≥ 0` (`v 2^-e ∈ [1, 2)`),
+/// `(1, 1)` for zero, subnormal or non-finite `v`.
+fn pow2_scale(v: f64) -> (f64, f64) {
+    let e = (v.to_bits() >> 52) & 0x7ff;
+    match e {
+        0 | 0x7ff => (1.0, 1.0),
+        // 2^-1023 is subnormal (still exact).
+        0x7fe => (f64::from_bits(1 << 51), f64::from_bits(e << 52)),
+        _ => (f64::from_bits((2046 - e) << 52), f64::from_bits(e << 52)),
+    }
+}
+
+/// `|v|` without a branch (random signs would defeat branch prediction).
 fn abs(v: f64) -> f64 {
-    if v < 0.0 { -v } else { v }
+    f64::from_bits(v.to_bits() & !(1u64 << 63))
+}
+
+/// `Σ a_t b_t` over the common length, with four partial sums (so that the
+/// compiler can keep them in vector registers; with a length known at
+/// compile time the loop is unrolled).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ac, ar) = a.as_chunks::<4>();
+    let (bc, br) = b.as_chunks::<4>();
+    let mut acc = [0.0; 4];
+    for (x, y) in ac.iter().zip(bc) {
+        for ((s, x), y) in acc.iter_mut().zip(x).zip(y) {
+            *s += x * y;
+        }
+    }
+    let [a0, a1, a2, a3] = acc;
+    let mut s = (a0 + a2) + (a1 + a3);
+    for (x, y) in ar.iter().zip(br) {
+        s += x * y;
+    }
+    s
+}
+
+/// `y += alpha x` over the common length.
+#[inline]
+fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += alpha * x;
+    }
+}
+
+/// `Σ a_t b_t` over `t ∈ lo..hi` (0 for an empty or invalid range).
+fn dot_in<const C: usize>(a: &[f64; C], b: &[f64; C], lo: usize, hi: usize) -> f64 {
+    match (a.get(lo..hi), b.get(lo..hi)) {
+        (Some(a), Some(b)) => dot(a, b),
+        _ => 0.0,
+    }
+}
+
+/// `Σ a_t b_t` over `t < nz`: the `N` unknowns with a length known at
+/// compile time, then the slacks.
+fn dot_z<const N: usize, const C: usize>(a: &[f64; C], b: &[f64; C], nz: usize) -> f64 {
+    let x = dot_in(a, b, 0, N);
+    if N < nz { x + dot_in(a, b, N, nz) } else { x }
+}
+
+/// `y_t += alpha x_t` over `t < nz` (split like [`dot_z`]).
+fn axpy_z<const N: usize, const C: usize>(y: &mut [f64; C], alpha: f64, x: &[f64; C], nz: usize) {
+    if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
+        axpy(y, alpha, x);
+    }
+    if N < nz {
+        if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
+            axpy(y, alpha, x);
+        }
+    }
+}
+
+/// `y_t = 0` over `t ∈ lo..hi`.
+fn zero_in<const C: usize>(y: &mut [f64; C], lo: usize, hi: usize) {
+    if lo < hi {
+        if let Some(y) = y.get_mut(lo..hi) {
+            for v in y {
+                *v = 0.0;
+            }
+        }
+    }
+}
+
+/// `y_t = 0` over `t < nz` (split like [`dot_z`]).
+fn zero_z<const N: usize, const C: usize>(y: &mut [f64; C], nz: usize) {
+    zero_in(y, 0, N);
+    zero_in(y, N, nz);
+}
+
+/// `y_t = x_t` over `t < nz` (split like [`dot_z`]).
+fn copy_z<const N: usize, const C: usize>(y: &mut [f64; C], x: &[f64; C], nz: usize) {
+    if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
+        y.copy_from_slice(x);
+    }
+    if N < nz {
+        if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
+            y.copy_from_slice(x);
+        }
+    }
 }
 
 /// `sign · n_c · v` where `n_c` is constraint `c` in `z` space: an
@@ -256,13 +380,10 @@ fn ndot<const N: usize, const C: usize>(
     v: &[f64; C],
 ) -> f64 {
     if c < ws.m {
-        let Some(row) = ws.a.get(c) else {
+        let (Some(row), Some(x)) = (ws.a.get(c), v.get(..N)) else {
             return 0.0;
         };
-        let mut s = 0.0;
-        for (a, x) in row.iter().zip(v.iter()) {
-            s += a * x;
-        }
+        let mut s = dot(row, x);
         if let Some(sv) = ws.slack.get(c).and_then(|&k| v.get(k)) {
             s -= sv;
         }
@@ -329,7 +450,10 @@ fn rotate_columns<const C: usize>(
     let (Some(ci), Some(ck)) = (left.get_mut(i), right.first_mut()) else {
         return;
     };
-    for (x, y) in ci.iter_mut().zip(ck.iter_mut()).take(len) {
+    let (Some(ci), Some(ck)) = (ci.get_mut(..len), ck.get_mut(..len)) else {
+        return;
+    };
+    for (x, y) in ci.iter_mut().zip(ck.iter_mut()) {
         let (a, b) = (*x, *y);
         *x = c * a + s * b;
         *y = c * b - s * a;
@@ -358,16 +482,11 @@ fn compute_d<const N: usize, const C: usize>(
 /// `dir = J₂ d₂` (the step direction in the null space of the active set).
 fn compute_dir<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
     let nz = ws.nz.min(C);
-    for v in ws.dir.iter_mut().take(nz) {
-        *v = 0.0;
-    }
+    zero_z::<N, C>(&mut ws.dir, nz);
     for k in ws.q..nz {
         let dk = ws.d[k];
-        if dk == 0.0 {
-            continue;
-        }
-        for (v, j) in ws.dir.iter_mut().zip(ws.jt[k].iter()).take(nz) {
-            *v += dk * j;
+        if dk != 0.0 {
+            axpy_z::<N, C>(&mut ws.dir, dk, &ws.jt[k], nz);
         }
     }
 }
@@ -384,25 +503,39 @@ fn compute_rv<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
     }
 }
 
-/// Appends constraint `c` (side `side`) to the active set, with `d = Jᵀ n`
-/// computed for it; needs `q < nz`.
+/// Appends constraint `c` (side `side`) to the active set. Needs `q < nz`,
+/// and `d = Jᵀ n` and `dir = J₂ d₂` computed for it with the current `J`.
+///
+/// A Householder reflection `P` (one square root, no rotation chain) maps
+/// `d₂` to `∓‖d₂‖ e₁`; `J₂ ← J₂ P` then uses `J₂ v = dir + σ J₂ e₁`, and
+/// skips the columns where `v` is zero (untouched slacks).
 fn add_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, c: usize, side: i8) {
     let (nz, q) = (ws.nz.min(C), ws.q);
     if q >= nz {
         return;
     }
-    for k in (q + 1..nz).rev() {
-        let b = ws.d[k];
-        if b == 0.0 {
-            continue;
+    let tail = dot_in(&ws.d, &ws.d, q + 1, nz);
+    if tail > 0.0 {
+        let dq = ws.d[q];
+        let norm = libm::sqrt(dq * dq + tail);
+        let sigma = if dq < 0.0 { -norm } else { norm };
+        let v0 = dq + sigma;
+        // P = I - v vᵀ / (σ v₀) with v = d₂ + σ e₁ (vᵀv = 2 σ v₀).
+        let beta = 1.0 / (sigma * v0);
+        copy_z::<N, C>(&mut ws.w, &ws.dir, nz);
+        axpy_z::<N, C>(&mut ws.w, sigma, &ws.jt[q], nz);
+        for k in q..nz {
+            let vk = if k == q { v0 } else { ws.d[k] };
+            if vk == 0.0 {
+                continue;
+            }
+            axpy_z::<N, C>(&mut ws.jt[k], -beta * vk, &ws.w, nz);
+            ws.d[k] = 0.0;
         }
-        let (cs, sn, h) = givens(ws.d[q], b);
-        ws.d[q] = h;
-        ws.d[k] = 0.0;
-        rotate_columns(&mut ws.jt, q, k, cs, sn, nz);
+        ws.d[q] = -sigma;
     }
-    for (r, d) in ws.rt[q].iter_mut().zip(ws.d.iter()).take(q + 1) {
-        *r = *d;
+    if let (Some(r), Some(d)) = (ws.rt[q].get_mut(..=q), ws.d.get(..=q)) {
+        r.copy_from_slice(d);
     }
     ws.act[q] = c;
     if let Some(s) = ws.sel.get_mut(c) {
@@ -452,39 +585,50 @@ fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l
     }
 }
 
-/// Fills the workspace from the problem (equilibration, slacks, Hessian,
-/// `J = L⁻ᵀ`, `z = 0`). In `relaxed` mode every hard row with a finite side
-/// also gets a slack (the least-violation compromise). Returns
-/// `(rank_deficient, conflicting_sides)`.
+/// Checks the data and fills the workspace from it (equilibration, slacks,
+/// Hessian, `D⁻¹`, `z = 0`). In `relaxed` mode every hard row with a finite
+/// side also gets a slack (the least-violation compromise). Returns
+/// `(valid, floored, conflicting_sides)`; the workspace content is
+/// meaningless (but harmless) when the data is not valid.
 #[allow(clippy::needless_range_loop)]
 fn setup<const N: usize, const M: usize, const C: usize>(
     p: &Problem<N, M>,
     ws: &mut Workspace<N, C>,
     relaxed: bool,
-) -> (bool, bool) {
+) -> (bool, bool, bool) {
+    // Validity is accumulated without early exits: straight code on valid
+    // data (the checks of the reference's `validate`).
+    let mut ok = true;
     let mut conflict = false;
     ws.m = M;
     ws.q = 0;
+    ws.j_ready = false;
     let mut nz = N;
     // Regularization first, then one slack per soft row with a finite side.
     let mut hmax = 0.0;
     for j in 0..N {
-        ws.h[j] = p.reg[j];
-        if p.reg[j] > hmax {
-            hmax = p.reg[j];
+        let r = p.reg[j];
+        ok &= r.is_finite() & (r >= 0.0);
+        ws.h[j] = r;
+        if r > hmax {
+            hmax = r;
         }
     }
     for i in 0..M {
         let mut norm = 0.0;
         for &v in p.a[i].iter() {
+            ok &= v.is_finite();
             if abs(v) > norm {
                 norm = abs(v);
             }
         }
-        let mut inv = 1.0 / norm;
-        if !inv.is_finite() {
-            inv = 1.0;
-        }
+        // Equilibrate by the power of two nearest below ‖a_i‖∞: exact, and
+        // no division.
+        let (inv, scale) = pow2_scale(norm);
+        ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
+        let (l, u, w) = (p.lower[i], p.upper[i], p.weight[i]);
+        ok &= !(l.is_nan() | u.is_nan() | (l == f64::INFINITY) | (u == f64::NEG_INFINITY));
+        ok &= p.hard[i] | (w.is_finite() & (w > 0.0));
         for (dst, &v) in ws.a[i].iter_mut().zip(p.a[i].iter()) {
             *dst = v * inv;
         }
@@ -499,8 +643,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         ws.slack[i] = C;
         let has_side = lo.is_finite() || up.is_finite();
         if has_side && !p.hard[i] && nz < C {
-            let scale = 1.0 / inv;
-            let hk = p.weight[i] * scale * scale;
+            let hk = w * scale * scale;
             ws.h[nz] = hk;
             if hk.is_finite() && hk > hmax {
                 hmax = hk;
@@ -522,6 +665,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     }
     for j in 0..N {
         let (mut lo, mut hi) = (p.lo[j], p.hi[j]);
+        ok &= !(lo.is_nan() | hi.is_nan() | (lo == f64::INFINITY) | (hi == f64::NEG_INFINITY));
         if lo > hi {
             conflict = true;
             lo = 0.5 * lo + 0.5 * hi;
@@ -541,22 +685,330 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     let mut floored = false;
     let nz = nz.min(C);
     ws.nz = nz;
-    for k in 0..nz {
-        // `!(h >= floor)` also catches NaN.
-        if !(ws.h[k] >= floor) {
-            ws.h[k] = floor;
-            floored = true;
+    // Straight loop (vectorizable): `!(h >= floor)` also catches NaN.
+    for (h, di) in ws.h.iter_mut().zip(ws.dinv.iter_mut()).take(nz) {
+        let low = !(*h >= floor);
+        floored |= low;
+        if low {
+            *h = floor;
         }
-        for v in ws.jt[k].iter_mut().take(nz) {
-            *v = 0.0;
-        }
-        ws.jt[k][k] = 1.0 / libm::sqrt(ws.h[k]);
-        ws.z[k] = 0.0;
+        *di = 1.0 / libm::sqrt(*h);
     }
+    zero_z::<N, C>(&mut ws.z, nz);
     for s in ws.sel.iter_mut() {
         *s = 0;
     }
-    (floored, conflict)
+    (ok, floored, conflict)
+}
+
+/// Applies reflection `k` of the equality QR, `I - β_k v_k v_kᵀ` (`v_k` is
+/// zero before entry `k`), to `x`.
+fn reflect<const N: usize, const C: usize>(
+    hh: &[[f64; C]; C],
+    hb: &[f64; C],
+    k: usize,
+    nz: usize,
+    x: &mut [f64; C],
+) {
+    let (Some(v), Some(&beta)) = (hh.get(k), hb.get(k)) else {
+        return;
+    };
+    if beta != 0.0 {
+        let f = beta * dot_z::<N, C>(v, x, nz);
+        axpy_z::<N, C>(x, -f, v, nz);
+    }
+}
+
+/// Adds all equality rows (hard and soft) and fixed bounds by a Householder
+/// QR of their scaled normals `D⁻¹ n` (`D = diag(√h)`), skipping dependent
+/// ones, and sets `z` to the minimizer on them: `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
+/// Returns `false` if a skipped dependent row is inconsistent.
+#[allow(clippy::needless_range_loop)]
+fn equality_phase<const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C>,
+    rank_deficient: &mut bool,
+) -> bool {
+    let (m, nz) = (ws.m, ws.nz.min(C));
+    let ncon = (m + N).min(C);
+    let mut k = 0;
+    let mut skipped = false;
+    for c in 0..ncon {
+        if ws.lo[c] != ws.up[c] {
+            continue;
+        }
+        let Some(col) = ws.rt.get_mut(k).filter(|_| k < nz) else {
+            ws.sel[c] = 3;
+            skipped = true;
+            continue;
+        };
+        zero_z::<N, C>(col, nz);
+        if c < m {
+            for ((v, a), di) in col.iter_mut().zip(ws.a[c].iter()).zip(ws.dinv.iter()) {
+                *v = a * di;
+            }
+            let slack = ws.slack[c];
+            if let (Some(v), Some(di)) = (col.get_mut(slack), ws.dinv.get(slack)) {
+                *v = -di;
+            }
+        } else if let (Some(v), Some(di)) = (col.get_mut(c - m), ws.dinv.get(c - m)) {
+            *v = *di;
+        }
+        let all = dot_z::<N, C>(col, col, nz);
+        for i in 0..k {
+            reflect::<N, C>(&ws.hh, &ws.hb, i, nz, col);
+        }
+        let tail = dot_in(col, col, k + 1, nz);
+        let head = col[k];
+        let free = head * head + tail;
+        if !(free > DEPENDENT_TOL * all) {
+            ws.sel[c] = 3;
+            skipped = true;
+            continue;
+        }
+        ws.hb[k] = 0.0;
+        if tail > 0.0 {
+            // v = (0, …, 0, head + σ, tail), R_kk = -σ.
+            let norm = libm::sqrt(free);
+            let sigma = if head < 0.0 { -norm } else { norm };
+            let v0 = head + sigma;
+            let v = &mut ws.hh[k];
+            copy_z::<N, C>(v, col, nz);
+            zero_in(v, 0, k);
+            v[k] = v0;
+            ws.hb[k] = 1.0 / (sigma * v0);
+            zero_in(col, k + 1, nz);
+            col[k] = -sigma;
+        }
+        ws.act[k] = c;
+        ws.sel[c] = 2;
+        ws.u[k] = 0.0;
+        k += 1;
+    }
+    ws.q = k;
+    // w = [R⁻ᵀ b; 0] (forward substitution), then z = D⁻¹ Q w.
+    for i in 0..nz {
+        if i >= k {
+            ws.w[i] = 0.0;
+            continue;
+        }
+        let b = ws.lo.get(ws.act[i]).copied().unwrap_or(0.0);
+        let mut s = b;
+        for l in 0..i {
+            s -= ws.rt[i][l] * ws.w[l];
+        }
+        ws.w[i] = s / ws.rt[i][i];
+    }
+    for i in (0..k).rev() {
+        reflect::<N, C>(&ws.hh, &ws.hb, i, nz, &mut ws.w);
+    }
+    for ((z, w), di) in
+        ws.z.iter_mut()
+            .zip(ws.w.iter())
+            .zip(ws.dinv.iter())
+            .take(nz)
+    {
+        *z = w * di;
+    }
+    if skipped {
+        *rank_deficient = true;
+        // A dependent row depends on the rows added before it, so its
+        // residual is the same at this z as when it was met.
+        for c in 0..ncon {
+            if ws.sel[c] != 3 {
+                continue;
+            }
+            let (sign, b) = orient(ws, c, 0);
+            let s = ndot(ws, c, sign, &ws.z) - b;
+            let mag = abs(b) + nabs(ws, c, &ws.z);
+            if !(abs(s) <= CONSISTENT_TOL * mag) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Forms `J = D⁻¹ Q` from the equality QR (`Q = H₀ ⋯ H_{q-1}`; column `k`
+/// only needs `H_i` with `i ≤ k`).
+fn build_j<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
+    let (nz, q) = (ws.nz.min(C), ws.q.min(C));
+    for k in 0..nz {
+        let col = &mut ws.jt[k];
+        zero_z::<N, C>(col, nz);
+        col[k] = 1.0;
+        let top = if k + 1 < q { k + 1 } else { q };
+        for i in (0..top).rev() {
+            reflect::<N, C>(&ws.hh, &ws.hb, i, nz, col);
+        }
+        for (v, di) in col.iter_mut().zip(ws.dinv.iter()).take(nz) {
+            *v *= di;
+        }
+    }
+    ws.j_ready = true;
+}
+
+/// The most violated inequality side or bound not in the active set (beyond
+/// `FEASIBLE_TOL`), as `(constraint, side)`.
+fn most_violated<const N: usize, const C: usize>(ws: &Workspace<N, C>) -> Option<(usize, i8)> {
+    let m = ws.m;
+    let ncon = (m + N).min(C);
+    let mut xnorm = 0.0;
+    for v in ws.z.iter().take(N) {
+        xnorm += abs(*v);
+    }
+    let mut best: Option<(usize, i8)> = None;
+    let mut worst = 0.0;
+    for c in 0..ncon {
+        let (lo, up) = (ws.lo[c], ws.up[c]);
+        if ws.sel[c] != 0 || lo == up {
+            continue;
+        }
+        let (v, mag) = if c < m {
+            let sv = ws.z.get(ws.slack[c]).copied().unwrap_or(0.0);
+            (ndot(ws, c, 1.0, &ws.z), xnorm + abs(sv))
+        } else {
+            let x = ws.z.get(c - m).copied().unwrap_or(0.0);
+            (x, abs(x))
+        };
+        let s_lo = v - lo;
+        if s_lo < -FEASIBLE_TOL * (abs(lo) + mag) && s_lo < worst {
+            worst = s_lo;
+            best = Some((c, -1));
+        }
+        let s_up = up - v;
+        if s_up < -FEASIBLE_TOL * (abs(up) + mag) && s_up < worst {
+            worst = s_up;
+            best = Some((c, 1));
+        }
+    }
+    best
+}
+
+/// Writes `D⁻¹ n_c` (constraint `c` in `z` space, scaled by `1/√h`) to
+/// `col[..nz]`.
+fn scaled_normal<const N: usize, const C: usize>(
+    a: &[[f64; N]; C],
+    slack: &[usize; C],
+    dinv: &[f64; C],
+    m: usize,
+    nz: usize,
+    c: usize,
+    col: &mut [f64; C],
+) {
+    if c < m {
+        if let (Some(dst), Some(row), Some(di)) = (col.get_mut(..N), a.get(c), dinv.get(..N)) {
+            for ((v, a), di) in dst.iter_mut().zip(row).zip(di) {
+                *v = a * di;
+            }
+        }
+        zero_in(col, N, nz);
+        let s = slack.get(c).copied().unwrap_or(C);
+        if let (Some(v), Some(di)) = (col.get_mut(s), dinv.get(s)) {
+            *v = -di;
+        }
+    } else {
+        zero_z::<N, C>(col, nz);
+        if let (Some(v), Some(di)) = (col.get_mut(c - m), dinv.get(c - m)) {
+            *v = *di;
+        }
+    }
+}
+
+/// Solves `S y = r` in place (`y` in `rv`, overwritten from `r`) with the
+/// Cholesky factor `S = L Lᵀ` of [`schur_path`] (`L` in the rows of `hh`,
+/// `1/L_kk` in `hb`).
+fn schur_solve<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, q: usize) {
+    let q = q.min(C);
+    for k in 0..q {
+        let (Some(l), Some(y)) = (ws.hh[k].get(..k), ws.rv.get(..k)) else {
+            return;
+        };
+        ws.rv[k] = (ws.rv[k] - dot(l, y)) * ws.hb[k];
+    }
+    for k in (0..q).rev() {
+        let mut s = ws.rv[k];
+        for l in k + 1..q {
+            s -= ws.hh[l][k] * ws.rv[l];
+        }
+        ws.rv[k] = s * ws.hb[k];
+    }
+}
+
+/// The fast path for the common case: the equality rows (and fixed bounds)
+/// only, by the Schur complement `S = N D⁻² Nᵀ` (`D = diag(√h)`) and its
+/// Cholesky factor, `z = D⁻² Nᵀ S⁻¹ b`, with one step of iterative
+/// refinement. Returns `false` (and leaves the work to the orthogonal
+/// method) when there are more equalities than unknowns, a pivot is below
+/// `SCHUR_PIVOT_TOL` times its diagonal entry (nearly dependent rows, where
+/// `S` squares a bad conditioning), or the residual before refinement
+/// exceeds `SCHUR_RESIDUAL_TOL`.
+fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool {
+    let (m, nz) = (ws.m, ws.nz.min(C));
+    let ncon = (m + N).min(C);
+    let mut q = 0;
+    for c in 0..ncon {
+        if ws.lo[c] != ws.up[c] {
+            continue;
+        }
+        if q >= nz {
+            return false;
+        }
+        scaled_normal(&ws.a, &ws.slack, &ws.dinv, m, nz, c, &mut ws.rt[q]);
+        ws.act[q] = c;
+        q += 1;
+    }
+    // Row k of L: L_kl = (S_kl - Σ_{p<l} L_kp L_lp) / L_ll.
+    for k in 0..q {
+        let skk = dot_z::<N, C>(&ws.rt[k], &ws.rt[k], nz);
+        for l in 0..k {
+            let s = dot_z::<N, C>(&ws.rt[k], &ws.rt[l], nz);
+            let (Some(lk), Some(ll)) = (ws.hh[k].get(..l), ws.hh[l].get(..l)) else {
+                return false;
+            };
+            ws.hh[k][l] = (s - dot(lk, ll)) * ws.hb[l];
+        }
+        let Some(lk) = ws.hh[k].get(..k) else {
+            return false;
+        };
+        let pivot = skk - dot(lk, lk);
+        if !(pivot > SCHUR_PIVOT_TOL * skk) {
+            return false;
+        }
+        let lkk = libm::sqrt(pivot);
+        ws.hh[k][k] = lkk;
+        ws.hb[k] = 1.0 / lkk;
+    }
+    // z = D⁻¹ B S⁻¹ b with the columns B = D⁻¹ Nᵀ in rt, then refine once.
+    zero_z::<N, C>(&mut ws.z, nz);
+    for step in 0..2 {
+        let mut ok = true;
+        for k in 0..q {
+            let c = ws.act[k];
+            let b = ws.lo[c];
+            let r = b - ndot(ws, c, 1.0, &ws.z);
+            if step == 1 {
+                ok &= abs(r) <= SCHUR_RESIDUAL_TOL * (abs(b) + nabs(ws, c, &ws.z));
+            }
+            ws.rv[k] = r;
+        }
+        if !ok {
+            return false;
+        }
+        schur_solve(ws, q);
+        zero_z::<N, C>(&mut ws.w, nz);
+        for k in 0..q {
+            axpy_z::<N, C>(&mut ws.w, ws.rv[k], &ws.rt[k], nz);
+        }
+        for ((z, w), di) in
+            ws.z.iter_mut()
+                .zip(ws.w.iter())
+                .zip(ws.dinv.iter())
+                .take(nz)
+        {
+            *z += w * di;
+        }
+    }
+    true
 }
 
 /// The dual active-set method on the data in `ws` (see [`solve`]). Adds to
@@ -567,32 +1019,11 @@ fn run<const N: usize, const C: usize>(
     iterations: &mut u32,
     rank_deficient: &mut bool,
 ) -> Outcome {
-    let m = ws.m;
-    let ncon = (m + N).min(C);
-    // Equality rows (hard and soft) and fixed bounds: always active.
-    for c in 0..ncon {
-        if ws.lo[c] != ws.up[c] {
-            continue;
-        }
-        let (sign, b) = orient(ws, c, 0);
-        let (all, free) = compute_d(ws, c, sign);
-        let s = ndot(ws, c, sign, &ws.z) - b;
-        if ws.q >= ws.nz || !(free > DEPENDENT_TOL * all) {
-            let mag = abs(b) + nabs(ws, c, &ws.z);
-            if abs(s) <= CONSISTENT_TOL * mag {
-                *rank_deficient = true;
-                ws.sel[c] = 3;
-                continue;
-            }
-            return Outcome::Infeasible;
-        }
-        compute_dir(ws);
-        let t = -s / ndot(ws, c, sign, &ws.dir);
-        for (z, d) in ws.z.iter_mut().zip(ws.dir.iter()).take(ws.nz) {
-            *z += t * d;
-        }
-        ws.u[ws.q] = t;
-        add_constraint(ws, c, 2);
+    if schur_path(ws) && most_violated(ws).is_none() {
+        return Outcome::Optimal;
+    }
+    if !equality_phase(ws, rank_deficient) {
+        return Outcome::Infeasible;
     }
     // Inequality sides and bounds, Goldfarb-Idnani.
     let mut count: u32 = 0;
@@ -601,36 +1032,7 @@ fn run<const N: usize, const C: usize>(
         let (p, side) = match pending {
             Some(ps) => ps,
             None => {
-                let mut xnorm = 0.0;
-                for v in ws.z.iter().take(N) {
-                    xnorm += abs(*v);
-                }
-                let mut best: Option<(usize, i8)> = None;
-                let mut worst = 0.0;
-                for c in 0..ncon {
-                    if ws.sel[c] != 0 || ws.lo[c] == ws.up[c] {
-                        continue;
-                    }
-                    let (v, mag) = if c < m {
-                        let slack = ws.slack[c];
-                        let sv = ws.z.get(slack).copied().unwrap_or(0.0);
-                        (ndot(ws, c, 1.0, &ws.z), xnorm + abs(sv))
-                    } else {
-                        let x = ws.z.get(c - m).copied().unwrap_or(0.0);
-                        (x, abs(x))
-                    };
-                    let (lo, up) = (ws.lo[c], ws.up[c]);
-                    let s_lo = v - lo;
-                    if s_lo < -FEASIBLE_TOL * (abs(lo) + mag) && s_lo < worst {
-                        worst = s_lo;
-                        best = Some((c, -1));
-                    }
-                    let s_up = up - v;
-                    if s_up < -FEASIBLE_TOL * (abs(up) + mag) && s_up < worst {
-                        worst = s_up;
-                        best = Some((c, 1));
-                    }
-                }
+                let best = most_violated(ws);
                 let Some(ps) = best else {
                     *iterations = iterations.saturating_add(count);
                     return Outcome::Optimal;
@@ -645,6 +1047,9 @@ fn run<const N: usize, const C: usize>(
         if count >= max_iter {
             *iterations = iterations.saturating_add(count);
             return Outcome::Capped;
+        }
+        if !ws.j_ready {
+            build_j(ws);
         }
         let (sign, b) = orient(ws, p, side);
         let (all, free) = compute_d(ws, p, sign);
@@ -680,9 +1085,7 @@ fn run<const N: usize, const C: usize>(
                 return Outcome::Infeasible;
             }
             // Full step: constraint p becomes active.
-            for (z, d) in ws.z.iter_mut().zip(ws.dir.iter()).take(ws.nz) {
-                *z += t2 * d;
-            }
+            axpy_z::<N, C>(&mut ws.z, t2, &ws.dir, ws.nz);
             for k in 0..q.min(C) {
                 ws.u[k] -= t2 * ws.rv[k];
             }
@@ -695,9 +1098,7 @@ fn run<const N: usize, const C: usize>(
         };
         // Partial step, then drop constraint l and retry p.
         if !dependent {
-            for (z, d) in ws.z.iter_mut().zip(ws.dir.iter()).take(ws.nz) {
-                *z += t1 * d;
-            }
+            axpy_z::<N, C>(&mut ws.z, t1, &ws.dir, ws.nz);
         }
         for k in 0..q.min(C) {
             ws.u[k] -= t1 * ws.rv[k];
@@ -732,9 +1133,7 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
             if !y.is_finite() {
                 return;
             }
-            for (z, j) in ws.z.iter_mut().zip(ws.jt[k].iter()).take(nz) {
-                *z += y * j;
-            }
+            axpy_z::<N, C>(&mut ws.z, y, &ws.jt[k], nz);
         }
     }
 }
@@ -742,12 +1141,12 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
 /// Reference activity rule: `-1`/`1` when `v` is within
 /// `ACTIVE_TOL · max(1, |side|)` of its lower/upper side, `0` otherwise or
 /// for an equality.
-fn activity(v: f64, lo: f64, up: f64) -> i8 {
+fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
     if lo == up {
         return 0;
     }
     let near = |side: f64, dist: f64| {
-        side.is_finite() && dist <= ACTIVE_TOL * if abs(side) > 1.0 { abs(side) } else { 1.0 }
+        side.is_finite() && dist <= ACTIVE_TOL * if abs(side) > amax { abs(side) } else { amax }
     };
     let (d_up, d_lo) = (up - v, v - lo);
     match (near(up, d_up), near(lo, d_lo)) {
@@ -756,33 +1155,6 @@ fn activity(v: f64, lo: f64, up: f64) -> i8 {
         (false, true) => -1,
         (false, false) => 0,
     }
-}
-
-fn valid<const N: usize, const M: usize>(p: &Problem<N, M>) -> bool {
-    for i in 0..M {
-        for v in p.a[i].iter() {
-            if !v.is_finite() {
-                return false;
-            }
-        }
-        let (lo, up) = (p.lower[i], p.upper[i]);
-        if lo.is_nan() || up.is_nan() || lo == f64::INFINITY || up == f64::NEG_INFINITY {
-            return false;
-        }
-        if !p.hard[i] && !(p.weight[i].is_finite() && p.weight[i] > 0.0) {
-            return false;
-        }
-    }
-    for j in 0..N {
-        let (lo, hi) = (p.lo[j], p.hi[j]);
-        if lo.is_nan() || hi.is_nan() || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-            return false;
-        }
-        if !(p.reg[j].is_finite() && p.reg[j] >= 0.0) {
-            return false;
-        }
-    }
-    true
 }
 
 /// Solves the weighted, regularized least-squares QP of one tick:
@@ -870,24 +1242,26 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
         sol.status.infeasible = true;
         return sol;
     }
-    if !valid(p) {
+    let (valid, floored, conflict) = setup(p, work, false);
+    if !valid {
         sol.status.invalid_input = true;
         sol.status.infeasible = true;
         return sol;
     }
     let st = &mut sol.status;
-    let (floored, conflict) = setup(p, work, false);
     st.rank_deficient = floored;
     st.infeasible = conflict;
     let mut outcome = run(work, max_iter, &mut st.iterations, &mut st.rank_deficient);
     if outcome == Outcome::Infeasible {
         st.infeasible = true;
-        let (floored, _) = setup(p, work, true);
+        let (_, floored, _) = setup(p, work, true);
         st.rank_deficient |= floored;
         outcome = run(work, max_iter, &mut st.iterations, &mut st.rank_deficient);
     }
     match outcome {
-        Outcome::Optimal => refine(work),
+        // Without inequality changes z is the direct QR solution already.
+        Outcome::Optimal if work.j_ready => refine(work),
+        Outcome::Optimal => {}
         Outcome::Capped => st.iteration_cap = true,
         Outcome::Infeasible => {}
     }
@@ -911,10 +1285,7 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
     let mut any = false;
     for i in 0..M {
         let (lo, up) = (work.lo[i], work.up[i]);
-        let mut v = 0.0;
-        for (a, x) in work.a[i].iter().zip(sol.x.iter()) {
-            v += a * x;
-        }
+        let mut v = dot(&work.a[i], &sol.x);
         if work.slack[i] < C {
             // A row with a slack counts as active beyond its side.
             if v < lo {
@@ -924,11 +1295,11 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
                 v = up;
             }
         }
-        sol.row_active[i] = activity(v, lo, up);
+        sol.row_active[i] = activity(v, lo, up, work.amax[i]);
         any |= sol.row_active[i] != 0;
     }
     for j in 0..N {
-        sol.bound_active[j] = activity(sol.x[j], work.lo[M + j], work.up[M + j]);
+        sol.bound_active[j] = activity(sol.x[j], work.lo[M + j], work.up[M + j], 1.0);
         any |= sol.bound_active[j] != 0;
     }
     sol.status.bounds_active = any;

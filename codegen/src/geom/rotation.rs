@@ -215,15 +215,37 @@ impl Rotation {
 
 /// `(cos a, sin a, -sin a, 0, 1)`
 fn trig(g: &mut Graph, angle: Id) -> (Id, Id, Id, Id, Id) {
-    let c = g.cos(angle);
-    let s = g.sin(angle);
+    let (c, s) = match g.as_const(angle) {
+        // A constant angle: snapped entries keep the structural zeros of
+        // rotations by multiples of pi/2 (see `snap`).
+        Some(a) => (
+            g.constant(snap(libm::cos(a))),
+            g.constant(snap(libm::sin(a))),
+        ),
+        None => (g.cos(angle), g.sin(angle)),
+    };
     let ns = g.neg(s);
     (c, s, ns, g.constant(0.0), g.constant(1.0))
 }
 
+/// Entries of constant rotation matrices within `1e-15` of `0` or `±1` are
+/// made exactly `0` or `±1` (`cos(pi/2)` is `6.1e-17` in floating point).
+/// This keeps the structural zeros of URDF origins and of rotations by
+/// constant multiples of pi/2, so that they cost no arithmetic, and moves a
+/// unit-norm entry by less than `1e-15`. Signed zeros become `+0.0`.
+pub(crate) fn snap(v: f64) -> f64 {
+    if v.abs() < 1e-15 {
+        0.0
+    } else if (v.abs() - 1.0).abs() < 1e-15 {
+        v.signum()
+    } else {
+        v
+    }
+}
+
 /// The roll-pitch-yaw matrix `Rz(yaw) Ry(pitch) Rx(roll)` in `f64`, with
-/// the libm functions that constant folding uses. Signed zeros are
-/// normalized to `+0.0` so that a zero entry is the one zero constant.
+/// the libm functions that constant folding uses, entries snapped (see
+/// [`snap`]) so that a zero entry is the one zero constant.
 pub(crate) fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
     let (sr, cr) = (libm::sin(roll), libm::cos(roll));
     let (sp, cp) = (libm::sin(pitch), libm::cos(pitch));
@@ -233,5 +255,5 @@ pub(crate) fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ];
-    m.map(|row| row.map(|v| v + 0.0))
+    m.map(|row| row.map(snap))
 }

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
-use tfa_codegen::kinematics::{Kinematics, geometric_jacobian};
+use tfa_codegen::kinematics::Kinematics;
 use tfa_codegen::urdf::Robot;
 
 /// Prints the pose of `--tip` in `--base` and its geometric Jacobian.
@@ -84,7 +84,7 @@ fn run(args: Args) -> Result<(), String> {
     }
     outs.extend_from_slice(&rpy);
     outs.extend_from_slice(&rv.0);
-    for row in geometric_jacobian(&mut g, &f, &joints) {
+    for row in kin.geometric_jacobian(&mut g, tip, base) {
         outs.extend_from_slice(&row);
     }
     let mut tape = Tape::compile(&g, &outs);
