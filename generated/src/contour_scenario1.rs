@@ -1518,8 +1518,9 @@ pub mod solve {
     const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
     /// Iterative refinement steps on the final active set.
     const REFINE_STEPS: usize = 2;
-    /// Activity reporting: a side is active when the (equilibrated) row value is
-    /// within `ACTIVE_TOL · max(1, |side|)` of it (the reference's rule).
+    /// Activity reporting: a side is active when the row value divided by
+    /// `‖a_i‖∞` is within `ACTIVE_TOL · max(1, |side|)` of its side (also
+    /// divided by `‖a_i‖∞`; the reference's rule).
     const ACTIVE_TOL: f64 = 1e-7;
     /// The QP data of one tick, for [`solve`]: `N` unknowns, `M` rows.
     ///
@@ -1647,8 +1648,11 @@ pub mod solve {
     /// controller struct (its size is about `2 C² + C (N + 10)` words).
     #[derive(Clone, Debug)]
     pub struct Workspace<const N: usize, const C: usize> {
-        /// Equilibrated rows (first `m` used).
+        /// Equilibrated rows (first `m` used), divided by a power of two.
         a: [[f64; N]; C],
+        /// Per row, `max_j |a_ij|` after equilibration (in `[1, 2)`; 1 for a
+        /// zero row).
+        amax: [f64; C],
         /// Equilibrated lower sides of the rows, then the lower bounds.
         lo: [f64; C],
         /// Equilibrated upper sides of the rows, then the upper bounds.
@@ -1699,6 +1703,7 @@ pub mod solve {
         pub const fn new() -> Self {
             Self {
                 a: [[0.0; N]; C],
+                amax: [0.0; C],
                 lo: [0.0; C],
                 up: [0.0; C],
                 slack: [C; C],
@@ -1734,6 +1739,16 @@ pub mod solve {
         Optimal,
         Capped,
         Infeasible,
+    }
+    /// `(2^-e, 2^e)` for the binary exponent `e` of `v ≥ 0` (`v 2^-e ∈ [1, 2)`),
+    /// `(1, 1)` for zero, subnormal or non-finite `v`.
+    fn pow2_scale(v: f64) -> (f64, f64) {
+        let e = (v.to_bits() >> 52) & 0x7ff;
+        match e {
+            0 | 0x7ff => (1.0, 1.0),
+            0x7fe => (f64::from_bits(1 << 51), f64::from_bits(e << 52)),
+            _ => (f64::from_bits((2046 - e) << 52), f64::from_bits(e << 52)),
+        }
     }
     /// `|v|` without a branch (random signs would defeat branch prediction).
     fn abs(v: f64) -> f64 {
@@ -2080,10 +2095,8 @@ pub mod solve {
                     norm = abs(v);
                 }
             }
-            let (mut inv, mut scale) = (1.0 / norm, norm);
-            if !inv.is_finite() {
-                (inv, scale) = (1.0, 1.0);
-            }
+            let (inv, scale) = pow2_scale(norm);
+            ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
             let (l, u, w) = (p.lower[i], p.upper[i], p.weight[i]);
             ok
                 &= !(l.is_nan() | u.is_nan() | (l == f64::INFINITY)
@@ -2117,7 +2130,7 @@ pub mod solve {
             for i in 0..M {
                 let has_side = ws.lo[i].is_finite() || ws.up[i].is_finite();
                 if p.hard[i] && has_side && nz < C {
-                    ws.h[nz] = weight;
+                    ws.h[nz] = weight / (ws.amax[i] * ws.amax[i]);
                     ws.slack[i] = nz;
                     nz += 1;
                 }
@@ -2143,14 +2156,15 @@ pub mod solve {
         let mut floored = false;
         let nz = nz.min(C);
         ws.nz = nz;
-        for k in 0..nz {
-            if !(ws.h[k] >= floor) {
-                ws.h[k] = floor;
-                floored = true;
+        for (h, di) in ws.h.iter_mut().zip(ws.dinv.iter_mut()).take(nz) {
+            let low = !(*h >= floor);
+            floored |= low;
+            if low {
+                *h = floor;
             }
-            ws.dinv[k] = 1.0 / libm::sqrt(ws.h[k]);
-            ws.z[k] = 0.0;
+            *di = 1.0 / libm::sqrt(*h);
         }
+        zero_z::<N, C>(&mut ws.z, nz);
         for s in ws.sel.iter_mut() {
             *s = 0;
         }
@@ -2582,16 +2596,18 @@ pub mod solve {
             }
         }
     }
-    /// Reference activity rule: `-1`/`1` when `v` is within
-    /// `ACTIVE_TOL · max(1, |side|)` of its lower/upper side, `0` otherwise or
-    /// for an equality.
-    fn activity(v: f64, lo: f64, up: f64) -> i8 {
+    /// The reference's activity rule: `-1`/`1` when `v` is within
+    /// `ACTIVE_TOL · max(amax, |side|)` of its lower/upper side, `0` otherwise
+    /// or for an equality. With `amax` the largest coefficient of the
+    /// (power-of-two) equilibrated row this is `ACTIVE_TOL · max(1, |side|)` on
+    /// the row divided by `‖a_i‖∞` exactly.
+    fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
         if lo == up {
             return 0;
         }
         let near = |side: f64, dist: f64| {
             side.is_finite()
-                && dist <= ACTIVE_TOL * if abs(side) > 1.0 { abs(side) } else { 1.0 }
+                && dist <= ACTIVE_TOL * if abs(side) > amax { abs(side) } else { amax }
         };
         let (d_up, d_lo) = (up - v, v - lo);
         match (near(up, d_up), near(lo, d_lo)) {
@@ -2742,11 +2758,16 @@ pub mod solve {
                     v = up;
                 }
             }
-            sol.row_active[i] = activity(v, lo, up);
+            sol.row_active[i] = activity(v, lo, up, work.amax[i]);
             any |= sol.row_active[i] != 0;
         }
         for j in 0..N {
-            sol.bound_active[j] = activity(sol.x[j], work.lo[M + j], work.up[M + j]);
+            sol.bound_active[j] = activity(
+                sol.x[j],
+                work.lo[M + j],
+                work.up[M + j],
+                1.0,
+            );
             any |= sol.bound_active[j] != 0;
         }
         sol.status.bounds_active = any;

@@ -6,13 +6,15 @@
 //! solves and integrates the internal state. The test
 //! `tests/tests/generated_up_to_date.rs` fails when a module differs from
 //! what the generator makes of its task file (`UPDATE_GENERATED=1`
-//! rewrites).
+//! rewrites). The modules are formatted by prettyplease, not rustfmt.
 #![no_std]
 #![forbid(unsafe_code)]
 
 /// Contour following, scenario 1 (`examples/tasks/contour_scenario1.tfa`):
 /// `{tf}` fixed to `{tcp}`.
+#[rustfmt::skip]
 pub mod contour_scenario1;
 /// Contour following, scenario 2 (`examples/tasks/contour_scenario2.tfa`):
 /// `{tf}` free about `z_tcp` through `x_v1`.
+#[rustfmt::skip]
 pub mod contour_scenario2;

@@ -35,8 +35,9 @@ const SCHUR_PIVOT_TOL: f64 = 1e-8;
 const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
 /// Iterative refinement steps on the final active set.
 const REFINE_STEPS: usize = 2;
-/// Activity reporting: a side is active when the (equilibrated) row value is
-/// within `ACTIVE_TOL · max(1, |side|)` of it (the reference's rule).
+/// Activity reporting: a side is active when the row value divided by
+/// `‖a_i‖∞` is within `ACTIVE_TOL · max(1, |side|)` of its side (also
+/// divided by `‖a_i‖∞`; the reference's rule).
 const ACTIVE_TOL: f64 = 1e-7;
 
 /// The QP data of one tick, for [`solve`]: `N` unknowns, `M` rows.
@@ -657,7 +658,8 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         for i in 0..M {
             let has_side = ws.lo[i].is_finite() || ws.up[i].is_finite();
             if p.hard[i] && has_side && nz < C {
-                ws.h[nz] = weight;
+                // The violation measured on the row divided by ‖a_i‖∞.
+                ws.h[nz] = weight / (ws.amax[i] * ws.amax[i]);
                 ws.slack[i] = nz;
                 nz += 1;
             }
@@ -1138,9 +1140,11 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
     }
 }
 
-/// Reference activity rule: `-1`/`1` when `v` is within
-/// `ACTIVE_TOL · max(1, |side|)` of its lower/upper side, `0` otherwise or
-/// for an equality.
+/// The reference's activity rule: `-1`/`1` when `v` is within
+/// `ACTIVE_TOL · max(amax, |side|)` of its lower/upper side, `0` otherwise
+/// or for an equality. With `amax` the largest coefficient of the
+/// (power-of-two) equilibrated row this is `ACTIVE_TOL · max(1, |side|)` on
+/// the row divided by `‖a_i‖∞` exactly.
 fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
     if lo == up {
         return 0;
