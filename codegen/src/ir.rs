@@ -61,6 +61,9 @@ impl RowInfo {
 pub struct RowSet {
     /// Per row: description.
     pub rows: Vec<RowInfo>,
+    /// Per row: the model value (`y` of a task row, `zhat` of a
+    /// measurement row), whose Jacobians the row carries.
+    pub value: Vec<Id>,
     /// Per row: the error value reported (task error `e_y` or prediction
     /// error `e_z`; for a range row the model value `y`).
     pub error: Vec<Id>,
@@ -93,6 +96,8 @@ impl RowSet {
     fn push_nodes(&self, out: &mut Vec<Id>) -> RowLayout {
         let mut layout = RowLayout::default();
         for i in 0..self.len() {
+            layout.value.push(out.len());
+            out.push(self.value[i]);
             layout.error.push(out.len());
             out.push(self.error[i]);
             layout.lower.push(self.lower[i].map(|n| {
@@ -130,6 +135,8 @@ impl RowSet {
 /// Positions of a [`RowSet`]'s values in a flat output vector.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct RowLayout {
+    /// Per row: the model value.
+    pub value: Vec<usize>,
     /// Per row: the error value.
     pub error: Vec<usize>,
     /// Per row: the lower bound, if any.
@@ -147,8 +154,9 @@ pub struct RowLayout {
 impl RowLayout {
     fn shift(&mut self, by: usize) {
         for v in self
-            .error
+            .value
             .iter_mut()
+            .chain(&mut self.error)
             .chain(&mut self.jacobian)
             .chain(&mut self.j_u)
         {
@@ -333,6 +341,7 @@ fn push_task_row(
         }
     };
     set.rows.push(row_info(c, kind));
+    set.value.push(y);
     set.error.push(error);
     set.lower.push(lower);
     set.upper.push(upper);
@@ -356,6 +365,7 @@ fn push_measurement_row(g: &mut Graph, set: &mut RowSet, c: &Constraint, x_u: &[
     let nle = g.neg(le);
     let b = g.sub(nle, de);
     set.rows.push(row_info(c, RowKind::Equality));
+    set.value.push(zhat);
     set.error.push(e);
     set.lower.push(Some(b));
     set.upper.push(Some(b));

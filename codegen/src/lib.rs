@@ -9,6 +9,7 @@
 //! - [`interp`]: the reference interpreter (flat tape, allocation-free
 //!   evaluation).
 
+pub mod config;
 pub mod diff;
 pub mod emit;
 pub mod expr;
@@ -21,3 +22,5 @@ pub mod lang;
 pub mod qp;
 pub mod task;
 pub mod urdf;
+
+pub use config::{BuildError, Config, compile_tasks};

@@ -360,8 +360,12 @@ pub struct Evaluation {
     pub estimator: solve::Problem<N_U, M_E>,
     /// Task errors.
     pub task_errors: [f64; M_C],
+    /// Model values `y` of the controller rows (the expressions their Jacobians are of).
+    pub task_values: [f64; M_C],
     /// Prediction errors.
     pub prediction_errors: [f64; M_E],
+    /// Predicted measurements `zhat` of the estimator rows.
+    pub predictions: [f64; M_E],
     /// Monitor events.
     pub events: [bool; N_MONITORS],
 }
@@ -554,7 +558,9 @@ impl Controller {
             j_u: [[0.0; N_U]; M_C],
             estimator: solve::Problem::new(),
             task_errors: [0.0; M_C],
+            task_values: [0.0; M_C],
             prediction_errors: [0.0; M_E],
+            predictions: [0.0; M_E],
             events: [false; N_MONITORS],
         };
         let x0 = inputs.q[0];
@@ -587,811 +593,850 @@ impl Controller {
         let x27 = x7 * x9;
         let x28 = x7 * x11;
         let x29 = -0.612 * x25;
-        let x30 = x10 * -0.612;
-        let x31 = 0.1273 + x30;
-        let x32 = x12 * x25;
-        let x33 = x13 * x26;
-        let x34 = x32 + x33;
-        let x35 = x14 * x25;
-        let x36 = x12 * x26;
-        let x37 = x35 + x36;
-        let x38 = x12 * x27;
-        let x39 = x13 * x28;
-        let x40 = x38 + x39;
-        let x41 = x14 * x27;
-        let x42 = x12 * x28;
-        let x43 = x41 + x42;
-        let x44 = x10 * x12;
-        let x45 = x9 * x13;
-        let x46 = x44 + x45;
-        let x47 = x10 * x14;
-        let x48 = x9 * x12;
-        let x49 = x47 + x48;
-        let x50 = -0.5723 * x34;
-        let x51 = x7 * 0.163941;
-        let x52 = x50 + x51;
-        let x53 = -0.5723 * x46;
-        let x54 = x29 + x52;
-        let x55 = x31 + x53;
-        let x56 = x15 * x34;
-        let x57 = x16 * x37;
-        let x58 = x56 + x57;
-        let x59 = x17 * x34;
-        let x60 = x15 * x37;
-        let x61 = x59 + x60;
-        let x62 = x15 * x40;
-        let x63 = x16 * x43;
-        let x64 = x62 + x63;
-        let x65 = x17 * x40;
-        let x66 = x15 * x43;
-        let x67 = x65 + x66;
-        let x68 = x15 * x46;
-        let x69 = x16 * x49;
-        let x70 = x68 + x69;
-        let x71 = x17 * x46;
-        let x72 = x15 * x49;
-        let x73 = x71 + x72;
-        let x74 = -0.1157 * x61;
-        let x75 = -0.1157 * x73;
-        let x76 = x54 + x74;
-        let x77 = x55 + x75;
-        let x78 = x18 * x58;
-        let x79 = x7 * x19;
-        let x80 = x78 + x79;
-        let x81 = x20 * x58;
-        let x82 = x7 * x18;
-        let x83 = x81 + x82;
-        let x84 = x18 * x64;
-        let x85 = x19 * x24;
-        let x86 = x84 + x85;
-        let x87 = x20 * x64;
-        let x88 = x18 * x24;
-        let x89 = x87 + x88;
-        let x90 = x18 * x70;
-        let x91 = x20 * x70;
-        let x92 = 0.0922 * x83;
-        let x93 = 0.0922 * x91;
-        let x94 = x76 + x92;
-        let x95 = x77 + x93;
-        let x96 = x21 * x80;
-        let x97 = x22 * x61;
-        let x98 = x96 + x97;
-        let x99 = x23 * x80;
-        let x100 = x21 * x61;
-        let x101 = x99 + x100;
-        let x102 = x21 * x86;
-        let x103 = x22 * x67;
-        let x104 = x102 + x103;
-        let x105 = x23 * x86;
-        let x106 = x21 * x67;
+        let x30 = -0.612 * x27;
+        let x31 = x10 * -0.612;
+        let x32 = 0.1273 + x31;
+        let x33 = x12 * x25;
+        let x34 = x13 * x26;
+        let x35 = x33 + x34;
+        let x36 = x14 * x25;
+        let x37 = x12 * x26;
+        let x38 = x36 + x37;
+        let x39 = x12 * x27;
+        let x40 = x13 * x28;
+        let x41 = x39 + x40;
+        let x42 = x14 * x27;
+        let x43 = x12 * x28;
+        let x44 = x42 + x43;
+        let x45 = x10 * x12;
+        let x46 = x9 * x13;
+        let x47 = x45 + x46;
+        let x48 = x10 * x14;
+        let x49 = x9 * x12;
+        let x50 = x48 + x49;
+        let x51 = -0.5723 * x35;
+        let x52 = x7 * 0.163941;
+        let x53 = x51 + x52;
+        let x54 = -0.5723 * x41;
+        let x55 = 0.163941 * x24;
+        let x56 = x54 + x55;
+        let x57 = -0.5723 * x47;
+        let x58 = x29 + x53;
+        let x59 = x30 + x56;
+        let x60 = x32 + x57;
+        let x61 = x15 * x35;
+        let x62 = x16 * x38;
+        let x63 = x61 + x62;
+        let x64 = x17 * x35;
+        let x65 = x15 * x38;
+        let x66 = x64 + x65;
+        let x67 = x15 * x41;
+        let x68 = x16 * x44;
+        let x69 = x67 + x68;
+        let x70 = x17 * x41;
+        let x71 = x15 * x44;
+        let x72 = x70 + x71;
+        let x73 = x15 * x47;
+        let x74 = x16 * x50;
+        let x75 = x73 + x74;
+        let x76 = x17 * x47;
+        let x77 = x15 * x50;
+        let x78 = x76 + x77;
+        let x79 = -0.1157 * x66;
+        let x80 = -0.1157 * x72;
+        let x81 = -0.1157 * x78;
+        let x82 = x58 + x79;
+        let x83 = x59 + x80;
+        let x84 = x60 + x81;
+        let x85 = x18 * x63;
+        let x86 = x7 * x19;
+        let x87 = x85 + x86;
+        let x88 = x20 * x63;
+        let x89 = x7 * x18;
+        let x90 = x88 + x89;
+        let x91 = x18 * x69;
+        let x92 = x19 * x24;
+        let x93 = x91 + x92;
+        let x94 = x20 * x69;
+        let x95 = x18 * x24;
+        let x96 = x94 + x95;
+        let x97 = x18 * x75;
+        let x98 = x20 * x75;
+        let x99 = 0.0922 * x90;
+        let x100 = 0.0922 * x96;
+        let x101 = 0.0922 * x98;
+        let x102 = x82 + x99;
+        let x103 = x83 + x100;
+        let x104 = x84 + x101;
+        let x105 = x21 * x87;
+        let x106 = x22 * x66;
         let x107 = x105 + x106;
-        let x108 = x21 * x90;
-        let x109 = x22 * x73;
+        let x108 = x23 * x87;
+        let x109 = x21 * x66;
         let x110 = x108 + x109;
-        let x111 = x23 * x90;
-        let x112 = x21 * x73;
+        let x111 = x21 * x93;
+        let x112 = x22 * x72;
         let x113 = x111 + x112;
-        let x114 = params.sensor_offset;
-        let x115 = params.tool_length;
-        let x116 = params.k1;
-        let x117 = params.k2;
-        let x118 = params.k3;
-        let x119 = params.k4;
-        let x120 = params.k5;
-        let x121 = params.l1;
-        let x122 = params.l2;
-        let x123 = params.k_stiff;
-        let x124 = params.p_z_c;
-        let x125 = params.force_gate;
-        let x126 = params.f_max;
-        let x127 = inputs.f_d;
-        let x128 = inputs.v_d;
-        let x129 = inputs.f_s[0];
-        let x130 = inputs.f_s[1];
-        let x131 = inputs.f_s[2];
-        let x132 = state.x_v[0];
-        let x133 = state.xhat_u[0];
-        let x134 = state.xhat_u[1];
-        let x135 = x83 * x114;
-        let x136 = x91 * x114;
-        let x137 = x94 + x135;
-        let x138 = x95 + x136;
-        let x139 = -x101;
-        let x140 = -x107;
-        let x141 = -x113;
-        let x142 = -x91;
-        let x143 = x83 * x115;
-        let x144 = x91 * x115;
-        let x145 = x137 + x143;
-        let x146 = x138 + x144;
-        let x147 = x98 * x98;
-        let x148 = x104 * x104;
-        let x149 = x110 * x110;
-        let x150 = x147 + x148;
-        let x151 = x149 + x150;
-        let x152 = x98 * x101;
-        let x153 = x104 * x107;
-        let x154 = x110 * x113;
-        let x155 = x152 + x153;
-        let x156 = x154 + x155;
-        let x157 = x83 * x98;
-        let x158 = x89 * x104;
-        let x159 = x91 * x110;
-        let x160 = x157 + x158;
-        let x161 = x159 + x160;
-        let x162 = x98 * x139;
-        let x163 = x104 * x140;
-        let x164 = x110 * x141;
-        let x165 = x162 + x163;
-        let x166 = x164 + x165;
-        let x167 = x101 * x139;
-        let x168 = x107 * x140;
-        let x169 = x113 * x141;
-        let x170 = x167 + x168;
-        let x171 = x169 + x170;
-        let x172 = x83 * x139;
-        let x173 = x89 * x140;
-        let x174 = x91 * x141;
-        let x175 = x172 + x173;
-        let x176 = x174 + x175;
-        let x177 = x129 * x151;
-        let x178 = x130 * x156;
-        let x179 = x131 * x161;
-        let x180 = x177 + x178;
-        let x181 = x179 + x180;
-        let x182 = x129 * x166;
-        let x183 = x130 * x171;
-        let x184 = x131 * x176;
-        let x185 = x182 + x183;
-        let x186 = x184 + x185;
-        let x187 = libm::hypot(x98, x104);
-        let x188 = -x110;
-        let x189 = libm::atan2(x188, x187);
-        let x190 = libm::atan2(x141, x142);
-        let x191 = libm::atan2(x104, x98);
-        let x192 = libm::atan2(x101, x140);
-        let x193 = x187 - 1e-12;
-        let x194 = if x193 >= 0.0 { x190 } else { 0.0 };
-        let x195 = if x193 >= 0.0 { x191 } else { x192 };
-        let x196 = wrap_angle(x133 - x195);
-        let x197 = libm::hypot(x181, x186);
-        let x198 = x197 - x125;
-        let x199 = libm::atan2(x186, x181);
-        let x200 = if x198 >= 0.0 { x199 } else { x196 };
-        let x201 = x134 - x132;
-        let x202 = x123 * x201;
-        let x203 = x129 * x129;
-        let x204 = x130 * x130;
-        let x205 = x131 * x131;
-        let x206 = x203 + x204;
-        let x207 = x205 + x206;
-        let x208 = libm::sqrt(x207);
-        let x209 = x208 - x126;
-        let x210 = x116 * x200;
-        let x211 = -x210;
-        let x212 = x8 * x9;
-        let x213 = x8 * x11;
-        let x214 = x12 * x212;
-        let x215 = x13 * x213;
-        let x216 = x214 + x215;
-        let x217 = x14 * x212;
-        let x218 = x12 * x213;
+        let x114 = x23 * x93;
+        let x115 = x21 * x72;
+        let x116 = x114 + x115;
+        let x117 = x21 * x97;
+        let x118 = x22 * x78;
+        let x119 = x117 + x118;
+        let x120 = x23 * x97;
+        let x121 = x21 * x78;
+        let x122 = x120 + x121;
+        let x123 = params.sensor_offset;
+        let x124 = params.tool_length;
+        let x125 = params.k1;
+        let x126 = params.k2;
+        let x127 = params.k3;
+        let x128 = params.k4;
+        let x129 = params.k5;
+        let x130 = params.l1;
+        let x131 = params.l2;
+        let x132 = params.k_stiff;
+        let x133 = params.p_z_c;
+        let x134 = params.force_gate;
+        let x135 = params.f_max;
+        let x136 = inputs.f_d;
+        let x137 = inputs.v_d;
+        let x138 = inputs.f_s[0];
+        let x139 = inputs.f_s[1];
+        let x140 = inputs.f_s[2];
+        let x141 = state.x_v[0];
+        let x142 = state.xhat_u[0];
+        let x143 = state.xhat_u[1];
+        let x144 = x90 * x123;
+        let x145 = x96 * x123;
+        let x146 = x98 * x123;
+        let x147 = x102 + x144;
+        let x148 = x103 + x145;
+        let x149 = x104 + x146;
+        let x150 = -x110;
+        let x151 = -x116;
+        let x152 = -x122;
+        let x153 = -x98;
+        let x154 = x90 * x124;
+        let x155 = x96 * x124;
+        let x156 = x98 * x124;
+        let x157 = x147 + x154;
+        let x158 = x148 + x155;
+        let x159 = x149 + x156;
+        let x160 = x107 * x107;
+        let x161 = x113 * x113;
+        let x162 = x119 * x119;
+        let x163 = x160 + x161;
+        let x164 = x162 + x163;
+        let x165 = x107 * x110;
+        let x166 = x113 * x116;
+        let x167 = x119 * x122;
+        let x168 = x165 + x166;
+        let x169 = x167 + x168;
+        let x170 = x90 * x107;
+        let x171 = x96 * x113;
+        let x172 = x98 * x119;
+        let x173 = x170 + x171;
+        let x174 = x172 + x173;
+        let x175 = x107 * x150;
+        let x176 = x113 * x151;
+        let x177 = x119 * x152;
+        let x178 = x175 + x176;
+        let x179 = x177 + x178;
+        let x180 = x110 * x150;
+        let x181 = x116 * x151;
+        let x182 = x122 * x152;
+        let x183 = x180 + x181;
+        let x184 = x182 + x183;
+        let x185 = x90 * x150;
+        let x186 = x96 * x151;
+        let x187 = x98 * x152;
+        let x188 = x185 + x186;
+        let x189 = x187 + x188;
+        let x190 = x138 * x164;
+        let x191 = x139 * x169;
+        let x192 = x140 * x174;
+        let x193 = x190 + x191;
+        let x194 = x192 + x193;
+        let x195 = x138 * x179;
+        let x196 = x139 * x184;
+        let x197 = x140 * x189;
+        let x198 = x195 + x196;
+        let x199 = x197 + x198;
+        let x200 = libm::hypot(x107, x113);
+        let x201 = -x119;
+        let x202 = libm::atan2(x201, x200);
+        let x203 = libm::atan2(x152, x153);
+        let x204 = libm::atan2(x113, x107);
+        let x205 = libm::atan2(x110, x151);
+        let x206 = x200 - 1e-12;
+        let x207 = if x206 >= 0.0 { x203 } else { 0.0 };
+        let x208 = if x206 >= 0.0 { x204 } else { x205 };
+        let x209 = wrap_angle(x142 - x208);
+        let x210 = libm::hypot(x194, x199);
+        let x211 = x210 - x134;
+        let x212 = libm::atan2(x199, x194);
+        let x213 = if x211 >= 0.0 { x212 } else { x209 };
+        let x214 = x143 - x141;
+        let x215 = x157 * x107;
+        let x216 = x158 * x113;
+        let x217 = x159 * x119;
+        let x218 = x215 + x216;
         let x219 = x217 + x218;
-        let x220 = x15 * x216;
-        let x221 = x16 * x219;
-        let x222 = x220 + x221;
-        let x223 = x17 * x216;
-        let x224 = x15 * x219;
-        let x225 = x223 + x224;
-        let x226 = x18 * x222;
-        let x227 = x6 * x19;
-        let x228 = x226 + x227;
-        let x229 = x21 * x228;
-        let x230 = x22 * x225;
+        let x220 = x157 * x150;
+        let x221 = x158 * x151;
+        let x222 = x159 * x152;
+        let x223 = x220 + x221;
+        let x224 = x222 + x223;
+        let x225 = x132 * x214;
+        let x226 = x219 - x141;
+        let x227 = x138 * x138;
+        let x228 = x139 * x139;
+        let x229 = x140 * x140;
+        let x230 = x227 + x228;
         let x231 = x229 + x230;
-        let x232 = x23 * x228;
-        let x233 = x21 * x225;
-        let x234 = x232 + x233;
-        let x235 = x98 * x231;
-        let x236 = x98 * x104;
-        let x237 = x235 + x236;
-        let x238 = x237 / x187;
-        let x239 = x104 * x231;
-        let x240 = x147 - x239;
-        let x241 = x240 / x150;
-        let x242 = x140 * x234;
-        let x243 = x242 - x167;
-        let x244 = x101 * x101;
-        let x245 = x107 * x107;
+        let x232 = libm::sqrt(x231);
+        let x233 = x232 - x135;
+        let x234 = x125 * x213;
+        let x235 = -x234;
+        let x236 = x8 * x9;
+        let x237 = x8 * x11;
+        let x238 = x12 * x236;
+        let x239 = x13 * x237;
+        let x240 = x238 + x239;
+        let x241 = x14 * x236;
+        let x242 = x12 * x237;
+        let x243 = x241 + x242;
+        let x244 = x15 * x240;
+        let x245 = x16 * x243;
         let x246 = x244 + x245;
-        let x247 = x243 / x246;
-        let x248 = if x193 >= 0.0 { x241 } else { x247 };
-        let x249 = -x248;
-        let x250 = -x9;
-        let x251 = x6 * x250;
-        let x252 = x7 * x250;
-        let x253 = x13 * x251;
-        let x254 = x36 + x253;
-        let x255 = x14 * x26;
-        let x256 = x12 * x251;
-        let x257 = x255 + x256;
-        let x258 = x13 * x252;
-        let x259 = x42 + x258;
-        let x260 = x14 * x28;
-        let x261 = x12 * x252;
-        let x262 = x260 + x261;
-        let x263 = x15 * x254;
-        let x264 = x16 * x257;
-        let x265 = x263 + x264;
-        let x266 = x17 * x254;
-        let x267 = x15 * x257;
-        let x268 = x266 + x267;
-        let x269 = x15 * x259;
-        let x270 = x16 * x262;
-        let x271 = x269 + x270;
-        let x272 = x17 * x259;
-        let x273 = x15 * x262;
-        let x274 = x272 + x273;
-        let x275 = x18 * x265;
-        let x276 = x18 * x271;
-        let x277 = x21 * x275;
-        let x278 = x22 * x268;
-        let x279 = x277 + x278;
-        let x280 = x23 * x275;
-        let x281 = x21 * x268;
-        let x282 = x280 + x281;
-        let x283 = x21 * x276;
-        let x284 = x22 * x274;
-        let x285 = x283 + x284;
-        let x286 = x23 * x276;
-        let x287 = x21 * x274;
-        let x288 = x286 + x287;
-        let x289 = -x288;
-        let x290 = x98 * x279;
-        let x291 = x104 * x285;
+        let x247 = x17 * x240;
+        let x248 = x15 * x243;
+        let x249 = x247 + x248;
+        let x250 = x18 * x246;
+        let x251 = x6 * x19;
+        let x252 = x250 + x251;
+        let x253 = x21 * x252;
+        let x254 = x22 * x249;
+        let x255 = x253 + x254;
+        let x256 = x23 * x252;
+        let x257 = x21 * x249;
+        let x258 = x256 + x257;
+        let x259 = x107 * x255;
+        let x260 = x107 * x113;
+        let x261 = x259 + x260;
+        let x262 = x261 / x200;
+        let x263 = x113 * x255;
+        let x264 = x160 - x263;
+        let x265 = x264 / x163;
+        let x266 = x151 * x258;
+        let x267 = x266 - x180;
+        let x268 = x110 * x110;
+        let x269 = x116 * x116;
+        let x270 = x268 + x269;
+        let x271 = x267 / x270;
+        let x272 = if x206 >= 0.0 { x265 } else { x271 };
+        let x273 = -x272;
+        let x274 = -x9;
+        let x275 = x6 * x274;
+        let x276 = x7 * x274;
+        let x277 = x13 * x275;
+        let x278 = x37 + x277;
+        let x279 = x14 * x26;
+        let x280 = x12 * x275;
+        let x281 = x279 + x280;
+        let x282 = x13 * x276;
+        let x283 = x43 + x282;
+        let x284 = x14 * x28;
+        let x285 = x12 * x276;
+        let x286 = x284 + x285;
+        let x287 = x15 * x278;
+        let x288 = x16 * x281;
+        let x289 = x287 + x288;
+        let x290 = x17 * x278;
+        let x291 = x15 * x281;
         let x292 = x290 + x291;
-        let x293 = x292 / x187;
-        let x294 = x98 * x285;
-        let x295 = x104 * x279;
-        let x296 = x294 - x295;
-        let x297 = x296 / x150;
-        let x298 = x140 * x282;
-        let x299 = x101 * x289;
-        let x300 = x298 - x299;
-        let x301 = x300 / x246;
-        let x302 = if x193 >= 0.0 { x297 } else { x301 };
-        let x303 = -x302;
-        let x304 = -x12;
-        let x305 = x25 * x304;
-        let x306 = x255 + x305;
-        let x307 = x27 * x304;
-        let x308 = x260 + x307;
-        let x309 = x16 * x306;
-        let x310 = x60 + x309;
-        let x311 = x17 * x37;
-        let x312 = x15 * x306;
-        let x313 = x311 + x312;
-        let x314 = x16 * x308;
-        let x315 = x66 + x314;
-        let x316 = x17 * x43;
-        let x317 = x15 * x308;
-        let x318 = x316 + x317;
-        let x319 = x18 * x310;
-        let x320 = x18 * x315;
-        let x321 = x21 * x319;
-        let x322 = x22 * x313;
-        let x323 = x321 + x322;
-        let x324 = x23 * x319;
-        let x325 = x21 * x313;
-        let x326 = x324 + x325;
-        let x327 = x21 * x320;
-        let x328 = x22 * x318;
-        let x329 = x327 + x328;
-        let x330 = x23 * x320;
-        let x331 = x21 * x318;
-        let x332 = x330 + x331;
-        let x333 = -x332;
-        let x334 = x98 * x323;
-        let x335 = x104 * x329;
-        let x336 = x334 + x335;
-        let x337 = x336 / x187;
-        let x338 = x98 * x329;
-        let x339 = x104 * x323;
-        let x340 = x338 - x339;
-        let x341 = x340 / x150;
-        let x342 = x140 * x326;
-        let x343 = x101 * x333;
-        let x344 = x342 - x343;
-        let x345 = x344 / x246;
-        let x346 = if x193 >= 0.0 { x341 } else { x345 };
-        let x347 = -x346;
-        let x348 = -x15;
-        let x349 = x34 * x348;
-        let x350 = x311 + x349;
-        let x351 = x40 * x348;
-        let x352 = x316 + x351;
-        let x353 = x18 * x61;
-        let x354 = x18 * x67;
-        let x355 = x21 * x353;
-        let x356 = x22 * x350;
-        let x357 = x355 + x356;
-        let x358 = x23 * x353;
-        let x359 = x21 * x350;
+        let x293 = x15 * x283;
+        let x294 = x16 * x286;
+        let x295 = x293 + x294;
+        let x296 = x17 * x283;
+        let x297 = x15 * x286;
+        let x298 = x296 + x297;
+        let x299 = x18 * x289;
+        let x300 = x18 * x295;
+        let x301 = x21 * x299;
+        let x302 = x22 * x292;
+        let x303 = x301 + x302;
+        let x304 = x23 * x299;
+        let x305 = x21 * x292;
+        let x306 = x304 + x305;
+        let x307 = x21 * x300;
+        let x308 = x22 * x298;
+        let x309 = x307 + x308;
+        let x310 = x23 * x300;
+        let x311 = x21 * x298;
+        let x312 = x310 + x311;
+        let x313 = -x312;
+        let x314 = x107 * x303;
+        let x315 = x113 * x309;
+        let x316 = x314 + x315;
+        let x317 = x316 / x200;
+        let x318 = x107 * x309;
+        let x319 = x113 * x303;
+        let x320 = x318 - x319;
+        let x321 = x320 / x163;
+        let x322 = x151 * x306;
+        let x323 = x110 * x313;
+        let x324 = x322 - x323;
+        let x325 = x324 / x270;
+        let x326 = if x206 >= 0.0 { x321 } else { x325 };
+        let x327 = -x326;
+        let x328 = -x12;
+        let x329 = x25 * x328;
+        let x330 = x279 + x329;
+        let x331 = x27 * x328;
+        let x332 = x284 + x331;
+        let x333 = x16 * x330;
+        let x334 = x65 + x333;
+        let x335 = x17 * x38;
+        let x336 = x15 * x330;
+        let x337 = x335 + x336;
+        let x338 = x16 * x332;
+        let x339 = x71 + x338;
+        let x340 = x17 * x44;
+        let x341 = x15 * x332;
+        let x342 = x340 + x341;
+        let x343 = x18 * x334;
+        let x344 = x18 * x339;
+        let x345 = x21 * x343;
+        let x346 = x22 * x337;
+        let x347 = x345 + x346;
+        let x348 = x23 * x343;
+        let x349 = x21 * x337;
+        let x350 = x348 + x349;
+        let x351 = x21 * x344;
+        let x352 = x22 * x342;
+        let x353 = x351 + x352;
+        let x354 = x23 * x344;
+        let x355 = x21 * x342;
+        let x356 = x354 + x355;
+        let x357 = -x356;
+        let x358 = x107 * x347;
+        let x359 = x113 * x353;
         let x360 = x358 + x359;
-        let x361 = x21 * x354;
-        let x362 = x22 * x352;
-        let x363 = x361 + x362;
-        let x364 = x23 * x354;
-        let x365 = x21 * x352;
-        let x366 = x364 + x365;
-        let x367 = -x366;
-        let x368 = x98 * x357;
-        let x369 = x104 * x363;
-        let x370 = x368 + x369;
-        let x371 = x370 / x187;
-        let x372 = x98 * x363;
-        let x373 = x104 * x357;
-        let x374 = x372 - x373;
-        let x375 = x374 / x150;
-        let x376 = x140 * x360;
-        let x377 = x101 * x367;
-        let x378 = x376 - x377;
-        let x379 = x378 / x246;
-        let x380 = if x193 >= 0.0 { x375 } else { x379 };
-        let x381 = -x380;
-        let x382 = x21 * x83;
-        let x383 = x23 * x83;
-        let x384 = x21 * x89;
-        let x385 = x23 * x89;
-        let x386 = -x385;
-        let x387 = x98 * x382;
-        let x388 = x104 * x384;
-        let x389 = x387 + x388;
-        let x390 = x389 / x187;
-        let x391 = x98 * x384;
-        let x392 = x104 * x382;
-        let x393 = x391 - x392;
-        let x394 = x393 / x150;
-        let x395 = x140 * x383;
-        let x396 = x101 * x386;
-        let x397 = x395 - x396;
-        let x398 = x397 / x246;
-        let x399 = if x193 >= 0.0 { x394 } else { x398 };
-        let x400 = -x399;
-        let x401 = -x21;
-        let x402 = x80 * x401;
-        let x403 = x23 * x61;
-        let x404 = x402 + x403;
-        let x405 = x86 * x401;
-        let x406 = x23 * x67;
-        let x407 = x405 + x406;
-        let x408 = -x407;
-        let x409 = x155 / x187;
-        let x410 = x98 * x107;
-        let x411 = x101 * x104;
-        let x412 = x410 - x411;
-        let x413 = x412 / x150;
-        let x414 = x140 * x404;
-        let x415 = x101 * x408;
-        let x416 = x414 - x415;
-        let x417 = x416 / x246;
-        let x418 = if x193 >= 0.0 { x413 } else { x417 };
-        let x419 = -x418;
-        let x420 = x196 - x200;
-        let x421 = x121 * x420;
-        let x422 = -x421;
-        let x423 = x181 - x127;
-        let x424 = x117 * x423;
-        let x425 = -x424;
-        let x426 = -x123;
-        let x427 = x202 - x181;
-        let x428 = x122 * x427;
-        let x429 = -x428;
-        let x430 = x146 - x124;
-        let x431 = x118 * x430;
+        let x361 = x360 / x200;
+        let x362 = x107 * x353;
+        let x363 = x113 * x347;
+        let x364 = x362 - x363;
+        let x365 = x364 / x163;
+        let x366 = x151 * x350;
+        let x367 = x110 * x357;
+        let x368 = x366 - x367;
+        let x369 = x368 / x270;
+        let x370 = if x206 >= 0.0 { x365 } else { x369 };
+        let x371 = -x370;
+        let x372 = -x15;
+        let x373 = x35 * x372;
+        let x374 = x335 + x373;
+        let x375 = x41 * x372;
+        let x376 = x340 + x375;
+        let x377 = x18 * x66;
+        let x378 = x18 * x72;
+        let x379 = x21 * x377;
+        let x380 = x22 * x374;
+        let x381 = x379 + x380;
+        let x382 = x23 * x377;
+        let x383 = x21 * x374;
+        let x384 = x382 + x383;
+        let x385 = x21 * x378;
+        let x386 = x22 * x376;
+        let x387 = x385 + x386;
+        let x388 = x23 * x378;
+        let x389 = x21 * x376;
+        let x390 = x388 + x389;
+        let x391 = -x390;
+        let x392 = x107 * x381;
+        let x393 = x113 * x387;
+        let x394 = x392 + x393;
+        let x395 = x394 / x200;
+        let x396 = x107 * x387;
+        let x397 = x113 * x381;
+        let x398 = x396 - x397;
+        let x399 = x398 / x163;
+        let x400 = x151 * x384;
+        let x401 = x110 * x391;
+        let x402 = x400 - x401;
+        let x403 = x402 / x270;
+        let x404 = if x206 >= 0.0 { x399 } else { x403 };
+        let x405 = -x404;
+        let x406 = x21 * x90;
+        let x407 = x23 * x90;
+        let x408 = x21 * x96;
+        let x409 = x23 * x96;
+        let x410 = -x409;
+        let x411 = x107 * x406;
+        let x412 = x113 * x408;
+        let x413 = x411 + x412;
+        let x414 = x413 / x200;
+        let x415 = x107 * x408;
+        let x416 = x113 * x406;
+        let x417 = x415 - x416;
+        let x418 = x417 / x163;
+        let x419 = x151 * x407;
+        let x420 = x110 * x410;
+        let x421 = x419 - x420;
+        let x422 = x421 / x270;
+        let x423 = if x206 >= 0.0 { x418 } else { x422 };
+        let x424 = -x423;
+        let x425 = -x21;
+        let x426 = x87 * x425;
+        let x427 = x23 * x66;
+        let x428 = x426 + x427;
+        let x429 = x93 * x425;
+        let x430 = x23 * x72;
+        let x431 = x429 + x430;
         let x432 = -x431;
-        let x433 = x9 * -0.612;
-        let x434 = x11 * x13;
-        let x435 = x48 + x434;
-        let x436 = x9 * x14;
-        let x437 = x11 * x12;
-        let x438 = x436 + x437;
-        let x439 = -0.5723 * x435;
-        let x440 = x433 + x439;
-        let x441 = x15 * x435;
-        let x442 = x16 * x438;
-        let x443 = x441 + x442;
-        let x444 = x17 * x435;
-        let x445 = x15 * x438;
-        let x446 = x444 + x445;
-        let x447 = -0.1157 * x446;
-        let x448 = x440 + x447;
-        let x449 = x20 * x443;
-        let x450 = 0.0922 * x449;
-        let x451 = x448 + x450;
-        let x452 = x114 * x449;
-        let x453 = x451 + x452;
-        let x454 = x115 * x449;
-        let x455 = x453 + x454;
-        let x456 = x10 * x304;
-        let x457 = x436 + x456;
-        let x458 = -0.5723 * x49;
-        let x459 = x16 * x457;
-        let x460 = x72 + x459;
-        let x461 = x17 * x49;
-        let x462 = x15 * x457;
-        let x463 = x461 + x462;
-        let x464 = -0.1157 * x463;
-        let x465 = x458 + x464;
-        let x466 = x20 * x460;
-        let x467 = 0.0922 * x466;
-        let x468 = x465 + x467;
-        let x469 = x114 * x466;
+        let x433 = x168 / x200;
+        let x434 = x107 * x116;
+        let x435 = x110 * x113;
+        let x436 = x434 - x435;
+        let x437 = x436 / x163;
+        let x438 = x151 * x428;
+        let x439 = x110 * x432;
+        let x440 = x438 - x439;
+        let x441 = x440 / x270;
+        let x442 = if x206 >= 0.0 { x437 } else { x441 };
+        let x443 = -x442;
+        let x444 = x209 - x213;
+        let x445 = x130 * x444;
+        let x446 = -x445;
+        let x447 = x194 - x136;
+        let x448 = x126 * x447;
+        let x449 = -x448;
+        let x450 = -x132;
+        let x451 = x225 - x194;
+        let x452 = x131 * x451;
+        let x453 = -x452;
+        let x454 = x159 - x133;
+        let x455 = x127 * x454;
+        let x456 = -x455;
+        let x457 = x9 * -0.612;
+        let x458 = x11 * x13;
+        let x459 = x49 + x458;
+        let x460 = x9 * x14;
+        let x461 = x11 * x12;
+        let x462 = x460 + x461;
+        let x463 = -0.5723 * x459;
+        let x464 = x457 + x463;
+        let x465 = x15 * x459;
+        let x466 = x16 * x462;
+        let x467 = x465 + x466;
+        let x468 = x17 * x459;
+        let x469 = x15 * x462;
         let x470 = x468 + x469;
-        let x471 = x115 * x466;
-        let x472 = x470 + x471;
-        let x473 = x46 * x348;
-        let x474 = x461 + x473;
-        let x475 = -0.1157 * x474;
-        let x476 = x20 * x73;
-        let x477 = 0.0922 * x476;
-        let x478 = x475 + x477;
-        let x479 = x114 * x476;
-        let x480 = x478 + x479;
-        let x481 = x115 * x476;
-        let x482 = x480 + x481;
-        let x483 = -x18;
-        let x484 = x70 * x483;
-        let x485 = 0.0922 * x484;
-        let x486 = x114 * x484;
+        let x471 = -0.1157 * x470;
+        let x472 = x464 + x471;
+        let x473 = x20 * x467;
+        let x474 = 0.0922 * x473;
+        let x475 = x472 + x474;
+        let x476 = x123 * x473;
+        let x477 = x475 + x476;
+        let x478 = x124 * x473;
+        let x479 = x477 + x478;
+        let x480 = x10 * x328;
+        let x481 = x460 + x480;
+        let x482 = -0.5723 * x50;
+        let x483 = x16 * x481;
+        let x484 = x77 + x483;
+        let x485 = x17 * x50;
+        let x486 = x15 * x481;
         let x487 = x485 + x486;
-        let x488 = x115 * x484;
-        let x489 = x487 + x488;
-        let x490 = x119 * x194;
-        let x491 = -x490;
-        let x492 = x18 * x443;
-        let x493 = x23 * x492;
-        let x494 = x21 * x446;
-        let x495 = x493 + x494;
-        let x496 = -x495;
-        let x497 = -x449;
-        let x498 = x142 * x496;
-        let x499 = x141 * x497;
-        let x500 = x498 - x499;
-        let x501 = x113 * x113;
-        let x502 = x91 * x91;
-        let x503 = x501 + x502;
-        let x504 = x500 / x503;
-        let x505 = if x193 >= 0.0 { x504 } else { 0.0 };
-        let x506 = x18 * x460;
-        let x507 = x23 * x506;
-        let x508 = x21 * x463;
-        let x509 = x507 + x508;
-        let x510 = -x509;
-        let x511 = -x466;
-        let x512 = x142 * x510;
-        let x513 = x141 * x511;
-        let x514 = x512 - x513;
-        let x515 = x514 / x503;
-        let x516 = if x193 >= 0.0 { x515 } else { 0.0 };
-        let x517 = x18 * x73;
-        let x518 = x23 * x517;
-        let x519 = x21 * x474;
-        let x520 = x518 + x519;
-        let x521 = -x520;
-        let x522 = -x476;
-        let x523 = x142 * x521;
-        let x524 = x141 * x522;
-        let x525 = x523 - x524;
-        let x526 = x525 / x503;
-        let x527 = if x193 >= 0.0 { x526 } else { 0.0 };
-        let x528 = x23 * x91;
-        let x529 = -x528;
-        let x530 = -x484;
-        let x531 = x142 * x529;
-        let x532 = x141 * x530;
-        let x533 = x531 - x532;
-        let x534 = x533 / x503;
-        let x535 = if x193 >= 0.0 { x534 } else { 0.0 };
-        let x536 = x90 * x401;
-        let x537 = x23 * x73;
-        let x538 = x536 + x537;
-        let x539 = -x538;
-        let x540 = x142 * x539;
-        let x541 = x540 / x503;
-        let x542 = if x193 >= 0.0 { x541 } else { 0.0 };
-        let x543 = x120 * x189;
-        let x544 = -x543;
-        let x545 = x188 * x238;
-        let x546 = -x545;
-        let x547 = x187 * x187;
-        let x548 = x149 + x547;
-        let x549 = x546 / x548;
-        let x550 = x21 * x492;
-        let x551 = x22 * x446;
-        let x552 = x550 + x551;
+        let x488 = -0.1157 * x487;
+        let x489 = x482 + x488;
+        let x490 = x20 * x484;
+        let x491 = 0.0922 * x490;
+        let x492 = x489 + x491;
+        let x493 = x123 * x490;
+        let x494 = x492 + x493;
+        let x495 = x124 * x490;
+        let x496 = x494 + x495;
+        let x497 = x47 * x372;
+        let x498 = x485 + x497;
+        let x499 = -0.1157 * x498;
+        let x500 = x20 * x78;
+        let x501 = 0.0922 * x500;
+        let x502 = x499 + x501;
+        let x503 = x123 * x500;
+        let x504 = x502 + x503;
+        let x505 = x124 * x500;
+        let x506 = x504 + x505;
+        let x507 = -x18;
+        let x508 = x75 * x507;
+        let x509 = 0.0922 * x508;
+        let x510 = x123 * x508;
+        let x511 = x509 + x510;
+        let x512 = x124 * x508;
+        let x513 = x511 + x512;
+        let x514 = x128 * x207;
+        let x515 = -x514;
+        let x516 = x18 * x467;
+        let x517 = x23 * x516;
+        let x518 = x21 * x470;
+        let x519 = x517 + x518;
+        let x520 = -x519;
+        let x521 = -x473;
+        let x522 = x153 * x520;
+        let x523 = x152 * x521;
+        let x524 = x522 - x523;
+        let x525 = x122 * x122;
+        let x526 = x98 * x98;
+        let x527 = x525 + x526;
+        let x528 = x524 / x527;
+        let x529 = if x206 >= 0.0 { x528 } else { 0.0 };
+        let x530 = x18 * x484;
+        let x531 = x23 * x530;
+        let x532 = x21 * x487;
+        let x533 = x531 + x532;
+        let x534 = -x533;
+        let x535 = -x490;
+        let x536 = x153 * x534;
+        let x537 = x152 * x535;
+        let x538 = x536 - x537;
+        let x539 = x538 / x527;
+        let x540 = if x206 >= 0.0 { x539 } else { 0.0 };
+        let x541 = x18 * x78;
+        let x542 = x23 * x541;
+        let x543 = x21 * x498;
+        let x544 = x542 + x543;
+        let x545 = -x544;
+        let x546 = -x500;
+        let x547 = x153 * x545;
+        let x548 = x152 * x546;
+        let x549 = x547 - x548;
+        let x550 = x549 / x527;
+        let x551 = if x206 >= 0.0 { x550 } else { 0.0 };
+        let x552 = x23 * x98;
         let x553 = -x552;
-        let x554 = x187 * x553;
-        let x555 = x188 * x293;
-        let x556 = x554 - x555;
-        let x557 = x556 / x548;
-        let x558 = x21 * x506;
-        let x559 = x22 * x463;
-        let x560 = x558 + x559;
-        let x561 = -x560;
-        let x562 = x187 * x561;
-        let x563 = x188 * x337;
-        let x564 = x562 - x563;
-        let x565 = x564 / x548;
-        let x566 = x21 * x517;
-        let x567 = x22 * x474;
-        let x568 = x566 + x567;
-        let x569 = -x568;
-        let x570 = x187 * x569;
-        let x571 = x188 * x371;
-        let x572 = x570 - x571;
-        let x573 = x572 / x548;
-        let x574 = x21 * x91;
-        let x575 = -x574;
-        let x576 = x187 * x575;
-        let x577 = x188 * x390;
-        let x578 = x576 - x577;
-        let x579 = x578 / x548;
-        let x580 = x141 * x187;
-        let x581 = x188 * x409;
-        let x582 = x580 - x581;
-        let x583 = x582 / x548;
-        let x584 = -0.612 * x212;
-        let x585 = -0.5723 * x216;
-        let x586 = x6 * 0.163941;
-        let x587 = x585 + x586;
-        let x588 = x584 + x587;
-        let x589 = -0.1157 * x225;
-        let x590 = x588 + x589;
-        let x591 = x20 * x222;
-        let x592 = x6 * x18;
-        let x593 = x591 + x592;
-        let x594 = 0.0922 * x593;
-        let x595 = x590 + x594;
-        let x596 = x114 * x593;
-        let x597 = x595 + x596;
-        let x598 = x115 * x593;
-        let x599 = x597 + x598;
-        let x600 = x139 * x599;
-        let x601 = x145 * x140;
-        let x602 = x600 + x601;
-        let x603 = -0.612 * x26;
-        let x604 = -0.612 * x28;
-        let x605 = -0.5723 * x254;
-        let x606 = -0.5723 * x259;
-        let x607 = x603 + x605;
-        let x608 = x604 + x606;
-        let x609 = -0.1157 * x268;
-        let x610 = -0.1157 * x274;
-        let x611 = x607 + x609;
-        let x612 = x608 + x610;
-        let x613 = x20 * x265;
-        let x614 = x20 * x271;
-        let x615 = 0.0922 * x613;
-        let x616 = 0.0922 * x614;
-        let x617 = x611 + x615;
-        let x618 = x612 + x616;
-        let x619 = x114 * x613;
-        let x620 = x114 * x614;
-        let x621 = x617 + x619;
-        let x622 = x618 + x620;
-        let x623 = x115 * x613;
-        let x624 = x115 * x614;
-        let x625 = x621 + x623;
-        let x626 = x622 + x624;
-        let x627 = x139 * x625;
-        let x628 = x140 * x626;
-        let x629 = x141 * x455;
-        let x630 = x627 + x628;
-        let x631 = x629 + x630;
-        let x632 = -0.5723 * x37;
-        let x633 = -0.5723 * x43;
-        let x634 = -0.1157 * x313;
-        let x635 = -0.1157 * x318;
+        let x554 = -x508;
+        let x555 = x153 * x553;
+        let x556 = x152 * x554;
+        let x557 = x555 - x556;
+        let x558 = x557 / x527;
+        let x559 = if x206 >= 0.0 { x558 } else { 0.0 };
+        let x560 = x97 * x425;
+        let x561 = x23 * x78;
+        let x562 = x560 + x561;
+        let x563 = -x562;
+        let x564 = x153 * x563;
+        let x565 = x564 / x527;
+        let x566 = if x206 >= 0.0 { x565 } else { 0.0 };
+        let x567 = x129 * x202;
+        let x568 = -x567;
+        let x569 = x201 * x262;
+        let x570 = -x569;
+        let x571 = x200 * x200;
+        let x572 = x162 + x571;
+        let x573 = x570 / x572;
+        let x574 = x21 * x516;
+        let x575 = x22 * x470;
+        let x576 = x574 + x575;
+        let x577 = -x576;
+        let x578 = x200 * x577;
+        let x579 = x201 * x317;
+        let x580 = x578 - x579;
+        let x581 = x580 / x572;
+        let x582 = x21 * x530;
+        let x583 = x22 * x487;
+        let x584 = x582 + x583;
+        let x585 = -x584;
+        let x586 = x200 * x585;
+        let x587 = x201 * x361;
+        let x588 = x586 - x587;
+        let x589 = x588 / x572;
+        let x590 = x21 * x541;
+        let x591 = x22 * x498;
+        let x592 = x590 + x591;
+        let x593 = -x592;
+        let x594 = x200 * x593;
+        let x595 = x201 * x395;
+        let x596 = x594 - x595;
+        let x597 = x596 / x572;
+        let x598 = x21 * x98;
+        let x599 = -x598;
+        let x600 = x200 * x599;
+        let x601 = x201 * x414;
+        let x602 = x600 - x601;
+        let x603 = x602 / x572;
+        let x604 = x152 * x200;
+        let x605 = x201 * x433;
+        let x606 = x604 - x605;
+        let x607 = x606 / x572;
+        let x608 = -0.612 * x236;
+        let x609 = -0.5723 * x240;
+        let x610 = x6 * 0.163941;
+        let x611 = x609 + x610;
+        let x612 = x608 + x611;
+        let x613 = -0.1157 * x249;
+        let x614 = x612 + x613;
+        let x615 = x20 * x246;
+        let x616 = x6 * x18;
+        let x617 = x615 + x616;
+        let x618 = 0.0922 * x617;
+        let x619 = x614 + x618;
+        let x620 = x123 * x617;
+        let x621 = x619 + x620;
+        let x622 = x124 * x617;
+        let x623 = x621 + x622;
+        let x624 = x150 * x623;
+        let x625 = x157 * x151;
+        let x626 = x624 + x625;
+        let x627 = -0.612 * x26;
+        let x628 = -0.612 * x28;
+        let x629 = -0.5723 * x278;
+        let x630 = -0.5723 * x283;
+        let x631 = x627 + x629;
+        let x632 = x628 + x630;
+        let x633 = -0.1157 * x292;
+        let x634 = -0.1157 * x298;
+        let x635 = x631 + x633;
         let x636 = x632 + x634;
-        let x637 = x633 + x635;
-        let x638 = x20 * x310;
-        let x639 = x20 * x315;
+        let x637 = x20 * x289;
+        let x638 = x20 * x295;
+        let x639 = 0.0922 * x637;
         let x640 = 0.0922 * x638;
-        let x641 = 0.0922 * x639;
+        let x641 = x635 + x639;
         let x642 = x636 + x640;
-        let x643 = x637 + x641;
-        let x644 = x114 * x638;
-        let x645 = x114 * x639;
+        let x643 = x123 * x637;
+        let x644 = x123 * x638;
+        let x645 = x641 + x643;
         let x646 = x642 + x644;
-        let x647 = x643 + x645;
-        let x648 = x115 * x638;
-        let x649 = x115 * x639;
+        let x647 = x124 * x637;
+        let x648 = x124 * x638;
+        let x649 = x645 + x647;
         let x650 = x646 + x648;
-        let x651 = x647 + x649;
-        let x652 = x139 * x650;
-        let x653 = x140 * x651;
-        let x654 = x141 * x472;
-        let x655 = x652 + x653;
-        let x656 = x654 + x655;
-        let x657 = -0.1157 * x350;
-        let x658 = -0.1157 * x352;
-        let x659 = x20 * x61;
-        let x660 = x20 * x67;
-        let x661 = 0.0922 * x659;
-        let x662 = 0.0922 * x660;
-        let x663 = x657 + x661;
-        let x664 = x658 + x662;
-        let x665 = x114 * x659;
-        let x666 = x114 * x660;
-        let x667 = x663 + x665;
-        let x668 = x664 + x666;
-        let x669 = x115 * x659;
-        let x670 = x115 * x660;
+        let x651 = x150 * x649;
+        let x652 = x151 * x650;
+        let x653 = x152 * x479;
+        let x654 = x651 + x652;
+        let x655 = x653 + x654;
+        let x656 = -0.5723 * x38;
+        let x657 = -0.5723 * x44;
+        let x658 = -0.1157 * x337;
+        let x659 = -0.1157 * x342;
+        let x660 = x656 + x658;
+        let x661 = x657 + x659;
+        let x662 = x20 * x334;
+        let x663 = x20 * x339;
+        let x664 = 0.0922 * x662;
+        let x665 = 0.0922 * x663;
+        let x666 = x660 + x664;
+        let x667 = x661 + x665;
+        let x668 = x123 * x662;
+        let x669 = x123 * x663;
+        let x670 = x666 + x668;
         let x671 = x667 + x669;
-        let x672 = x668 + x670;
-        let x673 = x139 * x671;
-        let x674 = x140 * x672;
-        let x675 = x141 * x482;
-        let x676 = x673 + x674;
-        let x677 = x675 + x676;
-        let x678 = x58 * x483;
-        let x679 = x7 * x20;
+        let x672 = x124 * x662;
+        let x673 = x124 * x663;
+        let x674 = x670 + x672;
+        let x675 = x671 + x673;
+        let x676 = x150 * x674;
+        let x677 = x151 * x675;
+        let x678 = x152 * x496;
+        let x679 = x676 + x677;
         let x680 = x678 + x679;
-        let x681 = x64 * x483;
-        let x682 = x20 * x24;
-        let x683 = x681 + x682;
-        let x684 = 0.0922 * x680;
+        let x681 = -0.1157 * x374;
+        let x682 = -0.1157 * x376;
+        let x683 = x20 * x66;
+        let x684 = x20 * x72;
         let x685 = 0.0922 * x683;
-        let x686 = x114 * x680;
-        let x687 = x114 * x683;
-        let x688 = x684 + x686;
-        let x689 = x685 + x687;
-        let x690 = x115 * x680;
-        let x691 = x115 * x683;
+        let x686 = 0.0922 * x684;
+        let x687 = x681 + x685;
+        let x688 = x682 + x686;
+        let x689 = x123 * x683;
+        let x690 = x123 * x684;
+        let x691 = x687 + x689;
         let x692 = x688 + x690;
-        let x693 = x689 + x691;
-        let x694 = x139 * x692;
-        let x695 = x140 * x693;
-        let x696 = x141 * x489;
-        let x697 = x694 + x695;
-        let x698 = x696 + x697;
-        let x699 = x98 * x599;
-        let x700 = x145 * x104;
+        let x693 = x124 * x683;
+        let x694 = x124 * x684;
+        let x695 = x691 + x693;
+        let x696 = x692 + x694;
+        let x697 = x150 * x695;
+        let x698 = x151 * x696;
+        let x699 = x152 * x506;
+        let x700 = x697 + x698;
         let x701 = x699 + x700;
-        let x702 = x98 * x625;
-        let x703 = x104 * x626;
-        let x704 = x110 * x455;
-        let x705 = x702 + x703;
-        let x706 = x704 + x705;
-        let x707 = x98 * x650;
-        let x708 = x104 * x651;
-        let x709 = x110 * x472;
-        let x710 = x707 + x708;
-        let x711 = x709 + x710;
-        let x712 = x98 * x671;
-        let x713 = x104 * x672;
-        let x714 = x110 * x482;
-        let x715 = x712 + x713;
-        let x716 = x714 + x715;
-        let x717 = x98 * x692;
-        let x718 = x104 * x693;
-        let x719 = x110 * x489;
-        let x720 = x717 + x718;
-        let x721 = x719 + x720;
-        let x722 = x0 - -6.283185307179586;
-        let x723 = -x722;
-        let x724 = x0 - 6.283185307179586;
-        let x725 = -x724;
-        let x726 = x1 - -6.283185307179586;
-        let x727 = -x726;
-        let x728 = x1 - 6.283185307179586;
-        let x729 = -x728;
-        let x730 = x2 - -6.283185307179586;
-        let x731 = -x730;
-        let x732 = x2 - 6.283185307179586;
-        let x733 = -x732;
-        let x734 = x3 - -6.283185307179586;
-        let x735 = -x734;
-        let x736 = x3 - 6.283185307179586;
-        let x737 = -x736;
-        let x738 = x4 - -6.283185307179586;
-        let x739 = -x738;
-        let x740 = x4 - 6.283185307179586;
-        let x741 = -x740;
-        let x742 = x5 - -6.283185307179586;
-        let x743 = -x742;
-        let x744 = x5 - 6.283185307179586;
-        let x745 = -x744;
-        ev.task_errors[0] = x200;
-        ev.controller.lower[0] = x211;
-        ev.controller.upper[0] = x211;
-        ev.controller.a[0][0] = x249;
-        ev.controller.a[0][1] = x303;
-        ev.controller.a[0][2] = x347;
-        ev.controller.a[0][3] = x381;
-        ev.controller.a[0][4] = x400;
-        ev.controller.a[0][5] = x419;
+        let x702 = x63 * x507;
+        let x703 = x7 * x20;
+        let x704 = x702 + x703;
+        let x705 = x69 * x507;
+        let x706 = x20 * x24;
+        let x707 = x705 + x706;
+        let x708 = 0.0922 * x704;
+        let x709 = 0.0922 * x707;
+        let x710 = x123 * x704;
+        let x711 = x123 * x707;
+        let x712 = x708 + x710;
+        let x713 = x709 + x711;
+        let x714 = x124 * x704;
+        let x715 = x124 * x707;
+        let x716 = x712 + x714;
+        let x717 = x713 + x715;
+        let x718 = x150 * x716;
+        let x719 = x151 * x717;
+        let x720 = x152 * x513;
+        let x721 = x718 + x719;
+        let x722 = x720 + x721;
+        let x723 = x107 * x623;
+        let x724 = x157 * x113;
+        let x725 = x723 + x724;
+        let x726 = x107 * x649;
+        let x727 = x113 * x650;
+        let x728 = x119 * x479;
+        let x729 = x726 + x727;
+        let x730 = x728 + x729;
+        let x731 = x107 * x674;
+        let x732 = x113 * x675;
+        let x733 = x119 * x496;
+        let x734 = x731 + x732;
+        let x735 = x733 + x734;
+        let x736 = x107 * x695;
+        let x737 = x113 * x696;
+        let x738 = x119 * x506;
+        let x739 = x736 + x737;
+        let x740 = x738 + x739;
+        let x741 = x107 * x716;
+        let x742 = x113 * x717;
+        let x743 = x119 * x513;
+        let x744 = x741 + x742;
+        let x745 = x743 + x744;
+        let x746 = x0 - -6.283185307179586;
+        let x747 = -x746;
+        let x748 = x0 - 6.283185307179586;
+        let x749 = -x748;
+        let x750 = x1 - -6.283185307179586;
+        let x751 = -x750;
+        let x752 = x1 - 6.283185307179586;
+        let x753 = -x752;
+        let x754 = x2 - -6.283185307179586;
+        let x755 = -x754;
+        let x756 = x2 - 6.283185307179586;
+        let x757 = -x756;
+        let x758 = x3 - -6.283185307179586;
+        let x759 = -x758;
+        let x760 = x3 - 6.283185307179586;
+        let x761 = -x760;
+        let x762 = x4 - -6.283185307179586;
+        let x763 = -x762;
+        let x764 = x4 - 6.283185307179586;
+        let x765 = -x764;
+        let x766 = x5 - -6.283185307179586;
+        let x767 = -x766;
+        let x768 = x5 - 6.283185307179586;
+        let x769 = -x768;
+        ev.task_errors[0] = x213;
+        ev.task_values[0] = x209;
+        ev.controller.lower[0] = x235;
+        ev.controller.upper[0] = x235;
+        ev.controller.a[0][0] = x273;
+        ev.controller.a[0][1] = x327;
+        ev.controller.a[0][2] = x371;
+        ev.controller.a[0][3] = x405;
+        ev.controller.a[0][4] = x424;
+        ev.controller.a[0][5] = x443;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x423;
-        ev.controller.lower[1] = x425;
-        ev.controller.upper[1] = x425;
-        ev.controller.a[1][6] = x426;
-        ev.j_u[1][1] = x123;
-        ev.task_errors[2] = x430;
-        ev.controller.lower[2] = x432;
-        ev.controller.upper[2] = x432;
-        ev.controller.a[2][1] = x455;
-        ev.controller.a[2][2] = x472;
-        ev.controller.a[2][3] = x482;
-        ev.controller.a[2][4] = x489;
-        ev.task_errors[3] = x194;
-        ev.controller.lower[3] = x491;
-        ev.controller.upper[3] = x491;
-        ev.controller.a[3][1] = x505;
-        ev.controller.a[3][2] = x516;
-        ev.controller.a[3][3] = x527;
-        ev.controller.a[3][4] = x535;
-        ev.controller.a[3][5] = x542;
-        ev.task_errors[4] = x189;
-        ev.controller.lower[4] = x544;
-        ev.controller.upper[4] = x544;
-        ev.controller.a[4][0] = x549;
-        ev.controller.a[4][1] = x557;
-        ev.controller.a[4][2] = x565;
-        ev.controller.a[4][3] = x573;
-        ev.controller.a[4][4] = x579;
-        ev.controller.a[4][5] = x583;
+        ev.task_errors[1] = x447;
+        ev.task_values[1] = x225;
+        ev.controller.lower[1] = x449;
+        ev.controller.upper[1] = x449;
+        ev.controller.a[1][6] = x450;
+        ev.j_u[1][1] = x132;
+        ev.task_errors[2] = x454;
+        ev.task_values[2] = x159;
+        ev.controller.lower[2] = x456;
+        ev.controller.upper[2] = x456;
+        ev.controller.a[2][1] = x479;
+        ev.controller.a[2][2] = x496;
+        ev.controller.a[2][3] = x506;
+        ev.controller.a[2][4] = x513;
+        ev.task_errors[3] = x207;
+        ev.task_values[3] = x207;
+        ev.controller.lower[3] = x515;
+        ev.controller.upper[3] = x515;
+        ev.controller.a[3][1] = x529;
+        ev.controller.a[3][2] = x540;
+        ev.controller.a[3][3] = x551;
+        ev.controller.a[3][4] = x559;
+        ev.controller.a[3][5] = x566;
+        ev.task_errors[4] = x202;
+        ev.task_values[4] = x202;
+        ev.controller.lower[4] = x568;
+        ev.controller.upper[4] = x568;
+        ev.controller.a[4][0] = x573;
+        ev.controller.a[4][1] = x581;
+        ev.controller.a[4][2] = x589;
+        ev.controller.a[4][3] = x597;
+        ev.controller.a[4][4] = x603;
+        ev.controller.a[4][5] = x607;
         ev.task_errors[5] = 0.0;
-        ev.controller.lower[5] = x128;
-        ev.controller.upper[5] = x128;
-        ev.controller.a[5][0] = x602;
-        ev.controller.a[5][1] = x631;
-        ev.controller.a[5][2] = x656;
-        ev.controller.a[5][3] = x677;
-        ev.controller.a[5][4] = x698;
+        ev.task_values[5] = x224;
+        ev.controller.lower[5] = x137;
+        ev.controller.upper[5] = x137;
+        ev.controller.a[5][0] = x626;
+        ev.controller.a[5][1] = x655;
+        ev.controller.a[5][2] = x680;
+        ev.controller.a[5][3] = x701;
+        ev.controller.a[5][4] = x722;
         ev.task_errors[6] = 0.0;
+        ev.task_values[6] = x226;
         ev.controller.lower[6] = 0.0;
         ev.controller.upper[6] = 0.0;
-        ev.controller.a[6][0] = x701;
-        ev.controller.a[6][1] = x706;
-        ev.controller.a[6][2] = x711;
-        ev.controller.a[6][3] = x716;
-        ev.controller.a[6][4] = x721;
+        ev.controller.a[6][0] = x725;
+        ev.controller.a[6][1] = x730;
+        ev.controller.a[6][2] = x735;
+        ev.controller.a[6][3] = x740;
+        ev.controller.a[6][4] = x745;
         ev.controller.a[6][6] = -1.0;
         ev.task_errors[7] = x0;
-        ev.controller.lower[7] = x723;
-        ev.controller.upper[7] = x725;
+        ev.task_values[7] = x0;
+        ev.controller.lower[7] = x747;
+        ev.controller.upper[7] = x749;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x1;
-        ev.controller.lower[8] = x727;
-        ev.controller.upper[8] = x729;
+        ev.task_values[8] = x1;
+        ev.controller.lower[8] = x751;
+        ev.controller.upper[8] = x753;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x2;
-        ev.controller.lower[9] = x731;
-        ev.controller.upper[9] = x733;
+        ev.task_values[9] = x2;
+        ev.controller.lower[9] = x755;
+        ev.controller.upper[9] = x757;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x3;
-        ev.controller.lower[10] = x735;
-        ev.controller.upper[10] = x737;
+        ev.task_values[10] = x3;
+        ev.controller.lower[10] = x759;
+        ev.controller.upper[10] = x761;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x4;
-        ev.controller.lower[11] = x739;
-        ev.controller.upper[11] = x741;
+        ev.task_values[11] = x4;
+        ev.controller.lower[11] = x763;
+        ev.controller.upper[11] = x765;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x5;
-        ev.controller.lower[12] = x743;
-        ev.controller.upper[12] = x745;
+        ev.task_values[12] = x5;
+        ev.controller.lower[12] = x767;
+        ev.controller.upper[12] = x769;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x420;
-        ev.estimator.lower[0] = x422;
-        ev.estimator.upper[0] = x422;
+        ev.prediction_errors[0] = x444;
+        ev.predictions[0] = x209;
+        ev.estimator.lower[0] = x446;
+        ev.estimator.upper[0] = x446;
         ev.estimator.a[0][0] = 1.0;
-        ev.prediction_errors[1] = x427;
-        ev.estimator.lower[1] = x429;
-        ev.estimator.upper[1] = x429;
-        ev.estimator.a[1][1] = x123;
-        ev.events[0] = x209 > 0.0;
+        ev.prediction_errors[1] = x451;
+        ev.predictions[1] = x225;
+        ev.estimator.lower[1] = x453;
+        ev.estimator.upper[1] = x453;
+        ev.estimator.a[1][1] = x132;
+        ev.events[0] = x233 > 0.0;
         for j in 0..N_C {
             ev.controller.lo[j] = -VELOCITY_LIMIT[j];
             ev.controller.hi[j] = VELOCITY_LIMIT[j];
@@ -1500,7 +1545,7 @@ pub mod solve {
     const CONSISTENT_TOL: f64 = 1e-9;
     /// An inequality side or bound counts as violated (and is added to the
     /// active set) beyond this, relative to `|side| + ‖x‖₁ + |slack|` (rows are
-    /// equilibrated, so every coefficient is at most 1 in magnitude).
+    /// equilibrated, so every coefficient is below 2 in magnitude).
     const FEASIBLE_TOL: f64 = 1e-12;
     /// Diagonal Hessian entries below this times the largest one are raised to
     /// it (and `rank_deficient` is set).
@@ -1580,9 +1625,10 @@ pub mod solve {
         /// [`Solution::row_active`] or [`Solution::bound_active`] is nonzero):
         /// saturation.
         pub bounds_active: bool,
-        /// Dependent hard rows were met (a consistent dependent equality row was
-        /// skipped), or a regularization below `1e-12` times the largest
-        /// diagonal weight was raised to that floor.
+        /// Dependent equalities were met (an equality row or fixed bound whose
+        /// normal depends on the previous ones, with a consistent side, was
+        /// skipped), or a regularization (or slack weight) below `1e-12` times
+        /// the largest diagonal weight was raised to that floor.
         pub rank_deficient: bool,
         /// The active-set loop stopped at `max_iter` changes; `x` is the last
         /// iterate (the active rows hold), clamped to the bounds.
@@ -1645,7 +1691,8 @@ pub mod solve {
     /// Fixed-size storage of [`solve`] for `N` unknowns and `C ≥ M + N` (rows
     /// plus bounds; the generator passes `C = M + N`). It holds no state between
     /// calls that affects the result; keep one per problem size, e.g. in the
-    /// controller struct (its size is about `2 C² + C (N + 10)` words).
+    /// controller struct (its size is about `3 C² + C (N + 14)` words: 14 KB
+    /// for `N = 8, C = 21`, 347 KB for `N = 50, C = 110`).
     #[derive(Clone, Debug)]
     pub struct Workspace<const N: usize, const C: usize> {
         /// Equilibrated rows (first `m` used), divided by a power of two.
@@ -1663,13 +1710,15 @@ pub mod solve {
         h: [f64; C],
         /// `1 / √h`.
         dinv: [f64; C],
-        /// Householder vectors of the equality QR.
+        /// Householder vectors of the equality QR; rows of the Cholesky factor
+        /// in the fast path.
         hh: [[f64; C]; C],
-        /// Householder factors `β` (0: no reflection).
+        /// Householder factors `β` (0: no reflection); `1 / L_kk` in the fast
+        /// path.
         hb: [f64; C],
         /// The iterate `z`.
         z: [f64; C],
-        /// Columns of `J = L⁻ᵀ Q` (`H = L Lᵀ`, `L⁻¹ N_active = Q [R; 0]`).
+        /// Columns of `J = D⁻¹ Q` (`H = D²`, `D⁻¹ N_activeᵀ = Q [R; 0]`).
         jt: [[f64; C]; C],
         /// Columns of the upper triangular `R`.
         rt: [[f64; C]; C],
@@ -1750,6 +1799,40 @@ pub mod solve {
             _ => (f64::from_bits((2046 - e) << 52), f64::from_bits(e << 52)),
         }
     }
+    fn max_u64(a: u64, b: u64) -> u64 {
+        if a > b { a } else { b }
+    }
+    /// The magnitude's bit pattern of a row side or bound `v`, 0 if `v` is the
+    /// allowed infinity `inf` (NaN and the other infinity stay at or above
+    /// +∞'s pattern).
+    fn side_bits(v: f64, inf: f64) -> u64 {
+        if v == inf { 0 } else { v.to_bits() & !(1u64 << 63) }
+    }
+    /// `(max_j |v_j|, Σ_j 0·v_j)`, four lanes at a time; the second is 0 if all
+    /// `v_j` are finite and NaN otherwise.
+    #[inline]
+    fn max_abs(v: &[f64]) -> (f64, f64) {
+        let (chunks, rest) = v.as_chunks::<4>();
+        let (mut m, mut z) = ([0.0; 4], [0.0; 4]);
+        for c in chunks {
+            for ((m, z), v) in m.iter_mut().zip(z.iter_mut()).zip(c) {
+                let a = abs(*v);
+                *m = if a > *m { a } else { *m };
+                *z += 0.0 * v;
+            }
+        }
+        let [m0, m1, m2, m3] = m;
+        let (m01, m23) = (if m1 > m0 { m1 } else { m0 }, if m3 > m2 { m3 } else { m2 });
+        let mut norm = if m23 > m01 { m23 } else { m01 };
+        let [z0, z1, z2, z3] = z;
+        let mut probe = (z0 + z1) + (z2 + z3);
+        for v in rest {
+            let a = abs(*v);
+            norm = if a > norm { a } else { norm };
+            probe += 0.0 * v;
+        }
+        (norm, probe)
+    }
     /// `|v|` without a branch (random signs would defeat branch prediction).
     fn abs(v: f64) -> f64 {
         f64::from_bits(v.to_bits() & !(1u64 << 63))
@@ -1808,19 +1891,15 @@ pub mod solve {
         if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
             axpy(y, alpha, x);
         }
-        if N < nz {
-            if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-                axpy(y, alpha, x);
-            }
+        if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+            axpy(y, alpha, x);
         }
     }
     /// `y_t = 0` over `t ∈ lo..hi`.
     fn zero_in<const C: usize>(y: &mut [f64; C], lo: usize, hi: usize) {
-        if lo < hi {
-            if let Some(y) = y.get_mut(lo..hi) {
-                for v in y {
-                    *v = 0.0;
-                }
+        if let Some(y) = y.get_mut(lo..hi).filter(|y| !y.is_empty()) {
+            for v in y {
+                *v = 0.0;
             }
         }
     }
@@ -1838,10 +1917,8 @@ pub mod solve {
         if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
             y.copy_from_slice(x);
         }
-        if N < nz {
-            if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-                y.copy_from_slice(x);
-            }
+        if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+            y.copy_from_slice(x);
         }
     }
     /// `sign · n_c · v` where `n_c` is constraint `c` in `z` space: an
@@ -2023,7 +2100,6 @@ pub mod solve {
     /// Removes the active constraint at position `l < q`, shifting the later
     /// ones (and the pending multiplier at position `q`) down and restoring `R`
     /// to triangular form.
-    #[allow(clippy::needless_range_loop)]
     fn delete_constraint<const N: usize, const C: usize>(
         ws: &mut Workspace<N, C>,
         l: usize,
@@ -2066,13 +2142,12 @@ pub mod solve {
     /// side also gets a slack (the least-violation compromise). Returns
     /// `(valid, floored, conflicting_sides)`; the workspace content is
     /// meaningless (but harmless) when the data is not valid.
-    #[allow(clippy::needless_range_loop)]
     fn setup<const N: usize, const M: usize, const C: usize>(
         p: &Problem<N, M>,
         ws: &mut Workspace<N, C>,
         relaxed: bool,
     ) -> (bool, bool, bool) {
-        let mut ok = true;
+        let mut bad = 0u64;
         let mut conflict = false;
         ws.m = M;
         ws.q = 0;
@@ -2081,27 +2156,22 @@ pub mod solve {
         let mut hmax = 0.0;
         for j in 0..N {
             let r = p.reg[j];
-            ok &= r.is_finite() & (r >= 0.0);
+            bad = max_u64(bad, if r == 0.0 { 0 } else { r.to_bits() });
             ws.h[j] = r;
             if r > hmax {
                 hmax = r;
             }
         }
         for i in 0..M {
-            let mut norm = 0.0;
-            for &v in p.a[i].iter() {
-                ok &= v.is_finite();
-                if abs(v) > norm {
-                    norm = abs(v);
-                }
-            }
+            let (norm, probe) = max_abs(&p.a[i]);
+            bad = max_u64(bad, if probe == 0.0 { 0 } else { u64::MAX });
             let (inv, scale) = pow2_scale(norm);
             ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
             let (l, u, w) = (p.lower[i], p.upper[i], p.weight[i]);
-            ok
-                &= !(l.is_nan() | u.is_nan() | (l == f64::INFINITY)
-                    | (u == f64::NEG_INFINITY));
-            ok &= p.hard[i] | (w.is_finite() & (w > 0.0));
+            bad = max_u64(bad, side_bits(l, f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(u, f64::INFINITY));
+            let wbits = if p.hard[i] { 1 } else { w.to_bits() };
+            bad = max_u64(bad, if wbits == 0 { u64::MAX } else { wbits });
             for (dst, &v) in ws.a[i].iter_mut().zip(p.a[i].iter()) {
                 *dst = v * inv;
             }
@@ -2138,9 +2208,8 @@ pub mod solve {
         }
         for j in 0..N {
             let (mut lo, mut hi) = (p.lo[j], p.hi[j]);
-            ok
-                &= !(lo.is_nan() | hi.is_nan() | (lo == f64::INFINITY)
-                    | (hi == f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(lo, f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(hi, f64::INFINITY));
             if lo > hi {
                 conflict = true;
                 lo = 0.5 * lo + 0.5 * hi;
@@ -2157,7 +2226,8 @@ pub mod solve {
         let nz = nz.min(C);
         ws.nz = nz;
         for (h, di) in ws.h.iter_mut().zip(ws.dinv.iter_mut()).take(nz) {
-            let low = !(*h >= floor);
+            let fine = *h >= floor;
+            let low = !fine;
             floored |= low;
             if low {
                 *h = floor;
@@ -2168,7 +2238,7 @@ pub mod solve {
         for s in ws.sel.iter_mut() {
             *s = 0;
         }
-        (ok, floored, conflict)
+        (bad < f64::INFINITY.to_bits(), floored, conflict)
     }
     /// Applies reflection `k` of the equality QR, `I - β_k v_k v_kᵀ` (`v_k` is
     /// zero before entry `k`), to `x`.
@@ -2191,7 +2261,6 @@ pub mod solve {
     /// QR of their scaled normals `D⁻¹ n` (`D = diag(√h)`), skipping dependent
     /// ones, and sets `z` to the minimizer on them: `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
     /// Returns `false` if a skipped dependent row is inconsistent.
-    #[allow(clippy::needless_range_loop)]
     fn equality_phase<const N: usize, const C: usize>(
         ws: &mut Workspace<N, C>,
         rank_deficient: &mut bool,
@@ -2235,7 +2304,8 @@ pub mod solve {
             let tail = dot_in(col, col, k + 1, nz);
             let head = col[k];
             let free = head * head + tail;
-            if !(free > DEPENDENT_TOL * all) {
+            let independent = free > DEPENDENT_TOL * all;
+            if !independent {
                 ws.sel[c] = 3;
                 skipped = true;
                 continue;
@@ -2287,7 +2357,8 @@ pub mod solve {
                 let (sign, b) = orient(ws, c, 0);
                 let s = ndot(ws, c, sign, &ws.z) - b;
                 let mag = abs(b) + nabs(ws, c, &ws.z);
-                if !(abs(s) <= CONSISTENT_TOL * mag) {
+                let consistent = abs(s) <= CONSISTENT_TOL * mag;
+                if !consistent {
                     return false;
                 }
             }
@@ -2438,7 +2509,8 @@ pub mod solve {
                 return false;
             };
             let pivot = skk - dot(lk, lk);
-            if !(pivot > SCHUR_PIVOT_TOL * skk) {
+            let regular = pivot > SCHUR_PIVOT_TOL * skk;
+            if !regular {
                 return false;
             }
             let lkk = libm::sqrt(pivot);
@@ -2519,12 +2591,14 @@ pub mod solve {
             let (sign, b) = orient(ws, p, side);
             let (all, free) = compute_d(ws, p, sign);
             let q = ws.q;
-            let mut dependent = q >= ws.nz || !(free > DEPENDENT_TOL * all);
+            let independent = free > DEPENDENT_TOL * all;
+            let mut dependent = q >= ws.nz || !independent;
             let mut ndir = 0.0;
             if !dependent {
                 compute_dir(ws);
                 ndir = ndot(ws, p, sign, &ws.dir);
-                dependent = !(ndir > 0.0);
+                let positive = ndir > 0.0;
+                dependent = !positive;
             }
             compute_rv(ws);
             let mut t1 = f64::INFINITY;
@@ -2573,7 +2647,6 @@ pub mod solve {
     /// Iterative refinement on the active set: `z += J₁ R⁻ᵀ (b_A - N_Aᵀ z)`
     /// (keeps `z` in the range of `H⁻¹ N_A`, i.e. optimal, and makes the active
     /// constraints hold to rounding).
-    #[allow(clippy::needless_range_loop)]
     fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
         let (nz, q) = (ws.nz.min(C), ws.q.min(C));
         for _ in 0..REFINE_STEPS {
@@ -2633,64 +2706,82 @@ pub mod solve {
     ///
     /// # Method
     ///
-    /// Rows are first equilibrated (divided by `‖a_i‖∞`, a zero row by 1), so
-    /// that rows in newtons and in metres compare; everything reported is in the
-    /// caller's units. Every soft row with a finite side gets a slack variable
-    /// (scaled with its row), giving a strictly convex QP in `z = [x; s]` with
-    /// the *diagonal* Hessian `H = diag(reg, w_i ‖a_i‖∞²)` and no linear term,
-    /// whose unconstrained minimum is `z = 0`. Diagonal entries below `1e-12`
-    /// times the largest are raised to that floor (`rank_deficient`).
+    /// Rows are first equilibrated: divided by the power of two at or below
+    /// `‖a_i‖∞` (exact, so equilibration adds no rounding; a zero row is left
+    /// alone), so that rows in newtons and in metres compare; everything
+    /// reported is in the caller's units. Every soft row with a finite side
+    /// gets a slack variable (scaled with its row), giving a strictly convex QP
+    /// in `z = [x; s]` with the *diagonal* Hessian `H = D² = diag(reg, w_i σ_i²)`
+    /// and no linear term, whose unconstrained minimum is `z = 0`. Diagonal
+    /// entries below `1e-12` times the largest are raised to that floor
+    /// (`rank_deficient`).
     ///
-    /// That QP is solved by the dual active-set method of Goldfarb and Idnani
-    /// (Math. Programming 27, 1983), as in `quadprog`: with `H = L Lᵀ` (here
-    /// `L = diag(√h)`) it keeps `J = L⁻ᵀ Q` and the triangular `R` of the QR
-    /// factorization `L⁻¹ N_A = Q [R; 0]` of the active constraint normals,
-    /// updated by Givens rotations when a constraint is added or removed
-    /// (`O(nz²)` each, `nz = N +` number of slacks). This is the range-space
-    /// (Schur complement) method in orthogonal form: it never forms
-    /// `N_Aᵀ H⁻¹ N_A`, so it does not square the conditioning of the rows.
+    /// 1. **Fast path** (the common tick: no bound or inequality side active).
+    ///    The equality rows (hard and soft) and fixed bounds alone are solved by
+    ///    the range-space method: the Schur complement `S = N D⁻² Nᵀ` of their
+    ///    normals, its Cholesky factor, `z = D⁻² Nᵀ S⁻¹ b` (optimal for them by
+    ///    construction) and one step of iterative refinement. If every other
+    ///    side and bound holds (to `1e-12` relative) this is the solution, found
+    ///    in straight loops with no iteration. The fast path is abandoned (for
+    ///    step 2) when a Cholesky pivot is below `1e-8` times its diagonal entry
+    ///    (nearly dependent rows: `S` squares their conditioning), when the
+    ///    residual after the first solve exceeds `1e-9` relative, when there are
+    ///    more equalities than variables, or when some side is violated.
+    /// 2. **Equalities, orthogonally.** The same equalities by a Householder QR
+    ///    `D⁻¹ Nᵀ = Q [R; 0]` (never squaring the conditioning), one row at a
+    ///    time: a row whose scaled normal depends on the previous ones (`sin²`
+    ///    of the angle below `1e-20`) is skipped if its residual is below `1e-9`
+    ///    relative (`rank_deficient`), otherwise the problem is infeasible.
+    ///    `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
+    /// 3. **Inequalities**: the dual active-set method of Goldfarb and Idnani
+    ///    (Math. Programming 27, 1983; as in `quadprog`), which starts from the
+    ///    optimum on the equalities and keeps `J = D⁻¹ Q` and `R`. Repeatedly,
+    ///    the most violated inequality side or bound (beyond `1e-12` relative)
+    ///    is added: a step along `J₂ d₂` (the null space of the active set) of
+    ///    the length that satisfies it, cut short by the first active
+    ///    inequality whose multiplier would turn negative (that one is dropped,
+    ///    by Givens rotations, and the step resumed); an addition updates `J`
+    ///    and `R` by one Householder reflection (`O(nz²)`, `nz = N +` slacks).
+    ///    Every iterate is optimal for its active set; the loop ends when no
+    ///    side is violated. A violated side that depends on the active set and
+    ///    cannot be reached by dropping constraints proves infeasibility. The
+    ///    final active set's equations are then refined twice
+    ///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`).
     ///
-    /// 1. All equality rows (hard and soft) are added first; an equality whose
-    ///    normal depends on the active ones (`sin²` of the angle below `1e-20`
-    ///    in the `H⁻¹` metric) is skipped if its residual is below `1e-9`
-    ///    relative (`rank_deficient`), and otherwise the problem is infeasible.
-    /// 2. Then, repeatedly, the most violated inequality side or bound (beyond
-    ///    `1e-12` relative) is added: a step along `J₂ d₂` (the null space of
-    ///    the active set) of the length that satisfies it, limited by the first
-    ///    active inequality multiplier that would turn negative (that constraint
-    ///    is dropped and the step resumed). Every iterate is optimal for the
-    ///    constraints in its active set (dual feasible); the loop ends when no
-    ///    side is violated. A violated side that depends on the active set
-    ///    and cannot be reached by dropping constraints proves infeasibility.
-    /// 3. The final active set's equations are refined twice
-    ///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`), and `x` is clamped to the bounds
-    ///    (an active bound then holds exactly).
+    /// Finally `x` is clamped to the bounds (an active bound then holds exactly).
     ///
-    /// The dual objective increases strictly with every addition, so no active
-    /// set repeats and the method terminates in exact arithmetic; in any case
-    /// every loop is bounded: step 1 by `M`, step 2 by `max_iter` active-set
-    /// changes (additions or removals; `iteration_cap` is set when it is
-    /// reached, and `x` is the last iterate, which satisfies the equalities and
-    /// active sides, clamped to the bounds). Without active inequalities step 2
-    /// takes no iteration; each active side or bound at the solution usually
-    /// costs one, so `max_iter = 2 (M + N)` is ample.
+    /// # Termination
+    ///
+    /// In exact arithmetic the dual objective increases strictly with every
+    /// addition, so no active set repeats and step 3 terminates. In any case
+    /// every loop is bounded: steps 1 and 2 by `M + N`, step 3 by `max_iter`
+    /// active-set changes (additions and removals). When `max_iter` is reached
+    /// `iteration_cap` is set and `x` is the last iterate (the equalities and
+    /// active sides hold), clamped to the bounds. Each active side or bound at
+    /// the solution usually costs one change; the tests see at most 12 changes
+    /// for `N = 8`, 21 for `N = 6, M = 8` ranges, 78 for `N = 50, M = 60` with
+    /// many active sides, so `max_iter = 2 (M + N)` (or more) is a safe choice.
+    ///
+    /// # Infeasibility
     ///
     /// If the hard rows and bounds cannot all hold, the problem is solved again
-    /// with every hard row made soft with a weight of `1e6` times the largest
-    /// regularization or soft weight (on the equilibrated row); the bounds stay
-    /// hard. That problem is always feasible; its solution is returned with
-    /// `infeasible` set. Rows or bounds with `lower > upper` are replaced by
-    /// their midpoint (as equalities) and flagged `infeasible` too.
+    /// (with a fresh `max_iter` budget; `iterations` counts both runs) with
+    /// every hard row made soft, with a weight of `1e6` times the largest
+    /// regularization or soft weight on the violation of the row divided by
+    /// `‖a_i‖∞`; the bounds stay hard. That problem is always feasible; its
+    /// solution is returned with `infeasible` set. Rows or bounds with
+    /// `lower > upper` are replaced by their midpoint (as equalities) and
+    /// flagged `infeasible` too.
     ///
     /// # Accuracy
     ///
-    /// Against the reference (`tfa_codegen::qp::solve`) on random well-scaled
-    /// problems: `≤ 1e-12` relative without active inequalities, `≤ 1e-10`
-    /// with some (see the tests in `codegen/tests/dense_qp.rs`). The activity
-    /// flags follow the reference's rule: a side is active when the
-    /// equilibrated row value (for a soft row: clamped into `[lower, upper]`) is
-    /// within `1e-7 · max(1, |side|)` of it.
-    #[allow(clippy::needless_range_loop)]
+    /// On the tests' random problems (`codegen/tests/dense_qp.rs`), `x` agrees
+    /// with an independent dense solution of the KKT system on its active set
+    /// to `≤ 1e-12` relative, and with the reference to `≤ 3e-10` (the
+    /// reference's own accuracy) where the reference's active-set polish
+    /// succeeded. The activity flags follow the reference's rule: a side is
+    /// active when the row value divided by `‖a_i‖∞` (for a soft row: clamped
+    /// into `[lower, upper]`) is within `1e-7 · max(1, |side|)` of its side.
     pub fn solve<const N: usize, const M: usize, const C: usize>(
         p: &Problem<N, M>,
         max_iter: u32,

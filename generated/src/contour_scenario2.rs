@@ -373,8 +373,12 @@ pub struct Evaluation {
     pub estimator: solve::Problem<N_U, M_E>,
     /// Task errors.
     pub task_errors: [f64; M_C],
+    /// Model values `y` of the controller rows (the expressions their Jacobians are of).
+    pub task_values: [f64; M_C],
     /// Prediction errors.
     pub prediction_errors: [f64; M_E],
+    /// Predicted measurements `zhat` of the estimator rows.
+    pub predictions: [f64; M_E],
     /// Monitor events.
     pub events: [bool; N_MONITORS],
 }
@@ -568,7 +572,9 @@ impl Controller {
             j_u: [[0.0; N_U]; M_C],
             estimator: solve::Problem::new(),
             task_errors: [0.0; M_C],
+            task_values: [0.0; M_C],
             prediction_errors: [0.0; M_E],
+            predictions: [0.0; M_E],
             events: [false; N_MONITORS],
         };
         let x0 = state.x_v[0];
@@ -602,986 +608,1025 @@ impl Controller {
         let x28 = x8 * x10;
         let x29 = x8 * x12;
         let x30 = -0.612 * x26;
-        let x31 = x11 * -0.612;
-        let x32 = 0.1273 + x31;
-        let x33 = x13 * x26;
-        let x34 = x14 * x27;
-        let x35 = x33 + x34;
-        let x36 = x15 * x26;
-        let x37 = x13 * x27;
-        let x38 = x36 + x37;
-        let x39 = x13 * x28;
-        let x40 = x14 * x29;
-        let x41 = x39 + x40;
-        let x42 = x15 * x28;
-        let x43 = x13 * x29;
-        let x44 = x42 + x43;
-        let x45 = x11 * x13;
-        let x46 = x10 * x14;
-        let x47 = x45 + x46;
-        let x48 = x11 * x15;
-        let x49 = x10 * x13;
-        let x50 = x48 + x49;
-        let x51 = -0.5723 * x35;
-        let x52 = x8 * 0.163941;
-        let x53 = x51 + x52;
-        let x54 = -0.5723 * x47;
-        let x55 = x30 + x53;
-        let x56 = x32 + x54;
-        let x57 = x16 * x35;
-        let x58 = x17 * x38;
-        let x59 = x57 + x58;
-        let x60 = x18 * x35;
-        let x61 = x16 * x38;
-        let x62 = x60 + x61;
-        let x63 = x16 * x41;
-        let x64 = x17 * x44;
-        let x65 = x63 + x64;
-        let x66 = x18 * x41;
-        let x67 = x16 * x44;
-        let x68 = x66 + x67;
-        let x69 = x16 * x47;
-        let x70 = x17 * x50;
-        let x71 = x69 + x70;
-        let x72 = x18 * x47;
-        let x73 = x16 * x50;
-        let x74 = x72 + x73;
-        let x75 = -0.1157 * x62;
-        let x76 = -0.1157 * x74;
-        let x77 = x55 + x75;
-        let x78 = x56 + x76;
-        let x79 = x19 * x59;
-        let x80 = x8 * x20;
-        let x81 = x79 + x80;
-        let x82 = x21 * x59;
-        let x83 = x8 * x19;
-        let x84 = x82 + x83;
-        let x85 = x19 * x65;
-        let x86 = x20 * x25;
-        let x87 = x85 + x86;
-        let x88 = x21 * x65;
-        let x89 = x19 * x25;
-        let x90 = x88 + x89;
-        let x91 = x19 * x71;
-        let x92 = x21 * x71;
-        let x93 = 0.0922 * x84;
-        let x94 = 0.0922 * x92;
-        let x95 = x77 + x93;
-        let x96 = x78 + x94;
-        let x97 = x22 * x81;
-        let x98 = x23 * x62;
-        let x99 = x97 + x98;
-        let x100 = x24 * x81;
-        let x101 = x22 * x62;
-        let x102 = x100 + x101;
-        let x103 = x22 * x87;
-        let x104 = x23 * x68;
-        let x105 = x103 + x104;
-        let x106 = x24 * x87;
-        let x107 = x22 * x68;
+        let x31 = -0.612 * x28;
+        let x32 = x11 * -0.612;
+        let x33 = 0.1273 + x32;
+        let x34 = x13 * x26;
+        let x35 = x14 * x27;
+        let x36 = x34 + x35;
+        let x37 = x15 * x26;
+        let x38 = x13 * x27;
+        let x39 = x37 + x38;
+        let x40 = x13 * x28;
+        let x41 = x14 * x29;
+        let x42 = x40 + x41;
+        let x43 = x15 * x28;
+        let x44 = x13 * x29;
+        let x45 = x43 + x44;
+        let x46 = x11 * x13;
+        let x47 = x10 * x14;
+        let x48 = x46 + x47;
+        let x49 = x11 * x15;
+        let x50 = x10 * x13;
+        let x51 = x49 + x50;
+        let x52 = -0.5723 * x36;
+        let x53 = x8 * 0.163941;
+        let x54 = x52 + x53;
+        let x55 = -0.5723 * x42;
+        let x56 = 0.163941 * x25;
+        let x57 = x55 + x56;
+        let x58 = -0.5723 * x48;
+        let x59 = x30 + x54;
+        let x60 = x31 + x57;
+        let x61 = x33 + x58;
+        let x62 = x16 * x36;
+        let x63 = x17 * x39;
+        let x64 = x62 + x63;
+        let x65 = x18 * x36;
+        let x66 = x16 * x39;
+        let x67 = x65 + x66;
+        let x68 = x16 * x42;
+        let x69 = x17 * x45;
+        let x70 = x68 + x69;
+        let x71 = x18 * x42;
+        let x72 = x16 * x45;
+        let x73 = x71 + x72;
+        let x74 = x16 * x48;
+        let x75 = x17 * x51;
+        let x76 = x74 + x75;
+        let x77 = x18 * x48;
+        let x78 = x16 * x51;
+        let x79 = x77 + x78;
+        let x80 = -0.1157 * x67;
+        let x81 = -0.1157 * x73;
+        let x82 = -0.1157 * x79;
+        let x83 = x59 + x80;
+        let x84 = x60 + x81;
+        let x85 = x61 + x82;
+        let x86 = x19 * x64;
+        let x87 = x8 * x20;
+        let x88 = x86 + x87;
+        let x89 = x21 * x64;
+        let x90 = x8 * x19;
+        let x91 = x89 + x90;
+        let x92 = x19 * x70;
+        let x93 = x20 * x25;
+        let x94 = x92 + x93;
+        let x95 = x21 * x70;
+        let x96 = x19 * x25;
+        let x97 = x95 + x96;
+        let x98 = x19 * x76;
+        let x99 = x21 * x76;
+        let x100 = 0.0922 * x91;
+        let x101 = 0.0922 * x97;
+        let x102 = 0.0922 * x99;
+        let x103 = x83 + x100;
+        let x104 = x84 + x101;
+        let x105 = x85 + x102;
+        let x106 = x22 * x88;
+        let x107 = x23 * x67;
         let x108 = x106 + x107;
-        let x109 = x22 * x91;
-        let x110 = x23 * x74;
+        let x109 = x24 * x88;
+        let x110 = x22 * x67;
         let x111 = x109 + x110;
-        let x112 = x24 * x91;
-        let x113 = x22 * x74;
+        let x112 = x22 * x94;
+        let x113 = x23 * x73;
         let x114 = x112 + x113;
-        let x115 = params.sensor_offset;
-        let x116 = params.tool_length;
-        let x117 = params.k1;
-        let x118 = params.k2;
-        let x119 = params.k3;
-        let x120 = params.k4;
-        let x121 = params.k5;
-        let x122 = params.l1;
-        let x123 = params.l2;
-        let x124 = params.k_stiff;
-        let x125 = params.p_z_c;
-        let x126 = params.force_gate;
-        let x127 = params.f_max;
-        let x128 = inputs.f_d;
-        let x129 = inputs.v_d;
-        let x130 = inputs.f_s[0];
-        let x131 = inputs.f_s[1];
-        let x132 = inputs.f_s[2];
-        let x133 = state.x_v[1];
-        let x134 = state.xhat_u[0];
-        let x135 = state.xhat_u[1];
-        let x136 = x84 * x115;
-        let x137 = x92 * x115;
-        let x138 = x95 + x136;
-        let x139 = x96 + x137;
-        let x140 = -x102;
-        let x141 = -x108;
-        let x142 = -x114;
-        let x143 = -x92;
-        let x144 = x84 * x116;
-        let x145 = x92 * x116;
-        let x146 = x138 + x144;
-        let x147 = x139 + x145;
-        let x148 = libm::cos(x0);
-        let x149 = libm::sin(x0);
-        let x150 = -x149;
-        let x151 = x99 * x148;
-        let x152 = x140 * x149;
-        let x153 = x151 + x152;
-        let x154 = x99 * x150;
-        let x155 = x140 * x148;
-        let x156 = x154 + x155;
-        let x157 = x105 * x148;
-        let x158 = x141 * x149;
-        let x159 = x157 + x158;
-        let x160 = x105 * x150;
-        let x161 = x141 * x148;
-        let x162 = x160 + x161;
-        let x163 = x111 * x148;
-        let x164 = x142 * x149;
-        let x165 = x163 + x164;
-        let x166 = x111 * x150;
-        let x167 = x142 * x148;
-        let x168 = x166 + x167;
-        let x169 = x99 * x153;
-        let x170 = x105 * x159;
-        let x171 = x111 * x165;
-        let x172 = x169 + x170;
-        let x173 = x171 + x172;
-        let x174 = x102 * x153;
-        let x175 = x108 * x159;
-        let x176 = x114 * x165;
-        let x177 = x174 + x175;
+        let x115 = x24 * x94;
+        let x116 = x22 * x73;
+        let x117 = x115 + x116;
+        let x118 = x22 * x98;
+        let x119 = x23 * x79;
+        let x120 = x118 + x119;
+        let x121 = x24 * x98;
+        let x122 = x22 * x79;
+        let x123 = x121 + x122;
+        let x124 = params.sensor_offset;
+        let x125 = params.tool_length;
+        let x126 = params.k1;
+        let x127 = params.k2;
+        let x128 = params.k3;
+        let x129 = params.k4;
+        let x130 = params.k5;
+        let x131 = params.l1;
+        let x132 = params.l2;
+        let x133 = params.k_stiff;
+        let x134 = params.p_z_c;
+        let x135 = params.force_gate;
+        let x136 = params.f_max;
+        let x137 = inputs.f_d;
+        let x138 = inputs.v_d;
+        let x139 = inputs.f_s[0];
+        let x140 = inputs.f_s[1];
+        let x141 = inputs.f_s[2];
+        let x142 = state.x_v[1];
+        let x143 = state.xhat_u[0];
+        let x144 = state.xhat_u[1];
+        let x145 = x91 * x124;
+        let x146 = x97 * x124;
+        let x147 = x99 * x124;
+        let x148 = x103 + x145;
+        let x149 = x104 + x146;
+        let x150 = x105 + x147;
+        let x151 = -x111;
+        let x152 = -x117;
+        let x153 = -x123;
+        let x154 = -x99;
+        let x155 = x91 * x125;
+        let x156 = x97 * x125;
+        let x157 = x99 * x125;
+        let x158 = x148 + x155;
+        let x159 = x149 + x156;
+        let x160 = x150 + x157;
+        let x161 = libm::cos(x0);
+        let x162 = libm::sin(x0);
+        let x163 = -x162;
+        let x164 = x108 * x161;
+        let x165 = x151 * x162;
+        let x166 = x164 + x165;
+        let x167 = x108 * x163;
+        let x168 = x151 * x161;
+        let x169 = x167 + x168;
+        let x170 = x114 * x161;
+        let x171 = x152 * x162;
+        let x172 = x170 + x171;
+        let x173 = x114 * x163;
+        let x174 = x152 * x161;
+        let x175 = x173 + x174;
+        let x176 = x120 * x161;
+        let x177 = x153 * x162;
         let x178 = x176 + x177;
-        let x179 = x84 * x153;
-        let x180 = x90 * x159;
-        let x181 = x92 * x165;
-        let x182 = x179 + x180;
-        let x183 = x181 + x182;
-        let x184 = x99 * x156;
-        let x185 = x105 * x162;
-        let x186 = x111 * x168;
-        let x187 = x184 + x185;
-        let x188 = x186 + x187;
-        let x189 = x102 * x156;
-        let x190 = x108 * x162;
-        let x191 = x114 * x168;
-        let x192 = x189 + x190;
-        let x193 = x191 + x192;
-        let x194 = x84 * x156;
-        let x195 = x90 * x162;
-        let x196 = x92 * x168;
-        let x197 = x194 + x195;
-        let x198 = x196 + x197;
-        let x199 = x130 * x173;
-        let x200 = x131 * x178;
-        let x201 = x132 * x183;
-        let x202 = x199 + x200;
-        let x203 = x201 + x202;
-        let x204 = x130 * x188;
-        let x205 = x131 * x193;
-        let x206 = x132 * x198;
-        let x207 = x204 + x205;
-        let x208 = x206 + x207;
-        let x209 = libm::hypot(x153, x159);
-        let x210 = -x165;
-        let x211 = libm::atan2(x210, x209);
-        let x212 = libm::atan2(x168, x143);
-        let x213 = libm::atan2(x159, x153);
-        let x214 = -x156;
-        let x215 = libm::atan2(x214, x162);
-        let x216 = x209 - 1e-12;
-        let x217 = if x216 >= 0.0 { x212 } else { 0.0 };
-        let x218 = if x216 >= 0.0 { x213 } else { x215 };
-        let x219 = wrap_angle(x134 - x218);
-        let x220 = libm::hypot(x203, x208);
-        let x221 = x220 - x126;
-        let x222 = libm::atan2(x208, x203);
-        let x223 = if x221 >= 0.0 { x222 } else { x219 };
-        let x224 = x135 - x133;
-        let x225 = x124 * x224;
-        let x226 = x130 * x130;
-        let x227 = x131 * x131;
-        let x228 = x132 * x132;
-        let x229 = x226 + x227;
-        let x230 = x228 + x229;
-        let x231 = libm::sqrt(x230);
-        let x232 = x231 - x127;
-        let x233 = x117 * x223;
-        let x234 = -x233;
-        let x235 = x9 * x10;
-        let x236 = x9 * x12;
-        let x237 = x13 * x235;
-        let x238 = x14 * x236;
-        let x239 = x237 + x238;
-        let x240 = x15 * x235;
-        let x241 = x13 * x236;
+        let x179 = x120 * x163;
+        let x180 = x153 * x161;
+        let x181 = x179 + x180;
+        let x182 = x108 * x166;
+        let x183 = x114 * x172;
+        let x184 = x120 * x178;
+        let x185 = x182 + x183;
+        let x186 = x184 + x185;
+        let x187 = x111 * x166;
+        let x188 = x117 * x172;
+        let x189 = x123 * x178;
+        let x190 = x187 + x188;
+        let x191 = x189 + x190;
+        let x192 = x91 * x166;
+        let x193 = x97 * x172;
+        let x194 = x99 * x178;
+        let x195 = x192 + x193;
+        let x196 = x194 + x195;
+        let x197 = x108 * x169;
+        let x198 = x114 * x175;
+        let x199 = x120 * x181;
+        let x200 = x197 + x198;
+        let x201 = x199 + x200;
+        let x202 = x111 * x169;
+        let x203 = x117 * x175;
+        let x204 = x123 * x181;
+        let x205 = x202 + x203;
+        let x206 = x204 + x205;
+        let x207 = x91 * x169;
+        let x208 = x97 * x175;
+        let x209 = x99 * x181;
+        let x210 = x207 + x208;
+        let x211 = x209 + x210;
+        let x212 = x139 * x186;
+        let x213 = x140 * x191;
+        let x214 = x141 * x196;
+        let x215 = x212 + x213;
+        let x216 = x214 + x215;
+        let x217 = x139 * x201;
+        let x218 = x140 * x206;
+        let x219 = x141 * x211;
+        let x220 = x217 + x218;
+        let x221 = x219 + x220;
+        let x222 = libm::hypot(x166, x172);
+        let x223 = -x178;
+        let x224 = libm::atan2(x223, x222);
+        let x225 = libm::atan2(x181, x154);
+        let x226 = libm::atan2(x172, x166);
+        let x227 = -x169;
+        let x228 = libm::atan2(x227, x175);
+        let x229 = x222 - 1e-12;
+        let x230 = if x229 >= 0.0 { x225 } else { 0.0 };
+        let x231 = if x229 >= 0.0 { x226 } else { x228 };
+        let x232 = wrap_angle(x143 - x231);
+        let x233 = libm::hypot(x216, x221);
+        let x234 = x233 - x135;
+        let x235 = libm::atan2(x221, x216);
+        let x236 = if x234 >= 0.0 { x235 } else { x232 };
+        let x237 = x144 - x142;
+        let x238 = x158 * x166;
+        let x239 = x159 * x172;
+        let x240 = x160 * x178;
+        let x241 = x238 + x239;
         let x242 = x240 + x241;
-        let x243 = x16 * x239;
-        let x244 = x17 * x242;
-        let x245 = x243 + x244;
-        let x246 = x18 * x239;
-        let x247 = x16 * x242;
-        let x248 = x246 + x247;
-        let x249 = x19 * x245;
-        let x250 = x7 * x20;
-        let x251 = x249 + x250;
-        let x252 = x22 * x251;
-        let x253 = x23 * x248;
+        let x243 = x158 * x169;
+        let x244 = x159 * x175;
+        let x245 = x160 * x181;
+        let x246 = x243 + x244;
+        let x247 = x245 + x246;
+        let x248 = x133 * x237;
+        let x249 = x242 - x142;
+        let x250 = x139 * x139;
+        let x251 = x140 * x140;
+        let x252 = x141 * x141;
+        let x253 = x250 + x251;
         let x254 = x252 + x253;
-        let x255 = x24 * x251;
-        let x256 = x22 * x248;
-        let x257 = x255 + x256;
+        let x255 = libm::sqrt(x254);
+        let x256 = x255 - x136;
+        let x257 = x126 * x236;
         let x258 = -x257;
-        let x259 = x148 * x254;
-        let x260 = x149 * x258;
-        let x261 = x259 + x260;
-        let x262 = x150 * x254;
-        let x263 = x148 * x258;
-        let x264 = x262 + x263;
-        let x265 = x153 * x261;
-        let x266 = x153 * x159;
-        let x267 = x265 + x266;
-        let x268 = x267 / x209;
-        let x269 = x153 * x153;
-        let x270 = x159 * x261;
-        let x271 = x269 - x270;
-        let x272 = x159 * x159;
-        let x273 = x269 + x272;
-        let x274 = x271 / x273;
-        let x275 = -x264;
-        let x276 = x162 * x275;
-        let x277 = x156 * x214;
-        let x278 = x276 - x277;
-        let x279 = x156 * x156;
-        let x280 = x162 * x162;
+        let x259 = x9 * x10;
+        let x260 = x9 * x12;
+        let x261 = x13 * x259;
+        let x262 = x14 * x260;
+        let x263 = x261 + x262;
+        let x264 = x15 * x259;
+        let x265 = x13 * x260;
+        let x266 = x264 + x265;
+        let x267 = x16 * x263;
+        let x268 = x17 * x266;
+        let x269 = x267 + x268;
+        let x270 = x18 * x263;
+        let x271 = x16 * x266;
+        let x272 = x270 + x271;
+        let x273 = x19 * x269;
+        let x274 = x7 * x20;
+        let x275 = x273 + x274;
+        let x276 = x22 * x275;
+        let x277 = x23 * x272;
+        let x278 = x276 + x277;
+        let x279 = x24 * x275;
+        let x280 = x22 * x272;
         let x281 = x279 + x280;
-        let x282 = x278 / x281;
-        let x283 = if x216 >= 0.0 { x274 } else { x282 };
-        let x284 = -x283;
-        let x285 = -x10;
-        let x286 = x7 * x285;
-        let x287 = x8 * x285;
-        let x288 = x14 * x286;
-        let x289 = x37 + x288;
-        let x290 = x15 * x27;
-        let x291 = x13 * x286;
-        let x292 = x290 + x291;
-        let x293 = x14 * x287;
-        let x294 = x43 + x293;
-        let x295 = x15 * x29;
-        let x296 = x13 * x287;
-        let x297 = x295 + x296;
-        let x298 = x16 * x289;
-        let x299 = x17 * x292;
-        let x300 = x298 + x299;
-        let x301 = x18 * x289;
-        let x302 = x16 * x292;
-        let x303 = x301 + x302;
-        let x304 = x16 * x294;
-        let x305 = x17 * x297;
-        let x306 = x304 + x305;
-        let x307 = x18 * x294;
-        let x308 = x16 * x297;
-        let x309 = x307 + x308;
-        let x310 = x19 * x300;
-        let x311 = x19 * x306;
-        let x312 = x22 * x310;
-        let x313 = x23 * x303;
-        let x314 = x312 + x313;
-        let x315 = x24 * x310;
-        let x316 = x22 * x303;
-        let x317 = x315 + x316;
-        let x318 = x22 * x311;
-        let x319 = x23 * x309;
-        let x320 = x318 + x319;
-        let x321 = x24 * x311;
-        let x322 = x22 * x309;
-        let x323 = x321 + x322;
-        let x324 = -x317;
-        let x325 = -x323;
-        let x326 = x148 * x314;
-        let x327 = x149 * x324;
-        let x328 = x326 + x327;
-        let x329 = x150 * x314;
-        let x330 = x148 * x324;
-        let x331 = x329 + x330;
-        let x332 = x148 * x320;
-        let x333 = x149 * x325;
-        let x334 = x332 + x333;
-        let x335 = x150 * x320;
-        let x336 = x148 * x325;
-        let x337 = x335 + x336;
-        let x338 = x153 * x328;
-        let x339 = x159 * x334;
-        let x340 = x338 + x339;
-        let x341 = x340 / x209;
-        let x342 = x153 * x334;
-        let x343 = x159 * x328;
-        let x344 = x342 - x343;
-        let x345 = x344 / x273;
-        let x346 = -x331;
-        let x347 = x162 * x346;
-        let x348 = x214 * x337;
-        let x349 = x347 - x348;
-        let x350 = x349 / x281;
-        let x351 = if x216 >= 0.0 { x345 } else { x350 };
-        let x352 = -x351;
-        let x353 = -x13;
-        let x354 = x26 * x353;
-        let x355 = x290 + x354;
-        let x356 = x28 * x353;
-        let x357 = x295 + x356;
-        let x358 = x17 * x355;
-        let x359 = x61 + x358;
-        let x360 = x18 * x38;
-        let x361 = x16 * x355;
-        let x362 = x360 + x361;
-        let x363 = x17 * x357;
-        let x364 = x67 + x363;
-        let x365 = x18 * x44;
-        let x366 = x16 * x357;
-        let x367 = x365 + x366;
-        let x368 = x19 * x359;
-        let x369 = x19 * x364;
-        let x370 = x22 * x368;
-        let x371 = x23 * x362;
-        let x372 = x370 + x371;
-        let x373 = x24 * x368;
-        let x374 = x22 * x362;
-        let x375 = x373 + x374;
-        let x376 = x22 * x369;
-        let x377 = x23 * x367;
-        let x378 = x376 + x377;
-        let x379 = x24 * x369;
-        let x380 = x22 * x367;
-        let x381 = x379 + x380;
-        let x382 = -x375;
-        let x383 = -x381;
-        let x384 = x148 * x372;
-        let x385 = x149 * x382;
+        let x282 = -x281;
+        let x283 = x161 * x278;
+        let x284 = x162 * x282;
+        let x285 = x283 + x284;
+        let x286 = x163 * x278;
+        let x287 = x161 * x282;
+        let x288 = x286 + x287;
+        let x289 = x166 * x285;
+        let x290 = x166 * x172;
+        let x291 = x289 + x290;
+        let x292 = x291 / x222;
+        let x293 = x166 * x166;
+        let x294 = x172 * x285;
+        let x295 = x293 - x294;
+        let x296 = x172 * x172;
+        let x297 = x293 + x296;
+        let x298 = x295 / x297;
+        let x299 = -x288;
+        let x300 = x175 * x299;
+        let x301 = x169 * x227;
+        let x302 = x300 - x301;
+        let x303 = x169 * x169;
+        let x304 = x175 * x175;
+        let x305 = x303 + x304;
+        let x306 = x302 / x305;
+        let x307 = if x229 >= 0.0 { x298 } else { x306 };
+        let x308 = -x307;
+        let x309 = -x10;
+        let x310 = x7 * x309;
+        let x311 = x8 * x309;
+        let x312 = x14 * x310;
+        let x313 = x38 + x312;
+        let x314 = x15 * x27;
+        let x315 = x13 * x310;
+        let x316 = x314 + x315;
+        let x317 = x14 * x311;
+        let x318 = x44 + x317;
+        let x319 = x15 * x29;
+        let x320 = x13 * x311;
+        let x321 = x319 + x320;
+        let x322 = x16 * x313;
+        let x323 = x17 * x316;
+        let x324 = x322 + x323;
+        let x325 = x18 * x313;
+        let x326 = x16 * x316;
+        let x327 = x325 + x326;
+        let x328 = x16 * x318;
+        let x329 = x17 * x321;
+        let x330 = x328 + x329;
+        let x331 = x18 * x318;
+        let x332 = x16 * x321;
+        let x333 = x331 + x332;
+        let x334 = x19 * x324;
+        let x335 = x19 * x330;
+        let x336 = x22 * x334;
+        let x337 = x23 * x327;
+        let x338 = x336 + x337;
+        let x339 = x24 * x334;
+        let x340 = x22 * x327;
+        let x341 = x339 + x340;
+        let x342 = x22 * x335;
+        let x343 = x23 * x333;
+        let x344 = x342 + x343;
+        let x345 = x24 * x335;
+        let x346 = x22 * x333;
+        let x347 = x345 + x346;
+        let x348 = -x341;
+        let x349 = -x347;
+        let x350 = x161 * x338;
+        let x351 = x162 * x348;
+        let x352 = x350 + x351;
+        let x353 = x163 * x338;
+        let x354 = x161 * x348;
+        let x355 = x353 + x354;
+        let x356 = x161 * x344;
+        let x357 = x162 * x349;
+        let x358 = x356 + x357;
+        let x359 = x163 * x344;
+        let x360 = x161 * x349;
+        let x361 = x359 + x360;
+        let x362 = x166 * x352;
+        let x363 = x172 * x358;
+        let x364 = x362 + x363;
+        let x365 = x364 / x222;
+        let x366 = x166 * x358;
+        let x367 = x172 * x352;
+        let x368 = x366 - x367;
+        let x369 = x368 / x297;
+        let x370 = -x355;
+        let x371 = x175 * x370;
+        let x372 = x227 * x361;
+        let x373 = x371 - x372;
+        let x374 = x373 / x305;
+        let x375 = if x229 >= 0.0 { x369 } else { x374 };
+        let x376 = -x375;
+        let x377 = -x13;
+        let x378 = x26 * x377;
+        let x379 = x314 + x378;
+        let x380 = x28 * x377;
+        let x381 = x319 + x380;
+        let x382 = x17 * x379;
+        let x383 = x66 + x382;
+        let x384 = x18 * x39;
+        let x385 = x16 * x379;
         let x386 = x384 + x385;
-        let x387 = x150 * x372;
-        let x388 = x148 * x382;
-        let x389 = x387 + x388;
-        let x390 = x148 * x378;
-        let x391 = x149 * x383;
-        let x392 = x390 + x391;
-        let x393 = x150 * x378;
-        let x394 = x148 * x383;
-        let x395 = x393 + x394;
-        let x396 = x153 * x386;
-        let x397 = x159 * x392;
-        let x398 = x396 + x397;
-        let x399 = x398 / x209;
-        let x400 = x153 * x392;
-        let x401 = x159 * x386;
-        let x402 = x400 - x401;
-        let x403 = x402 / x273;
-        let x404 = -x389;
-        let x405 = x162 * x404;
-        let x406 = x214 * x395;
-        let x407 = x405 - x406;
-        let x408 = x407 / x281;
-        let x409 = if x216 >= 0.0 { x403 } else { x408 };
-        let x410 = -x409;
-        let x411 = -x16;
-        let x412 = x35 * x411;
-        let x413 = x360 + x412;
-        let x414 = x41 * x411;
-        let x415 = x365 + x414;
-        let x416 = x19 * x62;
-        let x417 = x19 * x68;
-        let x418 = x22 * x416;
-        let x419 = x23 * x413;
-        let x420 = x418 + x419;
-        let x421 = x24 * x416;
-        let x422 = x22 * x413;
-        let x423 = x421 + x422;
-        let x424 = x22 * x417;
-        let x425 = x23 * x415;
-        let x426 = x424 + x425;
-        let x427 = x24 * x417;
-        let x428 = x22 * x415;
-        let x429 = x427 + x428;
-        let x430 = -x423;
-        let x431 = -x429;
-        let x432 = x148 * x420;
-        let x433 = x149 * x430;
-        let x434 = x432 + x433;
-        let x435 = x150 * x420;
-        let x436 = x148 * x430;
-        let x437 = x435 + x436;
-        let x438 = x148 * x426;
-        let x439 = x149 * x431;
-        let x440 = x438 + x439;
-        let x441 = x150 * x426;
-        let x442 = x148 * x431;
-        let x443 = x441 + x442;
-        let x444 = x153 * x434;
-        let x445 = x159 * x440;
-        let x446 = x444 + x445;
-        let x447 = x446 / x209;
-        let x448 = x153 * x440;
-        let x449 = x159 * x434;
-        let x450 = x448 - x449;
-        let x451 = x450 / x273;
-        let x452 = -x437;
-        let x453 = x162 * x452;
-        let x454 = x214 * x443;
-        let x455 = x453 - x454;
-        let x456 = x455 / x281;
-        let x457 = if x216 >= 0.0 { x451 } else { x456 };
-        let x458 = -x457;
-        let x459 = x22 * x84;
-        let x460 = x24 * x84;
-        let x461 = x22 * x90;
-        let x462 = x24 * x90;
-        let x463 = -x460;
-        let x464 = -x462;
-        let x465 = x148 * x459;
-        let x466 = x149 * x463;
+        let x387 = x17 * x381;
+        let x388 = x72 + x387;
+        let x389 = x18 * x45;
+        let x390 = x16 * x381;
+        let x391 = x389 + x390;
+        let x392 = x19 * x383;
+        let x393 = x19 * x388;
+        let x394 = x22 * x392;
+        let x395 = x23 * x386;
+        let x396 = x394 + x395;
+        let x397 = x24 * x392;
+        let x398 = x22 * x386;
+        let x399 = x397 + x398;
+        let x400 = x22 * x393;
+        let x401 = x23 * x391;
+        let x402 = x400 + x401;
+        let x403 = x24 * x393;
+        let x404 = x22 * x391;
+        let x405 = x403 + x404;
+        let x406 = -x399;
+        let x407 = -x405;
+        let x408 = x161 * x396;
+        let x409 = x162 * x406;
+        let x410 = x408 + x409;
+        let x411 = x163 * x396;
+        let x412 = x161 * x406;
+        let x413 = x411 + x412;
+        let x414 = x161 * x402;
+        let x415 = x162 * x407;
+        let x416 = x414 + x415;
+        let x417 = x163 * x402;
+        let x418 = x161 * x407;
+        let x419 = x417 + x418;
+        let x420 = x166 * x410;
+        let x421 = x172 * x416;
+        let x422 = x420 + x421;
+        let x423 = x422 / x222;
+        let x424 = x166 * x416;
+        let x425 = x172 * x410;
+        let x426 = x424 - x425;
+        let x427 = x426 / x297;
+        let x428 = -x413;
+        let x429 = x175 * x428;
+        let x430 = x227 * x419;
+        let x431 = x429 - x430;
+        let x432 = x431 / x305;
+        let x433 = if x229 >= 0.0 { x427 } else { x432 };
+        let x434 = -x433;
+        let x435 = -x16;
+        let x436 = x36 * x435;
+        let x437 = x384 + x436;
+        let x438 = x42 * x435;
+        let x439 = x389 + x438;
+        let x440 = x19 * x67;
+        let x441 = x19 * x73;
+        let x442 = x22 * x440;
+        let x443 = x23 * x437;
+        let x444 = x442 + x443;
+        let x445 = x24 * x440;
+        let x446 = x22 * x437;
+        let x447 = x445 + x446;
+        let x448 = x22 * x441;
+        let x449 = x23 * x439;
+        let x450 = x448 + x449;
+        let x451 = x24 * x441;
+        let x452 = x22 * x439;
+        let x453 = x451 + x452;
+        let x454 = -x447;
+        let x455 = -x453;
+        let x456 = x161 * x444;
+        let x457 = x162 * x454;
+        let x458 = x456 + x457;
+        let x459 = x163 * x444;
+        let x460 = x161 * x454;
+        let x461 = x459 + x460;
+        let x462 = x161 * x450;
+        let x463 = x162 * x455;
+        let x464 = x462 + x463;
+        let x465 = x163 * x450;
+        let x466 = x161 * x455;
         let x467 = x465 + x466;
-        let x468 = x150 * x459;
-        let x469 = x148 * x463;
+        let x468 = x166 * x458;
+        let x469 = x172 * x464;
         let x470 = x468 + x469;
-        let x471 = x148 * x461;
-        let x472 = x149 * x464;
-        let x473 = x471 + x472;
-        let x474 = x150 * x461;
-        let x475 = x148 * x464;
-        let x476 = x474 + x475;
-        let x477 = x153 * x467;
-        let x478 = x159 * x473;
-        let x479 = x477 + x478;
-        let x480 = x479 / x209;
-        let x481 = x153 * x473;
-        let x482 = x159 * x467;
-        let x483 = x481 - x482;
-        let x484 = x483 / x273;
-        let x485 = -x470;
-        let x486 = x162 * x485;
-        let x487 = x214 * x476;
-        let x488 = x486 - x487;
-        let x489 = x488 / x281;
-        let x490 = if x216 >= 0.0 { x484 } else { x489 };
-        let x491 = -x490;
-        let x492 = -x22;
-        let x493 = x81 * x492;
-        let x494 = x24 * x62;
-        let x495 = x493 + x494;
-        let x496 = x87 * x492;
-        let x497 = x24 * x68;
-        let x498 = x496 + x497;
-        let x499 = -x495;
-        let x500 = -x498;
-        let x501 = x102 * x148;
-        let x502 = x149 * x499;
+        let x471 = x470 / x222;
+        let x472 = x166 * x464;
+        let x473 = x172 * x458;
+        let x474 = x472 - x473;
+        let x475 = x474 / x297;
+        let x476 = -x461;
+        let x477 = x175 * x476;
+        let x478 = x227 * x467;
+        let x479 = x477 - x478;
+        let x480 = x479 / x305;
+        let x481 = if x229 >= 0.0 { x475 } else { x480 };
+        let x482 = -x481;
+        let x483 = x22 * x91;
+        let x484 = x24 * x91;
+        let x485 = x22 * x97;
+        let x486 = x24 * x97;
+        let x487 = -x484;
+        let x488 = -x486;
+        let x489 = x161 * x483;
+        let x490 = x162 * x487;
+        let x491 = x489 + x490;
+        let x492 = x163 * x483;
+        let x493 = x161 * x487;
+        let x494 = x492 + x493;
+        let x495 = x161 * x485;
+        let x496 = x162 * x488;
+        let x497 = x495 + x496;
+        let x498 = x163 * x485;
+        let x499 = x161 * x488;
+        let x500 = x498 + x499;
+        let x501 = x166 * x491;
+        let x502 = x172 * x497;
         let x503 = x501 + x502;
-        let x504 = x102 * x150;
-        let x505 = x148 * x499;
-        let x506 = x504 + x505;
-        let x507 = x108 * x148;
-        let x508 = x149 * x500;
-        let x509 = x507 + x508;
-        let x510 = x108 * x150;
-        let x511 = x148 * x500;
-        let x512 = x510 + x511;
-        let x513 = x153 * x503;
-        let x514 = x159 * x509;
-        let x515 = x513 + x514;
-        let x516 = x515 / x209;
-        let x517 = x153 * x509;
-        let x518 = x159 * x503;
-        let x519 = x517 - x518;
-        let x520 = x519 / x273;
-        let x521 = -x506;
-        let x522 = x162 * x521;
-        let x523 = x214 * x512;
-        let x524 = x522 - x523;
-        let x525 = x524 / x281;
-        let x526 = if x216 >= 0.0 { x520 } else { x525 };
-        let x527 = -x526;
-        let x528 = -x148;
-        let x529 = x99 * x528;
-        let x530 = x140 * x150;
-        let x531 = x529 + x530;
-        let x532 = x105 * x528;
-        let x533 = x141 * x150;
-        let x534 = x532 + x533;
-        let x535 = x153 * x156;
-        let x536 = x159 * x162;
-        let x537 = x535 + x536;
-        let x538 = x537 / x209;
-        let x539 = x153 * x162;
-        let x540 = x156 * x159;
-        let x541 = x539 - x540;
-        let x542 = x541 / x273;
-        let x543 = -x531;
-        let x544 = x162 * x543;
-        let x545 = x214 * x534;
-        let x546 = x544 - x545;
-        let x547 = x546 / x281;
-        let x548 = if x216 >= 0.0 { x542 } else { x547 };
-        let x549 = -x548;
-        let x550 = x219 - x223;
-        let x551 = x122 * x550;
-        let x552 = -x551;
-        let x553 = x203 - x128;
-        let x554 = x118 * x553;
-        let x555 = -x554;
-        let x556 = -x124;
-        let x557 = x225 - x203;
-        let x558 = x123 * x557;
-        let x559 = -x558;
-        let x560 = x147 - x125;
-        let x561 = x119 * x560;
-        let x562 = -x561;
-        let x563 = x10 * -0.612;
-        let x564 = x12 * x14;
-        let x565 = x49 + x564;
-        let x566 = x10 * x15;
-        let x567 = x12 * x13;
-        let x568 = x566 + x567;
-        let x569 = -0.5723 * x565;
-        let x570 = x563 + x569;
-        let x571 = x16 * x565;
-        let x572 = x17 * x568;
-        let x573 = x571 + x572;
-        let x574 = x18 * x565;
-        let x575 = x16 * x568;
-        let x576 = x574 + x575;
-        let x577 = -0.1157 * x576;
-        let x578 = x570 + x577;
-        let x579 = x21 * x573;
-        let x580 = 0.0922 * x579;
-        let x581 = x578 + x580;
-        let x582 = x115 * x579;
-        let x583 = x581 + x582;
-        let x584 = x116 * x579;
-        let x585 = x583 + x584;
-        let x586 = x11 * x353;
-        let x587 = x566 + x586;
-        let x588 = -0.5723 * x50;
-        let x589 = x17 * x587;
-        let x590 = x73 + x589;
-        let x591 = x18 * x50;
-        let x592 = x16 * x587;
-        let x593 = x591 + x592;
-        let x594 = -0.1157 * x593;
-        let x595 = x588 + x594;
-        let x596 = x21 * x590;
-        let x597 = 0.0922 * x596;
-        let x598 = x595 + x597;
-        let x599 = x115 * x596;
+        let x504 = x503 / x222;
+        let x505 = x166 * x497;
+        let x506 = x172 * x491;
+        let x507 = x505 - x506;
+        let x508 = x507 / x297;
+        let x509 = -x494;
+        let x510 = x175 * x509;
+        let x511 = x227 * x500;
+        let x512 = x510 - x511;
+        let x513 = x512 / x305;
+        let x514 = if x229 >= 0.0 { x508 } else { x513 };
+        let x515 = -x514;
+        let x516 = -x22;
+        let x517 = x88 * x516;
+        let x518 = x24 * x67;
+        let x519 = x517 + x518;
+        let x520 = x94 * x516;
+        let x521 = x24 * x73;
+        let x522 = x520 + x521;
+        let x523 = -x519;
+        let x524 = -x522;
+        let x525 = x111 * x161;
+        let x526 = x162 * x523;
+        let x527 = x525 + x526;
+        let x528 = x111 * x163;
+        let x529 = x161 * x523;
+        let x530 = x528 + x529;
+        let x531 = x117 * x161;
+        let x532 = x162 * x524;
+        let x533 = x531 + x532;
+        let x534 = x117 * x163;
+        let x535 = x161 * x524;
+        let x536 = x534 + x535;
+        let x537 = x166 * x527;
+        let x538 = x172 * x533;
+        let x539 = x537 + x538;
+        let x540 = x539 / x222;
+        let x541 = x166 * x533;
+        let x542 = x172 * x527;
+        let x543 = x541 - x542;
+        let x544 = x543 / x297;
+        let x545 = -x530;
+        let x546 = x175 * x545;
+        let x547 = x227 * x536;
+        let x548 = x546 - x547;
+        let x549 = x548 / x305;
+        let x550 = if x229 >= 0.0 { x544 } else { x549 };
+        let x551 = -x550;
+        let x552 = -x161;
+        let x553 = x108 * x552;
+        let x554 = x151 * x163;
+        let x555 = x553 + x554;
+        let x556 = x114 * x552;
+        let x557 = x152 * x163;
+        let x558 = x556 + x557;
+        let x559 = x166 * x169;
+        let x560 = x172 * x175;
+        let x561 = x559 + x560;
+        let x562 = x561 / x222;
+        let x563 = x166 * x175;
+        let x564 = x169 * x172;
+        let x565 = x563 - x564;
+        let x566 = x565 / x297;
+        let x567 = -x555;
+        let x568 = x175 * x567;
+        let x569 = x227 * x558;
+        let x570 = x568 - x569;
+        let x571 = x570 / x305;
+        let x572 = if x229 >= 0.0 { x566 } else { x571 };
+        let x573 = -x572;
+        let x574 = x232 - x236;
+        let x575 = x131 * x574;
+        let x576 = -x575;
+        let x577 = x216 - x137;
+        let x578 = x127 * x577;
+        let x579 = -x578;
+        let x580 = -x133;
+        let x581 = x248 - x216;
+        let x582 = x132 * x581;
+        let x583 = -x582;
+        let x584 = x160 - x134;
+        let x585 = x128 * x584;
+        let x586 = -x585;
+        let x587 = x10 * -0.612;
+        let x588 = x12 * x14;
+        let x589 = x50 + x588;
+        let x590 = x10 * x15;
+        let x591 = x12 * x13;
+        let x592 = x590 + x591;
+        let x593 = -0.5723 * x589;
+        let x594 = x587 + x593;
+        let x595 = x16 * x589;
+        let x596 = x17 * x592;
+        let x597 = x595 + x596;
+        let x598 = x18 * x589;
+        let x599 = x16 * x592;
         let x600 = x598 + x599;
-        let x601 = x116 * x596;
-        let x602 = x600 + x601;
-        let x603 = x47 * x411;
-        let x604 = x591 + x603;
-        let x605 = -0.1157 * x604;
-        let x606 = x21 * x74;
-        let x607 = 0.0922 * x606;
-        let x608 = x605 + x607;
-        let x609 = x115 * x606;
-        let x610 = x608 + x609;
-        let x611 = x116 * x606;
-        let x612 = x610 + x611;
-        let x613 = -x19;
-        let x614 = x71 * x613;
-        let x615 = 0.0922 * x614;
-        let x616 = x115 * x614;
+        let x601 = -0.1157 * x600;
+        let x602 = x594 + x601;
+        let x603 = x21 * x597;
+        let x604 = 0.0922 * x603;
+        let x605 = x602 + x604;
+        let x606 = x124 * x603;
+        let x607 = x605 + x606;
+        let x608 = x125 * x603;
+        let x609 = x607 + x608;
+        let x610 = x11 * x377;
+        let x611 = x590 + x610;
+        let x612 = -0.5723 * x51;
+        let x613 = x17 * x611;
+        let x614 = x78 + x613;
+        let x615 = x18 * x51;
+        let x616 = x16 * x611;
         let x617 = x615 + x616;
-        let x618 = x116 * x614;
-        let x619 = x617 + x618;
-        let x620 = x120 * x217;
-        let x621 = -x620;
-        let x622 = x19 * x573;
-        let x623 = x22 * x622;
-        let x624 = x23 * x576;
-        let x625 = x623 + x624;
-        let x626 = x24 * x622;
-        let x627 = x22 * x576;
-        let x628 = x626 + x627;
-        let x629 = -x628;
-        let x630 = -x579;
-        let x631 = x150 * x625;
-        let x632 = x148 * x629;
-        let x633 = x631 + x632;
-        let x634 = x143 * x633;
-        let x635 = x168 * x630;
-        let x636 = x634 - x635;
-        let x637 = x168 * x168;
-        let x638 = x92 * x92;
-        let x639 = x637 + x638;
-        let x640 = x636 / x639;
-        let x641 = if x216 >= 0.0 { x640 } else { 0.0 };
-        let x642 = x19 * x590;
-        let x643 = x22 * x642;
-        let x644 = x23 * x593;
-        let x645 = x643 + x644;
-        let x646 = x24 * x642;
-        let x647 = x22 * x593;
-        let x648 = x646 + x647;
-        let x649 = -x648;
-        let x650 = -x596;
-        let x651 = x150 * x645;
-        let x652 = x148 * x649;
-        let x653 = x651 + x652;
-        let x654 = x143 * x653;
-        let x655 = x168 * x650;
-        let x656 = x654 - x655;
-        let x657 = x656 / x639;
-        let x658 = if x216 >= 0.0 { x657 } else { 0.0 };
-        let x659 = x19 * x74;
-        let x660 = x22 * x659;
-        let x661 = x23 * x604;
-        let x662 = x660 + x661;
-        let x663 = x24 * x659;
-        let x664 = x22 * x604;
-        let x665 = x663 + x664;
-        let x666 = -x665;
-        let x667 = -x606;
-        let x668 = x150 * x662;
-        let x669 = x148 * x666;
-        let x670 = x668 + x669;
-        let x671 = x143 * x670;
-        let x672 = x168 * x667;
-        let x673 = x671 - x672;
-        let x674 = x673 / x639;
-        let x675 = if x216 >= 0.0 { x674 } else { 0.0 };
-        let x676 = x22 * x92;
-        let x677 = x24 * x92;
-        let x678 = -x677;
-        let x679 = -x614;
-        let x680 = x150 * x676;
-        let x681 = x148 * x678;
-        let x682 = x680 + x681;
-        let x683 = x143 * x682;
-        let x684 = x168 * x679;
-        let x685 = x683 - x684;
-        let x686 = x685 / x639;
-        let x687 = if x216 >= 0.0 { x686 } else { 0.0 };
-        let x688 = x91 * x492;
-        let x689 = x24 * x74;
-        let x690 = x688 + x689;
-        let x691 = -x690;
-        let x692 = x114 * x150;
-        let x693 = x148 * x691;
+        let x618 = -0.1157 * x617;
+        let x619 = x612 + x618;
+        let x620 = x21 * x614;
+        let x621 = 0.0922 * x620;
+        let x622 = x619 + x621;
+        let x623 = x124 * x620;
+        let x624 = x622 + x623;
+        let x625 = x125 * x620;
+        let x626 = x624 + x625;
+        let x627 = x48 * x435;
+        let x628 = x615 + x627;
+        let x629 = -0.1157 * x628;
+        let x630 = x21 * x79;
+        let x631 = 0.0922 * x630;
+        let x632 = x629 + x631;
+        let x633 = x124 * x630;
+        let x634 = x632 + x633;
+        let x635 = x125 * x630;
+        let x636 = x634 + x635;
+        let x637 = -x19;
+        let x638 = x76 * x637;
+        let x639 = 0.0922 * x638;
+        let x640 = x124 * x638;
+        let x641 = x639 + x640;
+        let x642 = x125 * x638;
+        let x643 = x641 + x642;
+        let x644 = x129 * x230;
+        let x645 = -x644;
+        let x646 = x19 * x597;
+        let x647 = x22 * x646;
+        let x648 = x23 * x600;
+        let x649 = x647 + x648;
+        let x650 = x24 * x646;
+        let x651 = x22 * x600;
+        let x652 = x650 + x651;
+        let x653 = -x652;
+        let x654 = -x603;
+        let x655 = x163 * x649;
+        let x656 = x161 * x653;
+        let x657 = x655 + x656;
+        let x658 = x154 * x657;
+        let x659 = x181 * x654;
+        let x660 = x658 - x659;
+        let x661 = x181 * x181;
+        let x662 = x99 * x99;
+        let x663 = x661 + x662;
+        let x664 = x660 / x663;
+        let x665 = if x229 >= 0.0 { x664 } else { 0.0 };
+        let x666 = x19 * x614;
+        let x667 = x22 * x666;
+        let x668 = x23 * x617;
+        let x669 = x667 + x668;
+        let x670 = x24 * x666;
+        let x671 = x22 * x617;
+        let x672 = x670 + x671;
+        let x673 = -x672;
+        let x674 = -x620;
+        let x675 = x163 * x669;
+        let x676 = x161 * x673;
+        let x677 = x675 + x676;
+        let x678 = x154 * x677;
+        let x679 = x181 * x674;
+        let x680 = x678 - x679;
+        let x681 = x680 / x663;
+        let x682 = if x229 >= 0.0 { x681 } else { 0.0 };
+        let x683 = x19 * x79;
+        let x684 = x22 * x683;
+        let x685 = x23 * x628;
+        let x686 = x684 + x685;
+        let x687 = x24 * x683;
+        let x688 = x22 * x628;
+        let x689 = x687 + x688;
+        let x690 = -x689;
+        let x691 = -x630;
+        let x692 = x163 * x686;
+        let x693 = x161 * x690;
         let x694 = x692 + x693;
-        let x695 = x143 * x694;
-        let x696 = x695 / x639;
-        let x697 = if x216 >= 0.0 { x696 } else { 0.0 };
-        let x698 = x111 * x528;
-        let x699 = x142 * x150;
-        let x700 = x698 + x699;
-        let x701 = x143 * x700;
-        let x702 = x701 / x639;
-        let x703 = if x216 >= 0.0 { x702 } else { 0.0 };
-        let x704 = x121 * x211;
-        let x705 = -x704;
-        let x706 = x210 * x268;
-        let x707 = -x706;
-        let x708 = x165 * x165;
-        let x709 = x209 * x209;
-        let x710 = x708 + x709;
-        let x711 = x707 / x710;
-        let x712 = x148 * x625;
-        let x713 = x149 * x629;
+        let x695 = x154 * x694;
+        let x696 = x181 * x691;
+        let x697 = x695 - x696;
+        let x698 = x697 / x663;
+        let x699 = if x229 >= 0.0 { x698 } else { 0.0 };
+        let x700 = x22 * x99;
+        let x701 = x24 * x99;
+        let x702 = -x701;
+        let x703 = -x638;
+        let x704 = x163 * x700;
+        let x705 = x161 * x702;
+        let x706 = x704 + x705;
+        let x707 = x154 * x706;
+        let x708 = x181 * x703;
+        let x709 = x707 - x708;
+        let x710 = x709 / x663;
+        let x711 = if x229 >= 0.0 { x710 } else { 0.0 };
+        let x712 = x98 * x516;
+        let x713 = x24 * x79;
         let x714 = x712 + x713;
         let x715 = -x714;
-        let x716 = x209 * x715;
-        let x717 = x210 * x341;
-        let x718 = x716 - x717;
-        let x719 = x718 / x710;
-        let x720 = x148 * x645;
-        let x721 = x149 * x649;
-        let x722 = x720 + x721;
-        let x723 = -x722;
-        let x724 = x209 * x723;
-        let x725 = x210 * x399;
-        let x726 = x724 - x725;
-        let x727 = x726 / x710;
-        let x728 = x148 * x662;
-        let x729 = x149 * x666;
-        let x730 = x728 + x729;
+        let x716 = x123 * x163;
+        let x717 = x161 * x715;
+        let x718 = x716 + x717;
+        let x719 = x154 * x718;
+        let x720 = x719 / x663;
+        let x721 = if x229 >= 0.0 { x720 } else { 0.0 };
+        let x722 = x120 * x552;
+        let x723 = x153 * x163;
+        let x724 = x722 + x723;
+        let x725 = x154 * x724;
+        let x726 = x725 / x663;
+        let x727 = if x229 >= 0.0 { x726 } else { 0.0 };
+        let x728 = x130 * x224;
+        let x729 = -x728;
+        let x730 = x223 * x292;
         let x731 = -x730;
-        let x732 = x209 * x731;
-        let x733 = x210 * x447;
-        let x734 = x732 - x733;
-        let x735 = x734 / x710;
-        let x736 = x148 * x676;
-        let x737 = x149 * x678;
+        let x732 = x178 * x178;
+        let x733 = x222 * x222;
+        let x734 = x732 + x733;
+        let x735 = x731 / x734;
+        let x736 = x161 * x649;
+        let x737 = x162 * x653;
         let x738 = x736 + x737;
         let x739 = -x738;
-        let x740 = x209 * x739;
-        let x741 = x210 * x480;
+        let x740 = x222 * x739;
+        let x741 = x223 * x365;
         let x742 = x740 - x741;
-        let x743 = x742 / x710;
-        let x744 = x114 * x148;
-        let x745 = x149 * x691;
+        let x743 = x742 / x734;
+        let x744 = x161 * x669;
+        let x745 = x162 * x673;
         let x746 = x744 + x745;
         let x747 = -x746;
-        let x748 = x209 * x747;
-        let x749 = x210 * x516;
+        let x748 = x222 * x747;
+        let x749 = x223 * x423;
         let x750 = x748 - x749;
-        let x751 = x750 / x710;
-        let x752 = -x168;
-        let x753 = x209 * x752;
-        let x754 = x210 * x538;
-        let x755 = x753 - x754;
-        let x756 = x755 / x710;
-        let x757 = -0.612 * x235;
-        let x758 = -0.5723 * x239;
-        let x759 = x7 * 0.163941;
-        let x760 = x758 + x759;
-        let x761 = x757 + x760;
-        let x762 = -0.1157 * x248;
-        let x763 = x761 + x762;
-        let x764 = x21 * x245;
-        let x765 = x7 * x19;
-        let x766 = x764 + x765;
-        let x767 = 0.0922 * x766;
-        let x768 = x763 + x767;
-        let x769 = x115 * x766;
+        let x751 = x750 / x734;
+        let x752 = x161 * x686;
+        let x753 = x162 * x690;
+        let x754 = x752 + x753;
+        let x755 = -x754;
+        let x756 = x222 * x755;
+        let x757 = x223 * x471;
+        let x758 = x756 - x757;
+        let x759 = x758 / x734;
+        let x760 = x161 * x700;
+        let x761 = x162 * x702;
+        let x762 = x760 + x761;
+        let x763 = -x762;
+        let x764 = x222 * x763;
+        let x765 = x223 * x504;
+        let x766 = x764 - x765;
+        let x767 = x766 / x734;
+        let x768 = x123 * x161;
+        let x769 = x162 * x715;
         let x770 = x768 + x769;
-        let x771 = x116 * x766;
-        let x772 = x770 + x771;
-        let x773 = x156 * x772;
-        let x774 = x146 * x162;
-        let x775 = x773 + x774;
-        let x776 = -0.612 * x27;
-        let x777 = -0.612 * x29;
-        let x778 = -0.5723 * x289;
-        let x779 = -0.5723 * x294;
-        let x780 = x776 + x778;
-        let x781 = x777 + x779;
-        let x782 = -0.1157 * x303;
-        let x783 = -0.1157 * x309;
-        let x784 = x780 + x782;
-        let x785 = x781 + x783;
-        let x786 = x21 * x300;
-        let x787 = x21 * x306;
-        let x788 = 0.0922 * x786;
-        let x789 = 0.0922 * x787;
-        let x790 = x784 + x788;
-        let x791 = x785 + x789;
-        let x792 = x115 * x786;
-        let x793 = x115 * x787;
-        let x794 = x790 + x792;
-        let x795 = x791 + x793;
-        let x796 = x116 * x786;
-        let x797 = x116 * x787;
-        let x798 = x794 + x796;
-        let x799 = x795 + x797;
-        let x800 = x156 * x798;
-        let x801 = x162 * x799;
-        let x802 = x168 * x585;
-        let x803 = x800 + x801;
-        let x804 = x802 + x803;
-        let x805 = -0.5723 * x38;
-        let x806 = -0.5723 * x44;
-        let x807 = -0.1157 * x362;
-        let x808 = -0.1157 * x367;
+        let x771 = -x770;
+        let x772 = x222 * x771;
+        let x773 = x223 * x540;
+        let x774 = x772 - x773;
+        let x775 = x774 / x734;
+        let x776 = -x181;
+        let x777 = x222 * x776;
+        let x778 = x223 * x562;
+        let x779 = x777 - x778;
+        let x780 = x779 / x734;
+        let x781 = -0.612 * x259;
+        let x782 = -0.5723 * x263;
+        let x783 = x7 * 0.163941;
+        let x784 = x782 + x783;
+        let x785 = x781 + x784;
+        let x786 = -0.1157 * x272;
+        let x787 = x785 + x786;
+        let x788 = x21 * x269;
+        let x789 = x7 * x19;
+        let x790 = x788 + x789;
+        let x791 = 0.0922 * x790;
+        let x792 = x787 + x791;
+        let x793 = x124 * x790;
+        let x794 = x792 + x793;
+        let x795 = x125 * x790;
+        let x796 = x794 + x795;
+        let x797 = x169 * x796;
+        let x798 = x158 * x175;
+        let x799 = x797 + x798;
+        let x800 = -0.612 * x27;
+        let x801 = -0.612 * x29;
+        let x802 = -0.5723 * x313;
+        let x803 = -0.5723 * x318;
+        let x804 = x800 + x802;
+        let x805 = x801 + x803;
+        let x806 = -0.1157 * x327;
+        let x807 = -0.1157 * x333;
+        let x808 = x804 + x806;
         let x809 = x805 + x807;
-        let x810 = x806 + x808;
-        let x811 = x21 * x359;
-        let x812 = x21 * x364;
+        let x810 = x21 * x324;
+        let x811 = x21 * x330;
+        let x812 = 0.0922 * x810;
         let x813 = 0.0922 * x811;
-        let x814 = 0.0922 * x812;
+        let x814 = x808 + x812;
         let x815 = x809 + x813;
-        let x816 = x810 + x814;
-        let x817 = x115 * x811;
-        let x818 = x115 * x812;
+        let x816 = x124 * x810;
+        let x817 = x124 * x811;
+        let x818 = x814 + x816;
         let x819 = x815 + x817;
-        let x820 = x816 + x818;
-        let x821 = x116 * x811;
-        let x822 = x116 * x812;
+        let x820 = x125 * x810;
+        let x821 = x125 * x811;
+        let x822 = x818 + x820;
         let x823 = x819 + x821;
-        let x824 = x820 + x822;
-        let x825 = x156 * x823;
-        let x826 = x162 * x824;
-        let x827 = x168 * x602;
-        let x828 = x825 + x826;
-        let x829 = x827 + x828;
-        let x830 = -0.1157 * x413;
-        let x831 = -0.1157 * x415;
-        let x832 = x21 * x62;
-        let x833 = x21 * x68;
-        let x834 = 0.0922 * x832;
-        let x835 = 0.0922 * x833;
-        let x836 = x830 + x834;
-        let x837 = x831 + x835;
-        let x838 = x115 * x832;
-        let x839 = x115 * x833;
-        let x840 = x836 + x838;
-        let x841 = x837 + x839;
-        let x842 = x116 * x832;
-        let x843 = x116 * x833;
+        let x824 = x169 * x822;
+        let x825 = x175 * x823;
+        let x826 = x181 * x609;
+        let x827 = x824 + x825;
+        let x828 = x826 + x827;
+        let x829 = -0.5723 * x39;
+        let x830 = -0.5723 * x45;
+        let x831 = -0.1157 * x386;
+        let x832 = -0.1157 * x391;
+        let x833 = x829 + x831;
+        let x834 = x830 + x832;
+        let x835 = x21 * x383;
+        let x836 = x21 * x388;
+        let x837 = 0.0922 * x835;
+        let x838 = 0.0922 * x836;
+        let x839 = x833 + x837;
+        let x840 = x834 + x838;
+        let x841 = x124 * x835;
+        let x842 = x124 * x836;
+        let x843 = x839 + x841;
         let x844 = x840 + x842;
-        let x845 = x841 + x843;
-        let x846 = x156 * x844;
-        let x847 = x162 * x845;
-        let x848 = x168 * x612;
-        let x849 = x846 + x847;
-        let x850 = x848 + x849;
-        let x851 = x59 * x613;
-        let x852 = x8 * x21;
+        let x845 = x125 * x835;
+        let x846 = x125 * x836;
+        let x847 = x843 + x845;
+        let x848 = x844 + x846;
+        let x849 = x169 * x847;
+        let x850 = x175 * x848;
+        let x851 = x181 * x626;
+        let x852 = x849 + x850;
         let x853 = x851 + x852;
-        let x854 = x65 * x613;
-        let x855 = x21 * x25;
-        let x856 = x854 + x855;
-        let x857 = 0.0922 * x853;
+        let x854 = -0.1157 * x437;
+        let x855 = -0.1157 * x439;
+        let x856 = x21 * x67;
+        let x857 = x21 * x73;
         let x858 = 0.0922 * x856;
-        let x859 = x115 * x853;
-        let x860 = x115 * x856;
-        let x861 = x857 + x859;
-        let x862 = x858 + x860;
-        let x863 = x116 * x853;
-        let x864 = x116 * x856;
+        let x859 = 0.0922 * x857;
+        let x860 = x854 + x858;
+        let x861 = x855 + x859;
+        let x862 = x124 * x856;
+        let x863 = x124 * x857;
+        let x864 = x860 + x862;
         let x865 = x861 + x863;
-        let x866 = x862 + x864;
-        let x867 = x156 * x865;
-        let x868 = x162 * x866;
-        let x869 = x168 * x619;
-        let x870 = x867 + x868;
-        let x871 = x869 + x870;
-        let x872 = x153 * x772;
-        let x873 = x146 * x159;
+        let x866 = x125 * x856;
+        let x867 = x125 * x857;
+        let x868 = x864 + x866;
+        let x869 = x865 + x867;
+        let x870 = x169 * x868;
+        let x871 = x175 * x869;
+        let x872 = x181 * x636;
+        let x873 = x870 + x871;
         let x874 = x872 + x873;
-        let x875 = x153 * x798;
-        let x876 = x159 * x799;
-        let x877 = x165 * x585;
-        let x878 = x875 + x876;
-        let x879 = x877 + x878;
-        let x880 = x153 * x823;
-        let x881 = x159 * x824;
-        let x882 = x165 * x602;
-        let x883 = x880 + x881;
-        let x884 = x882 + x883;
-        let x885 = x153 * x844;
-        let x886 = x159 * x845;
-        let x887 = x165 * x612;
-        let x888 = x885 + x886;
-        let x889 = x887 + x888;
-        let x890 = x153 * x865;
-        let x891 = x159 * x866;
-        let x892 = x165 * x619;
-        let x893 = x890 + x891;
-        let x894 = x892 + x893;
-        let x895 = x1 - -6.283185307179586;
-        let x896 = -x895;
-        let x897 = x1 - 6.283185307179586;
-        let x898 = -x897;
-        let x899 = x2 - -6.283185307179586;
-        let x900 = -x899;
-        let x901 = x2 - 6.283185307179586;
-        let x902 = -x901;
-        let x903 = x3 - -6.283185307179586;
-        let x904 = -x903;
-        let x905 = x3 - 6.283185307179586;
-        let x906 = -x905;
-        let x907 = x4 - -6.283185307179586;
-        let x908 = -x907;
-        let x909 = x4 - 6.283185307179586;
-        let x910 = -x909;
-        let x911 = x5 - -6.283185307179586;
-        let x912 = -x911;
-        let x913 = x5 - 6.283185307179586;
-        let x914 = -x913;
-        let x915 = x6 - -6.283185307179586;
-        let x916 = -x915;
-        let x917 = x6 - 6.283185307179586;
-        let x918 = -x917;
-        ev.task_errors[0] = x223;
-        ev.controller.lower[0] = x234;
-        ev.controller.upper[0] = x234;
-        ev.controller.a[0][0] = x284;
-        ev.controller.a[0][1] = x352;
-        ev.controller.a[0][2] = x410;
-        ev.controller.a[0][3] = x458;
-        ev.controller.a[0][4] = x491;
-        ev.controller.a[0][5] = x527;
-        ev.controller.a[0][6] = x549;
+        let x875 = x64 * x637;
+        let x876 = x8 * x21;
+        let x877 = x875 + x876;
+        let x878 = x70 * x637;
+        let x879 = x21 * x25;
+        let x880 = x878 + x879;
+        let x881 = 0.0922 * x877;
+        let x882 = 0.0922 * x880;
+        let x883 = x124 * x877;
+        let x884 = x124 * x880;
+        let x885 = x881 + x883;
+        let x886 = x882 + x884;
+        let x887 = x125 * x877;
+        let x888 = x125 * x880;
+        let x889 = x885 + x887;
+        let x890 = x886 + x888;
+        let x891 = x169 * x889;
+        let x892 = x175 * x890;
+        let x893 = x181 * x643;
+        let x894 = x891 + x892;
+        let x895 = x893 + x894;
+        let x896 = x166 * x796;
+        let x897 = x158 * x172;
+        let x898 = x896 + x897;
+        let x899 = x166 * x822;
+        let x900 = x172 * x823;
+        let x901 = x178 * x609;
+        let x902 = x899 + x900;
+        let x903 = x901 + x902;
+        let x904 = x166 * x847;
+        let x905 = x172 * x848;
+        let x906 = x178 * x626;
+        let x907 = x904 + x905;
+        let x908 = x906 + x907;
+        let x909 = x166 * x868;
+        let x910 = x172 * x869;
+        let x911 = x178 * x636;
+        let x912 = x909 + x910;
+        let x913 = x911 + x912;
+        let x914 = x166 * x889;
+        let x915 = x172 * x890;
+        let x916 = x178 * x643;
+        let x917 = x914 + x915;
+        let x918 = x916 + x917;
+        let x919 = x1 - -6.283185307179586;
+        let x920 = -x919;
+        let x921 = x1 - 6.283185307179586;
+        let x922 = -x921;
+        let x923 = x2 - -6.283185307179586;
+        let x924 = -x923;
+        let x925 = x2 - 6.283185307179586;
+        let x926 = -x925;
+        let x927 = x3 - -6.283185307179586;
+        let x928 = -x927;
+        let x929 = x3 - 6.283185307179586;
+        let x930 = -x929;
+        let x931 = x4 - -6.283185307179586;
+        let x932 = -x931;
+        let x933 = x4 - 6.283185307179586;
+        let x934 = -x933;
+        let x935 = x5 - -6.283185307179586;
+        let x936 = -x935;
+        let x937 = x5 - 6.283185307179586;
+        let x938 = -x937;
+        let x939 = x6 - -6.283185307179586;
+        let x940 = -x939;
+        let x941 = x6 - 6.283185307179586;
+        let x942 = -x941;
+        ev.task_errors[0] = x236;
+        ev.task_values[0] = x232;
+        ev.controller.lower[0] = x258;
+        ev.controller.upper[0] = x258;
+        ev.controller.a[0][0] = x308;
+        ev.controller.a[0][1] = x376;
+        ev.controller.a[0][2] = x434;
+        ev.controller.a[0][3] = x482;
+        ev.controller.a[0][4] = x515;
+        ev.controller.a[0][5] = x551;
+        ev.controller.a[0][6] = x573;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x553;
-        ev.controller.lower[1] = x555;
-        ev.controller.upper[1] = x555;
-        ev.controller.a[1][7] = x556;
-        ev.j_u[1][1] = x124;
-        ev.task_errors[2] = x560;
-        ev.controller.lower[2] = x562;
-        ev.controller.upper[2] = x562;
-        ev.controller.a[2][1] = x585;
-        ev.controller.a[2][2] = x602;
-        ev.controller.a[2][3] = x612;
-        ev.controller.a[2][4] = x619;
-        ev.task_errors[3] = x217;
-        ev.controller.lower[3] = x621;
-        ev.controller.upper[3] = x621;
-        ev.controller.a[3][1] = x641;
-        ev.controller.a[3][2] = x658;
-        ev.controller.a[3][3] = x675;
-        ev.controller.a[3][4] = x687;
-        ev.controller.a[3][5] = x697;
-        ev.controller.a[3][6] = x703;
-        ev.task_errors[4] = x211;
-        ev.controller.lower[4] = x705;
-        ev.controller.upper[4] = x705;
-        ev.controller.a[4][0] = x711;
-        ev.controller.a[4][1] = x719;
-        ev.controller.a[4][2] = x727;
-        ev.controller.a[4][3] = x735;
-        ev.controller.a[4][4] = x743;
-        ev.controller.a[4][5] = x751;
-        ev.controller.a[4][6] = x756;
+        ev.task_errors[1] = x577;
+        ev.task_values[1] = x248;
+        ev.controller.lower[1] = x579;
+        ev.controller.upper[1] = x579;
+        ev.controller.a[1][7] = x580;
+        ev.j_u[1][1] = x133;
+        ev.task_errors[2] = x584;
+        ev.task_values[2] = x160;
+        ev.controller.lower[2] = x586;
+        ev.controller.upper[2] = x586;
+        ev.controller.a[2][1] = x609;
+        ev.controller.a[2][2] = x626;
+        ev.controller.a[2][3] = x636;
+        ev.controller.a[2][4] = x643;
+        ev.task_errors[3] = x230;
+        ev.task_values[3] = x230;
+        ev.controller.lower[3] = x645;
+        ev.controller.upper[3] = x645;
+        ev.controller.a[3][1] = x665;
+        ev.controller.a[3][2] = x682;
+        ev.controller.a[3][3] = x699;
+        ev.controller.a[3][4] = x711;
+        ev.controller.a[3][5] = x721;
+        ev.controller.a[3][6] = x727;
+        ev.task_errors[4] = x224;
+        ev.task_values[4] = x224;
+        ev.controller.lower[4] = x729;
+        ev.controller.upper[4] = x729;
+        ev.controller.a[4][0] = x735;
+        ev.controller.a[4][1] = x743;
+        ev.controller.a[4][2] = x751;
+        ev.controller.a[4][3] = x759;
+        ev.controller.a[4][4] = x767;
+        ev.controller.a[4][5] = x775;
+        ev.controller.a[4][6] = x780;
         ev.task_errors[5] = 0.0;
-        ev.controller.lower[5] = x129;
-        ev.controller.upper[5] = x129;
-        ev.controller.a[5][0] = x775;
-        ev.controller.a[5][1] = x804;
-        ev.controller.a[5][2] = x829;
-        ev.controller.a[5][3] = x850;
-        ev.controller.a[5][4] = x871;
+        ev.task_values[5] = x247;
+        ev.controller.lower[5] = x138;
+        ev.controller.upper[5] = x138;
+        ev.controller.a[5][0] = x799;
+        ev.controller.a[5][1] = x828;
+        ev.controller.a[5][2] = x853;
+        ev.controller.a[5][3] = x874;
+        ev.controller.a[5][4] = x895;
         ev.task_errors[6] = 0.0;
+        ev.task_values[6] = x249;
         ev.controller.lower[6] = 0.0;
         ev.controller.upper[6] = 0.0;
-        ev.controller.a[6][0] = x874;
-        ev.controller.a[6][1] = x879;
-        ev.controller.a[6][2] = x884;
-        ev.controller.a[6][3] = x889;
-        ev.controller.a[6][4] = x894;
+        ev.controller.a[6][0] = x898;
+        ev.controller.a[6][1] = x903;
+        ev.controller.a[6][2] = x908;
+        ev.controller.a[6][3] = x913;
+        ev.controller.a[6][4] = x918;
         ev.controller.a[6][7] = -1.0;
         ev.task_errors[7] = x1;
-        ev.controller.lower[7] = x896;
-        ev.controller.upper[7] = x898;
+        ev.task_values[7] = x1;
+        ev.controller.lower[7] = x920;
+        ev.controller.upper[7] = x922;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x2;
-        ev.controller.lower[8] = x900;
-        ev.controller.upper[8] = x902;
+        ev.task_values[8] = x2;
+        ev.controller.lower[8] = x924;
+        ev.controller.upper[8] = x926;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x3;
-        ev.controller.lower[9] = x904;
-        ev.controller.upper[9] = x906;
+        ev.task_values[9] = x3;
+        ev.controller.lower[9] = x928;
+        ev.controller.upper[9] = x930;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x4;
-        ev.controller.lower[10] = x908;
-        ev.controller.upper[10] = x910;
+        ev.task_values[10] = x4;
+        ev.controller.lower[10] = x932;
+        ev.controller.upper[10] = x934;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x5;
-        ev.controller.lower[11] = x912;
-        ev.controller.upper[11] = x914;
+        ev.task_values[11] = x5;
+        ev.controller.lower[11] = x936;
+        ev.controller.upper[11] = x938;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x6;
-        ev.controller.lower[12] = x916;
-        ev.controller.upper[12] = x918;
+        ev.task_values[12] = x6;
+        ev.controller.lower[12] = x940;
+        ev.controller.upper[12] = x942;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x550;
-        ev.estimator.lower[0] = x552;
-        ev.estimator.upper[0] = x552;
+        ev.prediction_errors[0] = x574;
+        ev.predictions[0] = x232;
+        ev.estimator.lower[0] = x576;
+        ev.estimator.upper[0] = x576;
         ev.estimator.a[0][0] = 1.0;
-        ev.prediction_errors[1] = x557;
-        ev.estimator.lower[1] = x559;
-        ev.estimator.upper[1] = x559;
-        ev.estimator.a[1][1] = x124;
-        ev.events[0] = x232 > 0.0;
+        ev.prediction_errors[1] = x581;
+        ev.predictions[1] = x248;
+        ev.estimator.lower[1] = x583;
+        ev.estimator.upper[1] = x583;
+        ev.estimator.a[1][1] = x133;
+        ev.events[0] = x256 > 0.0;
         for j in 0..N_C {
             ev.controller.lo[j] = -VELOCITY_LIMIT[j];
             ev.controller.hi[j] = VELOCITY_LIMIT[j];
@@ -1690,7 +1735,7 @@ pub mod solve {
     const CONSISTENT_TOL: f64 = 1e-9;
     /// An inequality side or bound counts as violated (and is added to the
     /// active set) beyond this, relative to `|side| + ‖x‖₁ + |slack|` (rows are
-    /// equilibrated, so every coefficient is at most 1 in magnitude).
+    /// equilibrated, so every coefficient is below 2 in magnitude).
     const FEASIBLE_TOL: f64 = 1e-12;
     /// Diagonal Hessian entries below this times the largest one are raised to
     /// it (and `rank_deficient` is set).
@@ -1770,9 +1815,10 @@ pub mod solve {
         /// [`Solution::row_active`] or [`Solution::bound_active`] is nonzero):
         /// saturation.
         pub bounds_active: bool,
-        /// Dependent hard rows were met (a consistent dependent equality row was
-        /// skipped), or a regularization below `1e-12` times the largest
-        /// diagonal weight was raised to that floor.
+        /// Dependent equalities were met (an equality row or fixed bound whose
+        /// normal depends on the previous ones, with a consistent side, was
+        /// skipped), or a regularization (or slack weight) below `1e-12` times
+        /// the largest diagonal weight was raised to that floor.
         pub rank_deficient: bool,
         /// The active-set loop stopped at `max_iter` changes; `x` is the last
         /// iterate (the active rows hold), clamped to the bounds.
@@ -1835,7 +1881,8 @@ pub mod solve {
     /// Fixed-size storage of [`solve`] for `N` unknowns and `C ≥ M + N` (rows
     /// plus bounds; the generator passes `C = M + N`). It holds no state between
     /// calls that affects the result; keep one per problem size, e.g. in the
-    /// controller struct (its size is about `2 C² + C (N + 10)` words).
+    /// controller struct (its size is about `3 C² + C (N + 14)` words: 14 KB
+    /// for `N = 8, C = 21`, 347 KB for `N = 50, C = 110`).
     #[derive(Clone, Debug)]
     pub struct Workspace<const N: usize, const C: usize> {
         /// Equilibrated rows (first `m` used), divided by a power of two.
@@ -1853,13 +1900,15 @@ pub mod solve {
         h: [f64; C],
         /// `1 / √h`.
         dinv: [f64; C],
-        /// Householder vectors of the equality QR.
+        /// Householder vectors of the equality QR; rows of the Cholesky factor
+        /// in the fast path.
         hh: [[f64; C]; C],
-        /// Householder factors `β` (0: no reflection).
+        /// Householder factors `β` (0: no reflection); `1 / L_kk` in the fast
+        /// path.
         hb: [f64; C],
         /// The iterate `z`.
         z: [f64; C],
-        /// Columns of `J = L⁻ᵀ Q` (`H = L Lᵀ`, `L⁻¹ N_active = Q [R; 0]`).
+        /// Columns of `J = D⁻¹ Q` (`H = D²`, `D⁻¹ N_activeᵀ = Q [R; 0]`).
         jt: [[f64; C]; C],
         /// Columns of the upper triangular `R`.
         rt: [[f64; C]; C],
@@ -1940,6 +1989,40 @@ pub mod solve {
             _ => (f64::from_bits((2046 - e) << 52), f64::from_bits(e << 52)),
         }
     }
+    fn max_u64(a: u64, b: u64) -> u64 {
+        if a > b { a } else { b }
+    }
+    /// The magnitude's bit pattern of a row side or bound `v`, 0 if `v` is the
+    /// allowed infinity `inf` (NaN and the other infinity stay at or above
+    /// +∞'s pattern).
+    fn side_bits(v: f64, inf: f64) -> u64 {
+        if v == inf { 0 } else { v.to_bits() & !(1u64 << 63) }
+    }
+    /// `(max_j |v_j|, Σ_j 0·v_j)`, four lanes at a time; the second is 0 if all
+    /// `v_j` are finite and NaN otherwise.
+    #[inline]
+    fn max_abs(v: &[f64]) -> (f64, f64) {
+        let (chunks, rest) = v.as_chunks::<4>();
+        let (mut m, mut z) = ([0.0; 4], [0.0; 4]);
+        for c in chunks {
+            for ((m, z), v) in m.iter_mut().zip(z.iter_mut()).zip(c) {
+                let a = abs(*v);
+                *m = if a > *m { a } else { *m };
+                *z += 0.0 * v;
+            }
+        }
+        let [m0, m1, m2, m3] = m;
+        let (m01, m23) = (if m1 > m0 { m1 } else { m0 }, if m3 > m2 { m3 } else { m2 });
+        let mut norm = if m23 > m01 { m23 } else { m01 };
+        let [z0, z1, z2, z3] = z;
+        let mut probe = (z0 + z1) + (z2 + z3);
+        for v in rest {
+            let a = abs(*v);
+            norm = if a > norm { a } else { norm };
+            probe += 0.0 * v;
+        }
+        (norm, probe)
+    }
     /// `|v|` without a branch (random signs would defeat branch prediction).
     fn abs(v: f64) -> f64 {
         f64::from_bits(v.to_bits() & !(1u64 << 63))
@@ -1998,19 +2081,15 @@ pub mod solve {
         if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
             axpy(y, alpha, x);
         }
-        if N < nz {
-            if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-                axpy(y, alpha, x);
-            }
+        if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+            axpy(y, alpha, x);
         }
     }
     /// `y_t = 0` over `t ∈ lo..hi`.
     fn zero_in<const C: usize>(y: &mut [f64; C], lo: usize, hi: usize) {
-        if lo < hi {
-            if let Some(y) = y.get_mut(lo..hi) {
-                for v in y {
-                    *v = 0.0;
-                }
+        if let Some(y) = y.get_mut(lo..hi).filter(|y| !y.is_empty()) {
+            for v in y {
+                *v = 0.0;
             }
         }
     }
@@ -2028,10 +2107,8 @@ pub mod solve {
         if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
             y.copy_from_slice(x);
         }
-        if N < nz {
-            if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-                y.copy_from_slice(x);
-            }
+        if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+            y.copy_from_slice(x);
         }
     }
     /// `sign · n_c · v` where `n_c` is constraint `c` in `z` space: an
@@ -2213,7 +2290,6 @@ pub mod solve {
     /// Removes the active constraint at position `l < q`, shifting the later
     /// ones (and the pending multiplier at position `q`) down and restoring `R`
     /// to triangular form.
-    #[allow(clippy::needless_range_loop)]
     fn delete_constraint<const N: usize, const C: usize>(
         ws: &mut Workspace<N, C>,
         l: usize,
@@ -2256,13 +2332,12 @@ pub mod solve {
     /// side also gets a slack (the least-violation compromise). Returns
     /// `(valid, floored, conflicting_sides)`; the workspace content is
     /// meaningless (but harmless) when the data is not valid.
-    #[allow(clippy::needless_range_loop)]
     fn setup<const N: usize, const M: usize, const C: usize>(
         p: &Problem<N, M>,
         ws: &mut Workspace<N, C>,
         relaxed: bool,
     ) -> (bool, bool, bool) {
-        let mut ok = true;
+        let mut bad = 0u64;
         let mut conflict = false;
         ws.m = M;
         ws.q = 0;
@@ -2271,27 +2346,22 @@ pub mod solve {
         let mut hmax = 0.0;
         for j in 0..N {
             let r = p.reg[j];
-            ok &= r.is_finite() & (r >= 0.0);
+            bad = max_u64(bad, if r == 0.0 { 0 } else { r.to_bits() });
             ws.h[j] = r;
             if r > hmax {
                 hmax = r;
             }
         }
         for i in 0..M {
-            let mut norm = 0.0;
-            for &v in p.a[i].iter() {
-                ok &= v.is_finite();
-                if abs(v) > norm {
-                    norm = abs(v);
-                }
-            }
+            let (norm, probe) = max_abs(&p.a[i]);
+            bad = max_u64(bad, if probe == 0.0 { 0 } else { u64::MAX });
             let (inv, scale) = pow2_scale(norm);
             ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
             let (l, u, w) = (p.lower[i], p.upper[i], p.weight[i]);
-            ok
-                &= !(l.is_nan() | u.is_nan() | (l == f64::INFINITY)
-                    | (u == f64::NEG_INFINITY));
-            ok &= p.hard[i] | (w.is_finite() & (w > 0.0));
+            bad = max_u64(bad, side_bits(l, f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(u, f64::INFINITY));
+            let wbits = if p.hard[i] { 1 } else { w.to_bits() };
+            bad = max_u64(bad, if wbits == 0 { u64::MAX } else { wbits });
             for (dst, &v) in ws.a[i].iter_mut().zip(p.a[i].iter()) {
                 *dst = v * inv;
             }
@@ -2328,9 +2398,8 @@ pub mod solve {
         }
         for j in 0..N {
             let (mut lo, mut hi) = (p.lo[j], p.hi[j]);
-            ok
-                &= !(lo.is_nan() | hi.is_nan() | (lo == f64::INFINITY)
-                    | (hi == f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(lo, f64::NEG_INFINITY));
+            bad = max_u64(bad, side_bits(hi, f64::INFINITY));
             if lo > hi {
                 conflict = true;
                 lo = 0.5 * lo + 0.5 * hi;
@@ -2347,7 +2416,8 @@ pub mod solve {
         let nz = nz.min(C);
         ws.nz = nz;
         for (h, di) in ws.h.iter_mut().zip(ws.dinv.iter_mut()).take(nz) {
-            let low = !(*h >= floor);
+            let fine = *h >= floor;
+            let low = !fine;
             floored |= low;
             if low {
                 *h = floor;
@@ -2358,7 +2428,7 @@ pub mod solve {
         for s in ws.sel.iter_mut() {
             *s = 0;
         }
-        (ok, floored, conflict)
+        (bad < f64::INFINITY.to_bits(), floored, conflict)
     }
     /// Applies reflection `k` of the equality QR, `I - β_k v_k v_kᵀ` (`v_k` is
     /// zero before entry `k`), to `x`.
@@ -2381,7 +2451,6 @@ pub mod solve {
     /// QR of their scaled normals `D⁻¹ n` (`D = diag(√h)`), skipping dependent
     /// ones, and sets `z` to the minimizer on them: `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
     /// Returns `false` if a skipped dependent row is inconsistent.
-    #[allow(clippy::needless_range_loop)]
     fn equality_phase<const N: usize, const C: usize>(
         ws: &mut Workspace<N, C>,
         rank_deficient: &mut bool,
@@ -2425,7 +2494,8 @@ pub mod solve {
             let tail = dot_in(col, col, k + 1, nz);
             let head = col[k];
             let free = head * head + tail;
-            if !(free > DEPENDENT_TOL * all) {
+            let independent = free > DEPENDENT_TOL * all;
+            if !independent {
                 ws.sel[c] = 3;
                 skipped = true;
                 continue;
@@ -2477,7 +2547,8 @@ pub mod solve {
                 let (sign, b) = orient(ws, c, 0);
                 let s = ndot(ws, c, sign, &ws.z) - b;
                 let mag = abs(b) + nabs(ws, c, &ws.z);
-                if !(abs(s) <= CONSISTENT_TOL * mag) {
+                let consistent = abs(s) <= CONSISTENT_TOL * mag;
+                if !consistent {
                     return false;
                 }
             }
@@ -2628,7 +2699,8 @@ pub mod solve {
                 return false;
             };
             let pivot = skk - dot(lk, lk);
-            if !(pivot > SCHUR_PIVOT_TOL * skk) {
+            let regular = pivot > SCHUR_PIVOT_TOL * skk;
+            if !regular {
                 return false;
             }
             let lkk = libm::sqrt(pivot);
@@ -2709,12 +2781,14 @@ pub mod solve {
             let (sign, b) = orient(ws, p, side);
             let (all, free) = compute_d(ws, p, sign);
             let q = ws.q;
-            let mut dependent = q >= ws.nz || !(free > DEPENDENT_TOL * all);
+            let independent = free > DEPENDENT_TOL * all;
+            let mut dependent = q >= ws.nz || !independent;
             let mut ndir = 0.0;
             if !dependent {
                 compute_dir(ws);
                 ndir = ndot(ws, p, sign, &ws.dir);
-                dependent = !(ndir > 0.0);
+                let positive = ndir > 0.0;
+                dependent = !positive;
             }
             compute_rv(ws);
             let mut t1 = f64::INFINITY;
@@ -2763,7 +2837,6 @@ pub mod solve {
     /// Iterative refinement on the active set: `z += J₁ R⁻ᵀ (b_A - N_Aᵀ z)`
     /// (keeps `z` in the range of `H⁻¹ N_A`, i.e. optimal, and makes the active
     /// constraints hold to rounding).
-    #[allow(clippy::needless_range_loop)]
     fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
         let (nz, q) = (ws.nz.min(C), ws.q.min(C));
         for _ in 0..REFINE_STEPS {
@@ -2823,64 +2896,82 @@ pub mod solve {
     ///
     /// # Method
     ///
-    /// Rows are first equilibrated (divided by `‖a_i‖∞`, a zero row by 1), so
-    /// that rows in newtons and in metres compare; everything reported is in the
-    /// caller's units. Every soft row with a finite side gets a slack variable
-    /// (scaled with its row), giving a strictly convex QP in `z = [x; s]` with
-    /// the *diagonal* Hessian `H = diag(reg, w_i ‖a_i‖∞²)` and no linear term,
-    /// whose unconstrained minimum is `z = 0`. Diagonal entries below `1e-12`
-    /// times the largest are raised to that floor (`rank_deficient`).
+    /// Rows are first equilibrated: divided by the power of two at or below
+    /// `‖a_i‖∞` (exact, so equilibration adds no rounding; a zero row is left
+    /// alone), so that rows in newtons and in metres compare; everything
+    /// reported is in the caller's units. Every soft row with a finite side
+    /// gets a slack variable (scaled with its row), giving a strictly convex QP
+    /// in `z = [x; s]` with the *diagonal* Hessian `H = D² = diag(reg, w_i σ_i²)`
+    /// and no linear term, whose unconstrained minimum is `z = 0`. Diagonal
+    /// entries below `1e-12` times the largest are raised to that floor
+    /// (`rank_deficient`).
     ///
-    /// That QP is solved by the dual active-set method of Goldfarb and Idnani
-    /// (Math. Programming 27, 1983), as in `quadprog`: with `H = L Lᵀ` (here
-    /// `L = diag(√h)`) it keeps `J = L⁻ᵀ Q` and the triangular `R` of the QR
-    /// factorization `L⁻¹ N_A = Q [R; 0]` of the active constraint normals,
-    /// updated by Givens rotations when a constraint is added or removed
-    /// (`O(nz²)` each, `nz = N +` number of slacks). This is the range-space
-    /// (Schur complement) method in orthogonal form: it never forms
-    /// `N_Aᵀ H⁻¹ N_A`, so it does not square the conditioning of the rows.
+    /// 1. **Fast path** (the common tick: no bound or inequality side active).
+    ///    The equality rows (hard and soft) and fixed bounds alone are solved by
+    ///    the range-space method: the Schur complement `S = N D⁻² Nᵀ` of their
+    ///    normals, its Cholesky factor, `z = D⁻² Nᵀ S⁻¹ b` (optimal for them by
+    ///    construction) and one step of iterative refinement. If every other
+    ///    side and bound holds (to `1e-12` relative) this is the solution, found
+    ///    in straight loops with no iteration. The fast path is abandoned (for
+    ///    step 2) when a Cholesky pivot is below `1e-8` times its diagonal entry
+    ///    (nearly dependent rows: `S` squares their conditioning), when the
+    ///    residual after the first solve exceeds `1e-9` relative, when there are
+    ///    more equalities than variables, or when some side is violated.
+    /// 2. **Equalities, orthogonally.** The same equalities by a Householder QR
+    ///    `D⁻¹ Nᵀ = Q [R; 0]` (never squaring the conditioning), one row at a
+    ///    time: a row whose scaled normal depends on the previous ones (`sin²`
+    ///    of the angle below `1e-20`) is skipped if its residual is below `1e-9`
+    ///    relative (`rank_deficient`), otherwise the problem is infeasible.
+    ///    `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
+    /// 3. **Inequalities**: the dual active-set method of Goldfarb and Idnani
+    ///    (Math. Programming 27, 1983; as in `quadprog`), which starts from the
+    ///    optimum on the equalities and keeps `J = D⁻¹ Q` and `R`. Repeatedly,
+    ///    the most violated inequality side or bound (beyond `1e-12` relative)
+    ///    is added: a step along `J₂ d₂` (the null space of the active set) of
+    ///    the length that satisfies it, cut short by the first active
+    ///    inequality whose multiplier would turn negative (that one is dropped,
+    ///    by Givens rotations, and the step resumed); an addition updates `J`
+    ///    and `R` by one Householder reflection (`O(nz²)`, `nz = N +` slacks).
+    ///    Every iterate is optimal for its active set; the loop ends when no
+    ///    side is violated. A violated side that depends on the active set and
+    ///    cannot be reached by dropping constraints proves infeasibility. The
+    ///    final active set's equations are then refined twice
+    ///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`).
     ///
-    /// 1. All equality rows (hard and soft) are added first; an equality whose
-    ///    normal depends on the active ones (`sin²` of the angle below `1e-20`
-    ///    in the `H⁻¹` metric) is skipped if its residual is below `1e-9`
-    ///    relative (`rank_deficient`), and otherwise the problem is infeasible.
-    /// 2. Then, repeatedly, the most violated inequality side or bound (beyond
-    ///    `1e-12` relative) is added: a step along `J₂ d₂` (the null space of
-    ///    the active set) of the length that satisfies it, limited by the first
-    ///    active inequality multiplier that would turn negative (that constraint
-    ///    is dropped and the step resumed). Every iterate is optimal for the
-    ///    constraints in its active set (dual feasible); the loop ends when no
-    ///    side is violated. A violated side that depends on the active set
-    ///    and cannot be reached by dropping constraints proves infeasibility.
-    /// 3. The final active set's equations are refined twice
-    ///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`), and `x` is clamped to the bounds
-    ///    (an active bound then holds exactly).
+    /// Finally `x` is clamped to the bounds (an active bound then holds exactly).
     ///
-    /// The dual objective increases strictly with every addition, so no active
-    /// set repeats and the method terminates in exact arithmetic; in any case
-    /// every loop is bounded: step 1 by `M`, step 2 by `max_iter` active-set
-    /// changes (additions or removals; `iteration_cap` is set when it is
-    /// reached, and `x` is the last iterate, which satisfies the equalities and
-    /// active sides, clamped to the bounds). Without active inequalities step 2
-    /// takes no iteration; each active side or bound at the solution usually
-    /// costs one, so `max_iter = 2 (M + N)` is ample.
+    /// # Termination
+    ///
+    /// In exact arithmetic the dual objective increases strictly with every
+    /// addition, so no active set repeats and step 3 terminates. In any case
+    /// every loop is bounded: steps 1 and 2 by `M + N`, step 3 by `max_iter`
+    /// active-set changes (additions and removals). When `max_iter` is reached
+    /// `iteration_cap` is set and `x` is the last iterate (the equalities and
+    /// active sides hold), clamped to the bounds. Each active side or bound at
+    /// the solution usually costs one change; the tests see at most 12 changes
+    /// for `N = 8`, 21 for `N = 6, M = 8` ranges, 78 for `N = 50, M = 60` with
+    /// many active sides, so `max_iter = 2 (M + N)` (or more) is a safe choice.
+    ///
+    /// # Infeasibility
     ///
     /// If the hard rows and bounds cannot all hold, the problem is solved again
-    /// with every hard row made soft with a weight of `1e6` times the largest
-    /// regularization or soft weight (on the equilibrated row); the bounds stay
-    /// hard. That problem is always feasible; its solution is returned with
-    /// `infeasible` set. Rows or bounds with `lower > upper` are replaced by
-    /// their midpoint (as equalities) and flagged `infeasible` too.
+    /// (with a fresh `max_iter` budget; `iterations` counts both runs) with
+    /// every hard row made soft, with a weight of `1e6` times the largest
+    /// regularization or soft weight on the violation of the row divided by
+    /// `‖a_i‖∞`; the bounds stay hard. That problem is always feasible; its
+    /// solution is returned with `infeasible` set. Rows or bounds with
+    /// `lower > upper` are replaced by their midpoint (as equalities) and
+    /// flagged `infeasible` too.
     ///
     /// # Accuracy
     ///
-    /// Against the reference (`tfa_codegen::qp::solve`) on random well-scaled
-    /// problems: `≤ 1e-12` relative without active inequalities, `≤ 1e-10`
-    /// with some (see the tests in `codegen/tests/dense_qp.rs`). The activity
-    /// flags follow the reference's rule: a side is active when the
-    /// equilibrated row value (for a soft row: clamped into `[lower, upper]`) is
-    /// within `1e-7 · max(1, |side|)` of it.
-    #[allow(clippy::needless_range_loop)]
+    /// On the tests' random problems (`codegen/tests/dense_qp.rs`), `x` agrees
+    /// with an independent dense solution of the KKT system on its active set
+    /// to `≤ 1e-12` relative, and with the reference to `≤ 3e-10` (the
+    /// reference's own accuracy) where the reference's active-set polish
+    /// succeeded. The activity flags follow the reference's rule: a side is
+    /// active when the row value divided by `‖a_i‖∞` (for a soft row: clamped
+    /// into `[lower, upper]`) is within `1e-7 · max(1, |side|)` of its side.
     pub fn solve<const N: usize, const M: usize, const C: usize>(
         p: &Problem<N, M>,
         max_iter: u32,

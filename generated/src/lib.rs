@@ -18,3 +18,7 @@ pub mod contour_scenario1;
 /// `{tf}` free about `z_tcp` through `x_v1`.
 #[rustfmt::skip]
 pub mod contour_scenario2;
+/// UR10 kinematics (`examples/robots/ur10.urdf`): pose of `tool0` in
+/// `base_link` and its 6x6 geometric Jacobian, straight-line.
+#[rustfmt::skip]
+pub mod ur10_kinematics;

@@ -176,40 +176,10 @@ pub fn numeric_geometric_jacobian(robot: &Robot, q: &[f64], link: LinkIdx) -> Ve
     cols
 }
 
-/// URDF text of a synthetic serial chain of `n` revolute joints with
-/// generic (seeded random) origins and axes, links `l0` (root) to `l{n}`
-/// (tip).
-pub fn chain_urdf(n: usize, seed: u64) -> String {
-    use std::fmt::Write;
-    let mut r = rng(seed);
-    let mut s = String::from("<robot name=\"chain\">\n");
-    for i in 0..=n {
-        let _ = writeln!(s, "  <link name=\"l{i}\"/>");
-    }
-    for i in 0..n {
-        let xyz: Vec<f64> = (0..3).map(|_| uniform(&mut r, -0.3, 0.3)).collect();
-        let rpy: Vec<f64> = (0..3).map(|_| uniform(&mut r, -3.0, 3.0)).collect();
-        let axis: Vec<f64> = (0..3).map(|_| uniform(&mut r, -1.0, 1.0)).collect();
-        let _ = writeln!(
-            s,
-            "  <joint name=\"j{i}\" type=\"revolute\"><parent link=\"l{i}\"/><child link=\"l{}\"/>\
-             <origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><axis xyz=\"{} {} {}\"/>\
-             <limit lower=\"-3\" upper=\"3\" velocity=\"1\" effort=\"1\"/></joint>",
-            i + 1,
-            xyz[0],
-            xyz[1],
-            xyz[2],
-            rpy[0],
-            rpy[1],
-            rpy[2],
-            axis[0],
-            axis[1],
-            axis[2]
-        );
-    }
-    s.push_str("</robot>\n");
-    s
-}
+mod chain;
+pub use chain::{
+    CHAIN_SIZES, COMPILED_CHAIN_SIZES, chain_configuration, chain_pose_task, chain_seed, chain_urdf,
+};
 
 /// A compiled symbolic pose of `tip` in `base` with its Jacobians, through
 /// the code generator's kinematics and the reference interpreter.

@@ -1,10 +1,14 @@
-//! The checked-in generated controllers under `generated/src/` are exactly
-//! what the generator produces from the task files now. `UPDATE_GENERATED=1`
+//! The checked-in generated code under `generated/src/` is exactly what the
+//! generator produces now: the controllers from their task files and the
+//! UR10 kinematics function from the bundled URDF. `UPDATE_GENERATED=1`
 //! rewrites them.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use tfa_codegen::emit::{EmitOptions, emit_task};
+use tfa_codegen::emit::{EmitOptions, emit_function, emit_task, format_file};
+use tfa_codegen::expr::Graph;
+use tfa_codegen::kinematics::Kinematics;
 use tfa_codegen::lang::load_task;
+use tfa_codegen::urdf::Robot;
 use tfa_tests::examples_path;
 
 /// (task file under examples/, generated module file under generated/src/)
@@ -13,11 +17,58 @@ pub const GENERATED: &[(&str, &str)] = &[
     ("tasks/contour_scenario2.tfa", "contour_scenario2.rs"),
 ];
 
+/// Generated kinematics functions: (module file under generated/src/,
+/// generator).
+pub const FUNCTIONS: &[(&str, fn() -> String)] = &[("ur10_kinematics.rs", ur10_kinematics)];
+
+/// `generated/src/ur10_kinematics.rs`: `pose_jacobian(q) -> [f64; 48]` of
+/// the bundled UR10's `tool0` in `base_link`: position (3), rotation
+/// row-major (9), geometric Jacobian `[v; w]` from the kinematic structure,
+/// row-major (6 x 6).
+fn ur10_kinematics() -> String {
+    let urdf = "robots/ur10.urdf";
+    let robot = Robot::from_file(examples_path(urdf)).unwrap();
+    let mut g = Graph::new();
+    let kin = Kinematics::new(&mut g, &robot).unwrap();
+    let tip = robot.link("tool0").unwrap();
+    let base = robot.link("base_link").unwrap();
+    let f = kin.frame(&mut g, tip, base);
+    let mut outs = f.pos.0.to_vec();
+    for row in &f.rot.0 {
+        outs.extend_from_slice(row);
+    }
+    for row in kin.geometric_jacobian(&mut g, tip, base) {
+        outs.extend_from_slice(&row);
+    }
+    let joints = kin.joint_symbols();
+    let names: Vec<&str> = joints
+        .iter()
+        .map(|&s| g.symbol_info(s).name.as_str())
+        .collect();
+    let tokens = emit_function(&g, "pose_jacobian", &joints, &outs);
+    let text = format_file(tokens, &format!("examples/{urdf}")).unwrap();
+    // The stamp, then what the numbers mean, then the code.
+    let (stamp, code) = text.split_once('\n').unwrap();
+    format!(
+        "{stamp}\n\
+         //\n\
+         // Pose of `tool0` in `base_link` and its geometric Jacobian (from the kinematic\n\
+         // structure), straight-line. Input: joint positions (rad)\n\
+         //   [{}].\n\
+         // Output: position (3, m), rotation row-major (9), Jacobian `[v; w]` row-major\n\
+         // (6 x 6, linear rows in m/rad, angular rows in rad/rad, in `base_link`).\n\
+         // Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test\n\
+         // generated_up_to_date`.\n\
+         {code}",
+        names.join(", ")
+    )
+}
+
 #[test]
 fn generated_crate_is_up_to_date() {
     let update = std::env::var_os("UPDATE_GENERATED").is_some_and(|v| v == "1");
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
-    let mut stale = Vec::new();
+    let mut modules = Vec::new();
     for (task_file, module) in GENERATED {
         let task = load_task(examples_path(task_file)).unwrap();
         let opts = EmitOptions {
@@ -31,14 +82,24 @@ fn generated_crate_is_up_to_date() {
             text,
             "{task_file}: not deterministic"
         );
-        let path = dir.join(module);
-        let current = std::fs::read_to_string(&path).unwrap_or_default();
         println!(
             "{module}: {} lets, {} bytes, {} Jacobian nonzeros",
             stats.lets,
             text.len(),
             stats.nonzeros
         );
+        modules.push((*module, text));
+    }
+    for (module, generate) in FUNCTIONS {
+        let text = generate();
+        assert_eq!(generate(), text, "{module}: not deterministic");
+        println!("{module}: {} bytes", text.len());
+        modules.push((*module, text));
+    }
+    let mut stale = Vec::new();
+    for (module, text) in modules {
+        let path = dir.join(module);
+        let current = std::fs::read_to_string(&path).unwrap_or_default();
         if current != text {
             if update {
                 std::fs::write(&path, &text).unwrap();

@@ -17,7 +17,7 @@ const DEPENDENT_TOL: f64 = 1e-20;
 const CONSISTENT_TOL: f64 = 1e-9;
 /// An inequality side or bound counts as violated (and is added to the
 /// active set) beyond this, relative to `|side| + ‖x‖₁ + |slack|` (rows are
-/// equilibrated, so every coefficient is at most 1 in magnitude).
+/// equilibrated, so every coefficient is below 2 in magnitude).
 const FEASIBLE_TOL: f64 = 1e-12;
 /// Diagonal Hessian entries below this times the largest one are raised to
 /// it (and `rank_deficient` is set).
@@ -101,9 +101,10 @@ pub struct Status {
     /// [`Solution::row_active`] or [`Solution::bound_active`] is nonzero):
     /// saturation.
     pub bounds_active: bool,
-    /// Dependent hard rows were met (a consistent dependent equality row was
-    /// skipped), or a regularization below `1e-12` times the largest
-    /// diagonal weight was raised to that floor.
+    /// Dependent equalities were met (an equality row or fixed bound whose
+    /// normal depends on the previous ones, with a consistent side, was
+    /// skipped), or a regularization (or slack weight) below `1e-12` times
+    /// the largest diagonal weight was raised to that floor.
     pub rank_deficient: bool,
     /// The active-set loop stopped at `max_iter` changes; `x` is the last
     /// iterate (the active rows hold), clamped to the bounds.
@@ -170,7 +171,8 @@ impl<const N: usize, const M: usize> Default for Solution<N, M> {
 /// Fixed-size storage of [`solve`] for `N` unknowns and `C ≥ M + N` (rows
 /// plus bounds; the generator passes `C = M + N`). It holds no state between
 /// calls that affects the result; keep one per problem size, e.g. in the
-/// controller struct (its size is about `2 C² + C (N + 10)` words).
+/// controller struct (its size is about `3 C² + C (N + 14)` words: 14 KB
+/// for `N = 8, C = 21`, 347 KB for `N = 50, C = 110`).
 #[derive(Clone, Debug)]
 pub struct Workspace<const N: usize, const C: usize> {
     /// Equilibrated rows (first `m` used), divided by a power of two.
@@ -188,13 +190,15 @@ pub struct Workspace<const N: usize, const C: usize> {
     h: [f64; C],
     /// `1 / √h`.
     dinv: [f64; C],
-    /// Householder vectors of the equality QR.
+    /// Householder vectors of the equality QR; rows of the Cholesky factor
+    /// in the fast path.
     hh: [[f64; C]; C],
-    /// Householder factors `β` (0: no reflection).
+    /// Householder factors `β` (0: no reflection); `1 / L_kk` in the fast
+    /// path.
     hb: [f64; C],
     /// The iterate `z`.
     z: [f64; C],
-    /// Columns of `J = L⁻ᵀ Q` (`H = L Lᵀ`, `L⁻¹ N_active = Q [R; 0]`).
+    /// Columns of `J = D⁻¹ Q` (`H = D²`, `D⁻¹ N_activeᵀ = Q [R; 0]`).
     jt: [[f64; C]; C],
     /// Columns of the upper triangular `R`.
     rt: [[f64; C]; C],
@@ -281,6 +285,47 @@ fn pow2_scale(v: f64) -> (f64, f64) {
     }
 }
 
+fn max_u64(a: u64, b: u64) -> u64 {
+    if a > b { a } else { b }
+}
+
+/// The magnitude's bit pattern of a row side or bound `v`, 0 if `v` is the
+/// allowed infinity `inf` (NaN and the other infinity stay at or above
+/// +∞'s pattern).
+fn side_bits(v: f64, inf: f64) -> u64 {
+    if v == inf {
+        0
+    } else {
+        v.to_bits() & !(1u64 << 63)
+    }
+}
+
+/// `(max_j |v_j|, Σ_j 0·v_j)`, four lanes at a time; the second is 0 if all
+/// `v_j` are finite and NaN otherwise.
+#[inline]
+fn max_abs(v: &[f64]) -> (f64, f64) {
+    let (chunks, rest) = v.as_chunks::<4>();
+    let (mut m, mut z) = ([0.0; 4], [0.0; 4]);
+    for c in chunks {
+        for ((m, z), v) in m.iter_mut().zip(z.iter_mut()).zip(c) {
+            let a = abs(*v);
+            *m = if a > *m { a } else { *m };
+            *z += 0.0 * v;
+        }
+    }
+    let [m0, m1, m2, m3] = m;
+    let (m01, m23) = (if m1 > m0 { m1 } else { m0 }, if m3 > m2 { m3 } else { m2 });
+    let mut norm = if m23 > m01 { m23 } else { m01 };
+    let [z0, z1, z2, z3] = z;
+    let mut probe = (z0 + z1) + (z2 + z3);
+    for v in rest {
+        let a = abs(*v);
+        norm = if a > norm { a } else { norm };
+        probe += 0.0 * v;
+    }
+    (norm, probe)
+}
+
 /// `|v|` without a branch (random signs would defeat branch prediction).
 fn abs(v: f64) -> f64 {
     f64::from_bits(v.to_bits() & !(1u64 << 63))
@@ -335,20 +380,16 @@ fn axpy_z<const N: usize, const C: usize>(y: &mut [f64; C], alpha: f64, x: &[f64
     if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
         axpy(y, alpha, x);
     }
-    if N < nz {
-        if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-            axpy(y, alpha, x);
-        }
+    if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+        axpy(y, alpha, x);
     }
 }
 
 /// `y_t = 0` over `t ∈ lo..hi`.
 fn zero_in<const C: usize>(y: &mut [f64; C], lo: usize, hi: usize) {
-    if lo < hi {
-        if let Some(y) = y.get_mut(lo..hi) {
-            for v in y {
-                *v = 0.0;
-            }
+    if let Some(y) = y.get_mut(lo..hi).filter(|y| !y.is_empty()) {
+        for v in y {
+            *v = 0.0;
         }
     }
 }
@@ -364,10 +405,8 @@ fn copy_z<const N: usize, const C: usize>(y: &mut [f64; C], x: &[f64; C], nz: us
     if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
         y.copy_from_slice(x);
     }
-    if N < nz {
-        if let (Some(y), Some(x)) = (y.get_mut(N..nz), x.get(N..nz)) {
-            y.copy_from_slice(x);
-        }
+    if let (true, Some(y), Some(x)) = (N < nz, y.get_mut(N..nz), x.get(N..nz)) {
+        y.copy_from_slice(x);
     }
 }
 
@@ -548,7 +587,6 @@ fn add_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, c: u
 /// Removes the active constraint at position `l < q`, shifting the later
 /// ones (and the pending multiplier at position `q`) down and restoring `R`
 /// to triangular form.
-#[allow(clippy::needless_range_loop)]
 fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l: usize) {
     let (nz, q) = (ws.nz.min(C), ws.q);
     if l >= q {
@@ -591,15 +629,16 @@ fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l
 /// side also gets a slack (the least-violation compromise). Returns
 /// `(valid, floored, conflicting_sides)`; the workspace content is
 /// meaningless (but harmless) when the data is not valid.
-#[allow(clippy::needless_range_loop)]
 fn setup<const N: usize, const M: usize, const C: usize>(
     p: &Problem<N, M>,
     ws: &mut Workspace<N, C>,
     relaxed: bool,
 ) -> (bool, bool, bool) {
-    // Validity is accumulated without early exits: straight code on valid
-    // data (the checks of the reference's `validate`).
-    let mut ok = true;
+    // Validity (the checks of the reference's `validate`) is accumulated
+    // without branches or early exits: `bad` is the largest bit pattern of a
+    // value that must be finite, or of an offending one; all is well if it
+    // stays below the pattern of +∞.
+    let mut bad = 0u64;
     let mut conflict = false;
     ws.m = M;
     ws.q = 0;
@@ -609,27 +648,28 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     let mut hmax = 0.0;
     for j in 0..N {
         let r = p.reg[j];
-        ok &= r.is_finite() & (r >= 0.0);
+        // Finite and ≥ 0 (-0 included): the bit pattern is below +∞'s.
+        bad = max_u64(bad, if r == 0.0 { 0 } else { r.to_bits() });
         ws.h[j] = r;
         if r > hmax {
             hmax = r;
         }
     }
     for i in 0..M {
-        let mut norm = 0.0;
-        for &v in p.a[i].iter() {
-            ok &= v.is_finite();
-            if abs(v) > norm {
-                norm = abs(v);
-            }
-        }
+        let (norm, probe) = max_abs(&p.a[i]);
+        // `probe` is NaN iff some coefficient is not finite.
+        bad = max_u64(bad, if probe == 0.0 { 0 } else { u64::MAX });
         // Equilibrate by the power of two nearest below ‖a_i‖∞: exact, and
         // no division.
         let (inv, scale) = pow2_scale(norm);
         ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
         let (l, u, w) = (p.lower[i], p.upper[i], p.weight[i]);
-        ok &= !(l.is_nan() | u.is_nan() | (l == f64::INFINITY) | (u == f64::NEG_INFINITY));
-        ok &= p.hard[i] | (w.is_finite() & (w > 0.0));
+        bad = max_u64(bad, side_bits(l, f64::NEG_INFINITY));
+        bad = max_u64(bad, side_bits(u, f64::INFINITY));
+        // Soft weights finite and > 0 (+0 is mapped above +∞, negative
+        // values have the sign bit).
+        let wbits = if p.hard[i] { 1 } else { w.to_bits() };
+        bad = max_u64(bad, if wbits == 0 { u64::MAX } else { wbits });
         for (dst, &v) in ws.a[i].iter_mut().zip(p.a[i].iter()) {
             *dst = v * inv;
         }
@@ -667,7 +707,8 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     }
     for j in 0..N {
         let (mut lo, mut hi) = (p.lo[j], p.hi[j]);
-        ok &= !(lo.is_nan() | hi.is_nan() | (lo == f64::INFINITY) | (hi == f64::NEG_INFINITY));
+        bad = max_u64(bad, side_bits(lo, f64::NEG_INFINITY));
+        bad = max_u64(bad, side_bits(hi, f64::INFINITY));
         if lo > hi {
             conflict = true;
             lo = 0.5 * lo + 0.5 * hi;
@@ -689,7 +730,9 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     ws.nz = nz;
     // Straight loop (vectorizable): `!(h >= floor)` also catches NaN.
     for (h, di) in ws.h.iter_mut().zip(ws.dinv.iter_mut()).take(nz) {
-        let low = !(*h >= floor);
+        // `h < floor` or NaN.
+        let fine = *h >= floor;
+        let low = !fine;
         floored |= low;
         if low {
             *h = floor;
@@ -700,7 +743,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     for s in ws.sel.iter_mut() {
         *s = 0;
     }
-    (ok, floored, conflict)
+    (bad < f64::INFINITY.to_bits(), floored, conflict)
 }
 
 /// Applies reflection `k` of the equality QR, `I - β_k v_k v_kᵀ` (`v_k` is
@@ -725,7 +768,6 @@ fn reflect<const N: usize, const C: usize>(
 /// QR of their scaled normals `D⁻¹ n` (`D = diag(√h)`), skipping dependent
 /// ones, and sets `z` to the minimizer on them: `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
 /// Returns `false` if a skipped dependent row is inconsistent.
-#[allow(clippy::needless_range_loop)]
 fn equality_phase<const N: usize, const C: usize>(
     ws: &mut Workspace<N, C>,
     rank_deficient: &mut bool,
@@ -762,7 +804,9 @@ fn equality_phase<const N: usize, const C: usize>(
         let tail = dot_in(col, col, k + 1, nz);
         let head = col[k];
         let free = head * head + tail;
-        if !(free > DEPENDENT_TOL * all) {
+        // Dependent (also when NaN).
+        let independent = free > DEPENDENT_TOL * all;
+        if !independent {
             ws.sel[c] = 3;
             skipped = true;
             continue;
@@ -822,7 +866,8 @@ fn equality_phase<const N: usize, const C: usize>(
             let (sign, b) = orient(ws, c, 0);
             let s = ndot(ws, c, sign, &ws.z) - b;
             let mag = abs(b) + nabs(ws, c, &ws.z);
-            if !(abs(s) <= CONSISTENT_TOL * mag) {
+            let consistent = abs(s) <= CONSISTENT_TOL * mag;
+            if !consistent {
                 return false;
             }
         }
@@ -973,7 +1018,8 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
             return false;
         };
         let pivot = skk - dot(lk, lk);
-        if !(pivot > SCHUR_PIVOT_TOL * skk) {
+        let regular = pivot > SCHUR_PIVOT_TOL * skk;
+        if !regular {
             return false;
         }
         let lkk = libm::sqrt(pivot);
@@ -1056,12 +1102,14 @@ fn run<const N: usize, const C: usize>(
         let (sign, b) = orient(ws, p, side);
         let (all, free) = compute_d(ws, p, sign);
         let q = ws.q;
-        let mut dependent = q >= ws.nz || !(free > DEPENDENT_TOL * all);
+        let independent = free > DEPENDENT_TOL * all;
+        let mut dependent = q >= ws.nz || !independent;
         let mut ndir = 0.0;
         if !dependent {
             compute_dir(ws);
             ndir = ndot(ws, p, sign, &ws.dir);
-            dependent = !(ndir > 0.0);
+            let positive = ndir > 0.0;
+            dependent = !positive;
         }
         compute_rv(ws);
         // Partial (dual) step: the first active inequality whose multiplier
@@ -1115,7 +1163,6 @@ fn run<const N: usize, const C: usize>(
 /// Iterative refinement on the active set: `z += J₁ R⁻ᵀ (b_A - N_Aᵀ z)`
 /// (keeps `z` in the range of `H⁻¹ N_A`, i.e. optimal, and makes the active
 /// constraints hold to rounding).
-#[allow(clippy::needless_range_loop)]
 fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
     let (nz, q) = (ws.nz.min(C), ws.q.min(C));
     for _ in 0..REFINE_STEPS {
@@ -1177,64 +1224,82 @@ fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
 ///
 /// # Method
 ///
-/// Rows are first equilibrated (divided by `‖a_i‖∞`, a zero row by 1), so
-/// that rows in newtons and in metres compare; everything reported is in the
-/// caller's units. Every soft row with a finite side gets a slack variable
-/// (scaled with its row), giving a strictly convex QP in `z = [x; s]` with
-/// the *diagonal* Hessian `H = diag(reg, w_i ‖a_i‖∞²)` and no linear term,
-/// whose unconstrained minimum is `z = 0`. Diagonal entries below `1e-12`
-/// times the largest are raised to that floor (`rank_deficient`).
+/// Rows are first equilibrated: divided by the power of two at or below
+/// `‖a_i‖∞` (exact, so equilibration adds no rounding; a zero row is left
+/// alone), so that rows in newtons and in metres compare; everything
+/// reported is in the caller's units. Every soft row with a finite side
+/// gets a slack variable (scaled with its row), giving a strictly convex QP
+/// in `z = [x; s]` with the *diagonal* Hessian `H = D² = diag(reg, w_i σ_i²)`
+/// and no linear term, whose unconstrained minimum is `z = 0`. Diagonal
+/// entries below `1e-12` times the largest are raised to that floor
+/// (`rank_deficient`).
 ///
-/// That QP is solved by the dual active-set method of Goldfarb and Idnani
-/// (Math. Programming 27, 1983), as in `quadprog`: with `H = L Lᵀ` (here
-/// `L = diag(√h)`) it keeps `J = L⁻ᵀ Q` and the triangular `R` of the QR
-/// factorization `L⁻¹ N_A = Q [R; 0]` of the active constraint normals,
-/// updated by Givens rotations when a constraint is added or removed
-/// (`O(nz²)` each, `nz = N +` number of slacks). This is the range-space
-/// (Schur complement) method in orthogonal form: it never forms
-/// `N_Aᵀ H⁻¹ N_A`, so it does not square the conditioning of the rows.
+/// 1. **Fast path** (the common tick: no bound or inequality side active).
+///    The equality rows (hard and soft) and fixed bounds alone are solved by
+///    the range-space method: the Schur complement `S = N D⁻² Nᵀ` of their
+///    normals, its Cholesky factor, `z = D⁻² Nᵀ S⁻¹ b` (optimal for them by
+///    construction) and one step of iterative refinement. If every other
+///    side and bound holds (to `1e-12` relative) this is the solution, found
+///    in straight loops with no iteration. The fast path is abandoned (for
+///    step 2) when a Cholesky pivot is below `1e-8` times its diagonal entry
+///    (nearly dependent rows: `S` squares their conditioning), when the
+///    residual after the first solve exceeds `1e-9` relative, when there are
+///    more equalities than variables, or when some side is violated.
+/// 2. **Equalities, orthogonally.** The same equalities by a Householder QR
+///    `D⁻¹ Nᵀ = Q [R; 0]` (never squaring the conditioning), one row at a
+///    time: a row whose scaled normal depends on the previous ones (`sin²`
+///    of the angle below `1e-20`) is skipped if its residual is below `1e-9`
+///    relative (`rank_deficient`), otherwise the problem is infeasible.
+///    `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
+/// 3. **Inequalities**: the dual active-set method of Goldfarb and Idnani
+///    (Math. Programming 27, 1983; as in `quadprog`), which starts from the
+///    optimum on the equalities and keeps `J = D⁻¹ Q` and `R`. Repeatedly,
+///    the most violated inequality side or bound (beyond `1e-12` relative)
+///    is added: a step along `J₂ d₂` (the null space of the active set) of
+///    the length that satisfies it, cut short by the first active
+///    inequality whose multiplier would turn negative (that one is dropped,
+///    by Givens rotations, and the step resumed); an addition updates `J`
+///    and `R` by one Householder reflection (`O(nz²)`, `nz = N +` slacks).
+///    Every iterate is optimal for its active set; the loop ends when no
+///    side is violated. A violated side that depends on the active set and
+///    cannot be reached by dropping constraints proves infeasibility. The
+///    final active set's equations are then refined twice
+///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`).
 ///
-/// 1. All equality rows (hard and soft) are added first; an equality whose
-///    normal depends on the active ones (`sin²` of the angle below `1e-20`
-///    in the `H⁻¹` metric) is skipped if its residual is below `1e-9`
-///    relative (`rank_deficient`), and otherwise the problem is infeasible.
-/// 2. Then, repeatedly, the most violated inequality side or bound (beyond
-///    `1e-12` relative) is added: a step along `J₂ d₂` (the null space of
-///    the active set) of the length that satisfies it, limited by the first
-///    active inequality multiplier that would turn negative (that constraint
-///    is dropped and the step resumed). Every iterate is optimal for the
-///    constraints in its active set (dual feasible); the loop ends when no
-///    side is violated. A violated side that depends on the active set
-///    and cannot be reached by dropping constraints proves infeasibility.
-/// 3. The final active set's equations are refined twice
-///    (`z += J₁ R⁻ᵀ (b_A − N_Aᵀ z)`), and `x` is clamped to the bounds
-///    (an active bound then holds exactly).
+/// Finally `x` is clamped to the bounds (an active bound then holds exactly).
 ///
-/// The dual objective increases strictly with every addition, so no active
-/// set repeats and the method terminates in exact arithmetic; in any case
-/// every loop is bounded: step 1 by `M`, step 2 by `max_iter` active-set
-/// changes (additions or removals; `iteration_cap` is set when it is
-/// reached, and `x` is the last iterate, which satisfies the equalities and
-/// active sides, clamped to the bounds). Without active inequalities step 2
-/// takes no iteration; each active side or bound at the solution usually
-/// costs one, so `max_iter = 2 (M + N)` is ample.
+/// # Termination
+///
+/// In exact arithmetic the dual objective increases strictly with every
+/// addition, so no active set repeats and step 3 terminates. In any case
+/// every loop is bounded: steps 1 and 2 by `M + N`, step 3 by `max_iter`
+/// active-set changes (additions and removals). When `max_iter` is reached
+/// `iteration_cap` is set and `x` is the last iterate (the equalities and
+/// active sides hold), clamped to the bounds. Each active side or bound at
+/// the solution usually costs one change; the tests see at most 12 changes
+/// for `N = 8`, 21 for `N = 6, M = 8` ranges, 78 for `N = 50, M = 60` with
+/// many active sides, so `max_iter = 2 (M + N)` (or more) is a safe choice.
+///
+/// # Infeasibility
 ///
 /// If the hard rows and bounds cannot all hold, the problem is solved again
-/// with every hard row made soft with a weight of `1e6` times the largest
-/// regularization or soft weight (on the equilibrated row); the bounds stay
-/// hard. That problem is always feasible; its solution is returned with
-/// `infeasible` set. Rows or bounds with `lower > upper` are replaced by
-/// their midpoint (as equalities) and flagged `infeasible` too.
+/// (with a fresh `max_iter` budget; `iterations` counts both runs) with
+/// every hard row made soft, with a weight of `1e6` times the largest
+/// regularization or soft weight on the violation of the row divided by
+/// `‖a_i‖∞`; the bounds stay hard. That problem is always feasible; its
+/// solution is returned with `infeasible` set. Rows or bounds with
+/// `lower > upper` are replaced by their midpoint (as equalities) and
+/// flagged `infeasible` too.
 ///
 /// # Accuracy
 ///
-/// Against the reference (`tfa_codegen::qp::solve`) on random well-scaled
-/// problems: `≤ 1e-12` relative without active inequalities, `≤ 1e-10`
-/// with some (see the tests in `codegen/tests/dense_qp.rs`). The activity
-/// flags follow the reference's rule: a side is active when the
-/// equilibrated row value (for a soft row: clamped into `[lower, upper]`) is
-/// within `1e-7 · max(1, |side|)` of it.
-#[allow(clippy::needless_range_loop)]
+/// On the tests' random problems (`codegen/tests/dense_qp.rs`), `x` agrees
+/// with an independent dense solution of the KKT system on its active set
+/// to `≤ 1e-12` relative, and with the reference to `≤ 3e-10` (the
+/// reference's own accuracy) where the reference's active-set polish
+/// succeeded. The activity flags follow the reference's rule: a side is
+/// active when the row value divided by `‖a_i‖∞` (for a soft row: clamped
+/// into `[lower, upper]`) is within `1e-7 · max(1, |side|)` of its side.
 pub fn solve<const N: usize, const M: usize, const C: usize>(
     p: &Problem<N, M>,
     max_iter: u32,

@@ -188,6 +188,7 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
     let mut outputs: Vec<Id> = Vec::new();
     let mut collect = |set: &RowSet| {
         for i in 0..set.len() {
+            outputs.push(set.value[i]);
             outputs.push(set.error[i]);
             outputs.extend(set.lower[i]);
             outputs.extend(set.upper[i]);
@@ -207,12 +208,17 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
 
     // Row assignments.
     let mut nonzeros = 0usize;
-    let mut fill = |set: &RowSet, p: TokenStream, errors: TokenStream, ju: Option<TokenStream>| {
+    let mut fill = |set: &RowSet,
+                    p: TokenStream,
+                    errors: TokenStream,
+                    values: TokenStream,
+                    ju: Option<TokenStream>| {
         let mut ts = TokenStream::new();
         for i in 0..set.len() {
             let ii = lit_usize(i);
             let e = body.expr(set.error[i]);
-            ts.extend(quote!(#errors[#ii] = #e;));
+            let y = body.expr(set.value[i]);
+            ts.extend(quote!(#errors[#ii] = #e; #values[#ii] = #y;));
             if let Some(lo) = set.lower[i] {
                 let lo = body.expr(lo);
                 ts.extend(quote!(#p.lower[#ii] = #lo;));
@@ -251,12 +257,14 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
         &dual.controller,
         quote!(ev.controller),
         quote!(ev.task_errors),
+        quote!(ev.task_values),
         Some(quote!(ev.j_u)),
     );
     let fill_e = fill(
         &dual.estimator,
         quote!(ev.estimator),
         quote!(ev.prediction_errors),
+        quote!(ev.predictions),
         None,
     );
     let fill_m = dual.monitors.iter().enumerate().map(|(k, (_, m))| {
@@ -668,8 +676,12 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
             pub estimator: solve::Problem<N_U, M_E>,
             #[doc = " Task errors."]
             pub task_errors: [f64; M_C],
+            #[doc = " Model values `y` of the controller rows (the expressions their Jacobians are of)."]
+            pub task_values: [f64; M_C],
             #[doc = " Prediction errors."]
             pub prediction_errors: [f64; M_E],
+            #[doc = " Predicted measurements `zhat` of the estimator rows."]
+            pub predictions: [f64; M_E],
             #[doc = " Monitor events."]
             pub events: [bool; N_MONITORS],
         }
@@ -790,7 +802,9 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
                     j_u: [[0.0; N_U]; M_C],
                     estimator: solve::Problem::new(),
                     task_errors: [0.0; M_C],
+                    task_values: [0.0; M_C],
                     prediction_errors: [0.0; M_E],
+                    predictions: [0.0; M_E],
                     events: [false; N_MONITORS],
                 };
                 #lets
@@ -888,5 +902,54 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
             estimator_rows: m_e,
             nonzeros,
         },
+    ))
+}
+
+/// Generates a standalone function `pub fn <name>(x: &[f64; N]) -> [f64; M]`
+/// computing `outputs` of `g` from the symbols `inputs` (in order; every
+/// other symbol reads as its default, or 0), as straight-line code: for
+/// kinematics alone, e.g. a pose and its Jacobian. Returns the function's
+/// tokens (not formatted; see [`format_file`]).
+pub fn emit_function(g: &Graph, name: &str, inputs: &[SymId], outputs: &[Id]) -> TokenStream {
+    let ident = format_ident!("{}", name);
+    let n = lit_usize(inputs.len());
+    let m = lit_usize(outputs.len());
+    let read = |s: SymId| match inputs.iter().position(|&i| i == s) {
+        Some(k) => {
+            let k = lit_usize(k);
+            quote!(x[#k])
+        }
+        None => float(g.symbol_info(s).default.unwrap_or(0.0)),
+    };
+    let body = Body::new(g, outputs, &read);
+    let lets = &body.lets;
+    let outs = outputs.iter().map(|&o| body.expr(o));
+    let d = doc(&format!(
+        "{} outputs from {} inputs, {} operations.",
+        outputs.len(),
+        inputs.len(),
+        body.n_lets
+    ));
+    quote! {
+        #d
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines)]
+        #[inline]
+        pub fn #ident(x: &[f64; #n]) -> [f64; #m] {
+            #lets
+            [#(#outs),*]
+        }
+    }
+}
+
+/// Formats items as a Rust file with prettyplease, behind an `@generated`
+/// stamp naming `source`.
+///
+/// # Errors
+/// [`EmitError::Parse`] if the tokens are not a Rust file (a generator bug).
+pub fn format_file(tokens: TokenStream, source: &str) -> Result<String, EmitError> {
+    let file: syn::File = syn::parse2(tokens).map_err(|e| EmitError::Parse(e.to_string()))?;
+    Ok(format!(
+        "// @generated by tfa-codegen from {source}; do not edit\n\n{}",
+        prettyplease::unparse(&file)
     ))
 }

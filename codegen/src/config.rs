@@ -1,0 +1,503 @@
+//! Code generation from build scripts: task files to Rust modules in
+//! `OUT_DIR`, in the manner of `prost-build`.
+//!
+//! A crate with task files in `tasks/` generates their controllers at build
+//! time with a `build.rs` like this (and `tfa-codegen` under
+//! `[build-dependencies]`):
+//!
+//! ```no_run
+//! // build.rs
+//! fn main() {
+//!     if let Err(e) = tfa_codegen::Config::new()
+//!         .task("tasks/force_1dof.tfa")
+//!         .task("tasks/contour_scenario2.tfa")
+//!         .generate()
+//!     {
+//!         // Cargo shows a failing build script's stderr: the task file's
+//!         // errors appear as `file:line:col: error: ...` with the source line.
+//!         eprintln!("{e}");
+//!         std::process::exit(1);
+//!     }
+//! }
+//! ```
+//!
+//! and includes each generated file (`$OUT_DIR/<module>.rs`, named after
+//! the task file's stem) into a module of its own:
+//!
+//! ```ignore
+//! mod force_1dof {
+//!     include!(concat!(env!("OUT_DIR"), "/force_1dof.rs"));
+//! }
+//!
+//! let mut ctl = force_1dof::Controller::new();
+//! let out = ctl.step(&force_1dof::Inputs { dt: 1e-3, ..force_1dof::Inputs::DEFAULT })?;
+//! ```
+//!
+//! The generated code is `no_std` and allocation-free but calls `libm`: the
+//! crate that includes it needs `libm` as a dependency. Each module provides
+//! `Controller` (`new`, `step`, `state`, `params`), `Inputs`, `Outputs`,
+//! `Params`, `State`, `Error` and the size constants (`N_Q`, `N_V`, `N_U`,
+//! `M_C`, `M_E`, ...); see [`emit_task`].
+//!
+//! [`Config::generate`] prints `cargo:rerun-if-changed=<path>` for every
+//! task file, every included file and every URDF the tasks read (each path
+//! once), so that cargo reruns the build script exactly when one of them
+//! changes, and rewrites an output file only when its content changed.
+
+// The examples are build scripts: their `fn main` is the point.
+#![allow(clippy::needless_doctest_main)]
+
+use std::collections::HashSet;
+use std::ffi::OsString;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::emit::{EmitError, EmitOptions, EmitStats, emit_task};
+use crate::lang::{Diagnostics, load_task};
+
+/// Errors of [`Config::generate`] and [`compile_tasks`].
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// A task file (or a file it includes, or a URDF it names) has errors.
+    /// Displays as the diagnostics: `file:line:col: error: ...` lines, each
+    /// with its source line and a caret.
+    #[error("{diagnostics}")]
+    Task {
+        /// The task file, as given to [`Config::task`].
+        path: PathBuf,
+        /// Every error found.
+        diagnostics: Diagnostics,
+    },
+    /// Code generation failed for a task.
+    #[error("{}: error: code generation failed: {source}", path.display())]
+    Emit {
+        /// The task file, as given to [`Config::task`].
+        path: PathBuf,
+        /// What went wrong.
+        source: EmitError,
+    },
+    /// Reading or writing a file (or creating the output directory) failed.
+    #[error("{}: error: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// What went wrong.
+        source: std::io::Error,
+    },
+    /// Writing the `cargo:rerun-if-changed` lines failed.
+    #[error("error: cannot write cargo:rerun-if-changed lines: {0}")]
+    Rerun(#[source] std::io::Error),
+    /// No output directory: neither [`Config::out_dir`] was called nor is
+    /// `OUT_DIR` set (it is set when cargo runs a build script).
+    #[error(
+        "error: no output directory: OUT_DIR is not set (run from a build script, or call Config::out_dir)"
+    )]
+    NoOutDir,
+    /// Two tasks would be written to the same file.
+    #[error(
+        "error: tasks `{}` and `{}` both generate module `{name}` (rename one with Config::module_name)",
+        first.display(),
+        second.display()
+    )]
+    DuplicateModule {
+        /// The module (output file stem).
+        name: String,
+        /// The task that claimed it first.
+        first: PathBuf,
+        /// The task that claimed it again.
+        second: PathBuf,
+    },
+    /// A name given to [`Config::module_name`] is not usable.
+    #[error("{}: error: module name `{name}`: {reason}", path.display())]
+    ModuleName {
+        /// The task path given to [`Config::module_name`].
+        path: PathBuf,
+        /// The name given.
+        name: String,
+        /// Why it is refused.
+        reason: String,
+    },
+}
+
+/// Builder of a code generation run for a build script: which task files,
+/// where to, with which emitter options. See the [module docs](self).
+#[derive(Clone, Debug)]
+pub struct Config {
+    tasks: Vec<PathBuf>,
+    out_dir: Option<PathBuf>,
+    regularization: f64,
+    max_iter: u32,
+    module_names: Vec<(PathBuf, String)>,
+    emit_rerun_if_changed: bool,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One generated module, in a [`Report`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Module {
+    /// The task file, as given.
+    pub task: PathBuf,
+    /// The module name (output file stem).
+    pub name: String,
+    /// The output file, `<out_dir>/<name>.rs`.
+    pub file: PathBuf,
+    /// Whether the file was (re)written: false when it already held the
+    /// same content.
+    pub written: bool,
+    /// Figures of the generated code.
+    pub stats: EmitStats,
+}
+
+/// What [`Config::generate_with`] did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Report {
+    /// The generated modules, in the order the tasks were given.
+    pub modules: Vec<Module>,
+    /// Every file the tasks read (task files, includes, URDFs), each once,
+    /// in first-read order: the `cargo:rerun-if-changed` paths (also when
+    /// printing them is turned off).
+    pub sources: Vec<PathBuf>,
+}
+
+impl Report {
+    /// The output files, in task order.
+    pub fn files(&self) -> Vec<PathBuf> {
+        self.modules.iter().map(|m| m.file.clone()).collect()
+    }
+}
+
+impl Config {
+    /// No tasks; output to `$OUT_DIR`; the emitter's default options
+    /// (regularization `1e-5`, 32 active-set iterations); rerun lines on.
+    pub fn new() -> Self {
+        let d = EmitOptions::default();
+        Config {
+            tasks: Vec::new(),
+            out_dir: None,
+            regularization: d.regularization,
+            max_iter: d.max_iter,
+            module_names: Vec::new(),
+            emit_rerun_if_changed: true,
+        }
+    }
+
+    /// Adds a task file (relative paths are relative to the current
+    /// directory, which for a build script is its package's directory).
+    pub fn task(&mut self, path: impl AsRef<Path>) -> &mut Self {
+        self.tasks.push(path.as_ref().to_path_buf());
+        self
+    }
+
+    /// Adds task files, see [`Config::task`].
+    pub fn tasks<P: AsRef<Path>>(&mut self, paths: impl IntoIterator<Item = P>) -> &mut Self {
+        self.tasks
+            .extend(paths.into_iter().map(|p| p.as_ref().to_path_buf()));
+        self
+    }
+
+    /// The directory the modules are written to (created if missing).
+    /// Default: `$OUT_DIR`.
+    pub fn out_dir(&mut self, path: impl AsRef<Path>) -> &mut Self {
+        self.out_dir = Some(path.as_ref().to_path_buf());
+        self
+    }
+
+    /// The regularization `mu` of both generated solves
+    /// ([`EmitOptions::regularization`]).
+    pub fn regularization(&mut self, mu: f64) -> &mut Self {
+        self.regularization = mu;
+        self
+    }
+
+    /// Cap on active-set changes per generated solve
+    /// ([`EmitOptions::max_iter`]).
+    pub fn max_iter(&mut self, n: u32) -> &mut Self {
+        self.max_iter = n;
+        self
+    }
+
+    /// Names the module (output file stem) of the task given as `task`
+    /// (the same path as passed to [`Config::task`]). `name` must be a Rust
+    /// identifier. Default: the task file's stem, with characters other
+    /// than ASCII letters, digits and `_` replaced by `_` (and `_` prefixed
+    /// to a leading digit, appended to a keyword).
+    pub fn module_name(&mut self, task: impl AsRef<Path>, name: impl Into<String>) -> &mut Self {
+        let task = task.as_ref().to_path_buf();
+        let name = name.into();
+        match self.module_names.iter_mut().find(|(t, _)| *t == task) {
+            Some(entry) => entry.1 = name,
+            None => self.module_names.push((task, name)),
+        }
+        self
+    }
+
+    /// Whether [`Config::generate`] prints `cargo:rerun-if-changed` lines
+    /// (default true).
+    pub fn emit_rerun_if_changed(&mut self, on: bool) -> &mut Self {
+        self.emit_rerun_if_changed = on;
+        self
+    }
+
+    /// Generates every task's module, prints the `cargo:rerun-if-changed`
+    /// lines to stdout (where cargo reads them) and returns the output
+    /// files, in task order.
+    ///
+    /// # Errors
+    /// See [`BuildError`]; the first task with errors stops the run.
+    pub fn generate(&self) -> Result<Vec<PathBuf>, BuildError> {
+        let stdout = std::io::stdout();
+        let mut lock = stdout.lock();
+        let report = self.generate_with(&mut lock)?;
+        lock.flush().map_err(BuildError::Rerun)?;
+        Ok(report.files())
+    }
+
+    /// [`Config::generate`] with the `cargo:rerun-if-changed` lines written
+    /// to `rerun` instead of stdout; returns what was done.
+    ///
+    /// # Errors
+    /// See [`BuildError`].
+    pub fn generate_with(&self, rerun: &mut impl Write) -> Result<Report, BuildError> {
+        self.generate_in(std::env::var_os("OUT_DIR"), rerun)
+    }
+
+    fn generate_in(
+        &self,
+        env_out_dir: Option<OsString>,
+        rerun: &mut impl Write,
+    ) -> Result<Report, BuildError> {
+        let out_dir = match (&self.out_dir, env_out_dir) {
+            (Some(d), _) => d.clone(),
+            (None, Some(d)) if !d.is_empty() => PathBuf::from(d),
+            (None, _) => return Err(BuildError::NoOutDir),
+        };
+        let names = self.module_names()?;
+        std::fs::create_dir_all(&out_dir).map_err(|source| BuildError::Io {
+            path: out_dir.clone(),
+            source,
+        })?;
+
+        let mut seen: HashSet<PathBuf> = HashSet::new();
+        let mut report = Report {
+            modules: Vec::new(),
+            sources: Vec::new(),
+        };
+        for (path, name) in self.tasks.iter().zip(names) {
+            let task = load_task(path).map_err(|diagnostics| BuildError::Task {
+                path: path.clone(),
+                diagnostics,
+            })?;
+            // The task file itself first (load_task lists it, but do not
+            // rely on it), then includes and URDFs in the order read.
+            for src in std::iter::once(path).chain(&task.sources) {
+                let key = std::fs::canonicalize(src).unwrap_or_else(|_| src.clone());
+                if seen.insert(key) {
+                    if self.emit_rerun_if_changed {
+                        writeln!(rerun, "cargo:rerun-if-changed={}", src.display())
+                            .map_err(BuildError::Rerun)?;
+                    }
+                    report.sources.push(src.clone());
+                }
+            }
+            let opts = EmitOptions {
+                source: path.display().to_string(),
+                regularization: self.regularization,
+                max_iter: self.max_iter,
+            };
+            let (code, stats) = emit_task(&task, &opts).map_err(|source| BuildError::Emit {
+                path: path.clone(),
+                source,
+            })?;
+            let file = out_dir.join(format!("{name}.rs"));
+            let written = write_if_changed(&file, code.as_bytes())?;
+            report.modules.push(Module {
+                task: path.clone(),
+                name,
+                file,
+                written,
+                stats,
+            });
+        }
+        Ok(report)
+    }
+
+    /// The module name of every task, in task order; checks names and
+    /// duplicates (case-insensitively, for case-insensitive file systems).
+    fn module_names(&self) -> Result<Vec<String>, BuildError> {
+        for (task, name) in &self.module_names {
+            if !self.tasks.contains(task) {
+                return Err(BuildError::ModuleName {
+                    path: task.clone(),
+                    name: name.clone(),
+                    reason: "no such task was added with Config::task".into(),
+                });
+            }
+            if let Err(reason) = check_ident(name) {
+                return Err(BuildError::ModuleName {
+                    path: task.clone(),
+                    name: name.clone(),
+                    reason,
+                });
+            }
+        }
+        let mut names: Vec<String> = Vec::with_capacity(self.tasks.len());
+        for (i, task) in self.tasks.iter().enumerate() {
+            let name = match self.module_names.iter().find(|(t, _)| t == task) {
+                Some((_, n)) => n.clone(),
+                None => default_module_name(task),
+            };
+            if let Some(j) = names.iter().position(|n| n.eq_ignore_ascii_case(&name)) {
+                return Err(BuildError::DuplicateModule {
+                    name,
+                    first: self.tasks[j].clone(),
+                    second: self.tasks[i].clone(),
+                });
+            }
+            names.push(name);
+        }
+        Ok(names)
+    }
+}
+
+/// Generates every task in `tasks` into `$OUT_DIR` with the default
+/// options, printing `cargo:rerun-if-changed` lines: the one-call form of
+/// [`Config`] for a build script.
+///
+/// ```no_run
+/// // build.rs
+/// fn main() -> Result<(), tfa_codegen::BuildError> {
+///     tfa_codegen::compile_tasks(&["tasks/a.tfa", "tasks/b.tfa"])
+/// }
+/// ```
+///
+/// (Returning the error from `main` prints its `Debug` form; print it with
+/// `eprintln!("{e}")` as in the [module docs](crate::config) for the
+/// `file:line:col` text.)
+///
+/// # Errors
+/// See [`BuildError`].
+pub fn compile_tasks(tasks: &[impl AsRef<Path>]) -> Result<(), BuildError> {
+    Config::new().tasks(tasks).generate().map(|_| ())
+}
+
+/// Writes `content` to `file` unless it already holds exactly that; returns
+/// whether it wrote.
+fn write_if_changed(file: &Path, content: &[u8]) -> Result<bool, BuildError> {
+    match std::fs::read(file) {
+        Ok(old) if old == content => return Ok(false),
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(source) => {
+            return Err(BuildError::Io {
+                path: file.to_path_buf(),
+                source,
+            });
+        }
+    }
+    std::fs::write(file, content).map_err(|source| BuildError::Io {
+        path: file.to_path_buf(),
+        source,
+    })?;
+    Ok(true)
+}
+
+/// Rust keywords (strict, reserved and the 2018+ ones), which cannot be a
+/// plain identifier.
+const KEYWORDS: &[&str] = &[
+    "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
+    "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
+    "in", "let", "loop", "macro", "match", "mod", "move", "mut", "override", "priv", "pub", "ref",
+    "return", "self", "Self", "static", "struct", "super", "trait", "true", "try", "type",
+    "typeof", "unsafe", "unsized", "use", "virtual", "where", "while", "yield",
+];
+
+/// Whether `name` is a plain (ASCII, non-keyword) Rust identifier.
+fn check_ident(name: &str) -> Result<(), String> {
+    let mut chars = name.chars();
+    let Some(first) = chars.next() else {
+        return Err("is empty".into());
+    };
+    if !(first.is_ascii_alphabetic() || first == '_') {
+        return Err("must start with an ASCII letter or `_`".into());
+    }
+    if !chars.all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err("may only contain ASCII letters, digits and `_`".into());
+    }
+    if name == "_" {
+        return Err("`_` is not an identifier".into());
+    }
+    if KEYWORDS.contains(&name) {
+        return Err("is a Rust keyword".into());
+    }
+    Ok(())
+}
+
+/// The task file's stem as a plain Rust identifier.
+fn default_module_name(task: &Path) -> String {
+    let stem = task
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut name: String = stem
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if name.is_empty() || name == "_" {
+        name = "task".into();
+    }
+    if name.starts_with(|c: char| c.is_ascii_digit()) {
+        name.insert(0, '_');
+    }
+    if KEYWORDS.contains(&name.as_str()) {
+        name.push('_');
+    }
+    name
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_names_are_identifiers() {
+        for (path, want) in [
+            ("tasks/force_1dof.tfa", "force_1dof"),
+            ("a/b/contour-scenario.2.tfa", "contour_scenario_2"),
+            ("1dof.tfa", "_1dof"),
+            ("mod.tfa", "mod_"),
+            ("ü.tfa", "task"),
+            ("x", "x"),
+        ] {
+            let got = default_module_name(Path::new(path));
+            assert_eq!(got, want, "{path}");
+            assert_eq!(check_ident(&got), Ok(()), "{path}");
+        }
+    }
+
+    #[test]
+    fn explicit_names_are_checked() {
+        assert!(check_ident("force").is_ok());
+        for bad in ["", "1x", "a-b", "a/b", "_", "fn", "a.b"] {
+            assert!(check_ident(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn env_out_dir_is_used_and_empty_is_none() {
+        let c = Config::new();
+        let mut sink = Vec::new();
+        assert!(matches!(
+            c.generate_in(Some(OsString::new()), &mut sink),
+            Err(BuildError::NoOutDir)
+        ));
+        assert!(matches!(
+            c.generate_in(None, &mut sink),
+            Err(BuildError::NoOutDir)
+        ));
+    }
+}

@@ -1,0 +1,69 @@
+//! The generated `step` makes no heap allocation (counting global
+//! allocator; this binary holds this one test so no other thread allocates).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs, unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use tfa_generated::contour_scenario2 as s2;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn contact_inputs(k: usize) -> s2::Inputs {
+    let wobble = (k as f64 * 0.01).sin() * 0.01;
+    s2::Inputs {
+        q: [0.0, -1.5708 + wobble, 1.5708, -1.5708, -1.5708, wobble],
+        dt: 0.002,
+        f_s: [0.5, 9.5 + wobble, 0.1],
+        reject_d1: k > 100,
+        reject_d2: k > 200,
+        ..s2::Inputs::DEFAULT
+    }
+}
+
+#[test]
+fn step_allocates_nothing() {
+    let mut ctl = s2::Controller::new();
+    ctl.state.xhat_u = [std::f64::consts::FRAC_PI_2, 0.004];
+    let inputs: Vec<s2::Inputs> = (0..10_000).map(contact_inputs).collect();
+    let mut ok = 0usize;
+    let mut checksum = 0.0;
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for (k, i) in inputs.iter().enumerate() {
+        if k % 1000 == 0 {
+            ctl.reset();
+            ctl.state.xhat_u = [std::f64::consts::FRAC_PI_2, 0.004];
+        }
+        if let Ok(out) = ctl.step(i) {
+            ok += 1;
+            checksum += out.u_q[0];
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "allocations in 10 000 ticks");
+    assert!(ok >= 9_000, "only {ok} successful ticks");
+    assert!(checksum.is_finite());
+}
