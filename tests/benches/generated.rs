@@ -16,6 +16,7 @@
 //! `step` functions from `nm`) and a summary table from a quick timing of
 //! its own (criterion's medians are printed above it).
 #![allow(
+    clippy::approx_constant,
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::cast_precision_loss,
@@ -87,16 +88,86 @@ macro_rules! chain_modules {
 
 chain_modules!(chain6 = 6, chain12 = 12, chain24 = 24);
 
+/// One timed figure: the quick timing (ns) and where criterion keeps its
+/// estimates of the same benchmark.
+#[derive(Default)]
+struct Timing {
+    quick: f64,
+    /// Criterion's folder of the benchmark under `target/criterion/`.
+    dir: String,
+}
+
+impl Timing {
+    fn new(quick: f64, dir: &str) -> Self {
+        Timing {
+            quick,
+            dir: dir.to_owned(),
+        }
+    }
+
+    /// Criterion's median from this run, if it wrote one.
+    fn criterion(&self) -> Option<f64> {
+        criterion_median(&self.dir)
+    }
+
+    /// "criterion median / quick" (either may be "-").
+    fn cell(&self) -> String {
+        let crit = self.criterion().map_or("-".to_owned(), fmt_ns);
+        let quick = if self.quick.is_nan() {
+            "-".to_owned()
+        } else {
+            fmt_ns(self.quick)
+        };
+        format!("{crit} / {quick}")
+    }
+
+    /// The best figure: criterion's median, else the quick timing.
+    fn best(&self) -> f64 {
+        self.criterion().unwrap_or(self.quick)
+    }
+}
+
+/// When this process started (criterion estimates older than this are
+/// from an earlier run).
+static START: std::sync::OnceLock<std::time::SystemTime> = std::sync::OnceLock::new();
+
+/// Criterion's median point estimate (ns) in
+/// `<target>/criterion/<dir>/new/estimates.json`, if written by this run.
+fn criterion_median(dir: &str) -> Option<f64> {
+    let root = match std::env::var_os("CRITERION_HOME") {
+        Some(h) => std::path::PathBuf::from(h),
+        None => match std::env::var_os("CARGO_TARGET_DIR") {
+            Some(t) => std::path::PathBuf::from(t).join("criterion"),
+            // target/release/deps/generated-<hash>
+            None => std::env::current_exe()
+                .ok()?
+                .ancestors()
+                .nth(3)?
+                .join("criterion"),
+        },
+    };
+    let path = root.join(dir).join("new").join("estimates.json");
+    let modified = std::fs::metadata(&path).ok()?.modified().ok()?;
+    if modified < *START.get()? {
+        return None;
+    }
+    let text = std::fs::read_to_string(&path).ok()?;
+    let median = &text[text.find("\"median\":")?..];
+    let value = &median[median.find("\"point_estimate\":")? + "\"point_estimate\":".len()..];
+    let end = value.find([',', '}'])?;
+    value[..end].trim().parse().ok()
+}
+
 /// Figures for the summary table.
 #[derive(Default)]
 struct Figures {
-    ur10_generated: f64,
-    ur10_interp: f64,
+    ur10_generated: Timing,
+    ur10_interp: Timing,
     ur10_max_diff: f64,
-    tick_generated: f64,
-    tick_interpreted: f64,
+    tick_generated: Timing,
+    tick_interpreted: Timing,
     tick_u_q_diff: f64,
-    generation: f64,
+    generation: Timing,
     contour_stats: Option<(usize, EmitStats)>,
     checked_in_bytes: usize,
     chains: Vec<ChainFigures>,
@@ -104,11 +175,11 @@ struct Figures {
 
 struct ChainFigures {
     n: usize,
-    generation: f64,
+    generation: Timing,
     bytes: usize,
     stats: EmitStats,
-    generated_tick: Option<f64>,
-    interpreted_tick: f64,
+    generated_tick: Option<Timing>,
+    interpreted_tick: Timing,
 }
 
 /// Median time per call in ns from batches of calls timed with
@@ -230,14 +301,23 @@ fn bench_ur10(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         })
     });
     let mut k = 0u32;
-    fig.ur10_generated = quick_ns(budget, || {
+    let quick = quick_ns(budget, || {
         k = k.wrapping_add(1);
         black_box(ur10_pose_jacobian_outlined(black_box(&ur10_q(k))));
     });
-    fig.ur10_interp = quick_ns(budget, || {
+    fig.ur10_generated = Timing::new(quick, "generated_ur10_pose_jacobian");
+    c.bench_function("interpreted/ur10_pose_jacobian", |b| {
+        let mut k = 0u32;
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            tape.eval(black_box(&ur10_q(k)))[0]
+        })
+    });
+    let quick = quick_ns(budget, || {
         k = k.wrapping_add(1);
         black_box(tape.eval(black_box(&ur10_q(k)))[0]);
     });
+    fig.ur10_interp = Timing::new(quick, "interpreted_ur10_pose_jacobian");
 }
 
 fn contour_inputs() -> contour_scenario2::Inputs {
@@ -299,16 +379,18 @@ fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         }
     };
     c.bench_function("generated/contour_scenario2_tick", |b| b.iter(&mut tick));
-    fig.tick_generated = quick_ns(budget, || {
+    let quick = quick_ns(budget, || {
         black_box(tick());
     });
+    fig.tick_generated = Timing::new(quick, "generated_contour_scenario2_tick");
 
     c.bench_function("interpreted/contour_scenario2_tick", |b| {
         b.iter(|| interpreted_contour_tick(&mut interp)[0])
     });
-    fig.tick_interpreted = quick_ns(budget, || {
+    let quick = quick_ns(budget, || {
         black_box(interpreted_contour_tick(&mut interp)[0]);
     });
+    fig.tick_interpreted = Timing::new(quick, "interpreted_contour_scenario2_tick");
 
     // Generation: parse, elaborate, build the dual problem, emit, format.
     let opts = EmitOptions {
@@ -323,9 +405,10 @@ fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
     group.sample_size(10);
     group.bench_function("contour_scenario2", |b| b.iter(generate));
     group.finish();
-    fig.generation = quick_ns(budget * 4, || {
+    let quick = quick_ns(budget * 4, || {
         black_box(generate());
     });
+    fig.generation = Timing::new(quick, "generate/contour_scenario2");
     let (text, stats) = generate();
     fig.contour_stats = Some((text.len(), stats));
     fig.checked_in_bytes = include_str!("../../generated/src/contour_scenario2.rs").len();
@@ -353,9 +436,10 @@ fn bench_chains(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         group.sample_size(10);
         group.bench_function(BenchmarkId::from_parameter(n), |b| b.iter(generate));
         group.finish();
-        let generation = quick_ns(budget * 4, || {
+        let quick = quick_ns(budget * 4, || {
             black_box(generate());
         });
+        let generation = Timing::new(quick, &format!("generate_chain_pose/{n}"));
         let task = chain_pose_task(n).unwrap();
         let (text, stats) = emit(&task, n);
 
@@ -363,9 +447,10 @@ fn bench_chains(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
             c.bench_function(&format!("generated/chain_pose_tick/{n}"), |b| {
                 b.iter(&mut tick)
             });
-            quick_ns(budget, || {
+            let quick = quick_ns(budget, || {
                 black_box(tick());
-            })
+            });
+            Timing::new(quick, &format!("generated_chain_pose_tick_{n}"))
         });
 
         let mut interp = Interpreted::new(&task).unwrap();
@@ -378,9 +463,10 @@ fn bench_chains(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         group.sample_size(20);
         group.bench_function(BenchmarkId::from_parameter(n), |b| b.iter(&mut interpreted));
         group.finish();
-        let interpreted_tick = quick_ns(budget, || {
+        let quick = quick_ns(budget, || {
             black_box(interpreted());
         });
+        let interpreted_tick = Timing::new(quick, &format!("interpreted_chain_pose_tick/{n}"));
         fig.chains.push(ChainFigures {
             n,
             generation,
@@ -465,28 +551,29 @@ fn print_summary(fig: &Figures) {
     let line = "-".repeat(100);
     println!("\n{line}");
     println!(
-        "tfa generated code: SUMMARY from a quick timing of this binary's own (median of up to 31\n\
-         batches timed with std::time::Instant; criterion's medians are the reference, above)"
+        "tfa generated code, SUMMARY. Times are \"criterion median / quick timing\": criterion's\n\
+         median of this run (from target/criterion/*/new/estimates.json; \"-\" if it did not run),\n\
+         then this binary's own QUICK TIMING (median of up to 31 batches timed with Instant)."
     );
     println!("{line}");
-    let ratio = |slow: f64, fast: f64| format!("{:.0}x", slow / fast);
+    let ratio = |slow: &Timing, fast: &Timing| format!("{:.0}x", slow.best() / fast.best());
     println!("| what | generated | interpreted | interpreted / generated |");
     println!("| --- | --- | --- | --- |");
     println!(
         "| UR10 tool0 pose + 6x6 geometric Jacobian (48 outputs) | {} | {} (tape) | {} |",
-        fmt_ns(fig.ur10_generated),
-        fmt_ns(fig.ur10_interp),
-        ratio(fig.ur10_interp, fig.ur10_generated)
+        fig.ur10_generated.cell(),
+        fig.ur10_interp.cell(),
+        ratio(&fig.ur10_interp, &fig.ur10_generated)
     );
     println!(
         "| contour scenario 2 tick, in contact, d1 + d2 rejected | {} | {} (clarabel) | {} |",
-        fmt_ns(fig.tick_generated),
-        fmt_ns(fig.tick_interpreted),
-        ratio(fig.tick_interpreted, fig.tick_generated)
+        fig.tick_generated.cell(),
+        fig.tick_interpreted.cell(),
+        ratio(&fig.tick_interpreted, &fig.tick_generated)
     );
     println!(
         "| contour scenario 2 generation (load_task + emit_task) | {} | | |",
-        fmt_ns(fig.generation)
+        fig.generation.cell()
     );
     println!();
     println!(
@@ -502,7 +589,7 @@ fn print_summary(fig: &Figures) {
             String::new()
         } else {
             format!(
-                " (the checked-in generated/src/contour_scenario2.rs that is timed here has {} bytes: stale)",
+                "\n  (STALE: the checked-in generated/src/contour_scenario2.rs timed here has {} bytes)",
                 fig.checked_in_bytes
             )
         };
@@ -527,19 +614,20 @@ fn print_summary(fig: &Figures) {
     }
     println!();
     println!(
-        "Scaling: pose task (3 position + 3 rotation-vector rows, gain 1, URDF joint limits) on\n\
-         synthetic serial chains (quick timing; generated ticks only for the chains compiled in,\n\
-         COMPILED_CHAIN_SIZES = {COMPILED_CHAIN_SIZES:?}: the others are too slow to compile)"
+        "Scaling: pose task on the tip of synthetic serial chains (tfa_tests::chain_pose_task: 3 \
+         position\n+ 3 rotation-vector rows, gain 1, URDF joint limits). Generated ticks only for \
+         the chains\ncompiled in, COMPILED_CHAIN_SIZES = {COMPILED_CHAIN_SIZES:?}: 48 joints take \
+         about 10 min to compile in release."
     );
     println!(
-        "| joints | rows | generation | source bytes | lets | generated tick | interpreted tick | ratio | machine code |"
+        "| joints | controller rows | generation | source bytes | lets | generated tick | interpreted tick | ratio | machine code |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for ch in &fig.chains {
-        let (tick, r, code) = match ch.generated_tick {
+        let (tick, r, code) = match &ch.generated_tick {
             Some(t) => (
-                fmt_ns(t),
-                ratio(ch.interpreted_tick, t),
+                t.cell(),
+                ratio(&ch.interpreted_tick, t),
                 match &nm {
                     Ok(nm) => machine_code(nm, &format!("generated::chain{}", ch.n)),
                     Err(_) => "n/a".to_owned(),
@@ -555,11 +643,11 @@ fn print_summary(fig: &Figures) {
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             ch.n,
             ch.stats.controller_rows,
-            fmt_ns(ch.generation),
+            ch.generation.cell(),
             ch.bytes,
             ch.stats.lets,
             tick,
-            fmt_ns(ch.interpreted_tick),
+            ch.interpreted_tick.cell(),
             r,
             code
         );
@@ -568,24 +656,29 @@ fn print_summary(fig: &Figures) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let listing = args.iter().any(|a| a == "--list");
-    // `cargo bench` passes `--bench`; without it (cargo test) criterion runs
-    // each benchmark once, and the quick timing is cut short too.
-    let budget = if listing {
-        Duration::ZERO
-    } else if args.iter().any(|a| a == "--bench") {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    // `cargo bench --bench generated` passes exactly `--bench`: then the
+    // quick timing and the summary run too. With a filter or other criterion
+    // options (`--list`, `--profile-time`, ...) only criterion runs; without
+    // `--bench` (cargo test) criterion runs each benchmark once, and so does
+    // the quick timing.
+    let full = args == ["--bench"];
+    let summary = full || args.is_empty();
+    let budget = if full {
         Duration::from_millis(300)
-    } else {
+    } else if args.is_empty() {
         Duration::from_millis(1)
+    } else {
+        Duration::ZERO
     };
+    let _ = START.set(std::time::SystemTime::now());
     let mut c = Criterion::default().configure_from_args();
     let mut fig = Figures::default();
     bench_ur10(&mut c, &mut fig, budget);
     bench_contour(&mut c, &mut fig, budget);
     bench_chains(&mut c, &mut fig, budget);
     c.final_summary();
-    if !listing {
+    if summary {
         print_summary(&fig);
     }
 }

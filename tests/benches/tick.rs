@@ -1,6 +1,11 @@
 //! One interpreted tick (estimator QP + controller QP, clarabel) of contour
 //! following scenario 2, in contact, with both disturbances rejected.
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::approx_constant,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    missing_docs
+)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;

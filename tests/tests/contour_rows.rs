@@ -7,6 +7,7 @@
 //! problem's rows (the IR compiled into its own tape), at the state the tick
 //! saw, so a solver that ignored a row or mis-applied `J_u dhat` is caught.
 #![allow(
+    clippy::approx_constant,
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::needless_range_loop,

@@ -1,6 +1,12 @@
 //! The generated `step` makes no heap allocation (counting global
 //! allocator; this binary holds this one test so no other thread allocates).
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs, unsafe_code)]
+#![allow(
+    clippy::approx_constant,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    missing_docs,
+    unsafe_code
+)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

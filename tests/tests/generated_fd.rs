@@ -6,6 +6,7 @@
 //! bookkeeping row freeze the direction of {tf}'s axes on purpose) have a
 //! Jacobian that is not the derivative of their value, and are skipped.
 #![allow(
+    clippy::approx_constant,
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::needless_range_loop,

@@ -1,7 +1,12 @@
 //! Safety of the generated `step`: no panic on any input (random, huge,
 //! NaN, infinite), and non-finite input refused before anything is solved.
 //! (No allocation: `generated_alloc.rs`, alone in its binary.)
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+#![allow(
+    clippy::approx_constant,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    missing_docs
+)]
 
 use proptest::prelude::*;
 use tfa_generated::contour_scenario2 as s2;
@@ -77,13 +82,12 @@ proptest! {
         ctl.state.t = st[4];
         ctl.params.k1 = k;
         let inputs = s2::Inputs { q, dt, f_s: f, f_d, v_d, reject_d1: r1, reject_d2: r2, ..s2::Inputs::DEFAULT };
-        match ctl.step(&inputs) {
-            Ok(out) => {
-                for v in out.u_q.iter().chain(&out.u_v).chain(&out.xhat_u_dot).chain(&out.xhat_u).chain(&out.x_v) {
-                    prop_assert!(v.is_finite(), "non-finite output {v} for {inputs:?}");
-                }
+        // An error is a fine answer to garbage; a panic or a non-finite
+        // output is not.
+        if let Ok(out) = ctl.step(&inputs) {
+            for v in out.u_q.iter().chain(&out.u_v).chain(&out.xhat_u_dot).chain(&out.xhat_u).chain(&out.x_v) {
+                prop_assert!(v.is_finite(), "non-finite output {v} for {inputs:?}");
             }
-            Err(_) => {}
         }
     }
 }

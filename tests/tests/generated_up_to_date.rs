@@ -17,9 +17,12 @@ pub const GENERATED: &[(&str, &str)] = &[
     ("tasks/contour_scenario2.tfa", "contour_scenario2.rs"),
 ];
 
+/// Makes the text of one generated module.
+pub type Generator = fn() -> String;
+
 /// Generated kinematics functions: (module file under generated/src/,
 /// generator).
-pub const FUNCTIONS: &[(&str, fn() -> String)] = &[("ur10_kinematics.rs", ur10_kinematics)];
+pub const FUNCTIONS: &[(&str, Generator)] = &[("ur10_kinematics.rs", ur10_kinematics)];
 
 /// `generated/src/ur10_kinematics.rs`: `pose_jacobian(q) -> [f64; 48]` of
 /// the bundled UR10's `tool0` in `base_link`: position (3), rotation

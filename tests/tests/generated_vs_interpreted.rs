@@ -5,6 +5,7 @@
 //! relative where no bound is active and 1e-6 where one is; along closed-loop
 //! runs against a circular contour the two stay in step tick by tick.
 #![allow(
+    clippy::approx_constant,
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::needless_range_loop,

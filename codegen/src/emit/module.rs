@@ -205,6 +205,23 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
     let read = |s: SymId| fields.read[s.index()].clone();
     let body = Body::new(&g, &outputs, &read);
     let lets = &body.lets;
+    // The wrap-around of angle_diff, only where the task uses it (the same
+    // formula as the interpreter's).
+    let uses_wrap = g.cone(&outputs).iter().any(|&id| {
+        matches!(
+            g.node(id),
+            crate::expr::Node::Bin(crate::expr::BinOp::AngleDiff, _, _)
+        )
+    });
+    let wrap_angle = if uses_wrap {
+        quote! {
+            fn wrap_angle(d: f64) -> f64 {
+                d - core::f64::consts::TAU * libm::floor((d + core::f64::consts::PI) / core::f64::consts::TAU)
+            }
+        }
+    } else {
+        TokenStream::new()
+    };
 
     // Row assignments.
     let mut nonzeros = 0usize;
@@ -738,9 +755,7 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
             fn default() -> Self { Self::new() }
         }
 
-        fn wrap_angle(d: f64) -> f64 {
-            d - core::f64::consts::TAU * libm::floor((d + core::f64::consts::PI) / core::f64::consts::TAU)
-        }
+        #wrap_angle
 
         #[allow(clippy::needless_range_loop)]
         fn first_bad_row<const N: usize, const M: usize>(p: &solve::Problem<N, M>, errors: &[f64; M]) -> Option<u16> {
