@@ -1,20 +1,25 @@
 //! Generated code against the interpreter, in one run
 //! (`cargo bench -p tfa-tests --bench generated`):
 //!
-//! - `generated/ur10_pose_jacobian`: `tfa_generated::ur10_kinematics`;
+//! - `generated/ur10_pose_jacobian` (`tfa_generated::ur10_kinematics`) and
+//!   `interpreted/ur10_pose_jacobian` (the interpreter's tape of the same
+//!   48 outputs);
 //! - `generated/contour_scenario2_tick` and
-//!   `interpreted/contour_scenario2_tick`: one tick of contour following
-//!   scenario 2 in contact with both disturbances rejected, state reset every
-//!   tick;
+//!   `interpreted/contour_scenario2_tick_reset`: one tick of contour
+//!   following scenario 2 in contact with both disturbances rejected, from
+//!   the initial state every time (`benches/tick.rs` times the interpreted
+//!   tick without resetting the time);
 //! - `generate/contour_scenario2`: `load_task` + `emit_task`;
 //! - `generate/chain_pose/{n}`, `generated/chain_pose_tick/{n}`,
 //!   `interpreted/chain_pose_tick/{n}`: the pose task on synthetic serial
 //!   chains (`tfa_tests::chain_pose_task`), whose generated controllers
-//!   `build.rs` emits into `OUT_DIR` for `COMPILED_CHAIN_SIZES`;
+//!   `build.rs` emits into `OUT_DIR` for `COMPILED_CHAIN_SIZES` (the
+//!   48-joint one takes about 10 min to compile, so it is generated and
+//!   interpreted only);
 //!
 //! then sizes (generated source bytes and `let`s, machine code of the
-//! `step` functions from `nm`) and a summary table from a quick timing of
-//! its own (criterion's medians are printed above it).
+//! `step` functions from `nm`) and a summary table with criterion's medians
+//! of this run next to a quick timing of this binary's own.
 #![allow(
     clippy::approx_constant,
     clippy::unwrap_used,
@@ -384,13 +389,13 @@ fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
     });
     fig.tick_generated = Timing::new(quick, "generated_contour_scenario2_tick");
 
-    c.bench_function("interpreted/contour_scenario2_tick", |b| {
+    c.bench_function("interpreted/contour_scenario2_tick_reset", |b| {
         b.iter(|| interpreted_contour_tick(&mut interp)[0])
     });
     let quick = quick_ns(budget, || {
         black_box(interpreted_contour_tick(&mut interp)[0]);
     });
-    fig.tick_interpreted = Timing::new(quick, "interpreted_contour_scenario2_tick");
+    fig.tick_interpreted = Timing::new(quick, "interpreted_contour_scenario2_tick_reset");
 
     // Generation: parse, elaborate, build the dual problem, emit, format.
     let opts = EmitOptions {

@@ -212,8 +212,9 @@ pub struct PoseValues {
     pub jac: Vec<Vec<f64>>,
     /// Jacobian of the rotation vector, `[row][col]`.
     pub rotvec_jac: Vec<Vec<f64>>,
-    /// Geometric Jacobian from [`Kinematics::geometric_jacobian`]
-    /// (`tfa_codegen::kinematics`), `[row][col]`.
+    /// Geometric Jacobian from
+    /// [`Kinematics::geometric_jacobian`](tfa_codegen::kinematics::Kinematics::geometric_jacobian),
+    /// `[row][col]`.
     pub screw_jac: Vec<Vec<f64>>,
 }
 
