@@ -490,7 +490,10 @@ fn first_bad_row<const N: usize, const M: usize>(
     clippy::excessive_precision,
     clippy::unreadable_literal,
     clippy::needless_range_loop,
-    clippy::too_many_lines
+    clippy::too_many_lines,
+    clippy::reversed_empty_ranges,
+    unused_variables,
+    unused_mut
 )]
 impl Controller {
     /// State at its initial values, default parameters.

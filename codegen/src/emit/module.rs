@@ -774,7 +774,9 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
 
         // Generated arithmetic: literals are exact round-trip values (some
         // happen to be close to pi), loops index several arrays at once.
-        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::needless_range_loop, clippy::too_many_lines)]
+        // Tasks without virtual states, uncertainties or parameters leave
+        // some of the uniform code unused or looping over empty ranges.
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::needless_range_loop, clippy::too_many_lines, clippy::reversed_empty_ranges, unused_variables, unused_mut)]
         impl Controller {
             #[doc = " State at its initial values, default parameters."]
             pub const fn new() -> Self {
