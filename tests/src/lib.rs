@@ -6,6 +6,8 @@
 // Test support code: a failed lookup is a failed test.
 #![allow(clippy::expect_used, clippy::needless_range_loop)]
 
+pub mod alloc;
+
 use nalgebra::{Matrix3, Matrix4, Rotation3, Unit, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -4,39 +4,15 @@
     clippy::approx_constant,
     clippy::unwrap_used,
     clippy::expect_used,
-    missing_docs,
-    unsafe_code
+    missing_docs
 )]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use tfa_tests::alloc::{CountingAllocator, allocations};
 
 use tfa_generated::contour_scenario2 as s2;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 fn contact_inputs(k: usize) -> s2::Inputs {
     let wobble = (k as f64 * 0.01).sin() * 0.01;
@@ -57,7 +33,7 @@ fn step_allocates_nothing() {
     let inputs: Vec<s2::Inputs> = (0..10_000).map(contact_inputs).collect();
     let mut ok = 0usize;
     let mut checksum = 0.0;
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     for (k, i) in inputs.iter().enumerate() {
         if k % 1000 == 0 {
             ctl.reset();
@@ -68,7 +44,7 @@ fn step_allocates_nothing() {
             checksum += out.u_q[0];
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert_eq!(after - before, 0, "allocations in 10 000 ticks");
     assert!(ok >= 9_000, "only {ok} successful ticks");
     assert!(checksum.is_finite());

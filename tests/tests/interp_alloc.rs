@@ -1,37 +1,14 @@
 //! The interpreter makes no heap allocation per evaluation (counting global
 //! allocator: this test binary counts every allocation of every thread).
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs, unsafe_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use tfa_tests::alloc::{CountingAllocator, allocations};
 
 use tfa_codegen::urdf::Robot;
 use tfa_tests::{SymbolicPose, examples_path, rng, uniform};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn tape_eval_allocates_nothing() {
@@ -45,7 +22,7 @@ fn tape_eval_allocates_nothing() {
         .map(|_| std::array::from_fn(|_| uniform(&mut r, -6.0, 6.0)))
         .collect();
     let mut checksum = 0.0;
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     for q in &configs {
         for (s, &v) in sp.joints.iter().zip(q) {
             symbols[s.index()] = v;
@@ -53,11 +30,11 @@ fn tape_eval_allocates_nothing() {
         tape.eval(&symbols, &mut out).unwrap();
         checksum += out[0];
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert!(checksum.is_finite());
     assert_eq!(after - before, 0, "allocations during 1000 evaluations");
     // The counter works: a fresh allocation is seen.
     let v: Vec<u8> = Vec::with_capacity(16);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after);
+    assert!(allocations() > after);
     drop(v);
 }
