@@ -119,13 +119,13 @@ pub const VIRTUAL_NAMES: [&str; N_V] = ["x_v1", "x_v2"];
 pub const UNCERTAINTY_NAMES: [&str; N_U] = ["x_u1", "x_u2"];
 /// Names of the controller rows (with task file positions), by index.
 pub const TASK_ROW_NAMES: [&str; M_C] = [
-    "g1 (/work/main/examples/tasks/contour_common.tfa:51:6)",
-    "g2 (/work/main/examples/tasks/contour_common.tfa:53:6)",
-    "g3 (/work/main/examples/tasks/contour_common.tfa:55:6)",
-    "g4 (/work/main/examples/tasks/contour_common.tfa:56:6)",
-    "g5 (/work/main/examples/tasks/contour_common.tfa:57:6)",
-    "g6 (/work/main/examples/tasks/contour_common.tfa:58:6)",
-    "x_v2_integral (/work/main/examples/tasks/contour_common.tfa:59:6)",
+    "g1 (contour_common.tfa:51:6)",
+    "g2 (contour_common.tfa:53:6)",
+    "g3 (contour_common.tfa:55:6)",
+    "g4 (contour_common.tfa:56:6)",
+    "g5 (contour_common.tfa:57:6)",
+    "g6 (contour_common.tfa:58:6)",
+    "x_v2_integral (contour_common.tfa:59:6)",
     "joint_limit.shoulder_pan_joint",
     "joint_limit.shoulder_lift_joint",
     "joint_limit.elbow_joint",
@@ -135,8 +135,8 @@ pub const TASK_ROW_NAMES: [&str; M_C] = [
 ];
 /// Names of the estimator rows (with task file positions), by index.
 pub const MEASUREMENT_ROW_NAMES: [&str; M_E] = [
-    "h1 (/work/main/examples/tasks/contour_common.tfa:52:9)",
-    "h2 (/work/main/examples/tasks/contour_common.tfa:54:9)",
+    "h1 (contour_common.tfa:52:9)",
+    "h2 (contour_common.tfa:54:9)",
 ];
 /// Names of the monitors, by index.
 pub const MONITOR_NAMES: [&str; N_MONITORS] = ["force_limit"];

@@ -352,8 +352,35 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
         .collect();
     let row_e: Vec<String> = dual.estimator.rows.iter().map(|r| r.name.clone()).collect();
     let mon_names: Vec<String> = dual.monitors.iter().map(|(n, _)| n.clone()).collect();
-    let describe =
-        |set: &RowSet| -> Vec<String> { set.rows.iter().map(|r| r.describe()).collect() };
+    // Row names carry their task file position, relative to the main task
+    // file's folder, so that the generated text does not depend on where
+    // the checkout lives.
+    let base_dir = task
+        .sources
+        .first()
+        .and_then(|p| p.parent())
+        .map(|p| p.to_path_buf());
+    let describe = |set: &RowSet| -> Vec<String> {
+        set.rows
+            .iter()
+            .map(|r| {
+                if !r.origin.is_known() {
+                    return r.name.clone();
+                }
+                let path = std::path::Path::new(&r.origin.file);
+                let file = base_dir
+                    .as_ref()
+                    .and_then(|b| path.strip_prefix(b).ok())
+                    .unwrap_or(path)
+                    .display()
+                    .to_string();
+                format!(
+                    "{} ({}:{}:{})",
+                    r.name, file, r.origin.line, r.origin.column
+                )
+            })
+            .collect()
+    };
 
     // Checked f64 inputs, with names for errors.
     let mut checked: Vec<(TokenStream, String)> = Vec::new();
