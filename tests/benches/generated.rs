@@ -33,13 +33,10 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion};
 use tfa_codegen::emit::{EmitOptions, EmitStats, emit_task};
-use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
 use tfa_codegen::interpreted::Interpreted;
-use tfa_codegen::kinematics::Kinematics;
 use tfa_codegen::lang::load_task;
 use tfa_codegen::task::Task;
-use tfa_codegen::urdf::Robot;
 use tfa_generated::contour_scenario2;
 use tfa_generated::ur10_kinematics::pose_jacobian;
 use tfa_tests::{
@@ -244,22 +241,10 @@ struct Ur10Tape {
 
 impl Ur10Tape {
     fn new() -> Self {
-        let robot = Robot::from_file(examples_path("robots/ur10.urdf")).unwrap();
-        let mut g = Graph::new();
-        let kin = Kinematics::new(&mut g, &robot).unwrap();
-        let tip = robot.link("tool0").unwrap();
-        let base = robot.link("base_link").unwrap();
-        let f = kin.frame(&mut g, tip, base);
-        let mut outs = f.pos.0.to_vec();
-        for row in &f.rot.0 {
-            outs.extend_from_slice(row);
-        }
-        for row in kin.geometric_jacobian(&mut g, tip, base) {
-            outs.extend_from_slice(&row);
-        }
+        let (g, joints, outs) = tfa_tests::ur10_pose_jacobian();
         Ur10Tape {
             tape: Tape::compile(&g, &outs),
-            joints: kin.joint_symbols(),
+            joints,
             symbols: vec![0.0; g.symbols().len()],
             out: vec![0.0; outs.len()],
         }

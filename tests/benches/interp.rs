@@ -9,27 +9,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
-use tfa_codegen::kinematics::Kinematics;
-use tfa_codegen::urdf::Robot;
-use tfa_tests::examples_path;
 
 fn ur10_pose_and_jacobian(c: &mut Criterion) {
-    let robot = Robot::from_file(examples_path("robots/ur10.urdf")).unwrap();
-    let mut g = Graph::new();
-    let kin = Kinematics::new(&mut g, &robot).unwrap();
-    let tip = robot.link("tool0").unwrap();
-    let base = robot.link("base_link").unwrap();
-    let f = kin.frame(&mut g, tip, base);
-    let joints = kin.joint_symbols();
-    let mut outs = f.pos.0.to_vec();
-    for row in &f.rot.0 {
-        outs.extend_from_slice(row);
-    }
-    for row in kin.geometric_jacobian(&mut g, tip, base) {
-        outs.extend_from_slice(&row);
-    }
+    let (g, joints, outs) = tfa_tests::ur10_pose_jacobian();
     let mut tape = Tape::compile(&g, &outs);
     eprintln!(
         "UR10 pose + 6x6 Jacobian: {} outputs, {} tape instructions",

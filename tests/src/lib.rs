@@ -321,3 +321,33 @@ pub fn angular_fd(
     let s = dr * rt;
     Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)])
 }
+
+/// The UR10 kinematics used by the interpreter and generated-code
+/// benchmarks and by `generated/src/ur10_kinematics.rs`: `tool0` in
+/// `base_link`, 48 outputs — position (3), rotation row-major (9), geometric
+/// Jacobian `[v; w]` from the kinematic structure, row-major (6 x 6).
+/// Returns the graph, the joint symbols (in URDF order) and the outputs.
+///
+/// # Panics
+/// If the bundled UR10 does not load (test code).
+pub fn ur10_pose_jacobian() -> (
+    tfa_codegen::expr::Graph,
+    Vec<tfa_codegen::expr::SymId>,
+    Vec<tfa_codegen::expr::Id>,
+) {
+    use tfa_codegen::kinematics::Kinematics;
+    let robot = Robot::from_file(examples_path("robots/ur10.urdf")).expect("bundled UR10");
+    let mut g = tfa_codegen::expr::Graph::new();
+    let kin = Kinematics::new(&mut g, &robot).expect("kinematics");
+    let tip = robot.link("tool0").expect("tool0");
+    let base = robot.link("base_link").expect("base_link");
+    let f = kin.frame(&mut g, tip, base);
+    let mut outs = f.pos.0.to_vec();
+    for row in &f.rot.0 {
+        outs.extend_from_slice(row);
+    }
+    for row in kin.geometric_jacobian(&mut g, tip, base) {
+        outs.extend_from_slice(&row);
+    }
+    (g, kin.joint_symbols(), outs)
+}

@@ -9,12 +9,9 @@
 )]
 
 use nalgebra::Matrix4;
-use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
-use tfa_codegen::kinematics::Kinematics;
-use tfa_codegen::urdf::Robot;
 use tfa_generated::ur10_kinematics::pose_jacobian;
-use tfa_tests::{angular_fd, examples_path, rng, uniform, ur10_dh_fk, ur10_dh_jacobian};
+use tfa_tests::{angular_fd, rng, uniform, ur10_dh_fk, ur10_dh_jacobian};
 
 const TAU: f64 = std::f64::consts::TAU;
 /// Central-difference step (truncation ~1e-12, rounding ~1e-10).
@@ -48,21 +45,8 @@ fn configurations(seed: u64, n: usize) -> Vec<[f64; 6]> {
 #[test]
 fn ur10_generated_equals_interpreter_bitwise() {
     // The same outputs as tests/benches/interp.rs, through the interpreter.
-    let robot = Robot::from_file(examples_path("robots/ur10.urdf")).unwrap();
-    let mut g = Graph::new();
-    let kin = Kinematics::new(&mut g, &robot).unwrap();
-    let tip = robot.link("tool0").unwrap();
-    let base = robot.link("base_link").unwrap();
-    let f = kin.frame(&mut g, tip, base);
-    let mut outs = f.pos.0.to_vec();
-    for row in &f.rot.0 {
-        outs.extend_from_slice(row);
-    }
-    for row in kin.geometric_jacobian(&mut g, tip, base) {
-        outs.extend_from_slice(&row);
-    }
+    let (g, joints, outs) = tfa_tests::ur10_pose_jacobian();
     assert_eq!(outs.len(), 48);
-    let joints = kin.joint_symbols();
     let mut tape = Tape::compile(&g, &outs);
     let mut symbols = vec![0.0; g.symbols().len()];
     let mut out = vec![0.0; outs.len()];

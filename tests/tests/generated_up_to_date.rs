@@ -5,10 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use tfa_codegen::emit::{EmitOptions, emit_function, emit_task, format_file};
-use tfa_codegen::expr::Graph;
-use tfa_codegen::kinematics::Kinematics;
 use tfa_codegen::lang::load_task;
-use tfa_codegen::urdf::Robot;
 use tfa_tests::examples_path;
 
 /// (task file under examples/, generated module file under generated/src/)
@@ -30,20 +27,7 @@ pub const FUNCTIONS: &[(&str, Generator)] = &[("ur10_kinematics.rs", ur10_kinema
 /// row-major (6 x 6).
 fn ur10_kinematics() -> String {
     let urdf = "robots/ur10.urdf";
-    let robot = Robot::from_file(examples_path(urdf)).unwrap();
-    let mut g = Graph::new();
-    let kin = Kinematics::new(&mut g, &robot).unwrap();
-    let tip = robot.link("tool0").unwrap();
-    let base = robot.link("base_link").unwrap();
-    let f = kin.frame(&mut g, tip, base);
-    let mut outs = f.pos.0.to_vec();
-    for row in &f.rot.0 {
-        outs.extend_from_slice(row);
-    }
-    for row in kin.geometric_jacobian(&mut g, tip, base) {
-        outs.extend_from_slice(&row);
-    }
-    let joints = kin.joint_symbols();
+    let (g, joints, outs) = tfa_tests::ur10_pose_jacobian();
     let names: Vec<&str> = joints
         .iter()
         .map(|&s| g.symbol_info(s).name.as_str())
