@@ -16,7 +16,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;
 use tfa_codegen::expr::Graph;
 use tfa_codegen::interp::Tape;
-use tfa_codegen::interpreted::{Interpreted, StepError};
+use tfa_codegen::interpreted::{Interpreted, StepError, StepOutput};
 use tfa_codegen::ir::{DualProblem, RowLayout};
 use tfa_codegen::lang::load_task;
 use tfa_codegen::task::Task;
@@ -30,6 +30,16 @@ fn rel(a: f64, b: f64) -> f64 {
         return 0.0;
     }
     (a - b).abs() / a.abs().max(b.abs()).max(1.0)
+}
+
+/// Largest relative difference between a generated solution (`u_q`,
+/// `u_v`, `xhat_u_dot`) and the interpreter's.
+fn solution_diff(u_q: &[f64], u_v: &[f64], xhat_u_dot: &[f64], io: &StepOutput) -> f64 {
+    let generated = u_q.iter().chain(u_v).chain(xhat_u_dot);
+    let interpreted = io.u_q.iter().chain(&io.u_v).chain(&io.xhat_u_dot);
+    generated
+        .zip(interpreted)
+        .fold(0.0f64, |d, (x, y)| d.max(rel(*x, *y)))
 }
 
 /// One random state: joints, virtual states, estimates, inputs.
@@ -235,18 +245,7 @@ macro_rules! random_states {
                     a.both_ok += 1;
                     let bounded =
                         go.status.controller.bounds_active || io.saturated.iter().any(|&x| x);
-                    let mut d = 0.0f64;
-                    for (x, y) in go
-                        .u_q
-                        .iter()
-                        .chain(&go.u_v)
-                        .zip(io.u_q.iter().chain(&io.u_v))
-                    {
-                        d = d.max(rel(*x, *y));
-                    }
-                    for (x, y) in go.xhat_u_dot.iter().zip(&io.xhat_u_dot) {
-                        d = d.max(rel(*x, *y));
-                    }
+                    let d = solution_diff(&go.u_q, &go.u_v, &go.xhat_u_dot, &io);
                     if bounded {
                         a.with_bounds += 1;
                         a.bounded = a.bounded.max(d);
@@ -392,18 +391,7 @@ macro_rules! closed_loop {
                     i.err()
                 ),
             };
-            let mut d = 0.0f64;
-            for (x, y) in go
-                .u_q
-                .iter()
-                .chain(&go.u_v)
-                .zip(io.u_q.iter().chain(&io.u_v))
-            {
-                d = d.max(rel(*x, *y));
-            }
-            for (x, y) in go.xhat_u_dot.iter().zip(&io.xhat_u_dot) {
-                d = d.max(rel(*x, *y));
-            }
+            let d = solution_diff(&go.u_q, &go.u_v, &go.xhat_u_dot, &io);
             if go.status.controller.bounds_active {
                 worst_bounded = worst_bounded.max(d);
             } else {
