@@ -143,8 +143,7 @@ pub struct Interpreted {
     row_names_c: Vec<String>,
     row_names_e: Vec<String>,
     joints: Vec<(String, SymId)>,
-    virtuals: Vec<SymId>,
-    virtual_names: Vec<String>,
+    virtuals: Vec<(String, SymId)>,
     inputs: Vec<(String, InputKind, Vec<SymId>)>,
     params: Vec<(String, SymId)>,
     uncertainties: Vec<(String, SymId)>,
@@ -210,8 +209,11 @@ impl Interpreted {
                 .iter()
                 .map(|j| (j.name.clone(), j.sym))
                 .collect(),
-            virtuals: task.virtuals.iter().map(|v| v.sym).collect(),
-            virtual_names: task.virtuals.iter().map(|v| v.name.clone()).collect(),
+            virtuals: task
+                .virtuals
+                .iter()
+                .map(|v| (v.name.clone(), v.sym))
+                .collect(),
             inputs: task
                 .inputs
                 .iter()
@@ -352,15 +354,7 @@ impl Interpreted {
     /// Unknown name or non-finite value.
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), StepError> {
         Self::finite(name, value)?;
-        let s = self
-            .params
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, s)| *s)
-            .ok_or_else(|| StepError::Unknown {
-                what: "parameter",
-                name: name.to_owned(),
-            })?;
+        let s = named(&self.params, name, "parameter")?;
         self.values[s.index()] = value;
         Ok(())
     }
@@ -371,15 +365,7 @@ impl Interpreted {
     /// Unknown name or non-finite value.
     pub fn set_estimate(&mut self, name: &str, value: f64) -> Result<(), StepError> {
         Self::finite(name, value)?;
-        let s = self
-            .uncertainties
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, s)| *s)
-            .ok_or_else(|| StepError::Unknown {
-                what: "uncertainty",
-                name: name.to_owned(),
-            })?;
+        let s = named(&self.uncertainties, name, "uncertainty")?;
         self.values[s.index()] = value;
         Ok(())
     }
@@ -390,15 +376,7 @@ impl Interpreted {
     /// Unknown name or non-finite value.
     pub fn set_virtual(&mut self, name: &str, value: f64) -> Result<(), StepError> {
         Self::finite(name, value)?;
-        let s = self
-            .virtual_names
-            .iter()
-            .position(|n| n == name)
-            .map(|i| self.virtuals[i])
-            .ok_or_else(|| StepError::Unknown {
-                what: "virtual state",
-                name: name.to_owned(),
-            })?;
+        let s = named(&self.virtuals, name, "virtual state")?;
         self.values[s.index()] = value;
         Ok(())
     }
@@ -556,7 +534,7 @@ impl Interpreted {
         o.u_q = u[..n_q].to_vec();
         o.u_v = u[n_q..].to_vec();
         o.saturated = saturated;
-        for (s, &rate) in self.virtuals.iter().zip(&o.u_v) {
+        for ((_, s), &rate) in self.virtuals.iter().zip(&o.u_v) {
             self.values[s.index()] += dt * rate;
         }
         for (s, &rate) in self.dual.x_u.iter().zip(&xhat_u_dot) {
@@ -566,7 +544,7 @@ impl Interpreted {
         o.x_v = self
             .virtuals
             .iter()
-            .map(|s| self.values[s.index()])
+            .map(|(_, s)| self.values[s.index()])
             .collect();
         o.xhat_u = self
             .dual
@@ -578,6 +556,18 @@ impl Interpreted {
         o.dhat = dhat;
         Ok(&self.output)
     }
+}
+
+/// The symbol called `name` in `list`, or an [`StepError::Unknown`] of kind
+/// `what`.
+fn named(list: &[(String, SymId)], name: &str, what: &'static str) -> Result<SymId, StepError> {
+    list.iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, s)| *s)
+        .ok_or_else(|| StepError::Unknown {
+            what,
+            name: name.to_owned(),
+        })
 }
 
 fn check_rows(
