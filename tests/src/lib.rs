@@ -351,3 +351,59 @@ pub fn ur10_pose_jacobian() -> (
     }
     (g, kin.joint_symbols(), outs)
 }
+
+/// The rows of a task's dual problem, compiled into their own tape: an
+/// evaluation independent of the interpreted tick, for checking it.
+pub struct DualRows {
+    /// The dual problem (built on a clone of the task's graph).
+    pub dual: tfa_codegen::ir::DualProblem,
+    /// Positions of the controller rows' values in [`DualRows::out`].
+    pub lc: tfa_codegen::ir::RowLayout,
+    /// Positions of the estimator rows' values in [`DualRows::out`].
+    pub le: tfa_codegen::ir::RowLayout,
+    /// The values of the last [`DualRows::eval_at`].
+    pub out: Vec<f64>,
+    tape: tfa_codegen::interp::Tape,
+}
+
+impl DualRows {
+    /// Builds and compiles the rows of `task`.
+    pub fn new(task: &tfa_codegen::task::Task) -> Self {
+        let mut graph = task.graph.clone();
+        let dual = tfa_codegen::ir::DualProblem::new(task, &mut graph);
+        // Compiled from the clone that holds the derivative nodes.
+        let (nodes, lc, le, _) = dual.outputs();
+        let tape = tfa_codegen::interp::Tape::compile(&graph, &nodes);
+        DualRows {
+            dual,
+            lc,
+            le,
+            out: vec![0.0; nodes.len()],
+            tape,
+        }
+    }
+
+    /// Evaluates the rows at the state `ctl` holds (its states, inputs,
+    /// parameters and time) with the joints at `q`: what its next `step(q)`
+    /// sees.
+    ///
+    /// # Panics
+    /// If the tape rejects the value count (test code).
+    pub fn eval_at(
+        &mut self,
+        task: &tfa_codegen::task::Task,
+        ctl: &tfa_codegen::interpreted::Interpreted,
+        q: &[f64],
+    ) {
+        let g = &task.graph;
+        let mut values: Vec<f64> = g
+            .symbols()
+            .iter()
+            .map(|s| ctl.value(g, &s.name).unwrap_or(0.0))
+            .collect();
+        for (j, v) in task.joints.iter().zip(q) {
+            values[j.sym.index()] = *v;
+        }
+        self.tape.eval(&values, &mut self.out).expect("row tape");
+    }
+}

@@ -14,41 +14,15 @@
     missing_docs
 )]
 
-use tfa_codegen::interp::Tape;
 use tfa_codegen::interpreted::{Interpreted, StepError};
-use tfa_codegen::ir::{DualProblem, RowKind, RowLayout};
+use tfa_codegen::ir::{RowKind, RowLayout};
 use tfa_codegen::lang::load_task;
 use tfa_codegen::qp::QpError;
 use tfa_codegen::task::{Priority, Task};
-use tfa_tests::{examples_path, rng, uniform};
+use tfa_tests::{DualRows, examples_path, rng, uniform};
 
 /// A nominal UR10 configuration with the tool pointing down.
 const Q0: [f64; 6] = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
-
-struct Rows {
-    dual: DualProblem,
-    tape: Tape,
-    lc: RowLayout,
-    le: RowLayout,
-    out: Vec<f64>,
-}
-
-impl Rows {
-    fn new(task: &Task) -> Self {
-        let mut graph = task.graph.clone();
-        let dual = DualProblem::new(task, &mut graph);
-        // Compiled from the clone that holds the derivative nodes.
-        let (nodes, lc, le, _) = dual.outputs();
-        let tape = Tape::compile(&graph, &nodes);
-        Rows {
-            dual,
-            tape,
-            lc,
-            le,
-            out: vec![0.0; nodes.len()],
-        }
-    }
-}
 
 /// Max |residual| of the hard equality rows, relative to max(1, |b|).
 fn residual(
@@ -83,14 +57,8 @@ struct Stats {
 fn check_scenario(file: &str, configure: fn(&mut Task), seed: u64) -> Stats {
     let mut task = load_task(examples_path(file)).unwrap();
     configure(&mut task);
-    let mut rows = Rows::new(&task);
+    let mut rows = DualRows::new(&task);
     let mut ctl = Interpreted::new(&task).unwrap();
-    let names: Vec<String> = task
-        .graph
-        .symbols()
-        .iter()
-        .map(|s| s.name.clone())
-        .collect();
     let kinds_c: Vec<_> = rows
         .dual
         .controller
@@ -132,21 +100,7 @@ fn check_scenario(file: &str, configure: fn(&mut Task), seed: u64) -> Stats {
         ctl.set_estimate("x_u2", uniform(&mut r, -0.01, 0.01))
             .unwrap();
         // Evaluate the rows independently at the state the tick will see.
-        let mut values: Vec<f64> = task
-            .graph
-            .symbols()
-            .iter()
-            .map(|s| s.default.unwrap_or(0.0))
-            .collect();
-        for (name, v) in names.iter().zip(values.iter_mut()) {
-            if let Some(x) = ctl.value(&task.graph, name) {
-                *v = x;
-            }
-        }
-        for (j, js) in task.joints.iter().enumerate() {
-            values[js.sym.index()] = q[j];
-        }
-        rows.tape.eval(&values, &mut rows.out).unwrap();
+        rows.eval_at(&task, &ctl, &q);
         match ctl.step(&q, 0.005) {
             Ok(out) => {
                 feasible += 1;

@@ -14,13 +14,10 @@
 
 use nalgebra::{Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;
-use tfa_codegen::expr::Graph;
-use tfa_codegen::interp::Tape;
 use tfa_codegen::interpreted::{Interpreted, StepError, StepOutput};
-use tfa_codegen::ir::{DualProblem, RowLayout};
 use tfa_codegen::lang::load_task;
 use tfa_codegen::task::Task;
-use tfa_tests::{examples_path, numeric_fk, rng, uniform};
+use tfa_tests::{DualRows, examples_path, numeric_fk, rng, uniform};
 
 /// A nominal UR10 configuration with the tool pointing down.
 const Q0: [f64; 6] = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
@@ -111,28 +108,16 @@ fn sample(r: &mut ChaCha8Rng, virtuals: &[String]) -> Sample {
 struct Reference {
     task: Task,
     ctl: Interpreted,
-    tape: Tape,
-    lc: RowLayout,
-    le: RowLayout,
-    out: Vec<f64>,
-    dual: DualProblem,
+    rows: DualRows,
 }
 
 impl Reference {
     fn new(file: &str) -> Self {
         let task = load_task(examples_path(file)).unwrap();
-        let mut g: Graph = task.graph.clone();
-        let dual = DualProblem::new(&task, &mut g);
-        let (nodes, lc, le, _) = dual.outputs();
-        let tape = Tape::compile(&g, &nodes);
         Reference {
             ctl: Interpreted::new(&task).unwrap(),
-            out: vec![0.0; nodes.len()],
+            rows: DualRows::new(&task),
             task,
-            tape,
-            lc,
-            le,
-            dual,
         }
     }
 
@@ -149,16 +134,7 @@ impl Reference {
         self.ctl.set_switch("reject_d1", s.reject[0]).unwrap();
         self.ctl.set_switch("reject_d2", s.reject[1]).unwrap();
         self.ctl.set_time(s.t).unwrap();
-        let g = &self.task.graph;
-        let mut values: Vec<f64> = g
-            .symbols()
-            .iter()
-            .map(|sym| self.ctl.value(g, &sym.name).unwrap_or(0.0))
-            .collect();
-        for (j, js) in self.task.joints.iter().enumerate() {
-            values[js.sym.index()] = s.q[j];
-        }
-        self.tape.eval(&values, &mut self.out).unwrap();
+        self.rows.eval_at(&self.task, &self.ctl, &s.q);
     }
 }
 
@@ -167,7 +143,7 @@ impl Reference {
 /// difference.
 macro_rules! compare_rows {
     ($r:expr, $ev:expr) => {{
-        let r: &Reference = $r;
+        let r: &DualRows = &$r.rows;
         let ev = $ev;
         let o = &r.out;
         let mut worst = 0.0f64;
