@@ -1,2 +1,13 @@
-//! Run-time side of tfa: the real-time loop, filters, safety, robot and
-//! sensor drivers and the simulator. Filled in by later issues.
+//! Run-time side of tfa: the contour-following simulator, the pieces a
+//! force-controlled run needs around a generated (or interpreted) controller
+//! (prefilter, bias removal, task sequence, monitors, run log), the paper's
+//! experiments, and the robot and sensor wire protocols.
+
+pub mod control;
+pub mod experiment;
+pub mod experiments;
+pub mod filter;
+pub mod proto;
+pub mod runlog;
+pub mod sequence;
+pub mod sim;

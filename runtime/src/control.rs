@@ -1,0 +1,482 @@
+//! One interface to the contour-following controllers, generated or
+//! interpreted.
+//!
+//! The paper's two scenarios exist as generated, `no_std` controllers
+//! ([`tfa_generated::contour_scenario1`], [`tfa_generated::contour_scenario2`])
+//! and as task files that [`tfa_codegen::interpreted::Interpreted`] runs
+//! without a rebuild. [`ContourController`] hides the difference so that the
+//! experiment runner, the tests and the command line drive either the same
+//! way; the generated and the interpreted controller of one task give the
+//! same run (tests hold them to 1 mN on the force trace).
+//!
+//! Any task file with the names of `examples/tasks/contour_common.tfa`
+//! (inputs `f_d`, `v_d`, vector `f_s`, switches `reject_d1`, `reject_d2`,
+//! virtual `x_v2` and optionally `x_v1`, uncertainties `x_u1`, `x_u2`, rows
+//! `g1`, `g2`, monitor `force_limit`, the parameters of [`ContourParams`])
+//! runs interpreted through [`InterpretedContour`].
+
+use std::path::{Path, PathBuf};
+
+use tfa_codegen::interpreted::{Interpreted, StepError};
+
+/// Which `{tf}` definition (paper III-A).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Scenario {
+    /// `{tf}` fixed to `{tcp}`: the wrist turns with the contour normal.
+    One,
+    /// `{tf}` free about `z_tcp` through the virtual state `x_v1`.
+    Two,
+}
+
+impl Scenario {
+    /// The task file of this scenario under `examples/tasks/`.
+    pub fn task_file(self) -> &'static str {
+        match self {
+            Scenario::One => "contour_scenario1.tfa",
+            Scenario::Two => "contour_scenario2.tfa",
+        }
+    }
+
+    /// 1 or 2.
+    pub fn number(self) -> u8 {
+        match self {
+            Scenario::One => 1,
+            Scenario::Two => 2,
+        }
+    }
+}
+
+impl std::fmt::Display for Scenario {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "scenario {}", self.number())
+    }
+}
+
+/// Where the bundled task files are (`examples/tasks` of this checkout).
+pub fn tasks_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/tasks")
+}
+
+/// The task parameters of the contour tasks (`contour_common.tfa`,
+/// `ur10_roller.tfa`); [`Default`] gives the task files' defaults, which are
+/// the paper's values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContourParams {
+    /// Gains `K1..K5` of g1..g5, 1/s.
+    pub k: [f64; 5],
+    /// Estimator gains `L1`, `L2`, 1/s.
+    pub l: [f64; 2],
+    /// Modelled contact stiffness, N/m.
+    pub k_stiff: f64,
+    /// Height of the contour plane in `{w}`, m.
+    pub p_z_c: f64,
+    /// Force below which the measured alignment angle is not used, N.
+    pub force_gate: f64,
+    /// The `force_limit` monitor's threshold, N.
+    pub f_max: f64,
+    /// Flange to sensor frame along `z_ee`, m (the model's value).
+    pub sensor_offset: f64,
+    /// Sensor frame to roller centre, m (the model's value).
+    pub tool_length: f64,
+}
+
+impl Default for ContourParams {
+    fn default() -> Self {
+        Self {
+            k: [3.0, 5.0, 3.0, 3.0, 3.0],
+            l: [3.0, 3.0],
+            k_stiff: 2500.0,
+            p_z_c: 0.3,
+            force_gate: 1.0,
+            f_max: 50.0,
+            sensor_offset: 0.0375,
+            tool_length: 0.15,
+        }
+    }
+}
+
+impl ContourParams {
+    /// `(name in the task file, value)` of every parameter.
+    pub fn named(&self) -> [(&'static str, f64); 14] {
+        [
+            ("K1", self.k[0]),
+            ("K2", self.k[1]),
+            ("K3", self.k[2]),
+            ("K4", self.k[3]),
+            ("K5", self.k[4]),
+            ("L1", self.l[0]),
+            ("L2", self.l[1]),
+            ("K_stiff", self.k_stiff),
+            ("p_z_c", self.p_z_c),
+            ("force_gate", self.force_gate),
+            ("f_max", self.f_max),
+            ("sensor_offset", self.sensor_offset),
+            ("tool_length", self.tool_length),
+            // Not used by the controller; kept in the file for the simulator.
+            ("roller_radius", 0.0125),
+        ]
+    }
+}
+
+/// What a contour controller takes each tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContourInputs {
+    /// Measured joint positions, rad.
+    pub q: [f64; 6],
+    /// Time step to the next tick, s.
+    pub dt: f64,
+    /// Desired normal force, N.
+    pub f_d: f64,
+    /// Desired tangential velocity, m/s.
+    pub v_d: f64,
+    /// Measured contact force in `{sensor}` (prefiltered, bias removed): the
+    /// force the contour exerts on the roller, N.
+    pub f_s: [f64; 3],
+    /// Reject the orientation disturbance `d1`.
+    pub reject_d1: bool,
+    /// Reject the normal-direction disturbance `d2`.
+    pub reject_d2: bool,
+}
+
+/// What a contour controller gives back each tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContourOutputs {
+    /// Joint velocities to command, rad/s.
+    pub u_q: [f64; 6],
+    /// `x_v1` after the tick (0 in scenario 1), rad.
+    pub x_v1: f64,
+    /// `x_v2` after the tick, m.
+    pub x_v2: f64,
+    /// `[x_u1, x_u2]` estimates after the tick (rad, m).
+    pub xhat_u: [f64; 2],
+    /// The estimator's rates `[xhat_u1_dot, xhat_u2_dot]` (rad/s, m/s).
+    pub xhat_u_dot: [f64; 2],
+    /// The disturbance estimates the controller used (0 where rejection is
+    /// off).
+    pub dhat: [f64; 2],
+    /// Task error of g1 (measured alignment angle), rad.
+    pub g1_error: f64,
+    /// Task error of g2 (measured normal force minus `f_d`), N.
+    pub g2_error: f64,
+    /// The `force_limit` monitor fired.
+    pub force_limit: bool,
+    /// A velocity bound was active in the controller's solve.
+    pub saturated: bool,
+}
+
+/// Why a controller tick failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// The estimator's or the controller's rows cannot all hold (for
+    /// instance a joint-limit row against the hard task rows).
+    #[error("{side} infeasible{detail}")]
+    Infeasible {
+        /// `estimator` or `controller`.
+        side: &'static str,
+        /// What the solver said (may be empty).
+        detail: String,
+    },
+    /// An input, parameter or row is not finite.
+    #[error("non-finite value: {0}")]
+    NonFinite(String),
+    /// The task cannot be used as a contour controller.
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// A contour-following controller and estimator with its internal state.
+pub trait ContourController {
+    /// A short name for logs and tables (`generated scenario 2`, ...).
+    fn label(&self) -> String;
+    /// Sets the parameters and the initial estimates `[x_u1, x_u2]`, and
+    /// resets the internal state (virtual states, time).
+    ///
+    /// # Errors
+    /// A parameter the task does not have, or a non-finite value.
+    fn configure(&mut self, params: &ContourParams, xhat_u0: [f64; 2])
+    -> Result<(), ControlError>;
+    /// One tick: estimator, controller, integration of the internal state.
+    ///
+    /// # Errors
+    /// [`ControlError`]; the internal state is unchanged then.
+    fn step(&mut self, inputs: &ContourInputs) -> Result<ContourOutputs, ControlError>;
+}
+
+macro_rules! generated_contour {
+    ($(#[$doc:meta])* $name:ident, $module:ident, $scenario:expr, x_v1 = $xv1:expr, x_v2 = $xv2:expr) => {
+        $(#[$doc])*
+        #[derive(Clone, Debug)]
+        pub struct $name {
+            ctl: tfa_generated::$module::Controller,
+        }
+
+        impl $name {
+            /// The controller with the task's default parameters.
+            pub fn new() -> Self {
+                Self { ctl: tfa_generated::$module::Controller::new() }
+            }
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        impl ContourController for $name {
+            fn label(&self) -> String {
+                format!("generated {}", $scenario)
+            }
+
+            fn configure(
+                &mut self,
+                p: &ContourParams,
+                xhat_u0: [f64; 2],
+            ) -> Result<(), ControlError> {
+                use tfa_generated::$module as g;
+                for (name, v) in p.named() {
+                    if !v.is_finite() {
+                        return Err(ControlError::NonFinite(format!("parameter {name} = {v}")));
+                    }
+                }
+                if !(xhat_u0[0].is_finite() && xhat_u0[1].is_finite()) {
+                    return Err(ControlError::NonFinite(format!("initial estimates {xhat_u0:?}")));
+                }
+                self.ctl.params = g::Params {
+                    k1: p.k[0],
+                    k2: p.k[1],
+                    k3: p.k[2],
+                    k4: p.k[3],
+                    k5: p.k[4],
+                    l1: p.l[0],
+                    l2: p.l[1],
+                    k_stiff: p.k_stiff,
+                    p_z_c: p.p_z_c,
+                    force_gate: p.force_gate,
+                    f_max: p.f_max,
+                    sensor_offset: p.sensor_offset,
+                    tool_length: p.tool_length,
+                    ..g::Params::DEFAULT
+                };
+                self.ctl.reset();
+                self.ctl.state.xhat_u = xhat_u0;
+                Ok(())
+            }
+
+            fn step(&mut self, i: &ContourInputs) -> Result<ContourOutputs, ControlError> {
+                use tfa_generated::$module as g;
+                let inputs = g::Inputs {
+                    q: i.q,
+                    dt: i.dt,
+                    f_d: i.f_d,
+                    v_d: i.v_d,
+                    f_s: i.f_s,
+                    reject_d1: i.reject_d1,
+                    reject_d2: i.reject_d2,
+                    ..g::Inputs::DEFAULT
+                };
+                match self.ctl.step(&inputs) {
+                    Ok(o) => {
+                        let xv1: Option<usize> = $xv1;
+                        Ok(ContourOutputs {
+                            u_q: o.u_q,
+                            x_v1: xv1.map_or(0.0, |k| o.x_v[k]),
+                            x_v2: o.x_v[$xv2],
+                            xhat_u: o.xhat_u,
+                            xhat_u_dot: o.xhat_u_dot,
+                            dhat: o.dhat,
+                            g1_error: o.task_errors[g::task_row::G1],
+                            g2_error: o.task_errors[g::task_row::G2],
+                            force_limit: o.events[g::monitor::FORCE_LIMIT],
+                            saturated: o.saturated.iter().any(|s| *s),
+                        })
+                    }
+                    Err(e) => Err(match e {
+                        g::Error::Infeasible { side } => ControlError::Infeasible {
+                            side: match side {
+                                g::Side::Estimator => "estimator",
+                                g::Side::Controller => "controller",
+                            },
+                            detail: String::new(),
+                        },
+                        g::Error::NonFiniteInput { index } => ControlError::NonFinite(
+                            g::INPUT_NAMES
+                                .get(usize::from(index))
+                                .map_or_else(|| format!("input {index}"), |s| (*s).to_string()),
+                        ),
+                        other => ControlError::NonFinite(other.to_string()),
+                    }),
+                }
+            }
+        }
+    };
+}
+
+generated_contour!(
+    /// The generated controller of scenario 1 (`{tf}` fixed to `{tcp}`).
+    GeneratedScenario1,
+    contour_scenario1,
+    Scenario::One,
+    x_v1 = None,
+    x_v2 = tfa_generated::contour_scenario1::virtual_state::X_V2
+);
+
+generated_contour!(
+    /// The generated controller of scenario 2 (`{tf}` free about `z_tcp`).
+    GeneratedScenario2,
+    contour_scenario2,
+    Scenario::Two,
+    x_v1 = Some(tfa_generated::contour_scenario2::virtual_state::X_V1),
+    x_v2 = tfa_generated::contour_scenario2::virtual_state::X_V2
+);
+
+/// The generated controller of `scenario`.
+pub fn generated(scenario: Scenario) -> Box<dyn ContourController> {
+    match scenario {
+        Scenario::One => Box::new(GeneratedScenario1::new()),
+        Scenario::Two => Box::new(GeneratedScenario2::new()),
+    }
+}
+
+/// A contour task file run by the interpreter (no rebuild needed).
+#[derive(Clone, Debug)]
+pub struct InterpretedContour {
+    ctl: Interpreted,
+    initial: Interpreted,
+    label: String,
+    g1: usize,
+    g2: usize,
+    force_limit: usize,
+    x_v1: Option<usize>,
+    x_v2: usize,
+}
+
+impl InterpretedContour {
+    /// Loads and compiles the task file `path`.
+    ///
+    /// # Errors
+    /// The task file's diagnostics (file:line:col), or a missing row, state
+    /// or monitor of the contour interface.
+    pub fn load(path: &Path) -> Result<Self, ControlError> {
+        let task = tfa_codegen::lang::load_task(path)
+            .map_err(|d| ControlError::Setup(d.to_string()))?;
+        let ctl = Interpreted::new(&task).map_err(|e| {
+            ControlError::Setup(format!("{}: {e}", path.display()))
+        })?;
+        let find = |names: &[String], what: &str, name: &str| {
+            names
+                .iter()
+                .position(|n| n == name || n.starts_with(&format!("{name} (")))
+                .ok_or_else(|| {
+                    ControlError::Setup(format!(
+                        "{}: the contour interface needs a {what} `{name}`",
+                        path.display()
+                    ))
+                })
+        };
+        let g1 = find(ctl.controller_rows(), "task row", "g1")?;
+        let g2 = find(ctl.controller_rows(), "task row", "g2")?;
+        let force_limit = find(ctl.monitors(), "monitor", "force_limit")?;
+        let virtuals: Vec<String> = task.virtuals.iter().map(|v| v.name.clone()).collect();
+        let x_v1 = virtuals.iter().position(|n| n == "x_v1");
+        let x_v2 = find(&virtuals, "virtual state", "x_v2")?;
+        let label = format!(
+            "interpreted {}",
+            path.file_name().map_or_else(|| path.display().to_string(), |f| f.to_string_lossy().into_owned())
+        );
+        Ok(Self { initial: ctl.clone(), ctl, label, g1, g2, force_limit, x_v1, x_v2 })
+    }
+
+    /// The bundled task file of `scenario`, interpreted.
+    ///
+    /// # Errors
+    /// As [`InterpretedContour::load`].
+    pub fn scenario(scenario: Scenario) -> Result<Self, ControlError> {
+        Self::load(&tasks_dir().join(scenario.task_file()))
+    }
+}
+
+fn step_error(e: &StepError) -> ControlError {
+    match e {
+        StepError::Qp { side, source } => ControlError::Infeasible {
+            side: match side {
+                tfa_codegen::interpreted::Side::Estimator => "estimator",
+                tfa_codegen::interpreted::Side::Controller => "controller",
+            },
+            detail: format!(": {source}"),
+        },
+        StepError::NonFiniteInput { .. } | StepError::NonFiniteRow { .. } => {
+            ControlError::NonFinite(e.to_string())
+        }
+        other => ControlError::Setup(other.to_string()),
+    }
+}
+
+impl ContourController for InterpretedContour {
+    fn label(&self) -> String {
+        self.label.clone()
+    }
+
+    fn configure(&mut self, p: &ContourParams, xhat_u0: [f64; 2]) -> Result<(), ControlError> {
+        self.ctl = self.initial.clone();
+        for (name, v) in p.named() {
+            if name == "roller_radius" {
+                continue;
+            }
+            self.ctl.set_param(name, v).map_err(|e| step_error(&e))?;
+        }
+        self.ctl.set_estimate("x_u1", xhat_u0[0]).map_err(|e| step_error(&e))?;
+        self.ctl.set_estimate("x_u2", xhat_u0[1]).map_err(|e| step_error(&e))?;
+        Ok(())
+    }
+
+    fn step(&mut self, i: &ContourInputs) -> Result<ContourOutputs, ControlError> {
+        let c = &mut self.ctl;
+        c.set_input("f_d", i.f_d).map_err(|e| step_error(&e))?;
+        c.set_input("v_d", i.v_d).map_err(|e| step_error(&e))?;
+        c.set_input_vector("f_s", i.f_s).map_err(|e| step_error(&e))?;
+        c.set_switch("reject_d1", i.reject_d1).map_err(|e| step_error(&e))?;
+        c.set_switch("reject_d2", i.reject_d2).map_err(|e| step_error(&e))?;
+        let o = c.step(&i.q, i.dt).map_err(|e| step_error(&e))?;
+        let two = |v: &[f64]| [v.first().copied().unwrap_or(0.0), v.get(1).copied().unwrap_or(0.0)];
+        let mut u_q = [0.0; 6];
+        for (u, v) in u_q.iter_mut().zip(&o.u_q) {
+            *u = *v;
+        }
+        Ok(ContourOutputs {
+            u_q,
+            x_v1: self.x_v1.and_then(|k| o.x_v.get(k).copied()).unwrap_or(0.0),
+            x_v2: o.x_v.get(self.x_v2).copied().unwrap_or(0.0),
+            xhat_u: two(&o.xhat_u),
+            xhat_u_dot: two(&o.xhat_u_dot),
+            dhat: two(&o.dhat),
+            g1_error: o.task_errors.get(self.g1).copied().unwrap_or(f64::NAN),
+            g2_error: o.task_errors.get(self.g2).copied().unwrap_or(f64::NAN),
+            force_limit: o.events.get(self.force_limit).copied().unwrap_or(false),
+            saturated: o.saturated.iter().any(|s| *s),
+        })
+    }
+}
+
+/// Generated or interpreted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Backend {
+    /// The checked-in generated controller (`tfa-generated`).
+    Generated,
+    /// The task file run by the interpreter.
+    Interpreted,
+}
+
+/// The controller of `scenario` on `backend`.
+///
+/// # Errors
+/// The interpreted task file could not be loaded.
+pub fn controller(
+    scenario: Scenario,
+    backend: Backend,
+) -> Result<Box<dyn ContourController>, ControlError> {
+    Ok(match backend {
+        Backend::Generated => generated(scenario),
+        Backend::Interpreted => Box::new(InterpretedContour::scenario(scenario)?),
+    })
+}

@@ -1,0 +1,183 @@
+//! The simulated work cell: the UR10 ([`RobotSim`]), the true tool geometry
+//! (flange, force sensor, roller, with optional eccentricity), the contour
+//! placed in the world, the contact, and the force sensor.
+//!
+//! Everything here is the *truth* the controller does not see: the tool
+//! lengths, the contact stiffness and the contour may differ from the
+//! task's model, and the kinematics come from [`ChainModel`] (nalgebra on
+//! the URDF), independent of the code generator.
+//!
+//! Sign convention: [`Reading::f_sensor`] is the force the contour exerts on
+//! the roller, expressed in the sensor frame (as the task's `f_s`).
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use super::contact::{Contact, ContactModel, Placement};
+use super::contour::Contour;
+use super::robot::RobotSim;
+use super::sensor::ForceSensor;
+
+/// The true tool: where the sensor and the roller are on the flange.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToolGeometry {
+    /// Flange (`tool0`) to sensor frame along `z_ee`, m.
+    pub sensor_offset: f64,
+    /// Sensor frame to the roller axle centre along `z_sensor`, m.
+    pub tool_length: f64,
+    /// Static eccentricity: the true roller centre's offset from the
+    /// modelled `{tcp}`, in `{tcp}` (x, y, z), m.
+    pub eccentricity: [f64; 3],
+    /// Rolling eccentricity: the roller's geometric centre sits this far
+    /// from its axle and turns with the roller as it rolls along the
+    /// contour, m (0 = a true roller).
+    pub rolling_eccentricity: f64,
+}
+
+impl Default for ToolGeometry {
+    fn default() -> Self {
+        Self {
+            sensor_offset: 0.0375,
+            tool_length: 0.15,
+            eccentricity: [0.0; 3],
+            rolling_eccentricity: 0.0,
+        }
+    }
+}
+
+/// One tick's physical truth and the sensor's reading of it.
+#[derive(Clone, Copy, Debug)]
+pub struct Reading {
+    /// The contact (force in the contour plane, penetration, closest point).
+    pub contact: Contact,
+    /// The contact force in `{w}`, N.
+    pub f_world: Vector3<f64>,
+    /// The true contact force in the sensor frame, N.
+    pub f_sensor_true: [f64; 3],
+    /// What the sensor reports (true + bias + noise), N.
+    pub f_sensor: [f64; 3],
+    /// The roller centre in `{w}`, m.
+    pub roller_centre: Vector3<f64>,
+    /// Height of the roller centre above the contour plane, m.
+    pub height: f64,
+    /// Arc length of the contact point along the contour, unwrapped (grows
+    /// by the contour's length per revolution), m.
+    pub s_unwrapped: f64,
+}
+
+/// The simulated cell.
+#[derive(Debug)]
+pub struct World {
+    /// The robot.
+    pub robot: RobotSim,
+    /// The true tool.
+    pub tool: ToolGeometry,
+    /// The contour (physical boundary).
+    pub contour: Contour,
+    /// Where the contour plane is in `{w}`.
+    pub placement: Placement,
+    /// The true contact.
+    pub contact: ContactModel,
+    /// The force sensor.
+    pub sensor: ForceSensor,
+    roller_angle: f64,
+    s_last: Option<f64>,
+    s_unwrapped: f64,
+}
+
+impl World {
+    /// Assembles a cell.
+    pub fn new(
+        robot: RobotSim,
+        tool: ToolGeometry,
+        contour: Contour,
+        placement: Placement,
+        contact: ContactModel,
+        sensor: ForceSensor,
+    ) -> Self {
+        Self {
+            robot,
+            tool,
+            contour,
+            placement,
+            contact,
+            sensor,
+            roller_angle: 0.0,
+            s_last: None,
+            s_unwrapped: 0.0,
+        }
+    }
+
+    /// Pose of the sensor frame in `{w}` at joint positions `q`.
+    pub fn sensor_pose_at(&self, tool0: &Isometry3<f64>) -> Isometry3<f64> {
+        tool0 * Translation3::new(0.0, 0.0, self.tool.sensor_offset)
+    }
+
+    /// Pose of the modelled `{tcp}` (roller axle, z up) given the flange
+    /// pose, with the true tool lengths.
+    pub fn tcp_pose_at(tool: &ToolGeometry, tool0: &Isometry3<f64>) -> Isometry3<f64> {
+        let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        tool0
+            * Translation3::new(0.0, 0.0, tool.sensor_offset)
+            * Isometry3::from_parts(Translation3::new(0.0, 0.0, tool.tool_length), flip)
+    }
+
+    /// The true roller centre in `{w}` (axle + static eccentricity +
+    /// rolling eccentricity at the current roller angle).
+    pub fn roller_centre(&self) -> Vector3<f64> {
+        let tcp = Self::tcp_pose_at(&self.tool, &self.robot.tool_pose());
+        let e = self.tool.eccentricity;
+        let axle = tcp * nalgebra::Point3::new(e[0], e[1], e[2]);
+        let r = self.tool.rolling_eccentricity;
+        let roll = if r == 0.0 {
+            Vector3::zeros()
+        } else {
+            // In the plane, turning with the roller about its (vertical) axle.
+            let a = self.roller_angle;
+            Vector3::new(r * a.cos(), r * a.sin(), 0.0)
+        };
+        axle.coords + roll
+    }
+
+    /// Reads the contact and the sensor at the current robot state; call
+    /// once per tick (the roller's rolling angle and the unwrapped arc
+    /// length advance here).
+    pub fn read(&mut self) -> Reading {
+        let tool0 = self.robot.tool_pose();
+        let roller_centre = self.roller_centre();
+        let (p2, height) = self.placement.to_plane(&roller_centre);
+        let contact = self.contact.contact(&self.contour, p2);
+        let f_world = self.placement.vector_to_world(contact.force);
+        let r_sensor = self.sensor_pose_at(&tool0).rotation;
+        let fs = r_sensor.inverse() * f_world;
+        let f_sensor_true = [fs.x, fs.y, fs.z];
+        let f_sensor = self.sensor.read(f_sensor_true);
+        // Arc length of the closest point, unwrapped; the roller turns by
+        // the distance it rolls over the contour divided by its radius.
+        let s = contact.closest.s;
+        let len = self.contour.length();
+        if let Some(last) = self.s_last {
+            let mut ds = s - last;
+            if ds > 0.5 * len {
+                ds -= len;
+            } else if ds < -0.5 * len {
+                ds += len;
+            }
+            self.s_unwrapped += ds;
+            if contact.in_contact && self.contact.roller_radius > 0.0 {
+                self.roller_angle += ds / self.contact.roller_radius;
+            }
+        } else {
+            self.s_unwrapped = s;
+        }
+        self.s_last = Some(s);
+        Reading {
+            contact,
+            f_world,
+            f_sensor_true,
+            f_sensor,
+            roller_centre,
+            height,
+            s_unwrapped: self.s_unwrapped,
+        }
+    }
+}
