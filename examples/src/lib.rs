@@ -1,1 +1,3 @@
 //! Example programs of tfa; task files and robots live beside this crate.
+
+pub mod figures;

@@ -36,13 +36,13 @@
 //! | 0 | line, first half of bottom   | [`COMPLEX_BOTTOM_LENGTH`]`/2`| 0.10 m               | –                            |
 //! | 1 | convex arc, right-bottom     | [`COMPLEX_R1`], +90°         | 0.0525 m             | 0.065 m (as the circle)      |
 //! | 2 | line, right side             | [`COMPLEX_SIDE_LENGTH`]      | 0.06 m               | –                            |
-//! | 3 | convex arc, top-right        | [`COMPLEX_R2`], +90°         | 0.03 m               | 0.0425 m                     |
-//! | 4 | line, top (right part)       | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0376472 m        | –                            |
+//! | 3 | convex arc, top-right        | [`COMPLEX_R2`], +90°         | 0.04 m               | 0.0525 m                     |
+//! | 4 | line, top (right part)       | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0276472 m        | –                            |
 //! | 5 | convex arc, dent entry       | [`COMPLEX_RV`], +45°         | 0.04 m               | 0.0525 m                     |
 //! | 6 | concave arc, dent            | [`COMPLEX_RCC`], −90°        | 0.08 m               | 0.0675 m (roller inside)     |
 //! | 7 | convex arc, dent exit        | [`COMPLEX_RV`], +45°         | 0.04 m               | 0.0525 m                     |
-//! | 8 | line, top (left part)        | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0376472 m        | –                            |
-//! | 9 | convex arc, top-left         | [`COMPLEX_R2`], +90°         | 0.03 m               | 0.0425 m                     |
+//! | 8 | line, top (left part)        | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0276472 m        | –                            |
+//! | 9 | convex arc, top-left         | [`COMPLEX_R2`], +90°         | 0.04 m               | 0.0525 m                     |
 //! |10 | line, left side              | [`COMPLEX_SIDE_LENGTH`]      | 0.06 m               | –                            |
 //! |11 | convex arc, left-bottom      | [`COMPLEX_R1`], +90°         | 0.0525 m             | 0.065 m                      |
 //! |12 | line, second half of bottom  | [`COMPLEX_BOTTOM_LENGTH`]`/2`| 0.10 m               | –                            |
@@ -50,10 +50,10 @@
 //! The top length follows from closure,
 //! `2 L_t + 2 Rv sin45° + 2 Rcc sin45° = L_b + 2 R1 − 2 R2`, and is computed
 //! from the other constants ([`COMPLEX_TOP_LENGTH`]). The total length is
-//! `L_b + 2 L_s + 2 L_t + π (R1 + R2) + π Rv / 2 + π Rcc / 2 ≈ 0.842971 m`
+//! `L_b + 2 L_s + 2 L_t + π (R1 + R2) + π Rv / 2 + π Rcc / 2 ≈ 0.854387 m`
 //! ([`complex_length`]). The bounding box is `x ∈ [−0.1525, 0.1525]`,
-//! `y ∈ [0, 0.1425]`; the dent reaches down to
-//! `y = 0.1425 − (Rv + Rcc)(1 − cos45°) ≈ 0.107353 m`.
+//! `y ∈ [0, 0.1525]`; the dent reaches down to
+//! `y = 0.1525 − (Rv + Rcc)(1 − cos45°) ≈ 0.117353 m`.
 
 use std::f64::consts::{FRAC_1_SQRT_2, PI, TAU};
 
@@ -75,7 +75,7 @@ pub const COMPLEX_R1: f64 = 0.0525;
 /// Complex contour: length `L_s` of the left and right side lines, m.
 pub const COMPLEX_SIDE_LENGTH: f64 = 0.06;
 /// Complex contour: radius `R2` of the two top corners (convex, +90°), m.
-pub const COMPLEX_R2: f64 = 0.03;
+pub const COMPLEX_R2: f64 = 0.04;
 /// Complex contour: radius `Rv` of the two convex arcs (+45°) entering and
 /// leaving the dent, m.
 pub const COMPLEX_RV: f64 = 0.04;
@@ -853,8 +853,8 @@ mod tests {
         let rhs = COMPLEX_BOTTOM_LENGTH + 2.0 * COMPLEX_R1 - 2.0 * COMPLEX_R2;
         assert!((lhs - rhs).abs() < 1e-15);
         // The values quoted in the module documentation.
-        assert!((COMPLEX_TOP_LENGTH - 0.0376472).abs() < 1e-7);
-        assert!((c.length() - 0.842971).abs() < 1e-6);
+        assert!((COMPLEX_TOP_LENGTH - 0.0276472).abs() < 1e-7);
+        assert!((c.length() - 0.854387).abs() < 1e-6);
     }
 
     #[test]
@@ -1006,13 +1006,13 @@ mod tests {
             None,
             Some(0.065),
             None,
-            Some(0.0425),
+            Some(0.0525),
             None,
             Some(0.0525),
             Some(0.0675),
             Some(0.0525),
             None,
-            Some(0.0425),
+            Some(0.0525),
             None,
             Some(0.065),
             None,
