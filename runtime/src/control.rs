@@ -193,8 +193,7 @@ pub trait ContourController {
     ///
     /// # Errors
     /// A parameter the task does not have, or a non-finite value.
-    fn configure(&mut self, params: &ContourParams, xhat_u0: [f64; 2])
-    -> Result<(), ControlError>;
+    fn configure(&mut self, params: &ContourParams, xhat_u0: [f64; 2]) -> Result<(), ControlError>;
     /// One tick: estimator, controller, integration of the internal state.
     ///
     /// # Errors
@@ -358,11 +357,10 @@ impl InterpretedContour {
     /// The task file's diagnostics (file:line:col), or a missing row, state
     /// or monitor of the contour interface.
     pub fn load(path: &Path) -> Result<Self, ControlError> {
-        let task = tfa_codegen::lang::load_task(path)
-            .map_err(|d| ControlError::Setup(d.to_string()))?;
-        let ctl = Interpreted::new(&task).map_err(|e| {
-            ControlError::Setup(format!("{}: {e}", path.display()))
-        })?;
+        let task =
+            tfa_codegen::lang::load_task(path).map_err(|d| ControlError::Setup(d.to_string()))?;
+        let ctl = Interpreted::new(&task)
+            .map_err(|e| ControlError::Setup(format!("{}: {e}", path.display())))?;
         let find = |names: &[String], what: &str, name: &str| {
             names
                 .iter()
@@ -382,9 +380,21 @@ impl InterpretedContour {
         let x_v2 = find(&virtuals, "virtual state", "x_v2")?;
         let label = format!(
             "interpreted {}",
-            path.file_name().map_or_else(|| path.display().to_string(), |f| f.to_string_lossy().into_owned())
+            path.file_name().map_or_else(
+                || path.display().to_string(),
+                |f| f.to_string_lossy().into_owned()
+            )
         );
-        Ok(Self { initial: ctl.clone(), ctl, label, g1, g2, force_limit, x_v1, x_v2 })
+        Ok(Self {
+            initial: ctl.clone(),
+            ctl,
+            label,
+            g1,
+            g2,
+            force_limit,
+            x_v1,
+            x_v2,
+        })
     }
 
     /// The bundled task file of `scenario`, interpreted.
@@ -425,8 +435,12 @@ impl ContourController for InterpretedContour {
             }
             self.ctl.set_param(name, v).map_err(|e| step_error(&e))?;
         }
-        self.ctl.set_estimate("x_u1", xhat_u0[0]).map_err(|e| step_error(&e))?;
-        self.ctl.set_estimate("x_u2", xhat_u0[1]).map_err(|e| step_error(&e))?;
+        self.ctl
+            .set_estimate("x_u1", xhat_u0[0])
+            .map_err(|e| step_error(&e))?;
+        self.ctl
+            .set_estimate("x_u2", xhat_u0[1])
+            .map_err(|e| step_error(&e))?;
         Ok(())
     }
 
@@ -434,11 +448,19 @@ impl ContourController for InterpretedContour {
         let c = &mut self.ctl;
         c.set_input("f_d", i.f_d).map_err(|e| step_error(&e))?;
         c.set_input("v_d", i.v_d).map_err(|e| step_error(&e))?;
-        c.set_input_vector("f_s", i.f_s).map_err(|e| step_error(&e))?;
-        c.set_switch("reject_d1", i.reject_d1).map_err(|e| step_error(&e))?;
-        c.set_switch("reject_d2", i.reject_d2).map_err(|e| step_error(&e))?;
+        c.set_input_vector("f_s", i.f_s)
+            .map_err(|e| step_error(&e))?;
+        c.set_switch("reject_d1", i.reject_d1)
+            .map_err(|e| step_error(&e))?;
+        c.set_switch("reject_d2", i.reject_d2)
+            .map_err(|e| step_error(&e))?;
         let o = c.step(&i.q, i.dt).map_err(|e| step_error(&e))?;
-        let two = |v: &[f64]| [v.first().copied().unwrap_or(0.0), v.get(1).copied().unwrap_or(0.0)];
+        let two = |v: &[f64]| {
+            [
+                v.first().copied().unwrap_or(0.0),
+                v.get(1).copied().unwrap_or(0.0),
+            ]
+        };
         let mut u_q = [0.0; 6];
         for (u, v) in u_q.iter_mut().zip(&o.u_q) {
             *u = *v;

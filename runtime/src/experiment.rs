@@ -34,7 +34,7 @@ pub fn ur10_urdf() -> PathBuf {
 pub const Q0: [f64; 6] = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
 
 /// Which contour.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum ContourSpec {
     /// A circle of effective radius `r_eff` = circle radius + roller radius, m.
     Circle {
@@ -43,6 +43,8 @@ pub enum ContourSpec {
     },
     /// The complex contour of lines and arcs ([`Contour::complex`]).
     Complex,
+    /// Any contour (for instance from [`Contour::from_steps`]).
+    Custom(Contour),
 }
 
 /// Monitor thresholds.
@@ -63,7 +65,12 @@ pub struct MonitorConfig {
 
 impl Default for MonitorConfig {
     fn default() -> Self {
-        Self { f_max: 50.0, contact_lost_force: 1.0, contact_lost_time: 0.05, joint_margin: 0.05 }
+        Self {
+            f_max: 50.0,
+            contact_lost_force: 1.0,
+            contact_lost_time: 0.05,
+            joint_margin: 0.05,
+        }
     }
 }
 
@@ -139,8 +146,8 @@ impl Default for RunConfig {
             noise_std: [0.0; 3],
             sensor_bias: [0.0; 3],
             seed: 1,
-            prefilter_order: 2,
-            prefilter_cutoff: 2.0,
+            prefilter_order: 1,
+            prefilter_cutoff: 1.0,
             robot: RobotSimConfig::default(),
             q0: Q0,
             gap: 0.002,
@@ -248,6 +255,8 @@ pub struct RunResult {
     pub stop: Option<StopCause>,
     /// When contact was made, s.
     pub contact_time: Option<f64>,
+    /// When following started, s.
+    pub follow_time: Option<f64>,
     /// Revolutions completed while following.
     pub revolutions: f64,
     /// Length of the contour, m.
@@ -351,6 +360,7 @@ fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
             Contour::circle(r)?
         }
         ContourSpec::Complex => Contour::complex(),
+        ContourSpec::Custom(ref c) => c.clone(),
     };
     let contact = ContactModel {
         stiffness: cfg.k_true,
@@ -387,18 +397,29 @@ fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
         robot,
         cfg.tool,
         contour,
-        Placement { origin: Vector3::zeros(), yaw },
+        Placement {
+            origin: Vector3::zeros(),
+            yaw,
+        },
         contact,
         sensor,
     );
     let roller = world.roller_centre();
-    world.placement = Placement { origin: roller - rotated, yaw };
+    world.placement = Placement {
+        origin: roller - rotated,
+        yaw,
+    };
     Ok((world, model))
 }
 
 /// Rotation of the modelled `{tf}` in `{w}`: the modelled `{tcp}` turned by
 /// `x_v1` about its z axis.
-fn tf_rotation(model: &ChainModel, q: &[f64; 6], params: &ContourParams, x_v1: f64) -> Matrix3<f64> {
+fn tf_rotation(
+    model: &ChainModel,
+    q: &[f64; 6],
+    params: &ContourParams,
+    x_v1: f64,
+) -> Matrix3<f64> {
     let tool0 = model.fk(q).unwrap_or_else(|_| Isometry3::identity());
     let tool = ToolGeometry {
         sensor_offset: params.sensor_offset,
@@ -441,7 +462,8 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
 
     let bias_samples = ((cfg.sequence.bias_time / cfg.dt).round() as usize).max(1);
     let mut bias = BiasEstimator::<3>::new(bias_samples);
-    let mut prefilter = Prefilter::<3>::from_order(cfg.prefilter_order, cfg.prefilter_cutoff, cfg.dt)?;
+    let mut prefilter =
+        Prefilter::<3>::from_order(cfg.prefilter_order, cfg.prefilter_cutoff, cfg.dt)?;
     let mut sequence = Sequence::new(cfg.sequence);
     let limits: Vec<(f64, f64)> = model.position_limits().to_vec();
     let names: Vec<String> = model.joint_names().to_vec();
@@ -451,6 +473,7 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
     let mut stop = None;
     let mut below_since: Option<f64> = None;
     let mut s_contact: Option<f64> = None;
+    let mut prev_normal: Option<f64> = None;
     let mut revolutions = 0.0;
     let mut x_v = [0.0; 2];
     let mut last = crate::control::ContourOutputs::default();
@@ -508,9 +531,16 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
                         .and_then(|j| names.get(j));
                     stop = Some(match (&e, near) {
                         (crate::control::ControlError::Infeasible { .. }, Some(name)) => {
-                            StopCause::JointLimit { t, joint: name.clone(), detail: e.to_string() }
+                            StopCause::JointLimit {
+                                t,
+                                joint: name.clone(),
+                                detail: e.to_string(),
+                            }
                         }
-                        _ => StopCause::Controller { t, detail: e.to_string() },
+                        _ => StopCause::Controller {
+                            t,
+                            detail: e.to_string(),
+                        },
                     });
                 }
             }
@@ -518,7 +548,7 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         if stop.is_none() && f_norm > cfg.monitors.f_max {
             stop = Some(StopCause::ForceLimit { t, force: f_norm });
         }
-        if stop.is_none() && sp.phase == Phase::Follow {
+        if stop.is_none() && sp.phase.in_contact() {
             if f_norm < cfg.monitors.contact_lost_force {
                 let since = *below_since.get_or_insert(t);
                 if t - since >= cfg.monitors.contact_lost_time {
@@ -527,18 +557,27 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             } else {
                 below_since = None;
             }
+        }
+        if sp.phase == Phase::Follow {
             let s0 = *s_contact.get_or_insert(reading.s_unwrapped);
             revolutions = (reading.s_unwrapped - s0) / len;
         }
         // Log this tick (forces in the controller's {tf}).
         let r_tf = tf_rotation(&model, &q, &params, x_v[0]);
-        let r_s = (tool0_rotation(&model, &q) * Vector3::new(f_meas[0], f_meas[1], f_meas[2])).into_owned();
+        let r_s = (tool0_rotation(&model, &q) * Vector3::new(f_meas[0], f_meas[1], f_meas[2]))
+            .into_owned();
         let f_tf = r_tf.transpose() * r_s;
         let true_force = reading.f_world.norm();
         let n = reading.contact.closest.outward_normal;
         let nw = world.placement.vector_to_world(n);
         let seg = reading.contact.closest.segment;
         let reff = signed_effective_radius(&world.contour, seg, cfg.roller_radius);
+        let normal_angle = nw.y.atan2(nw.x);
+        let d1_actual = prev_normal.map_or(0.0, |a: f64| {
+            let d = normal_angle - a;
+            (d.sin()).atan2(d.cos()) / cfg.dt
+        });
+        prev_normal = Some(normal_angle);
         rows.push(LogRow {
             t,
             phase: sp.phase.index(),
@@ -555,9 +594,14 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             xhat_u_dot: last.xhat_u_dot,
             dhat: last.dhat,
             reject: [sp.reject_d1, sp.reject_d2],
-            normal_angle: nw.y.atan2(nw.x),
+            normal_angle,
             s: reading.s_unwrapped,
-            d1_truth: if sp.phase == Phase::Follow { sp.v_d / reff } else { 0.0 },
+            d1_truth: if sp.phase == Phase::Follow {
+                sp.v_d / reff
+            } else {
+                0.0
+            },
+            d1_actual,
         });
         if stop.is_some() {
             world.robot.stop();
@@ -571,17 +615,25 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         }
         // The command; the robot applies it after its transport delay.
         if let Err(e) = world.robot.command(&u) {
-            stop = Some(StopCause::Controller { t, detail: e.to_string() });
+            stop = Some(StopCause::Controller {
+                t,
+                detail: e.to_string(),
+            });
             break;
         }
         if let Some(ps) = world.robot.advance(cfg.dt) {
             let detail = ps.to_string();
             let joint = ps.joint_name.clone();
-            stop = Some(StopCause::JointLimit { t: t + cfg.dt, joint, detail });
+            stop = Some(StopCause::JointLimit {
+                t: t + cfg.dt,
+                joint,
+                detail,
+            });
             break;
         }
     }
     let contact_time = sequence.contact_time();
+    let follow_time = sequence.follow_time();
     if stop.is_none() && contact_time.is_none() {
         stop = Some(StopCause::Controller {
             t: rows.last().map_or(0.0, |r| r.t),
@@ -593,6 +645,7 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         rows,
         stop,
         contact_time,
+        follow_time,
         revolutions,
         contour_length: len,
     })
@@ -601,11 +654,20 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
 /// The joint that, at its last commanded speed, would reach the position
 /// limit it moves towards first, if that is within 2 s or it is already
 /// within `margin` of a limit.
-fn joint_near_limit(q: &[f64; 6], u: &[f64; 6], limits: &[(f64, f64)], margin: f64) -> Option<usize> {
+fn joint_near_limit(
+    q: &[f64; 6],
+    u: &[f64; 6],
+    limits: &[(f64, f64)],
+    margin: f64,
+) -> Option<usize> {
     let mut best: Option<(usize, f64)> = None;
     for (j, ((qj, uj), (lo, hi))) in q.iter().zip(u).zip(limits).enumerate() {
         let dist = if *uj >= 0.0 { hi - qj } else { qj - lo };
-        let time = if dist < margin { 0.0 } else { dist / uj.abs().max(1e-9) };
+        let time = if dist < margin {
+            0.0
+        } else {
+            dist / uj.abs().max(1e-9)
+        };
         if time < 2.0 && best.is_none_or(|(_, t)| time < t) {
             best = Some((j, time));
         }

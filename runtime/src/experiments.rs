@@ -16,7 +16,7 @@ use crate::experiment::{
     ContourSpec, RunConfig, RunError, RunResult, WindowStats, eq33, exact_steady_state, loop_delay,
     run,
 };
-use crate::sequence::Rejection;
+use crate::sequence::{Phase, Rejection};
 use crate::sim::contact::StiffnessVariation;
 
 /// A caller's changes to every run of an experiment.
@@ -120,7 +120,7 @@ fn exp1_config(scenario: Scenario, tweak: Tweak<'_>) -> RunConfig {
 fn r_eff_of(c: &RunConfig) -> f64 {
     match c.contour {
         ContourSpec::Circle { r_eff } => r_eff,
-        ContourSpec::Complex => f64::NAN,
+        ContourSpec::Complex | ContourSpec::Custom(_) => f64::NAN,
     }
 }
 
@@ -135,12 +135,32 @@ pub fn steady_point(cfg: &RunConfig, backend: Backend) -> Result<SteadyPoint, Ru
     let r = run_with(&c, backend)?;
     let (t0, t1) = STEADY_WINDOW;
     let t1 = r.stop.as_ref().map_or(t1, |s| t1.min(s.time() - 0.1));
-    let simulated = r.stats(t0, t1, |row| row.force_error).map_or(f64::NAN, |s| s.mean);
+    let simulated = r
+        .stats(t0, t1, |row| row.force_error)
+        .map_or(f64::NAN, |s| s.mean);
     let p = &c.params;
     let r_eff = r_eff_of(&c);
-    let args = (c.sequence.v_d, p.k[0], p.k[1], r_eff, p.k_stiff, c.k_true, c.sequence.f_d);
-    let (exact, delta) = exact_steady_state(args.0, args.1, args.2, args.3, args.4, args.5, args.6, loop_delay(&c));
-    let (ideal, _) = exact_steady_state(args.0, args.1, args.2, args.3, args.4, args.5, args.6, 0.0);
+    let args = (
+        c.sequence.v_d,
+        p.k[0],
+        p.k[1],
+        r_eff,
+        p.k_stiff,
+        c.k_true,
+        c.sequence.f_d,
+    );
+    let (exact, delta) = exact_steady_state(
+        args.0,
+        args.1,
+        args.2,
+        args.3,
+        args.4,
+        args.5,
+        args.6,
+        loop_delay(&c),
+    );
+    let (ideal, _) =
+        exact_steady_state(args.0, args.1, args.2, args.3, args.4, args.5, args.6, 0.0);
     Ok(SteadyPoint {
         v_d: c.sequence.v_d,
         k1: p.k[0],
@@ -162,7 +182,7 @@ pub const STEADY_COMBINATIONS: [(f64, f64, f64, f64, f64); 5] = [
     (0.03, 3.0, 5.0, 0.065, 2500.0),
     (0.05, 3.0, 5.0, 0.065, 2500.0),
     (0.04, 2.0, 5.0, 0.10, 2500.0),
-    (0.04, 3.0, 8.0, 0.065, 4000.0),
+    (0.04, 3.0, 6.0, 0.065, 4000.0),
     (0.045, 2.5, 5.0, 0.06, 2500.0),
 ];
 
@@ -193,16 +213,27 @@ pub fn exp1(backend: Backend, tweak: Tweak<'_>) -> Result<Exp1, RunError> {
     let one = |scenario| -> Result<Exp1Run, RunError> {
         let c = exp1_config(scenario, tweak);
         let result = run_with(&c, backend)?;
-        let end = result.stop.as_ref().map_or(f64::INFINITY, |s| s.time() - 0.1);
+        let end = result
+            .stop
+            .as_ref()
+            .map_or(f64::INFINITY, |s| s.time() - 0.1);
         let (t0, t1) = STEADY_WINDOW;
         let before = result.stats(t0, t1.min(c.sequence.reject_at).min(end), |r| r.force_error);
         let after = result.stats(c.sequence.reject_at + 2.0, end, |r| r.force_error);
-        Ok(Exp1Run { result, before, after })
+        Ok(Exp1Run {
+            result,
+            before,
+            after,
+        })
     };
     let s1 = one(Scenario::One)?;
     let s2 = one(Scenario::Two)?;
     let paper_point = steady_point(&exp1_config(Scenario::One, tweak), backend)?;
-    Ok(Exp1 { s1, s2, paper_point })
+    Ok(Exp1 {
+        s1,
+        s2,
+        paper_point,
+    })
 }
 
 /// Experiment 2's runs.
@@ -215,16 +246,20 @@ pub struct Exp2 {
 impl Exp2 {
     /// RMS force error of the run with `rejection`.
     pub fn rms(&self, rejection: Rejection) -> Option<f64> {
-        self.runs.iter().find(|(r, ..)| *r == rejection).and_then(|(_, _, s)| s.map(|s| s.rms))
+        self.runs
+            .iter()
+            .find(|(r, ..)| *r == rejection)
+            .and_then(|(_, _, s)| s.map(|s| s.rms))
     }
 }
 
 /// Start of experiment 2's statistics window, s (rejection on at 5 s).
 pub const EXP2_WINDOW_START: f64 = 10.0;
 
-/// The unmodelled effect of experiment 2: a tool eccentricity (the roller
-/// turns about an axle 0.5 mm off its centre) and a directional variation
-/// of the contact stiffness (+-20 %, once per revolution).
+/// The unmodelled effects of experiment 2: a tool eccentricity (the true
+/// roller centre is 1 mm off the modelled `{tcp}` along `x_tcp`, and the
+/// roller turns about an axle 0.5 mm off its centre) and a directional
+/// variation of the contact stiffness (+-20 %, once per revolution).
 pub fn exp2_config(rejection: Rejection, tweak: Tweak<'_>) -> RunConfig {
     let mut c = RunConfig {
         scenario: Scenario::Two,
@@ -232,11 +267,15 @@ pub fn exp2_config(rejection: Rejection, tweak: Tweak<'_>) -> RunConfig {
         duration: 46.0,
         noise_std: NOISE_STD,
         sensor_bias: SENSOR_BIAS,
-        stiffness_variation: Some(StiffnessVariation { amplitude: 0.2, harmonic: 1, phase: 0.0 }),
+        stiffness_variation: Some(StiffnessVariation {
+            amplitude: 0.2,
+            harmonic: 1,
+            phase: 0.0,
+        }),
         ..RunConfig::default()
     };
-    c.tool.eccentricity = [0.0; 3];
-    c.tool.rolling_eccentricity = 0.0;
+    c.tool.eccentricity = [0.001, 0.0, 0.0];
+    c.tool.rolling_eccentricity = 0.0005;
     c.sequence.v_d = 0.04;
     c.sequence.rejection = rejection;
     c.sequence.reject_at = 5.0;
@@ -272,6 +311,8 @@ pub struct ArcEstimate {
     pub truth: f64,
     /// Mean estimate after settling, rad/s.
     pub estimate: f64,
+    /// Mean actual rate of the contact normal over the same ticks, rad/s.
+    pub actual: f64,
     /// Samples averaged.
     pub n: usize,
 }
@@ -280,6 +321,11 @@ impl ArcEstimate {
     /// `(estimate - truth) / truth`.
     pub fn relative_error(&self) -> f64 {
         (self.estimate - self.truth) / self.truth
+    }
+
+    /// `(estimate - actual) / actual`.
+    pub fn error_to_actual(&self) -> f64 {
+        (self.estimate - self.actual) / self.actual
     }
 }
 
@@ -346,7 +392,7 @@ pub fn exp3_config(rejection: Rejection, v_d: f64, tweak: Tweak<'_>) -> RunConfi
 
 /// The speeds of the sweep, m/s.
 pub fn sweep_speeds() -> Vec<f64> {
-    (4..=24).map(|k| f64::from(k) * 0.0025).collect()
+    (4..=32).map(|k| f64::from(k) * 0.0025).collect()
 }
 
 /// Experiment 3: complex contour, 2 cm/s, none vs d1+d2, dhat1 per arc,
@@ -363,7 +409,10 @@ pub fn exp3(
     let none = run_with(&exp3_config(Rejection::None, 0.02, tweak), backend)?;
     let c_both = exp3_config(Rejection::D1D2, 0.02, tweak);
     let both = run_with(&c_both, backend)?;
-    let rms_of = |r: &RunResult| r.stats(0.0, f64::INFINITY, |row| row.force_error).map_or(f64::NAN, |s| s.rms);
+    let rms_of = |r: &RunResult| {
+        r.stats(0.0, f64::INFINITY, |row| row.force_error)
+            .map_or(f64::NAN, |s| s.rms)
+    };
     let rms = (rms_of(&none), rms_of(&both));
     let arcs = arc_estimates(&both, c_both.sequence.v_d);
     let speeds = sweep_speeds();
@@ -383,7 +432,13 @@ pub fn exp3(
         progress(2 * k + 2, total);
         sweep.push((v, a, b));
     }
-    Ok(Exp3 { none, both, rms, arcs, sweep })
+    Ok(Exp3 {
+        none,
+        both,
+        rms,
+        arcs,
+        sweep,
+    })
 }
 
 /// Mean `xhat_u1_dot` on each arc of a complex-contour run at `v_d` after
@@ -393,20 +448,25 @@ pub fn arc_estimates(r: &RunResult, v_d: f64) -> Vec<ArcEstimate> {
     // from one segment to the next; lines have truth 0).
     let mut out: Vec<ArcEstimate> = Vec::new();
     let mut start: Option<(f64, f64)> = None; // (t entering, truth)
-    let mut acc = (0.0, 0usize);
+    let mut acc = (0.0, 0.0, 0usize);
     let mut segment = 0;
-    let flush = |out: &mut Vec<ArcEstimate>, truth: f64, acc: (f64, usize), segment: usize| {
-        if truth != 0.0 && acc.1 > 0 {
+    let flush = |out: &mut Vec<ArcEstimate>, truth: f64, acc: (f64, f64, usize), segment: usize| {
+        if truth != 0.0 && acc.2 > 0 {
             out.push(ArcEstimate {
                 segment,
                 r_eff: 0.0,
                 truth,
-                estimate: acc.0 / acc.1 as f64,
-                n: acc.1,
+                estimate: acc.0 / acc.2 as f64,
+                actual: acc.1 / acc.2 as f64,
+                n: acc.2,
             });
         }
     };
-    for row in r.rows.iter().filter(|row| row.phase == 2) {
+    for row in r
+        .rows
+        .iter()
+        .filter(|row| row.phase == Phase::Follow.index())
+    {
         match start {
             Some((_, truth)) if truth == row.d1_truth => {}
             _ => {
@@ -415,13 +475,14 @@ pub fn arc_estimates(r: &RunResult, v_d: f64) -> Vec<ArcEstimate> {
                     segment += 1;
                 }
                 start = Some((row.t, row.d1_truth));
-                acc = (0.0, 0);
+                acc = (0.0, 0.0, 0);
             }
         }
         if let Some((t_in, _)) = start {
             if row.t - t_in >= ARC_SETTLE {
                 acc.0 += row.xhat_u_dot[0];
-                acc.1 += 1;
+                acc.1 += row.d1_actual;
+                acc.2 += 1;
             }
         }
     }

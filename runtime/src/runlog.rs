@@ -6,7 +6,7 @@
 //! | column | meaning |
 //! |---|---|
 //! | `t` | time since the start of the run, s |
-//! | `phase` | 0 bias, 1 approach, 2 follow |
+//! | `phase` | 0 bias, 1 approach, 2 settle, 3 follow |
 //! | `q1..q6` | measured joint positions |
 //! | `u1..u6` | commanded joint velocities |
 //! | `fs_x, fs_y, fs_z` | raw sensor reading in `{sensor}` |
@@ -23,6 +23,7 @@
 //! | `normal_angle` | true direction of the contour normal at the contact, in `{w}` |
 //! | `s` | arc length of the contact point along the contour, unwrapped, m |
 //! | `d1_truth` | `v_d / R_eff` of the contour segment in contact (0 on lines, negative on concave arcs): the paper's ground truth of `d1` |
+//! | `d1_actual` | the actual rate of the true contact normal's direction, rad/s (the roller-centre path has radius `R_eff -+ penetration`, so this differs from `d1_truth` by a few per cent on arcs) |
 
 use std::io::Write;
 use std::path::Path;
@@ -32,7 +33,7 @@ use std::path::Path;
 pub struct LogRow {
     /// Time, s.
     pub t: f64,
-    /// Phase index (0 bias, 1 approach, 2 follow).
+    /// Phase index (0 bias, 1 approach, 2 settle, 3 follow).
     pub phase: u8,
     /// Measured joint positions, rad.
     pub q: [f64; 6],
@@ -66,13 +67,15 @@ pub struct LogRow {
     pub s: f64,
     /// `v_d / R_eff` of the segment in contact, rad/s.
     pub d1_truth: f64,
+    /// Actual rate of the true contact normal's direction, rad/s.
+    pub d1_actual: f64,
 }
 
 /// The CSV header line (without newline).
 pub const HEADER: &str = "t,phase,q1,q2,q3,q4,q5,q6,u1,u2,u3,u4,u5,u6,fs_x,fs_y,fs_z,\
 ftf_x,ftf_y,ftf_z,force_error,true_force,true_force_error,penetration,x_v1,x_v2,\
 xhat_u1,xhat_u2,xhat_u1_dot,xhat_u2_dot,dhat1,dhat2,reject_d1,reject_d2,\
-normal_angle,s,d1_truth";
+normal_angle,s,d1_truth,d1_actual";
 
 impl LogRow {
     /// Writes the row as one CSV line (shortest round-trip floats).
@@ -87,7 +90,12 @@ impl LogRow {
             .chain(&self.u)
             .chain(&self.f_sensor)
             .chain(&self.f_tf)
-            .chain(&[self.force_error, self.true_force, self.true_force_error, self.penetration])
+            .chain(&[
+                self.force_error,
+                self.true_force,
+                self.true_force_error,
+                self.penetration,
+            ])
             .chain(&self.x_v)
             .chain(&self.xhat_u)
             .chain(&self.xhat_u_dot)
@@ -97,12 +105,13 @@ impl LogRow {
         }
         writeln!(
             w,
-            ",{},{},{},{},{}",
+            ",{},{},{},{},{},{}",
             u8::from(self.reject[0]),
             u8::from(self.reject[1]),
             self.normal_angle,
             self.s,
-            self.d1_truth
+            self.d1_truth,
+            self.d1_actual
         )
     }
 }
@@ -112,7 +121,8 @@ impl LogRow {
 /// # Errors
 /// The file cannot be created or written; the message names the path.
 pub fn write_csv(rows: &[LogRow], path: &Path) -> Result<(), std::io::Error> {
-    let named = |e: std::io::Error| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()));
+    let named =
+        |e: std::io::Error| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()));
     let file = std::fs::File::create(path).map_err(named)?;
     let mut w = std::io::BufWriter::new(file);
     writeln!(w, "{HEADER}").map_err(named)?;

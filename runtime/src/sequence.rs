@@ -1,6 +1,7 @@
 //! The task sequence of the contour experiment: hold still while the force
-//! bias is measured, approach until contact, then follow the contour, with
-//! disturbance rejection switched on at a set time.
+//! bias is measured, approach until contact, let the contact force settle,
+//! then follow the contour, with disturbance rejection switched on at a set
+//! time.
 //!
 //! The approach uses the contour controller itself with `v_d = 0`: with no
 //! force measured, g2 drives the roller along `-x_tf` (towards the contour)
@@ -67,6 +68,8 @@ pub enum Phase {
     Bias,
     /// Moving towards the contour (`v_d = 0`) until contact.
     Approach,
+    /// In contact, standing (`v_d = 0`) while the force settles at `f_d`.
+    Settle,
     /// Following the contour at `v_d`.
     Follow,
 }
@@ -77,17 +80,24 @@ impl Phase {
         match self {
             Phase::Bias => "bias",
             Phase::Approach => "approach",
+            Phase::Settle => "settle",
             Phase::Follow => "follow",
         }
     }
 
-    /// 0, 1, 2 (for logs).
+    /// 0, 1, 2, 3 (for logs).
     pub fn index(self) -> u8 {
         match self {
             Phase::Bias => 0,
             Phase::Approach => 1,
-            Phase::Follow => 2,
+            Phase::Settle => 2,
+            Phase::Follow => 3,
         }
+    }
+
+    /// `true` in contact (settling or following).
+    pub fn in_contact(self) -> bool {
+        matches!(self, Phase::Settle | Phase::Follow)
     }
 }
 
@@ -100,6 +110,8 @@ pub struct SequenceConfig {
     /// Contact is declared when the prefiltered force magnitude exceeds
     /// this, N.
     pub contact_force: f64,
+    /// Time in contact before following starts, s.
+    pub settle_time: f64,
     /// Desired tangential velocity while following, m/s.
     pub v_d: f64,
     /// Desired normal force, N.
@@ -116,6 +128,7 @@ impl Default for SequenceConfig {
         Self {
             bias_time: 0.2,
             contact_force: 5.0,
+            settle_time: 1.0,
             v_d: 0.04,
             f_d: 10.0,
             reject_at: 5.0,
@@ -147,12 +160,18 @@ pub struct Sequence {
     config: SequenceConfig,
     phase: Phase,
     contact_time: Option<f64>,
+    follow_time: Option<f64>,
 }
 
 impl Sequence {
     /// Starts in [`Phase::Bias`].
     pub fn new(config: SequenceConfig) -> Self {
-        Self { config, phase: Phase::Bias, contact_time: None }
+        Self {
+            config,
+            phase: Phase::Bias,
+            contact_time: None,
+            follow_time: None,
+        }
     }
 
     /// The settings.
@@ -170,6 +189,11 @@ impl Sequence {
         self.contact_time
     }
 
+    /// When following started, s.
+    pub fn follow_time(&self) -> Option<f64> {
+        self.follow_time
+    }
+
     /// Advances the phase at time `t` with the prefiltered, bias-free force
     /// magnitude `force` (N) and whether the bias estimate is complete; returns
     /// this tick's set-points.
@@ -178,17 +202,29 @@ impl Sequence {
         match self.phase {
             Phase::Bias if t >= c.bias_time && bias_done => self.phase = Phase::Approach,
             Phase::Approach if force >= c.contact_force => {
-                self.phase = Phase::Follow;
+                self.phase = Phase::Settle;
                 self.contact_time = Some(t);
+            }
+            Phase::Settle if self.contact_time.is_some_and(|t0| t - t0 >= c.settle_time) => {
+                self.phase = Phase::Follow;
+                self.follow_time = Some(t);
             }
             _ => {}
         }
-        let (d1, d2) = if t >= c.reject_at { c.rejection.switches() } else { (false, false) };
+        let (d1, d2) = if t >= c.reject_at {
+            c.rejection.switches()
+        } else {
+            (false, false)
+        };
         Setpoints {
             phase: self.phase,
             control: self.phase != Phase::Bias,
             f_d: c.f_d,
-            v_d: if self.phase == Phase::Follow { c.v_d } else { 0.0 },
+            v_d: if self.phase == Phase::Follow {
+                c.v_d
+            } else {
+                0.0
+            },
             reject_d1: d1 && self.phase == Phase::Follow,
             reject_d2: d2 && self.phase == Phase::Follow,
         }
@@ -213,18 +249,27 @@ mod tests {
         assert_eq!((p.phase, p.control, p.v_d), (Phase::Approach, true, 0.0));
         assert_eq!(s.update(1.0, 4.9, true).phase, Phase::Approach);
         let p = s.update(1.005, 5.1, true);
-        assert_eq!((p.phase, p.v_d, p.reject_d1), (Phase::Follow, 0.04, false));
+        assert_eq!((p.phase, p.v_d, p.reject_d1), (Phase::Settle, 0.0, false));
         assert_eq!(s.contact_time(), Some(1.005));
+        assert_eq!(s.update(1.9, 9.0, true).phase, Phase::Settle);
+        let p = s.update(2.005, 9.0, true);
+        assert_eq!((p.phase, p.v_d, p.reject_d1), (Phase::Follow, 0.04, false));
+        assert_eq!(s.follow_time(), Some(2.005));
         // Contact is kept as a phase even if the force drops (monitors
         // decide about contact loss).
-        assert_eq!(s.update(2.0, 0.0, true).phase, Phase::Follow);
+        assert_eq!(s.update(2.1, 0.0, true).phase, Phase::Follow);
         let p = s.update(5.0, 10.0, true);
         assert!(p.reject_d1 && !p.reject_d2);
     }
 
     #[test]
     fn rejection_parses() {
-        for r in [Rejection::None, Rejection::D1, Rejection::D2, Rejection::D1D2] {
+        for r in [
+            Rejection::None,
+            Rejection::D1,
+            Rejection::D2,
+            Rejection::D1D2,
+        ] {
             assert_eq!(Rejection::parse(r.label()), Some(r));
         }
         assert_eq!(Rejection::parse("d3"), None);

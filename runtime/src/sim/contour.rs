@@ -37,25 +37,31 @@
 //! | 1 | convex arc, right-bottom     | [`COMPLEX_R1`], +90°         | 0.0525 m             | 0.065 m (as the circle)      |
 //! | 2 | line, right side             | [`COMPLEX_SIDE_LENGTH`]      | 0.06 m               | –                            |
 //! | 3 | convex arc, top-right        | [`COMPLEX_R2`], +90°         | 0.04 m               | 0.0525 m                     |
-//! | 4 | line, top (right part)       | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0276472 m        | –                            |
-//! | 5 | convex arc, dent entry       | [`COMPLEX_RV`], +45°         | 0.04 m               | 0.0525 m                     |
-//! | 6 | concave arc, dent            | [`COMPLEX_RCC`], −90°        | 0.08 m               | 0.0675 m (roller inside)     |
-//! | 7 | convex arc, dent exit        | [`COMPLEX_RV`], +45°         | 0.04 m               | 0.0525 m                     |
-//! | 8 | line, top (left part)        | [`COMPLEX_TOP_LENGTH`]       | ≈ 0.0276472 m        | –                            |
+//! | 4 | line, top (right part)       | [`COMPLEX_TOP_LENGTH`]       | = 0.0225 m             | –                            |
+//! | 5 | convex arc, dent entry       | [`COMPLEX_RV`], +30°         | 0.06 m               | 0.0725 m                     |
+//! | 6 | concave arc, dent            | [`COMPLEX_RCC`], −60°        | 0.12 m               | 0.1075 m (roller inside)     |
+//! | 7 | convex arc, dent exit        | [`COMPLEX_RV`], +30°         | 0.06 m               | 0.0725 m                     |
+//! | 8 | line, top (left part)        | [`COMPLEX_TOP_LENGTH`]       | = 0.0225 m             | –                            |
 //! | 9 | convex arc, top-left         | [`COMPLEX_R2`], +90°         | 0.04 m               | 0.0525 m                     |
 //! |10 | line, left side              | [`COMPLEX_SIDE_LENGTH`]      | 0.06 m               | –                            |
 //! |11 | convex arc, left-bottom      | [`COMPLEX_R1`], +90°         | 0.0525 m             | 0.065 m                      |
 //! |12 | line, second half of bottom  | [`COMPLEX_BOTTOM_LENGTH`]`/2`| 0.10 m               | –                            |
 //!
 //! The top length follows from closure,
-//! `2 L_t + 2 Rv sin45° + 2 Rcc sin45° = L_b + 2 R1 − 2 R2`, and is computed
+//! `2 L_t + 2 Rv sin30° + 2 Rcc sin30° = L_b + 2 R1 − 2 R2`, and is computed
 //! from the other constants ([`COMPLEX_TOP_LENGTH`]). The total length is
-//! `L_b + 2 L_s + 2 L_t + π (R1 + R2) + π Rv / 2 + π Rcc / 2 ≈ 0.854387 m`
+//! `L_b + 2 L_s + 2 L_t + π (R1 + R2) + π Rv / 3 + π Rcc / 3 ≈ 0.844093 m`
 //! ([`complex_length`]). The bounding box is `x ∈ [−0.1525, 0.1525]`,
 //! `y ∈ [0, 0.1525]`; the dent reaches down to
-//! `y = 0.1525 − (Rv + Rcc)(1 − cos45°) ≈ 0.117353 m`.
+//! `y = 0.1525 − (Rv + Rcc)(1 − cos30°) ≈ 0.128385 m`.
+//!
+//! The dent's curvature reversal (from `−1/0.1075` to `+1/0.0725` 1/m) and
+//! the top corners (`R_eff` 5.25 cm) are what limit the following speed:
+//! the corners without disturbance rejection (the force error of eq. 33
+//! grows as `v_d² / R_eff`), the reversal with it (the estimator must
+//! follow a jump of `d1` of `v_d (1/0.1075 + 1/0.0725)`).
 
-use std::f64::consts::{FRAC_1_SQRT_2, PI, TAU};
+use std::f64::consts::{PI, TAU};
 
 use thiserror::Error;
 
@@ -76,16 +82,21 @@ pub const COMPLEX_R1: f64 = 0.0525;
 pub const COMPLEX_SIDE_LENGTH: f64 = 0.06;
 /// Complex contour: radius `R2` of the two top corners (convex, +90°), m.
 pub const COMPLEX_R2: f64 = 0.04;
-/// Complex contour: radius `Rv` of the two convex arcs (+45°) entering and
+/// Complex contour: radius `Rv` of the two convex arcs (+30°) entering and
 /// leaving the dent, m.
-pub const COMPLEX_RV: f64 = 0.04;
-/// Complex contour: radius `Rcc` of the concave dent arc (−90°), m.
-pub const COMPLEX_RCC: f64 = 0.08;
+pub const COMPLEX_RV: f64 = 0.06;
+/// Complex contour: radius `Rcc` of the concave dent arc (−60°), m.
+pub const COMPLEX_RCC: f64 = 0.12;
+/// Complex contour: turning angle `α` of each convex dent arc (the concave
+/// arc turns by `−2α`), rad (30°).
+pub const COMPLEX_DENT_ANGLE: f64 = PI / 6.0;
+/// `sin(α)` of [`COMPLEX_DENT_ANGLE`] (30°: exactly 1/2).
+const SIN_DENT: f64 = 0.5;
 /// Complex contour: length `L_t` of each of the two top lines, m, from
-/// closure: `2 L_t + 2 Rv sin45° + 2 Rcc sin45° = L_b + 2 R1 − 2 R2`.
+/// closure: `2 L_t + 2 Rv sin α + 2 Rcc sin α = L_b + 2 R1 − 2 R2`.
 pub const COMPLEX_TOP_LENGTH: f64 = (COMPLEX_BOTTOM_LENGTH + 2.0 * COMPLEX_R1
     - 2.0 * COMPLEX_R2
-    - 2.0 * (COMPLEX_RV + COMPLEX_RCC) * FRAC_1_SQRT_2)
+    - 2.0 * (COMPLEX_RV + COMPLEX_RCC) * SIN_DENT)
     / 2.0;
 /// Complex contour: start point, m (middle of the bottom line).
 pub const COMPLEX_START: [f64; 2] = [0.0, 0.0];
@@ -658,7 +669,6 @@ impl Contour {
 pub fn complex_steps() -> Vec<Step> {
     let half_bottom = 0.5 * COMPLEX_BOTTOM_LENGTH;
     let quarter = 0.5 * PI;
-    let eighth = 0.25 * PI;
     vec![
         Step::Line {
             length: half_bottom,
@@ -679,15 +689,15 @@ pub fn complex_steps() -> Vec<Step> {
         },
         Step::Arc {
             radius: COMPLEX_RV,
-            angle: eighth,
+            angle: COMPLEX_DENT_ANGLE,
         },
         Step::Arc {
             radius: COMPLEX_RCC,
-            angle: -quarter,
+            angle: -2.0 * COMPLEX_DENT_ANGLE,
         },
         Step::Arc {
             radius: COMPLEX_RV,
-            angle: eighth,
+            angle: COMPLEX_DENT_ANGLE,
         },
         Step::Line {
             length: COMPLEX_TOP_LENGTH,
@@ -710,14 +720,13 @@ pub fn complex_steps() -> Vec<Step> {
 }
 
 /// Analytic total length of the default complex contour, m:
-/// `L_b + 2 L_s + 2 L_t + π (R1 + R2) + π Rv / 2 + π Rcc / 2`.
+/// `L_b + 2 L_s + 2 L_t + π (R1 + R2) + 2 α (Rv + Rcc)`.
 pub fn complex_length() -> f64 {
     COMPLEX_BOTTOM_LENGTH
         + 2.0 * COMPLEX_SIDE_LENGTH
         + 2.0 * COMPLEX_TOP_LENGTH
         + PI * (COMPLEX_R1 + COMPLEX_R2)
-        + 0.5 * PI * COMPLEX_RV
-        + 0.5 * PI * COMPLEX_RCC
+        + 2.0 * COMPLEX_DENT_ANGLE * (COMPLEX_RV + COMPLEX_RCC)
 }
 
 fn heading_vector(h: f64) -> [f64; 2] {
@@ -848,13 +857,13 @@ mod tests {
         assert!((segs.last().unwrap().end_heading - TAU).abs() < 1e-12);
         // Closure equation for L_t.
         let lhs = 2.0 * COMPLEX_TOP_LENGTH
-            + 2.0 * COMPLEX_RV * (0.25 * PI).sin()
-            + 2.0 * COMPLEX_RCC * (0.25 * PI).sin();
+            + 2.0 * COMPLEX_RV * COMPLEX_DENT_ANGLE.sin()
+            + 2.0 * COMPLEX_RCC * COMPLEX_DENT_ANGLE.sin();
         let rhs = COMPLEX_BOTTOM_LENGTH + 2.0 * COMPLEX_R1 - 2.0 * COMPLEX_R2;
         assert!((lhs - rhs).abs() < 1e-15);
         // The values quoted in the module documentation.
-        assert!((COMPLEX_TOP_LENGTH - 0.0276472).abs() < 1e-7);
-        assert!((c.length() - 0.854387).abs() < 1e-6);
+        assert!((COMPLEX_TOP_LENGTH - 0.0225).abs() < 1e-12);
+        assert!((c.length() - 0.844093).abs() < 1e-6);
     }
 
     #[test]
@@ -968,16 +977,24 @@ mod tests {
             .unwrap();
         let centre = seg.centre().unwrap();
         assert!(centre[0].abs() < 1e-12, "the dent is symmetric");
+        // The centre of the concave arc is outside the workpiece; points
+        // on the axis between the dent bottom and the arc's centre are at
+        // their height above the bottom, closest to the concave arc, while
+        // that is nearer than the dent's shoulders.
         let q = c.closest(centre);
-        assert_eq!(q.segment, idx);
-        assert!((q.signed_distance - COMPLEX_RCC).abs() < 1e-12);
-        // Slightly off the centre too.
-        let q = c.closest([centre[0] + 1e-3, centre[1] - 2e-3]);
+        assert!(q.signed_distance > 0.0 && q.signed_distance <= COMPLEX_RCC + 1e-12);
+        let dent_bottom = centre[1] - COMPLEX_RCC;
+        for h in [1e-3, 1e-2, 2e-2] {
+            let q = c.closest([0.0, dent_bottom + h]);
+            assert_eq!(q.segment, idx);
+            assert!((q.signed_distance - h).abs() < 1e-12);
+        }
+        let q = c.closest([1e-3, dent_bottom + 5e-3]);
         assert_eq!(q.segment, idx);
         assert!(q.signed_distance > 0.0);
         // Dent bottom.
         let bottom = COMPLEX_R1 + COMPLEX_SIDE_LENGTH + COMPLEX_R2
-            - (COMPLEX_RV + COMPLEX_RCC) * (1.0 - FRAC_1_SQRT_2);
+            - (COMPLEX_RV + COMPLEX_RCC) * (1.0 - COMPLEX_DENT_ANGLE.cos());
         assert!((centre[1] - COMPLEX_RCC - bottom).abs() < 1e-12);
     }
 
@@ -1008,9 +1025,9 @@ mod tests {
             None,
             Some(0.0525),
             None,
-            Some(0.0525),
-            Some(0.0675),
-            Some(0.0525),
+            Some(0.0725),
+            Some(0.1075),
+            Some(0.0725),
             None,
             Some(0.0525),
             None,
