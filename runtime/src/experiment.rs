@@ -345,7 +345,13 @@ fn signed_effective_radius(contour: &Contour, segment: usize, r: f64) -> f64 {
     }
 }
 
-fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
+/// The simulated cell of `cfg`: the robot at `q0`, the contour placed so
+/// that the roller starts `gap` from it along its normal, the contact and
+/// the sensor; with the robot description it was built from.
+///
+/// # Errors
+/// An invalid setting.
+pub fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
     let model = ChainModel::from_urdf_file(&cfg.urdf, "base_link", "tool0")?;
     let robot = RobotSim::new(model.clone(), cfg.robot.clone(), &cfg.q0)?;
     let contour = match cfg.contour {

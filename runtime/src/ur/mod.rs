@@ -1,0 +1,1 @@
+//! Universal Robots client: dashboard, RTDE, the URScript control program.
