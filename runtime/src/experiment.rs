@@ -31,6 +31,9 @@ pub fn ur10_urdf() -> PathBuf {
 
 /// The nominal start configuration: tool pointing down, `x_tcp` along
 /// world `+y`, `tool0` at about (-0.688, -0.164, 0.647) m.
+// The joint values as an integrator types them into the teach pendant, not
+// pi/2.
+#[allow(clippy::approx_constant)]
 pub const Q0: [f64; 6] = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
 
 /// Which contour.
@@ -125,6 +128,9 @@ pub struct RunConfig {
     pub start_s: f64,
     /// Monitors.
     pub monitors: MonitorConfig,
+    /// Fault injection: from this time on the sensor reads NaN (a broken
+    /// cable or a corrupted packet), s.
+    pub sensor_nan_at: Option<f64>,
     /// The robot description.
     pub urdf: PathBuf,
 }
@@ -154,6 +160,7 @@ impl Default for RunConfig {
             start_misalignment: 0.0,
             start_s: 0.0,
             monitors: MonitorConfig::default(),
+            sensor_nan_at: None,
             urdf: ur10_urdf(),
         }
     }
@@ -357,7 +364,7 @@ pub fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
     let contour = match cfg.contour {
         ContourSpec::Circle { r_eff } => {
             let r = r_eff - cfg.roller_radius;
-            if !(r > 0.0) {
+            if r.is_nan() || r <= 0.0 {
                 return Err(RunError::Setting(format!(
                     "R_eff = {r_eff} m must exceed the roller radius {} m",
                     cfg.roller_radius
@@ -488,7 +495,11 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         let reading = world.read();
         let mut q = [0.0; 6];
         q.copy_from_slice(world.robot.q());
-        let raw = reading.f_sensor;
+        let raw = if cfg.sensor_nan_at.is_some_and(|t_nan| t >= t_nan) {
+            [f64::NAN; 3]
+        } else {
+            reading.f_sensor
+        };
         if raw.iter().any(|v| !v.is_finite()) {
             stop = Some(StopCause::BadMeasurement { t });
         }

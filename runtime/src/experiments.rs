@@ -478,12 +478,12 @@ pub fn arc_estimates(r: &RunResult, v_d: f64) -> Vec<ArcEstimate> {
                 acc = (0.0, 0.0, 0);
             }
         }
-        if let Some((t_in, _)) = start {
-            if row.t - t_in >= ARC_SETTLE {
-                acc.0 += row.xhat_u_dot[0];
-                acc.1 += row.d1_actual;
-                acc.2 += 1;
-            }
+        if let Some((t_in, _)) = start
+            && row.t - t_in >= ARC_SETTLE
+        {
+            acc.0 += row.xhat_u_dot[0];
+            acc.1 += row.d1_actual;
+            acc.2 += 1;
         }
     }
     if let Some((_, truth)) = start {

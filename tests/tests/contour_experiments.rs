@@ -254,3 +254,69 @@ fn runs_are_reproducible_from_the_seed_and_differ_across_seeds() {
         .any(|(x, y)| x.f_sensor != y.f_sensor);
     assert!(same && differ);
 }
+
+#[test]
+fn a_nan_measurement_stops_the_robot_safely() {
+    let mut c = RunConfig {
+        duration: 6.0,
+        sensor_nan_at: Some(4.0),
+        ..RunConfig::default()
+    };
+    c.sequence.rejection = Rejection::D1D2;
+    let r = experiments::run_with(&c, Backend::Generated).unwrap_or_else(|e| panic!("{e}"));
+    match r.stop {
+        Some(StopCause::BadMeasurement { t }) => assert!((t - 4.0).abs() < 0.006, "{t}"),
+        other => panic!("{other:?}"),
+    }
+    let last = r.rows.last().unwrap_or_else(|| panic!("no rows"));
+    assert_eq!(last.u, [0.0; 6]);
+    // The run stopped on the first bad tick: no NaN reached a command.
+    assert!(r.rows.iter().all(|row| row.u.iter().all(|u| u.is_finite())));
+}
+
+#[test]
+fn invalid_settings_are_errors_not_panics() {
+    let bad = [
+        RunConfig {
+            contour: ContourSpec::Circle { r_eff: 0.01 },
+            ..RunConfig::default()
+        },
+        RunConfig {
+            dt: -0.005,
+            ..RunConfig::default()
+        },
+        RunConfig {
+            k_true: f64::NAN,
+            ..RunConfig::default()
+        },
+        RunConfig {
+            noise_std: [-1.0; 3],
+            ..RunConfig::default()
+        },
+        RunConfig {
+            prefilter_order: 9,
+            ..RunConfig::default()
+        },
+        RunConfig {
+            prefilter_cutoff: 1000.0,
+            ..RunConfig::default()
+        },
+        RunConfig {
+            q0: [0.0, 0.0, 0.0, 0.0, 0.0, 7.0],
+            ..RunConfig::default()
+        },
+        RunConfig {
+            urdf: "no/such/robot.urdf".into(),
+            ..RunConfig::default()
+        },
+    ];
+    for c in &bad {
+        match experiments::run_with(c, Backend::Generated) {
+            Err(e) => println!("refused: {e}"),
+            Ok(r) => panic!("accepted {c:?}: {:?}", r.stop),
+        }
+    }
+    let mut c = RunConfig::default();
+    c.params.k[0] = f64::INFINITY;
+    assert!(experiments::run_with(&c, Backend::Generated).is_err());
+}

@@ -348,20 +348,32 @@ fn report_exp1(e: &Exp1, out: &mut Output<'_>, reject_at: f64) -> Result<Vec<[St
             title: name.into(),
             x_label: "t [s]".into(),
             y_label: "force error f_d - f_x [N]".into(),
-            series: vec![
-                series("simulated", trace(r, |row| row.force_error), 0, false),
-                constant(
-                    format!(
-                        "exact steady state {:.2} N (ideal robot {:.2} N)",
-                        p.exact, p.ideal
+            series: if std::ptr::eq(run, &e.s1) {
+                vec![
+                    series("simulated", trace(r, |row| row.force_error), 0, false),
+                    constant(
+                        format!(
+                            "exact steady state {:.2} N (ideal robot {:.2} N)",
+                            p.exact, p.ideal
+                        ),
+                        t0,
+                        t1,
+                        p.exact,
+                        1,
                     ),
-                    t0,
-                    t1,
-                    p.exact,
-                    1,
-                ),
-                constant(format!("eq. 33 {:.2} N", p.eq33), t0, t1, p.eq33, 2),
-            ],
+                    constant(format!("eq. 33 {:.2} N", p.eq33), t0, t1, p.eq33, 2),
+                ]
+            } else {
+                // The exact relation is scenario 1's: in scenario 2 the
+                // prefilter delays the force direction, which turns in
+                // {sensor} while the wrist stays put.
+                vec![series(
+                    "simulated",
+                    trace(r, |row| row.force_error),
+                    0,
+                    false,
+                )]
+            },
             y_range: None,
             vlines: vec![(reject_at, "d1 rejection on".into())],
         });
