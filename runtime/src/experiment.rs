@@ -11,12 +11,13 @@
 
 use std::path::PathBuf;
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::Vector3;
 
-use crate::control::{ContourController, ContourInputs, ContourParams, Scenario};
-use crate::filter::{BiasEstimator, Prefilter};
+use crate::contour_loop::{ContourLoop, LoopSettings};
+pub use crate::contour_loop::{MonitorConfig, StopCause};
+use crate::control::{ContourController, ContourParams, Scenario};
 use crate::runlog::LogRow;
-use crate::sequence::{Phase, Sequence, SequenceConfig};
+use crate::sequence::{Phase, SequenceConfig};
 use crate::sim::contact::{ContactModel, Placement, StiffnessVariation};
 use crate::sim::contour::Contour;
 use crate::sim::kinematics::ChainModel;
@@ -48,33 +49,6 @@ pub enum ContourSpec {
     Complex,
     /// Any contour (for instance from [`Contour::from_steps`]).
     Custom(Contour),
-}
-
-/// Monitor thresholds.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MonitorConfig {
-    /// Abort when the prefiltered force magnitude exceeds this, N.
-    pub f_max: f64,
-    /// While following, contact counts as lost when the prefiltered force
-    /// stays below this ...
-    pub contact_lost_force: f64,
-    /// ... for this long, s.
-    pub contact_lost_time: f64,
-    /// A controller infeasibility with a joint this close to a position
-    /// limit (or reaching it within 2 s at its speed) is reported as that
-    /// joint's limit, rad.
-    pub joint_margin: f64,
-}
-
-impl Default for MonitorConfig {
-    fn default() -> Self {
-        Self {
-            f_max: 50.0,
-            contact_lost_force: 1.0,
-            contact_lost_time: 0.05,
-            joint_margin: 0.05,
-        }
-    }
 }
 
 /// Every setting of a run: the task (scenario, parameters, sequence), the
@@ -166,91 +140,6 @@ impl Default for RunConfig {
     }
 }
 
-/// Why a run ended before its duration.
-#[derive(Clone, Debug, PartialEq)]
-pub enum StopCause {
-    /// The prefiltered force exceeded the limit (or the task's
-    /// `force_limit` monitor fired).
-    ForceLimit {
-        /// When, s.
-        t: f64,
-        /// The force, N.
-        force: f64,
-    },
-    /// Contact lost while following.
-    ContactLost {
-        /// When, s (end of the detection window).
-        t: f64,
-    },
-    /// A joint reached its position limit: the controller could not keep
-    /// its rows with the joint-limit row, or the robot protective-stopped.
-    JointLimit {
-        /// When, s.
-        t: f64,
-        /// The joint's name.
-        joint: String,
-        /// What reported it.
-        detail: String,
-    },
-    /// The robot protective-stopped for another reason.
-    ProtectiveStop {
-        /// When, s.
-        t: f64,
-        /// The robot's message.
-        detail: String,
-    },
-    /// The controller failed (infeasible away from joint limits, or
-    /// non-finite values).
-    Controller {
-        /// When, s.
-        t: f64,
-        /// The error.
-        detail: String,
-    },
-    /// The sensor gave a non-finite reading.
-    BadMeasurement {
-        /// When, s.
-        t: f64,
-    },
-}
-
-impl StopCause {
-    /// When the stop happened, s.
-    pub fn time(&self) -> f64 {
-        match self {
-            StopCause::ForceLimit { t, .. }
-            | StopCause::ContactLost { t }
-            | StopCause::JointLimit { t, .. }
-            | StopCause::ProtectiveStop { t, .. }
-            | StopCause::Controller { t, .. }
-            | StopCause::BadMeasurement { t } => *t,
-        }
-    }
-}
-
-impl std::fmt::Display for StopCause {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StopCause::ForceLimit { t, force } => {
-                write!(f, "force limit: {force:.1} N at t = {t:.3} s")
-            }
-            StopCause::ContactLost { t } => write!(f, "contact lost at t = {t:.3} s"),
-            StopCause::JointLimit { t, joint, detail } => {
-                write!(f, "joint limit of {joint} at t = {t:.3} s ({detail})")
-            }
-            StopCause::ProtectiveStop { t, detail } => {
-                write!(f, "protective stop at t = {t:.3} s: {detail}")
-            }
-            StopCause::Controller { t, detail } => {
-                write!(f, "controller error at t = {t:.3} s: {detail}")
-            }
-            StopCause::BadMeasurement { t } => {
-                write!(f, "non-finite force measurement at t = {t:.3} s")
-            }
-        }
-    }
-}
-
 /// A run's outcome.
 #[derive(Clone, Debug)]
 pub struct RunResult {
@@ -329,10 +218,10 @@ pub enum RunError {
     /// The sensor model.
     #[error(transparent)]
     Sensor(#[from] crate::sim::sensor::SensorError),
-    /// The prefilter.
+    /// The loop around the controller (prefilter, controller parameters).
     #[error(transparent)]
-    Filter(#[from] crate::filter::FilterError),
-    /// The controller's parameters.
+    Loop(#[from] crate::contour_loop::LoopError),
+    /// The controller.
     #[error("controller set-up: {0}")]
     Controller(#[from] crate::control::ControlError),
     /// Another setting.
@@ -425,25 +314,6 @@ pub fn build_world(cfg: &RunConfig) -> Result<(World, ChainModel), RunError> {
     Ok((world, model))
 }
 
-/// Rotation of the modelled `{tf}` in `{w}`: the modelled `{tcp}` turned by
-/// `x_v1` about its z axis.
-fn tf_rotation(
-    model: &ChainModel,
-    q: &[f64; 6],
-    params: &ContourParams,
-    x_v1: f64,
-) -> Matrix3<f64> {
-    let tool0 = model.fk(q).unwrap_or_else(|_| Isometry3::identity());
-    let tool = ToolGeometry {
-        sensor_offset: params.sensor_offset,
-        tool_length: params.tool_length,
-        ..ToolGeometry::default()
-    };
-    let tcp = World::tcp_pose_at(&tool, &tool0);
-    let rz = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), x_v1);
-    tcp.rotation.to_rotation_matrix().matrix() * rz.matrix()
-}
-
 /// Runs `cfg` with `controller` (configured here) and returns the log and
 /// the outcome. Never panics on a stop: a stop ends the run with the robot
 /// commanded to zero velocity and the cause recorded.
@@ -459,37 +329,22 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         )));
     }
     let (mut world, model) = build_world(cfg)?;
-    // The task's model of the contour height and the initial estimates:
-    // what an integrator teaches at the start point.
-    let tool0 = model.fk(&cfg.q0)?;
-    let model_tool = ToolGeometry {
-        sensor_offset: cfg.params.sensor_offset,
-        tool_length: cfg.params.tool_length,
-        ..ToolGeometry::default()
+    let settings = LoopSettings {
+        dt: cfg.dt,
+        sequence: cfg.sequence,
+        params: cfg.params,
+        prefilter_order: cfg.prefilter_order,
+        prefilter_cutoff: cfg.prefilter_cutoff,
+        monitors: cfg.monitors,
     };
-    let tcp_model = World::tcp_pose_at(&model_tool, &tool0);
-    let mut params = cfg.params;
-    params.p_z_c = tcp_model.translation.z;
-    let x_tcp = tcp_model.rotation * Vector3::x();
-    controller.configure(&params, [x_tcp.y.atan2(x_tcp.x), 0.0])?;
-
-    let bias_samples = ((cfg.sequence.bias_time / cfg.dt).round() as usize).max(1);
-    let mut bias = BiasEstimator::<3>::new(bias_samples);
-    let mut prefilter =
-        Prefilter::<3>::from_order(cfg.prefilter_order, cfg.prefilter_cutoff, cfg.dt)?;
-    let mut sequence = Sequence::new(cfg.sequence);
-    let limits: Vec<(f64, f64)> = model.position_limits().to_vec();
-    let names: Vec<String> = model.joint_names().to_vec();
+    let mut lp = ContourLoop::new(&settings, model, &cfg.q0, controller)?;
     let len = world.contour.length();
     let n_ticks = (cfg.duration / cfg.dt).round() as usize;
     let mut rows = Vec::with_capacity(n_ticks + 1);
     let mut stop = None;
-    let mut below_since: Option<f64> = None;
     let mut s_contact: Option<f64> = None;
     let mut prev_normal: Option<f64> = None;
     let mut revolutions = 0.0;
-    let mut x_v = [0.0; 2];
-    let mut last = crate::control::ContourOutputs::default();
     for k in 0..=n_ticks {
         let t = k as f64 * cfg.dt;
         let reading = world.read();
@@ -500,90 +355,13 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         } else {
             reading.f_sensor
         };
-        if raw.iter().any(|v| !v.is_finite()) {
-            stop = Some(StopCause::BadMeasurement { t });
-        }
-        let bias_done = if sequence.phase() == Phase::Bias && stop.is_none() {
-            let done = bias.push(raw).unwrap_or(false);
-            if done {
-                prefilter.reset([0.0; 3]);
-            }
-            done
-        } else {
-            bias.bias().is_some()
-        };
-        let f_meas = if bias.bias().is_some() {
-            prefilter.filter(bias.remove(raw))
-        } else {
-            [0.0; 3]
-        };
-        let f_norm = (f_meas[0].powi(2) + f_meas[1].powi(2) + f_meas[2].powi(2)).sqrt();
-        let sp = sequence.update(t, f_norm, bias_done);
-        let mut u = [0.0; 6];
-        if stop.is_none() && sp.control {
-            let inputs = ContourInputs {
-                q,
-                dt: cfg.dt,
-                f_d: sp.f_d,
-                v_d: sp.v_d,
-                f_s: f_meas,
-                reject_d1: sp.reject_d1,
-                reject_d2: sp.reject_d2,
-            };
-            match controller.step(&inputs) {
-                Ok(o) => {
-                    if o.force_limit {
-                        stop = Some(StopCause::ForceLimit { t, force: f_norm });
-                    } else {
-                        u = o.u_q;
-                    }
-                    last = o;
-                    x_v = [o.x_v1, o.x_v2];
-                }
-                Err(e) => {
-                    // A joint about to reach its limit explains an infeasible
-                    // controller: the joint-limit row caps the speed towards a
-                    // limit at `joint_limit_gain` times the distance.
-                    let near = joint_near_limit(&q, &last.u_q, &limits, cfg.monitors.joint_margin)
-                        .and_then(|j| names.get(j));
-                    stop = Some(match (&e, near) {
-                        (crate::control::ControlError::Infeasible { .. }, Some(name)) => {
-                            StopCause::JointLimit {
-                                t,
-                                joint: name.clone(),
-                                detail: e.to_string(),
-                            }
-                        }
-                        _ => StopCause::Controller {
-                            t,
-                            detail: e.to_string(),
-                        },
-                    });
-                }
-            }
-        }
-        if stop.is_none() && f_norm > cfg.monitors.f_max {
-            stop = Some(StopCause::ForceLimit { t, force: f_norm });
-        }
-        if stop.is_none() && sp.phase.in_contact() {
-            if f_norm < cfg.monitors.contact_lost_force {
-                let since = *below_since.get_or_insert(t);
-                if t - since >= cfg.monitors.contact_lost_time {
-                    stop = Some(StopCause::ContactLost { t });
-                }
-            } else {
-                below_since = None;
-            }
-        }
+        let tick = lp.tick(t, &q, raw);
+        let sp = tick.setpoints;
+        stop.clone_from(&tick.stop);
         if sp.phase == Phase::Follow {
             let s0 = *s_contact.get_or_insert(reading.s_unwrapped);
             revolutions = (reading.s_unwrapped - s0) / len;
         }
-        // Log this tick (forces in the controller's {tf}).
-        let r_tf = tf_rotation(&model, &q, &params, x_v[0]);
-        let r_s = (tool0_rotation(&model, &q) * Vector3::new(f_meas[0], f_meas[1], f_meas[2]))
-            .into_owned();
-        let f_tf = r_tf.transpose() * r_s;
         let true_force = reading.f_world.norm();
         let n = reading.contact.closest.outward_normal;
         let nw = world.placement.vector_to_world(n);
@@ -595,21 +373,22 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             (d.sin()).atan2(d.cos()) / cfg.dt
         });
         prev_normal = Some(normal_angle);
+        let o = &tick.outputs;
         rows.push(LogRow {
             t,
             phase: sp.phase.index(),
             q,
-            u: if stop.is_some() { [0.0; 6] } else { u },
+            u: tick.u,
             f_sensor: raw,
-            f_tf: [f_tf.x, f_tf.y, f_tf.z],
-            force_error: sp.f_d - f_tf.x,
+            f_tf: tick.f_tf,
+            force_error: sp.f_d - tick.f_tf[0],
             true_force,
             true_force_error: sp.f_d - true_force,
             penetration: reading.contact.penetration,
-            x_v,
-            xhat_u: last.xhat_u,
-            xhat_u_dot: last.xhat_u_dot,
-            dhat: last.dhat,
+            x_v: [o.x_v1, o.x_v2],
+            xhat_u: o.xhat_u,
+            xhat_u_dot: o.xhat_u_dot,
+            dhat: o.dhat,
             reject: [sp.reject_d1, sp.reject_d2],
             normal_angle,
             s: reading.s_unwrapped,
@@ -624,14 +403,11 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             world.robot.stop();
             break;
         }
-        if cfg.revolutions.is_some_and(|r| revolutions >= r) {
-            break;
-        }
-        if k == n_ticks {
+        if cfg.revolutions.is_some_and(|r| revolutions >= r) || k == n_ticks {
             break;
         }
         // The command; the robot applies it after its transport delay.
-        if let Err(e) = world.robot.command(&u) {
+        if let Err(e) = world.robot.command(&tick.u) {
             stop = Some(StopCause::Controller {
                 t,
                 detail: e.to_string(),
@@ -649,8 +425,8 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             break;
         }
     }
-    let contact_time = sequence.contact_time();
-    let follow_time = sequence.follow_time();
+    let contact_time = lp.sequence().contact_time();
+    let follow_time = lp.sequence().follow_time();
     if stop.is_none() && contact_time.is_none() {
         stop = Some(StopCause::Controller {
             t: rows.last().map_or(0.0, |r| r.t),
@@ -658,7 +434,7 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         });
     }
     Ok(RunResult {
-        controller: controller.label(),
+        controller: lp.controller_label(),
         rows,
         stop,
         contact_time,
@@ -666,38 +442,6 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         revolutions,
         contour_length: len,
     })
-}
-
-/// The joint that, at its last commanded speed, would reach the position
-/// limit it moves towards first, if that is within 2 s or it is already
-/// within `margin` of a limit.
-fn joint_near_limit(
-    q: &[f64; 6],
-    u: &[f64; 6],
-    limits: &[(f64, f64)],
-    margin: f64,
-) -> Option<usize> {
-    let mut best: Option<(usize, f64)> = None;
-    for (j, ((qj, uj), (lo, hi))) in q.iter().zip(u).zip(limits).enumerate() {
-        let dist = if *uj >= 0.0 { hi - qj } else { qj - lo };
-        let time = if dist < margin {
-            0.0
-        } else {
-            dist / uj.abs().max(1e-9)
-        };
-        if time < 2.0 && best.is_none_or(|(_, t)| time < t) {
-            best = Some((j, time));
-        }
-    }
-    best.map(|(j, _)| j)
-}
-
-fn tool0_rotation(model: &ChainModel, q: &[f64; 6]) -> Matrix3<f64> {
-    // The sensor frame is parallel to the flange (ur10_roller.tfa).
-    model
-        .fk(q)
-        .map(|p| *p.rotation.to_rotation_matrix().matrix())
-        .unwrap_or_else(|_| Matrix3::identity())
 }
 
 /// The exact steady state of the scenario-1 loop without rejection on a

@@ -3,6 +3,7 @@
 //! (prefilter, bias removal, task sequence, monitors, run log), the paper's
 //! experiments, and the robot and sensor wire protocols.
 
+pub mod contour_loop;
 pub mod control;
 pub mod experiment;
 pub mod experiments;
