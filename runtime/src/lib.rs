@@ -10,6 +10,7 @@ pub mod experiments;
 pub mod filter;
 pub mod ft;
 pub mod proto;
+pub mod rt;
 pub mod runlog;
 pub mod sequence;
 pub mod sim;
