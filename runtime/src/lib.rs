@@ -5,6 +5,7 @@
 
 pub mod contour_loop;
 pub mod control;
+pub mod deploy;
 pub mod experiment;
 pub mod experiments;
 pub mod filter;

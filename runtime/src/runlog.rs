@@ -82,7 +82,7 @@ impl LogRow {
     ///
     /// # Errors
     /// The writer's error.
-    pub fn write_csv(&self, w: &mut impl Write) -> std::io::Result<()> {
+    pub fn write_csv(&self, w: &mut (impl Write + ?Sized)) -> std::io::Result<()> {
         write!(w, "{},{}", self.t, self.phase)?;
         for v in self
             .q
