@@ -110,8 +110,15 @@ pub struct DeployConfig {
     pub max_gap_periods: f64,
     /// SAFE-STOP after this many deadline overruns in a row.
     pub max_overruns_in_a_row: u64,
-    /// SAFE-STOP when the newest force sample is older than this.
-    pub sensor_timeout: Duration,
+    /// SAFE-STOP when the newest force sample is older than this (None:
+    /// two loop periods).
+    pub sensor_timeout: Option<Duration>,
+    /// SAFE-STOP when more than this many sensor records are lost between
+    /// two ticks (a late or duplicated record always stops).
+    pub max_lost_records: u32,
+    /// Counts the calling thread's heap allocations (a test's counting
+    /// allocator); the report then gives the allocations of the ticks.
+    pub alloc_counter: Option<fn() -> usize>,
     /// Real-time settings of the loop thread.
     pub rt: RtSettings,
     /// CSV log of every tick ([`crate::runlog`] columns; the simulator's
@@ -135,9 +142,11 @@ impl DeployConfig {
             tool: ToolLoad::default(),
             dry_run: false,
             duration: None,
-            max_gap_periods: 3.0,
+            max_gap_periods: 2.5,
             max_overruns_in_a_row: 5,
-            sensor_timeout: Duration::from_millis(10),
+            sensor_timeout: None,
+            max_lost_records: 2,
+            alloc_counter: None,
             rt: RtSettings::default(),
             log: None,
             urdf: crate::experiment::ur10_urdf(),
@@ -191,6 +200,18 @@ pub enum SafeStop {
         t: f64,
         /// The joint index.
         joint: usize,
+    },
+    /// The sensor's records arrived out of order or twice.
+    #[error("SAFE-STOP: force sensor {sensor}: {late} late and {duplicates} duplicated records at t = {t:.3} s")]
+    SensorOrder {
+        /// The sensor.
+        sensor: String,
+        /// Late (reordered) records so far.
+        late: u64,
+        /// Duplicated records so far.
+        duplicates: u64,
+        /// When, s.
+        t: f64,
     },
     /// SIGINT or SIGTERM.
     #[error("SAFE-STOP: stopped by signal (Ctrl-C or SIGTERM)")]
@@ -252,6 +273,9 @@ pub struct DeployReport {
     pub log: Option<String>,
     /// The last measured state.
     pub last_state: Option<RobotState>,
+    /// Heap allocations of the loop thread from the second tick to the
+    /// last (with [`DeployConfig::alloc_counter`]).
+    pub tick_allocations: Option<usize>,
 }
 
 impl DeployReport {
@@ -379,9 +403,14 @@ pub fn run(
         // once the robot's control program runs it expects a command every
         // cycle (it stops after `stall_cycles` without one).
         let mut sensor = match cfg.force {
-            ForceSource::NetFt { host, rdt_port, http_port } => Sensor::NetFt(Box::new(
-                NetFtClient::connect(NetFtConfig { rdt_port, http_port, ..NetFtConfig::new(host) })?,
-            )),
+            ForceSource::NetFt { host, rdt_port, http_port } => {
+                Sensor::NetFt(Box::new(NetFtClient::connect(NetFtConfig {
+                    rdt_port,
+                    http_port,
+                    max_lost_per_read: cfg.max_lost_records,
+                    ..NetFtConfig::new(host)
+                })?))
+            }
             ForceSource::UrBuiltin => Sensor::Ur(UrBuiltinFt::new(UrFtSignal::RawWrench)),
         };
         sensor.source().start()?;
@@ -443,6 +472,13 @@ pub fn run(
         let mut state: RobotState;
         let mut err_sum = (0.0, 0.0, 0u64);
         let mut last_sample_at = Instant::now();
+        let sensor_timeout = cfg.sensor_timeout.unwrap_or(period.mul_f64(2.0));
+        let order0 = {
+            let st = sensor.source().stats();
+            st.late + st.duplicates
+        };
+        let mut allocs_at_tick1: Option<usize> = None;
+        let mut allocs_at_end: Option<usize> = None;
         let mut f_last = [0.0; 3];
         loop {
             // 1. Pacing and the robot's state.
@@ -500,7 +536,7 @@ pub fn run(
                     f_last = s.wrench.force;
                     last_sample_at = s.received;
                 }
-                Err(FtError::Timeout { .. }) if last_sample_at.elapsed() < cfg.sensor_timeout => {}
+                Err(FtError::Timeout { .. }) if last_sample_at.elapsed() < sensor_timeout => {}
                 Err(FtError::Timeout { .. }) => {
                     break o.stop(SafeStop::Sensor(FtError::Timeout {
                         sensor: sensor.source().name(),
@@ -508,6 +544,15 @@ pub fn run(
                     }));
                 }
                 Err(e) => break o.stop(SafeStop::Sensor(e)),
+            }
+            let st = sensor.source().stats();
+            if st.late + st.duplicates > order0 {
+                break o.stop(SafeStop::SensorOrder {
+                    sensor: sensor.source().name(),
+                    late: st.late,
+                    duplicates: st.duplicates,
+                    t,
+                });
             }
             let g = gravity_in_sensor(&model, &state.q, cfg.tool.mass);
             let f_raw = [
@@ -563,6 +608,13 @@ pub fn run(
                 d1_actual: f64::NAN,
             });
             stats.record_tick(&tick, MonoTime::now());
+            if let Some(count) = cfg.alloc_counter {
+                if o.ticks == 0 {
+                    allocs_at_tick1 = Some(count());
+                } else {
+                    allocs_at_end = Some(count());
+                }
+            }
             if cfg.dry_run && o.ticks % (rate.round() as u64).max(1) == 0 {
                 // Dry runs report the measured state once a second (the only
                 // I/O in the loop, and only without motion).
@@ -592,11 +644,26 @@ pub fn run(
         if let Err(e) = robot.stop() {
             seq_err.get_or_insert(e.to_string());
         }
+        if seq_err.is_some() {
+            // The RTDE link may be gone: stop the program through a fresh
+            // dashboard connection (the robot's watchdog and the program's
+            // stall stop hold even if this fails too).
+            let addr = std::net::SocketAddr::new(cfg.robot.host, cfg.robot.dashboard_port);
+            match crate::ur::DashboardClient::connect(addr, cfg.robot.timeout).and_then(|mut d| d.stop()) {
+                Ok(()) => {
+                    seq_err = seq_err.map(|e| format!("{e}; the program was stopped through the dashboard"));
+                }
+                Err(e) => {
+                    seq_err = seq_err.map(|s| format!("{s}; dashboard stop failed too: {e}"));
+                }
+            }
+        }
         if let Err(e) = sensor.source().stop() {
             seq_err.get_or_insert(e.to_string());
         }
         o.stop_sequence_error = seq_err;
         o.err = err_sum;
+        o.tick_allocations = allocs_at_tick1.zip(allocs_at_end).map(|(a, b)| b - a);
         Ok((o, stats.summary(), rt, rate))
     });
     let (o, stats, rt, rate) = outcome?;
@@ -617,6 +684,7 @@ pub fn run(
         },
         log: cfg.log.as_ref().map(|_| writer.to_string()),
         last_state: o.last_state,
+        tick_allocations: o.tick_allocations,
     })
 }
 
@@ -629,6 +697,7 @@ struct Outcome {
     stop_sequence_error: Option<String>,
     err: (f64, f64, u64),
     last_state: Option<RobotState>,
+    tick_allocations: Option<usize>,
 }
 
 impl Outcome {
@@ -667,6 +736,7 @@ mod tests {
             force_error: (0.0, 0.0, 0),
             log: None,
             last_state: None,
+            tick_allocations: None,
         };
         assert_eq!(r(None).exit_code(), 0);
         assert_eq!(r(Some(SafeStop::Signal)).exit_code(), 130);

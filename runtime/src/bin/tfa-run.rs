@@ -93,6 +93,22 @@ struct Args {
     /// Prefilter cutoff, Hz.
     #[arg(long, default_value_t = 1.0)]
     prefilter_cutoff: f64,
+    /// SAFE-STOP when more than this many force records are lost between
+    /// two ticks.
+    #[arg(long, default_value_t = 2)]
+    max_lost_records: u32,
+    /// SAFE-STOP when the robot's stream is silent (or its timestamp jumps)
+    /// for more than this many periods.
+    #[arg(long, default_value_t = 2.5)]
+    max_gap_periods: f64,
+    /// SAFE-STOP when no new force sample arrived for this long, ms
+    /// (default: two loop periods).
+    #[arg(long)]
+    sensor_timeout_ms: Option<f64>,
+    /// The control program stops the arm after this many cycles without a
+    /// new command.
+    #[arg(long, default_value_t = 5)]
+    stall_cycles: u32,
     /// Command zero velocity and print the measured state once a second.
     #[arg(long)]
     dry_run: bool,
@@ -189,6 +205,7 @@ fn main() -> ExitCode {
     robot.script_port = args.script_port;
     robot.power_on = args.power_on;
     robot.brake_release = args.power_on;
+    robot.stall_cycles = args.stall_cycles;
     let params = ContourParams {
         f_max: args.f_max,
         ..ContourParams::default()
@@ -220,6 +237,9 @@ fn main() -> ExitCode {
         com: [args.tool_com[0], args.tool_com[1], args.tool_com[2]],
     };
     cfg.dry_run = args.dry_run;
+    cfg.max_lost_records = args.max_lost_records;
+    cfg.max_gap_periods = args.max_gap_periods;
+    cfg.sensor_timeout = args.sensor_timeout_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3));
     cfg.duration = args.duration;
     cfg.log = args.log.clone();
     cfg.rt = RtSettings {

@@ -293,6 +293,7 @@ fn run(args: Args) -> Result<(), String> {
                     None => eprintln!("tfa-sim: {}: the Net F/T box is off", s.spec),
                 },
             }
+            faults.mark();
             if !args.quiet {
                 eprintln!("tfa-sim: t={:.3} s fault {}", elapsed.as_secs_f64(), s.spec);
             }

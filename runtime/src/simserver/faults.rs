@@ -30,6 +30,7 @@ pub struct UrFaults {
     drop_link_requests: AtomicU64,
     in_use: AtomicBool,
     not_found: Mutex<Vec<String>>,
+    marks: AtomicU64,
 }
 
 impl UrFaults {
@@ -137,6 +138,17 @@ impl UrFaults {
         self.set_emergency_stop(false);
         self.set_in_use(false);
         self.set_not_found(&[]);
+    }
+
+    /// Counts a fault switch (of the robot or of the Net F/T box) so that
+    /// the simulator's log shows when it happened (column `fault_marks`).
+    pub fn mark(&self) {
+        self.marks.fetch_add(1, Ordering::SeqCst);
+    }
+
+    /// Fault switches counted by [`UrFaults::mark`] so far.
+    pub fn marks(&self) -> u64 {
+        self.marks.load(Ordering::SeqCst)
     }
 
     /// Applies one scheduled fault action.

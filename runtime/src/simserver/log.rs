@@ -6,7 +6,9 @@
 //! (rad/s), `cmd1..cmd6` (the joint-velocity command given to the robot
 //! model in that tick, rad/s), `fx, fy, fz` (the contact force on the tool
 //! in the base frame, N: `actual_TCP_force`), `runtime_state`,
-//! `safety_mode`. `q`, `qd` and the force are the values streamed with
+//! `safety_mode`, `fault_marks` (fault switches so far, see
+//! [`super::UrFaults::mark`]: the first row with a new count is the first
+//! tick after the switch). `q`, `qd` and the force are the values streamed with
 //! that timestamp. Numbers are written in Rust's shortest round-trip form,
 //! so they parse back to the exact streamed doubles.
 
@@ -34,6 +36,7 @@ pub(crate) struct LogRow {
     pub force: [f64; 3],
     pub runtime_state: u32,
     pub safety_mode: i32,
+    pub fault_marks: u64,
 }
 
 /// The physics thread's end of the log.
@@ -65,7 +68,7 @@ fn header() -> String {
             let _ = write!(h, ",{prefix}{j}");
         }
     }
-    h.push_str(",fx,fy,fz,runtime_state,safety_mode\n");
+    h.push_str(",fx,fy,fz,runtime_state,safety_mode,fault_marks\n");
     h
 }
 
@@ -75,7 +78,7 @@ fn write_row(out: &mut impl Write, r: &LogRow, line: &mut String) -> io::Result<
     for v in r.q.iter().chain(&r.qd).chain(&r.cmd).chain(&r.force) {
         let _ = write!(line, ",{v}");
     }
-    let _ = writeln!(line, ",{},{}", r.runtime_state, r.safety_mode);
+    let _ = writeln!(line, ",{},{},{}", r.runtime_state, r.safety_mode, r.fault_marks);
     out.write_all(line.as_bytes())
 }
 

@@ -1,7 +1,8 @@
 //! The physics thread: one controller tick per period, paced in real time
 //! against absolute deadlines (`start + k * period`, so there is no drift;
-//! more than 50 periods late, the schedule is re-based and the late ticks
-//! are not made up).
+//! more than two periods late, the schedule is re-based and the late ticks
+//! are not made up: a real controller never runs ticks in a burst, and a
+//! burst would starve the program of the client's commands).
 //!
 //! Tick `k` (timestamp `k / rate`): read the cell (contact, sensor) at the
 //! current robot state; act on faults and dashboard requests; run one cycle
@@ -24,7 +25,7 @@ use super::program::{StepCtx, StepOutcome};
 use super::shared::{DOF, Hub, Outputs, Safety, lock};
 
 /// Ticks of lateness after which the schedule is re-based.
-const MAX_LATE_TICKS: u64 = 50;
+const MAX_LATE_TICKS: u64 = 2;
 /// POWER_ON lasts this long before IDLE, s.
 const POWER_ON_TIME: f64 = 0.1;
 
@@ -78,6 +79,14 @@ impl Physics {
 
     /// Runs ticks until shutdown.
     pub(crate) fn run(mut self) {
+        // A real controller ticks on a real-time kernel: ask for SCHED_FIFO
+        // (below the priority tfa-run asks for), quietly, as far as allowed.
+        let _ = crate::rt::setup::apply_rt(&crate::rt::setup::RtSettings {
+            priority: Some(70),
+            cpu: None,
+            lock_memory: false,
+            prefault_stack_bytes: 0,
+        });
         let rate = self.hub.settings.rate_hz;
         let period = Duration::from_secs(1) / rate.max(1);
         let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX);
@@ -310,6 +319,7 @@ impl Physics {
                 force: f_world,
                 runtime_state: runtime_code,
                 safety_mode: safety_mode.code(),
+                fault_marks: hub.faults.marks(),
             });
         }
     }

@@ -1,0 +1,429 @@
+//! `tfa-run` against `tfa-sim` over loopback, as processes (issue 7's
+//! acceptance checks): the contour task runs end to end at 500 Hz and at
+//! 125 Hz and matches the in-process simulation of the same run; every fault
+//! switch of the simulator ends in a SAFE-STOP naming the cause, with zero
+//! velocity as the last command the simulator received; SIGINT ends in an
+//! orderly stop. Every port is ephemeral, so the tests run in parallel.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use tfa_runtime::control::{Backend, Scenario};
+use tfa_runtime::experiment::{ContourSpec, RunConfig};
+use tfa_runtime::experiments::run_with;
+use tfa_runtime::sequence::Rejection;
+
+struct Sim {
+    child: Child,
+    rtde: u16,
+    dashboard: u16,
+    script: u16,
+    netft: u16,
+    http: u16,
+    dir: PathBuf,
+}
+
+impl Sim {
+    /// Ends the simulator (closing its stdin) so that its log is complete.
+    fn finish(&mut self) {
+        drop(self.child.stdin.take());
+        let start = Instant::now();
+        while self.child.try_wait().unwrap().is_none() {
+            assert!(start.elapsed() < Duration::from_secs(10), "tfa-sim did not exit");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tfa-e2e-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn port_of(line: &str, key: &str) -> u16 {
+    let field = line
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix(&format!("{key}=")))
+        .unwrap_or_else(|| panic!("no {key}= in `{line}`"));
+    field.rsplit(':').next().unwrap().parse().unwrap()
+}
+
+fn start_sim(name: &str, extra: &[&str]) -> Sim {
+    let dir = scratch(name);
+    let log = dir.join("sim.csv");
+    let mut args: Vec<String> = [
+        "--rtde-port", "0", "--dashboard-port", "0", "--script-port", "0", "--secondary-port", "0",
+        "--netft-port", "0", "--netft-http-port", "0", "--duration", "90", "--quiet",
+        "--until-stdin-closes", "--log",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    args.push(log.display().to_string());
+    args.extend(extra.iter().map(|s| (*s).to_string()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tfa-sim"))
+        .args(&args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    assert!(line.starts_with("tfa-sim listening"), "{line}");
+    Sim {
+        rtde: port_of(&line, "rtde"),
+        dashboard: port_of(&line, "dashboard"),
+        script: port_of(&line, "script"),
+        netft: port_of(&line, "netft"),
+        http: port_of(&line, "netft-http"),
+        child,
+        dir,
+    }
+}
+
+fn run_args(sim: &Sim, extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = vec![
+        "--rtde-port".into(),
+        sim.rtde.to_string(),
+        "--dashboard-port".into(),
+        sim.dashboard.to_string(),
+        "--script-port".into(),
+        sim.script.to_string(),
+        "--force".into(),
+        format!("netft:127.0.0.1:{}:{}", sim.netft, sim.http),
+        "--log".into(),
+        sim.dir.join("run.csv").display().to_string(),
+    ];
+    v.extend(extra.iter().map(|s| (*s).to_string()));
+    v
+}
+
+fn run_tfa(sim: &Sim, extra: &[&str], limit: Duration) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tfa-run"))
+        .args(run_args(sim, extra))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(start.elapsed() < limit, "tfa-run did not end within {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Rows of a CSV file as maps from column name to value.
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let rows = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split(',').map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+/// Mean and RMS of the force error while following, from `t0` on.
+fn force_stats(header: &[String], rows: &[Vec<f64>], t0: f64) -> (f64, f64, usize) {
+    let (ct, cp, ce) = (col(header, "t"), col(header, "phase"), col(header, "force_error"));
+    let v: Vec<f64> = rows.iter().filter(|r| r[cp] == 3.0 && r[ct] >= t0).map(|r| r[ce]).collect();
+    let n = v.len() as f64;
+    (v.iter().sum::<f64>() / n, (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(), v.len())
+}
+
+/// The runs are real-time: one at a time on this 2-core machine.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn end_to_end(rate_name: &str, version: &str, dt: f64) {
+    let _one = serial();
+    let sim = start_sim(rate_name, &["--controller-version", version]);
+    // Relaxed timing thresholds: this 2-core VM has no real-time kernel and
+    // stalls for several milliseconds now and then (tfa-sim's physics
+    // thread reports them); the defaults (2.5 periods, 2 periods, 5 cycles)
+    // are for a PREEMPT_RT control PC.
+    let out = run_tfa(
+        &sim,
+        &[
+            "--duration", "22", "--v-d", "0.04", "--reject", "d1+d2", "--reject-at", "5",
+            "--max-gap-periods", "15", "--sensor-timeout-ms", "30", "--stall-cycles", "25",
+        ],
+        Duration::from_secs(60),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("{stdout}{stderr}");
+    assert_eq!(out.status.code(), Some(0), "tfa-run failed");
+    assert!(stdout.contains("orderly stop"), "{stdout}");
+    let (h, rows) = csv(&sim.dir.join("run.csv"));
+    let (mean, rms, n) = force_stats(&h, &rows, 10.0);
+    // The same run in process: same task, sequence and physics, the robot
+    // simulator's own delay instead of the network's.
+    let mut c = RunConfig {
+        scenario: Scenario::Two,
+        contour: ContourSpec::Circle { r_eff: 0.065 },
+        dt,
+        duration: 22.0,
+        ..RunConfig::default()
+    };
+    c.sequence.v_d = 0.04;
+    c.sequence.rejection = Rejection::D1D2;
+    c.sequence.reject_at = 5.0;
+    let r = run_with(&c, Backend::Generated).unwrap();
+    let s = r.stats(10.0, f64::INFINITY, |row| row.force_error).unwrap();
+    println!(
+        "{rate_name}: over loopback mean {mean:.4} N, RMS {rms:.4} N ({n} ticks); in process mean {:.4} N, RMS {:.4} N ({} ticks)",
+        s.mean, s.rms, s.n
+    );
+    assert!(n as f64 > 0.9 * s.n as f64, "{n} vs {} ticks", s.n);
+    // Stated tolerance: the loopback run's command delay differs from the
+    // in-process robot's by up to a period, which moves the force error by
+    // a few hundredths of a newton.
+    assert!((mean - s.mean).abs() < 0.1, "mean {mean} vs {}", s.mean);
+    assert!((rms - s.rms).abs() < 0.1 + 0.2 * s.rms, "RMS {rms} vs {}", s.rms);
+}
+
+#[test]
+fn contour_following_at_500_hz_matches_the_in_process_run() {
+    end_to_end("e-series", "5.11.0.108249", 0.002);
+}
+
+#[test]
+fn contour_following_at_125_hz_matches_the_in_process_run() {
+    end_to_end("cb3", "3.15.7", 0.008);
+}
+
+/// The simulator's log: time, program command and state per physics tick.
+struct SimLog {
+    t: Vec<f64>,
+    running: Vec<bool>,
+    cmd: Vec<[f64; 6]>,
+    marks: Vec<f64>,
+}
+
+fn sim_log(sim: &mut Sim) -> SimLog {
+    sim.finish();
+    let (h, rows) = csv(&sim.dir.join("sim.csv"));
+    let ct = col(&h, "t");
+    let cm = col(&h, "fault_marks");
+    let cr = col(&h, "runtime_state");
+    let c: Vec<usize> = (1..=6).map(|j| col(&h, &format!("cmd{j}"))).collect();
+    SimLog {
+        t: rows.iter().map(|r| r[ct]).collect(),
+        cmd: rows.iter().map(|r| [r[c[0]], r[c[1]], r[c[2]], r[c[3]], r[c[4]], r[c[5]]]).collect(),
+        marks: rows.iter().map(|r| r[cm]).collect(),
+        running: rows.iter().map(|r| r[cr] == 2.0).collect(),
+    }
+}
+
+impl SimLog {
+    /// From when on (after `t0`) the commanded velocity stays exactly zero
+    /// to the end of the log.
+    fn zero_from(&self, t0: f64) -> Option<f64> {
+        let last_moving = self.cmd.iter().rposition(|c| c.iter().any(|v| *v != 0.0))?;
+        let t = *self.t.get(last_moving + 1)?;
+        Some(t.max(t0))
+    }
+
+    /// The first tick at or after `t0` on which the control program no
+    /// longer runs (the client's stop arrived, or the controller stopped it).
+    fn program_stopped(&self, t0: f64) -> Option<f64> {
+        self.t.iter().zip(&self.running).find(|(t, r)| **t >= t0 && !**r).map(|(t, _)| *t)
+    }
+
+    /// The first tick after the fault was switched on.
+    fn onset(&self) -> Option<f64> {
+        self.marks.iter().position(|m| *m >= 1.0).map(|k| self.t[k])
+    }
+
+    fn moved_before(&self, t0: f64) -> bool {
+        self.t.iter().zip(&self.cmd).any(|(t, c)| *t < t0 && c.iter().any(|v| *v != 0.0))
+    }
+}
+
+const FAULT_AT: f64 = 4.0;
+const PERIOD: f64 = 0.002;
+
+/// Runs tfa-run against a simulator with `fault` switched on at 4 s; checks
+/// the SAFE-STOP: exit status 1, the cause named (any of `expect`), zero
+/// velocity as the last command the simulator received, and how soon.
+fn fault_case(name: &str, fault: &str, expect: &[&str], max_periods: f64) {
+    let _one = serial();
+    // A run is valid when nothing stopped it before the fault: on this VM
+    // the simulator itself stalls for several milliseconds now and then,
+    // which the client rightly treats as a silent stream. Such runs are
+    // repeated (at most twice) and reported.
+    for attempt in 1..=3 {
+        match fault_attempt(&format!("{name}-{attempt}"), fault, expect, max_periods) {
+            Ok(()) => return,
+            Err(why) if attempt < 3 => println!("{fault}: attempt {attempt} invalid, repeated: {why}"),
+            Err(why) => panic!("{fault}: {why}"),
+        }
+    }
+}
+
+fn fault_attempt(name: &str, fault: &str, expect: &[&str], max_periods: f64) -> Result<(), String> {
+    // The timeouts stay at their defaults here: they are what is measured.
+    let mut sim = start_sim(name, &["--fault", &format!("{fault}@{FAULT_AT}")]);
+    let out = run_tfa(&sim, &["--duration", "15", "--max-lost-records", "0", "--stall-cycles", "25"], Duration::from_secs(40));
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    // Let the simulator log a few more ticks after the stop.
+    std::thread::sleep(Duration::from_millis(300));
+    let log = sim_log(&mut sim);
+    let cause = stderr.lines().find(|l| l.contains("SAFE-STOP")).unwrap_or_default().to_string();
+    let onset = log.onset();
+    let stopped_before = match onset {
+        Some(t0) => log.program_stopped(0.5).is_some_and(|t| t < t0),
+        None => true,
+    };
+    if stopped_before {
+        return Err(format!("stopped before the fault: `{cause}`"));
+    }
+    let onset = onset.unwrap_or_default();
+    assert_eq!(out.status.code(), Some(1), "{fault}: {stderr}");
+    assert!(!cause.is_empty(), "{fault}: {stderr}");
+    assert!(expect.iter().any(|e| cause.contains(e)), "{fault}: expected one of {expect:?} in `{cause}`");
+    assert!(log.moved_before(onset), "{fault}: the robot never moved before the fault");
+    log.zero_from(onset).unwrap_or_else(|| panic!("{fault}: the last command is not zero"));
+    let stopped = log.program_stopped(onset).unwrap_or_else(|| panic!("{fault}: the program still runs"));
+    let periods = (stopped - onset) / PERIOD;
+    println!("{fault}: program stopped (then zero velocity) {periods:.1} periods after the fault; `{cause}`");
+    assert!(periods <= max_periods, "{fault}: {periods} periods");
+    Ok(())
+}
+
+// Bounds, in 2 ms periods from the fault's first tick to the first tick on
+// which the simulator's control program no longer runs (the client's zero
+// velocity and STOP arrived, or the controller itself stopped): the client's
+// detection (at once for a state bit, a closed link or a bad record, 2.5
+// periods for a silent stream, 2 for a silent sensor, checked once a tick) plus one period for the stop to
+// reach the simulator's next tick, plus half a period of timing noise. A
+// dropped or reordered record is caught on the first one affected, which
+// comes up to 2 records (1 ms each) after the switch. After that the arm decelerates at the program's acceleration,
+// and the last command is zero.
+
+#[test]
+fn stop_streaming_is_a_safe_stop() {
+    // The client waits 2.5 periods after the last packet (5 ms) for the
+    // next one; the simulator's stop then lands on its next tick or the
+    // one after: measured 4 to 5 periods from the switch.
+    fault_case("stop-streaming", "stop-streaming", &["timed out", "timeout", "Timeout", "gap"], 5.5);
+}
+
+#[test]
+fn stalled_timestamp_is_a_safe_stop() {
+    fault_case("stall", "stall-timestamp", &["stalled", "not advancing"], 2.5);
+}
+
+#[test]
+fn protective_stop_is_a_safe_stop() {
+    fault_case("protective", "protective-stop", &["protective"], 1.5);
+}
+
+#[test]
+fn emergency_stop_is_a_safe_stop() {
+    fault_case("estop", "emergency-stop", &["emergency"], 1.5);
+}
+
+#[test]
+fn dropped_link_is_a_safe_stop() {
+    fault_case("drop-link", "drop-link", &["closed", "connection", "reset"], 2.5);
+}
+
+#[test]
+fn dropped_force_records_are_a_safe_stop() {
+    fault_case("drop-records", "drop-records=2", &["lost", "gap"], 3.5);
+}
+
+#[test]
+fn reordered_force_records_are_a_safe_stop() {
+    fault_case("reorder", "reorder-records", &["late", "order"], 3.5);
+}
+
+#[test]
+fn corrupted_force_records_are_a_safe_stop() {
+    fault_case("corrupt", "corrupt-records", &["malformed", "Malformed", "36"], 2.5);
+}
+
+#[test]
+fn sensor_status_word_is_a_safe_stop() {
+    fault_case("status", "status=80000001", &["status"], 2.5);
+}
+
+#[test]
+fn silent_sensor_is_a_safe_stop() {
+    fault_case("ft-silent", "ft-stop-streaming", &["timed out", "timeout", "Timeout", "no new"], 4.5);
+}
+
+fn setup_fault(name: &str, fault: &str, expect: &str) {
+    let _one = serial();
+    let mut sim = start_sim(name, &["--fault", &format!("{fault}@0")]);
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run_tfa(&sim, &["--duration", "5"], Duration::from_secs(30));
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    println!("{fault}: {stderr}");
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(expect), "expected `{expect}` in {stderr}");
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(!sim_log(&mut sim).moved_before(f64::INFINITY), "the robot moved");
+}
+
+#[test]
+fn registers_in_use_refuse_to_start() {
+    setup_fault("in-use", "in-use", "in use");
+}
+
+#[test]
+fn missing_variables_refuse_to_start() {
+    setup_fault("not-found", "not-found=actual_TCP_force", "actual_TCP_force");
+}
+
+#[test]
+fn sigint_ends_in_an_orderly_stop() {
+    let _one = serial();
+    let mut sim = start_sim("sigint", &[]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tfa-run"))
+        .args(run_args(&sim, &["--duration", "20"]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    let sent = Instant::now();
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    while child.try_wait().unwrap().is_none() {
+        assert!(sent.elapsed() < Duration::from_secs(5), "no stop after SIGINT");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    println!("SIGINT: stopped {:?} after the signal; {stderr}", sent.elapsed());
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("signal"), "{stderr}");
+    std::thread::sleep(Duration::from_millis(200));
+    let log = sim_log(&mut sim);
+    assert!(log.moved_before(f64::INFINITY));
+    assert!(log.zero_from(0.0).is_some(), "the last command is not zero");
+}
