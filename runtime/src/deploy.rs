@@ -202,7 +202,9 @@ pub enum SafeStop {
         joint: usize,
     },
     /// The sensor's records arrived out of order or twice.
-    #[error("SAFE-STOP: force sensor {sensor}: {late} late and {duplicates} duplicated records at t = {t:.3} s")]
+    #[error(
+        "SAFE-STOP: force sensor {sensor}: {late} late and {duplicates} duplicated records at t = {t:.3} s"
+    )]
     SensorOrder {
         /// The sensor.
         sensor: String,

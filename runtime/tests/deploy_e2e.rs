@@ -32,7 +32,10 @@ impl Sim {
         drop(self.child.stdin.take());
         let start = Instant::now();
         while self.child.try_wait().unwrap().is_none() {
-            assert!(start.elapsed() < Duration::from_secs(10), "tfa-sim did not exit");
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "tfa-sim did not exit"
+            );
             std::thread::sleep(Duration::from_millis(10));
         }
     }
@@ -63,9 +66,23 @@ fn start_sim(name: &str, extra: &[&str]) -> Sim {
     let dir = scratch(name);
     let log = dir.join("sim.csv");
     let mut args: Vec<String> = [
-        "--rtde-port", "0", "--dashboard-port", "0", "--script-port", "0", "--secondary-port", "0",
-        "--netft-port", "0", "--netft-http-port", "0", "--duration", "90", "--quiet",
-        "--until-stdin-closes", "--log",
+        "--rtde-port",
+        "0",
+        "--dashboard-port",
+        "0",
+        "--script-port",
+        "0",
+        "--secondary-port",
+        "0",
+        "--netft-port",
+        "0",
+        "--netft-http-port",
+        "0",
+        "--duration",
+        "90",
+        "--quiet",
+        "--until-stdin-closes",
+        "--log",
     ]
     .iter()
     .map(|s| (*s).to_string())
@@ -80,7 +97,9 @@ fn start_sim(name: &str, extra: &[&str]) -> Sim {
         .spawn()
         .unwrap();
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
     assert!(line.starts_with("tfa-sim listening"), "{line}");
     Sim {
         rtde: port_of(&line, "rtde"),
@@ -119,7 +138,10 @@ fn run_tfa(sim: &Sim, extra: &[&str], limit: Duration) -> Output {
         .unwrap();
     let start = Instant::now();
     while child.try_wait().unwrap().is_none() {
-        assert!(start.elapsed() < limit, "tfa-run did not end within {limit:?}");
+        assert!(
+            start.elapsed() < limit,
+            "tfa-run did not end within {limit:?}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     child.wait_with_output().unwrap()
@@ -129,31 +151,57 @@ fn run_tfa(sim: &Sim, extra: &[&str], limit: Duration) -> Output {
 fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
     let rows = lines
         .filter(|l| !l.trim().is_empty())
-        .map(|l| l.split(',').map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     (header, rows)
 }
 
 fn col(header: &[String], name: &str) -> usize {
-    header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
 }
 
 /// Mean and RMS of the force error while following, from `t0` on.
 fn force_stats(header: &[String], rows: &[Vec<f64>], t0: f64) -> (f64, f64, usize) {
-    let (ct, cp, ce) = (col(header, "t"), col(header, "phase"), col(header, "force_error"));
-    let v: Vec<f64> = rows.iter().filter(|r| r[cp] == 3.0 && r[ct] >= t0).map(|r| r[ce]).collect();
+    let (ct, cp, ce) = (
+        col(header, "t"),
+        col(header, "phase"),
+        col(header, "force_error"),
+    );
+    let v: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[cp] == 3.0 && r[ct] >= t0)
+        .map(|r| r[ce])
+        .collect();
     let n = v.len() as f64;
-    (v.iter().sum::<f64>() / n, (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(), v.len())
+    (
+        v.iter().sum::<f64>() / n,
+        (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        v.len(),
+    )
 }
 
 /// The runs are real-time: one at a time on this 2-core machine.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 fn end_to_end(rate_name: &str, version: &str, dt: f64) {
@@ -166,8 +214,20 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
     let out = run_tfa(
         &sim,
         &[
-            "--duration", "22", "--v-d", "0.04", "--reject", "d1+d2", "--reject-at", "5",
-            "--max-gap-periods", "15", "--sensor-timeout-ms", "30", "--stall-cycles", "25",
+            "--duration",
+            "22",
+            "--v-d",
+            "0.04",
+            "--reject",
+            "d1+d2",
+            "--reject-at",
+            "5",
+            "--max-gap-periods",
+            "15",
+            "--sensor-timeout-ms",
+            "30",
+            "--stall-cycles",
+            "25",
         ],
         Duration::from_secs(60),
     );
@@ -201,7 +261,11 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
     // in-process robot's by up to a period, which moves the force error by
     // a few hundredths of a newton.
     assert!((mean - s.mean).abs() < 0.1, "mean {mean} vs {}", s.mean);
-    assert!((rms - s.rms).abs() < 0.1 + 0.2 * s.rms, "RMS {rms} vs {}", s.rms);
+    assert!(
+        (rms - s.rms).abs() < 0.1 + 0.2 * s.rms,
+        "RMS {rms} vs {}",
+        s.rms
+    );
 }
 
 #[test]
@@ -231,7 +295,10 @@ fn sim_log(sim: &mut Sim) -> SimLog {
     let c: Vec<usize> = (1..=6).map(|j| col(&h, &format!("cmd{j}"))).collect();
     SimLog {
         t: rows.iter().map(|r| r[ct]).collect(),
-        cmd: rows.iter().map(|r| [r[c[0]], r[c[1]], r[c[2]], r[c[3]], r[c[4]], r[c[5]]]).collect(),
+        cmd: rows
+            .iter()
+            .map(|r| [r[c[0]], r[c[1]], r[c[2]], r[c[3]], r[c[4]], r[c[5]]])
+            .collect(),
         marks: rows.iter().map(|r| r[cm]).collect(),
         running: rows.iter().map(|r| r[cr] == 2.0).collect(),
     }
@@ -249,7 +316,11 @@ impl SimLog {
     /// The first tick at or after `t0` on which the control program no
     /// longer runs (the client's stop arrived, or the controller stopped it).
     fn program_stopped(&self, t0: f64) -> Option<f64> {
-        self.t.iter().zip(&self.running).find(|(t, r)| **t >= t0 && !**r).map(|(t, _)| *t)
+        self.t
+            .iter()
+            .zip(&self.running)
+            .find(|(t, r)| **t >= t0 && !**r)
+            .map(|(t, _)| *t)
     }
 
     /// The first tick after the fault was switched on.
@@ -258,7 +329,10 @@ impl SimLog {
     }
 
     fn moved_before(&self, t0: f64) -> bool {
-        self.t.iter().zip(&self.cmd).any(|(t, c)| *t < t0 && c.iter().any(|v| *v != 0.0))
+        self.t
+            .iter()
+            .zip(&self.cmd)
+            .any(|(t, c)| *t < t0 && c.iter().any(|v| *v != 0.0))
     }
 }
 
@@ -277,7 +351,9 @@ fn fault_case(name: &str, fault: &str, expect: &[&str], max_periods: f64) {
     for attempt in 1..=3 {
         match fault_attempt(&format!("{name}-{attempt}"), fault, expect, max_periods) {
             Ok(()) => return,
-            Err(why) if attempt < 3 => println!("{fault}: attempt {attempt} invalid, repeated: {why}"),
+            Err(why) if attempt < 3 => {
+                println!("{fault}: attempt {attempt} invalid, repeated: {why}")
+            }
             Err(why) => panic!("{fault}: {why}"),
         }
     }
@@ -286,12 +362,27 @@ fn fault_case(name: &str, fault: &str, expect: &[&str], max_periods: f64) {
 fn fault_attempt(name: &str, fault: &str, expect: &[&str], max_periods: f64) -> Result<(), String> {
     // The timeouts stay at their defaults here: they are what is measured.
     let mut sim = start_sim(name, &["--fault", &format!("{fault}@{FAULT_AT}")]);
-    let out = run_tfa(&sim, &["--duration", "15", "--max-lost-records", "0", "--stall-cycles", "25"], Duration::from_secs(40));
+    let out = run_tfa(
+        &sim,
+        &[
+            "--duration",
+            "15",
+            "--max-lost-records",
+            "0",
+            "--stall-cycles",
+            "25",
+        ],
+        Duration::from_secs(40),
+    );
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     // Let the simulator log a few more ticks after the stop.
     std::thread::sleep(Duration::from_millis(300));
     let log = sim_log(&mut sim);
-    let cause = stderr.lines().find(|l| l.contains("SAFE-STOP")).unwrap_or_default().to_string();
+    let cause = stderr
+        .lines()
+        .find(|l| l.contains("SAFE-STOP"))
+        .unwrap_or_default()
+        .to_string();
     let onset = log.onset();
     let stopped_before = match onset {
         Some(t0) => log.program_stopped(0.5).is_some_and(|t| t < t0),
@@ -303,12 +394,23 @@ fn fault_attempt(name: &str, fault: &str, expect: &[&str], max_periods: f64) -> 
     let onset = onset.unwrap_or_default();
     assert_eq!(out.status.code(), Some(1), "{fault}: {stderr}");
     assert!(!cause.is_empty(), "{fault}: {stderr}");
-    assert!(expect.iter().any(|e| cause.contains(e)), "{fault}: expected one of {expect:?} in `{cause}`");
-    assert!(log.moved_before(onset), "{fault}: the robot never moved before the fault");
-    log.zero_from(onset).unwrap_or_else(|| panic!("{fault}: the last command is not zero"));
-    let stopped = log.program_stopped(onset).unwrap_or_else(|| panic!("{fault}: the program still runs"));
+    assert!(
+        expect.iter().any(|e| cause.contains(e)),
+        "{fault}: expected one of {expect:?} in `{cause}`"
+    );
+    assert!(
+        log.moved_before(onset),
+        "{fault}: the robot never moved before the fault"
+    );
+    log.zero_from(onset)
+        .unwrap_or_else(|| panic!("{fault}: the last command is not zero"));
+    let stopped = log
+        .program_stopped(onset)
+        .unwrap_or_else(|| panic!("{fault}: the program still runs"));
     let periods = (stopped - onset) / PERIOD;
-    println!("{fault}: program stopped (then zero velocity) {periods:.1} periods after the fault; `{cause}`");
+    println!(
+        "{fault}: program stopped (then zero velocity) {periods:.1} periods after the fault; `{cause}`"
+    );
     assert!(periods <= max_periods, "{fault}: {periods} periods");
     Ok(())
 }
@@ -326,14 +428,24 @@ fn fault_attempt(name: &str, fault: &str, expect: &[&str], max_periods: f64) -> 
 #[test]
 fn stop_streaming_is_a_safe_stop() {
     // The client waits 2.5 periods after the last packet (5 ms) for the
-    // next one; the simulator's stop then lands on its next tick or the
-    // one after: measured 4 to 5 periods from the switch.
-    fault_case("stop-streaming", "stop-streaming", &["timed out", "timeout", "Timeout", "gap"], 5.5);
+    // next one (poll(2): the socket timeout alone rounds up to the kernel
+    // tick); the stop lands on the simulator's next tick.
+    fault_case(
+        "stop-streaming",
+        "stop-streaming",
+        &["timed out", "timeout", "Timeout", "gap"],
+        3.5,
+    );
 }
 
 #[test]
 fn stalled_timestamp_is_a_safe_stop() {
-    fault_case("stall", "stall-timestamp", &["stalled", "not advancing"], 2.5);
+    fault_case(
+        "stall",
+        "stall-timestamp",
+        &["stalled", "not advancing"],
+        2.5,
+    );
 }
 
 #[test]
@@ -348,7 +460,12 @@ fn emergency_stop_is_a_safe_stop() {
 
 #[test]
 fn dropped_link_is_a_safe_stop() {
-    fault_case("drop-link", "drop-link", &["closed", "connection", "reset"], 2.5);
+    fault_case(
+        "drop-link",
+        "drop-link",
+        &["closed", "connection", "reset"],
+        2.5,
+    );
 }
 
 #[test]
@@ -363,7 +480,12 @@ fn reordered_force_records_are_a_safe_stop() {
 
 #[test]
 fn corrupted_force_records_are_a_safe_stop() {
-    fault_case("corrupt", "corrupt-records", &["malformed", "Malformed", "36"], 2.5);
+    fault_case(
+        "corrupt",
+        "corrupt-records",
+        &["malformed", "Malformed", "36"],
+        2.5,
+    );
 }
 
 #[test]
@@ -373,7 +495,12 @@ fn sensor_status_word_is_a_safe_stop() {
 
 #[test]
 fn silent_sensor_is_a_safe_stop() {
-    fault_case("ft-silent", "ft-stop-streaming", &["timed out", "timeout", "Timeout", "no new"], 4.5);
+    fault_case(
+        "ft-silent",
+        "ft-stop-streaming",
+        &["timed out", "timeout", "Timeout", "no new"],
+        3.5,
+    );
 }
 
 fn setup_fault(name: &str, fault: &str, expect: &str) {
@@ -386,7 +513,10 @@ fn setup_fault(name: &str, fault: &str, expect: &str) {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains(expect), "expected `{expect}` in {stderr}");
     std::thread::sleep(Duration::from_millis(100));
-    assert!(!sim_log(&mut sim).moved_before(f64::INFINITY), "the robot moved");
+    assert!(
+        !sim_log(&mut sim).moved_before(f64::INFINITY),
+        "the robot moved"
+    );
 }
 
 #[test]
@@ -396,7 +526,11 @@ fn registers_in_use_refuse_to_start() {
 
 #[test]
 fn missing_variables_refuse_to_start() {
-    setup_fault("not-found", "not-found=actual_TCP_force", "actual_TCP_force");
+    setup_fault(
+        "not-found",
+        "not-found=actual_TCP_force",
+        "actual_TCP_force",
+    );
 }
 
 #[test]
@@ -411,15 +545,24 @@ fn sigint_ends_in_an_orderly_stop() {
         .unwrap();
     std::thread::sleep(Duration::from_secs(4));
     let sent = Instant::now();
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(status.success());
     while child.try_wait().unwrap().is_none() {
-        assert!(sent.elapsed() < Duration::from_secs(5), "no stop after SIGINT");
+        assert!(
+            sent.elapsed() < Duration::from_secs(5),
+            "no stop after SIGINT"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    println!("SIGINT: stopped {:?} after the signal; {stderr}", sent.elapsed());
+    println!(
+        "SIGINT: stopped {:?} after the signal; {stderr}",
+        sent.elapsed()
+    );
     assert_eq!(out.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("signal"), "{stderr}");
     std::thread::sleep(Duration::from_millis(200));

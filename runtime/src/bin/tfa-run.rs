@@ -239,7 +239,9 @@ fn main() -> ExitCode {
     cfg.dry_run = args.dry_run;
     cfg.max_lost_records = args.max_lost_records;
     cfg.max_gap_periods = args.max_gap_periods;
-    cfg.sensor_timeout = args.sensor_timeout_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3));
+    cfg.sensor_timeout = args
+        .sensor_timeout_ms
+        .map(|ms| std::time::Duration::from_secs_f64(ms / 1e3));
     cfg.duration = args.duration;
     cfg.log = args.log.clone();
     cfg.rt = RtSettings {

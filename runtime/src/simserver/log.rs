@@ -78,7 +78,11 @@ fn write_row(out: &mut impl Write, r: &LogRow, line: &mut String) -> io::Result<
     for v in r.q.iter().chain(&r.qd).chain(&r.cmd).chain(&r.force) {
         let _ = write!(line, ",{v}");
     }
-    let _ = writeln!(line, ",{},{},{}", r.runtime_state, r.safety_mode, r.fault_marks);
+    let _ = writeln!(
+        line,
+        ",{},{},{}",
+        r.runtime_state, r.safety_mode, r.fault_marks
+    );
     out.write_all(line.as_bytes())
 }
 

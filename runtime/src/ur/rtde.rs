@@ -200,6 +200,12 @@ impl RtdeClient {
                     .map_err(|e| UrError::from_io(Service::Rtde, addr, what, timeout, e))?;
                 self.read_timeout = Some(remaining);
             }
+            // Wait with poll(2), which sleeps on a high-resolution timer: the
+            // socket's own read timeout is rounded up to the kernel tick
+            // (4 ms at HZ = 250), far too coarse for a 2 ms period.
+            if !wait_readable(&self.stream, remaining) {
+                continue;
+            }
             let free = self.rx.get_mut(self.rx_end..).unwrap_or(&mut []);
             match self.stream.read(free) {
                 Ok(0) => {
@@ -554,5 +560,22 @@ impl RtdeClient {
     pub fn shutdown(&mut self) {
         let _ = self.stream.shutdown(Shutdown::Both);
         self.started = false;
+    }
+}
+
+/// Waits until `stream` is readable (or closed) or `timeout` passed; `true`
+/// when a read will not block for long. Errors of poll itself count as
+/// readable, so that the read reports them.
+fn wait_readable(stream: &TcpStream, timeout: Duration) -> bool {
+    use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+    use std::os::fd::AsFd;
+    let ms = timeout.as_micros().div_ceil(1000).min(i32::MAX as u128) as i32;
+    let mut fds = [PollFd::new(stream.as_fd(), PollFlags::POLLIN)];
+    match poll(
+        &mut fds,
+        PollTimeout::try_from(ms).unwrap_or(PollTimeout::MAX),
+    ) {
+        Ok(0) => false,
+        Ok(_) | Err(_) => true,
     }
 }
