@@ -541,7 +541,7 @@ pub fn run(
                 Err(FtError::Timeout { .. }) if last_sample_at.elapsed() < sensor_timeout => {}
                 Err(FtError::Timeout { .. }) => {
                     break o.stop(SafeStop::Sensor(FtError::Timeout {
-                        sensor: sensor.source().name(),
+                        sensor: sensor.source().name().into(),
                         waited: last_sample_at.elapsed(),
                     }));
                 }

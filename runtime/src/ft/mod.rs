@@ -128,7 +128,7 @@ pub enum FtError {
     #[error("{sensor}: no new force/torque sample within {waited:?}")]
     Timeout {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
         /// How long the read waited (UR built-in: how long ago the last
         /// update arrived).
         waited: Duration,
@@ -137,7 +137,7 @@ pub enum FtError {
     #[error("{sensor}: status word 0x{status:08x} (non-zero: the sensor reports an error)")]
     Status {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
         /// The status word.
         status: u32,
     },
@@ -145,7 +145,7 @@ pub enum FtError {
     #[error("{sensor}: {lost} records lost in one read (allowed: {allowed})")]
     Gap {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
         /// Records lost during this read.
         lost: u64,
         /// The limit (`max_lost_per_read`).
@@ -155,7 +155,7 @@ pub enum FtError {
     #[error("{sensor}: non-finite value on axis {axis} (0..6 = Fx, Fy, Fz, Tx, Ty, Tz)")]
     NonFinite {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
         /// Axis 0..6.
         axis: usize,
     },
@@ -165,7 +165,7 @@ pub enum FtError {
     )]
     Malformed {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
         /// Malformed datagrams during this read.
         count: u64,
         /// Length of the last one.
@@ -221,13 +221,13 @@ pub enum FtError {
     #[error("{sensor}: not started")]
     NotStarted {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
     },
     /// A software bias needs at least one sample.
     #[error("{sensor}: no sample to take the bias from")]
     NoSample {
         /// Source name.
-        sensor: String,
+        sensor: std::sync::Arc<str>,
     },
 }
 

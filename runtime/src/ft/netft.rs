@@ -117,7 +117,9 @@ pub struct NetFtClient {
     calibration: Calibration,
     socket: UdpSocket,
     peer: SocketAddr,
-    name: String,
+    /// Shared so that errors on the tick's path name the sensor without
+    /// allocating.
+    name: std::sync::Arc<str>,
     buf: Box<[u8; BUF_LEN]>,
     tracker: SequenceTracker,
     bad_status: u64,
@@ -166,7 +168,7 @@ impl NetFtClient {
             calibration,
             socket,
             peer,
-            name: format!("Net F/T {peer}"),
+            name: format!("Net F/T {peer}").into(),
             buf: Box::new([0u8; BUF_LEN]),
             tracker: SequenceTracker::new(),
             bad_status: 0,
@@ -386,7 +388,7 @@ impl NetFtClient {
 
 impl ForceTorqueSource for NetFtClient {
     fn name(&self) -> String {
-        self.name.clone()
+        self.name.to_string()
     }
 
     /// Discards pending datagrams, restarts sequence tracking (counters

@@ -251,7 +251,7 @@ impl ForceTorqueSource for UrBuiltinFt {
     fn read(&mut self, timeout: Duration) -> Result<FtSample, FtError> {
         let Some(started) = self.started else {
             return Err(FtError::NotStarted {
-                sensor: self.name(),
+                sensor: self.name().into(),
             });
         };
         let can_block = Arc::strong_count(&self.inner) > 1;
@@ -279,7 +279,7 @@ impl ForceTorqueSource for UrBuiltinFt {
                 since.elapsed()
             };
             return Err(FtError::Timeout {
-                sensor: self.name(),
+                sensor: self.name().into(),
                 waited,
             });
         };
@@ -290,7 +290,7 @@ impl ForceTorqueSource for UrBuiltinFt {
         let w = Wrench::from_array(core::array::from_fn(|i| wrench[i] - self.offset[i]));
         if let Some(axis) = w.non_finite_axis() {
             return Err(FtError::NonFinite {
-                sensor: self.name(),
+                sensor: self.name().into(),
                 axis,
             });
         }
@@ -311,7 +311,7 @@ impl ForceTorqueSource for UrBuiltinFt {
         if n == 0 {
             drop(slot);
             return Err(FtError::NoSample {
-                sensor: self.name(),
+                sensor: self.name().into(),
             });
         }
         let mut sum = [0.0; 6];
@@ -325,7 +325,7 @@ impl ForceTorqueSource for UrBuiltinFt {
         let mean = sum.map(|s| s / n as f64);
         if let Some(axis) = Wrench::from_array(mean).non_finite_axis() {
             return Err(FtError::NonFinite {
-                sensor: self.name(),
+                sensor: self.name().into(),
                 axis,
             });
         }
