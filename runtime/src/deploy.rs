@@ -719,7 +719,10 @@ mod tests {
         let mut u = [2.0, -2.0, 0.05, 0.0, 0.5, -0.5];
         let prev = [0.0, 0.0, 0.0, 0.0, 0.49, -0.45];
         assert!(clamp_command(&mut u, &prev, &max_v, &max_a, 0.002));
-        assert_eq!(u, [0.02, -0.02, 0.02, 0.0, 0.5, -0.47]);
+        let want = [0.02, -0.02, 0.02, 0.0, 0.5, -0.47];
+        for (a, b) in u.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-12, "{u:?}");
+        }
         let mut v = [0.01; 6];
         assert!(!clamp_command(&mut v, &[0.0; 6], &max_v, &max_a, 0.002));
     }

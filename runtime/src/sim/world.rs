@@ -4,7 +4,7 @@
 //!
 //! Everything here is the *truth* the controller does not see: the tool
 //! lengths, the contact stiffness and the contour may differ from the
-//! task's model, and the kinematics come from [`ChainModel`] (nalgebra on
+//! task's model, and the kinematics come from [`ChainModel`](super::kinematics::ChainModel) (nalgebra on
 //! the URDF), independent of the code generator.
 //!
 //! Sign convention: [`Reading::f_sensor`] is the force the contour exerts on

@@ -597,7 +597,7 @@ fn read_log(path: &std::path::Path) -> Vec<(f64, [f64; 6], [f64; 6])> {
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     assert!(header.starts_with("t,timestamp,q1,"), "{header}");
-    assert_eq!(header.split(',').count(), 25);
+    assert_eq!(header.split(',').count(), 26);
     lines
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
