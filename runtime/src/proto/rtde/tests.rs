@@ -23,56 +23,10 @@ fn enc_server(m: &ServerMessage<'_>) -> std::vec::Vec<u8> {
 /// The 58 outputs ur_rtde 1.6.5's `RTDEReceiveInterface` asks for on a 5.11
 /// controller (notes §4.1), in order.
 fn ur_rtde_receive_names() -> std::vec::Vec<std::string::String> {
-    let mut v: std::vec::Vec<std::string::String> = [
-        "timestamp",
-        "target_q",
-        "target_qd",
-        "target_qdd",
-        "target_current",
-        "target_moment",
-        "actual_q",
-        "actual_qd",
-        "actual_current",
-        "joint_control_output",
-        "actual_TCP_pose",
-        "actual_TCP_speed",
-        "actual_TCP_force",
-        "target_TCP_pose",
-        "target_TCP_speed",
-        "actual_digital_input_bits",
-        "joint_temperatures",
-        "actual_execution_time",
-        "robot_mode",
-        "joint_mode",
-        "safety_mode",
-        "actual_tool_accelerometer",
-        "speed_scaling",
-        "target_speed_fraction",
-        "actual_momentum",
-        "actual_main_voltage",
-        "actual_robot_voltage",
-        "actual_robot_current",
-        "actual_joint_voltage",
-        "actual_digital_output_bits",
-        "runtime_state",
-        "standard_analog_input0",
-        "standard_analog_input1",
-        "standard_analog_output0",
-        "standard_analog_output1",
-        "robot_status_bits",
-        "safety_status_bits",
-        "ft_raw_wrench",
-        "payload",
-        "payload_cog",
-        "payload_inertia",
-        "output_int_register_2",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    v.extend((12..20).map(|i| format!("output_int_register_{i}")));
-    v.extend((12..20).map(|i| format!("output_double_register_{i}")));
-    v
+    UR_RTDE_RECEIVE_OUTPUTS
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 // ---------------------------------------------------------------------------
