@@ -54,12 +54,18 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The port of `key=HOST:PORT` in the simulator's start line (0 for a
+/// server that is off, e.g. `netft=off`).
 fn port_of(line: &str, key: &str) -> u16 {
     let field = line
         .split_whitespace()
         .find_map(|w| w.strip_prefix(&format!("{key}=")))
         .unwrap_or_else(|| panic!("no {key}= in `{line}`"));
-    field.rsplit(':').next().unwrap().parse().unwrap()
+    field
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(0)
 }
 
 fn start_sim(name: &str, extra: &[&str]) -> Sim {
@@ -569,4 +575,39 @@ fn sigint_ends_in_an_orderly_stop() {
     let log = sim_log(&mut sim);
     assert!(log.moved_before(f64::INFINITY));
     assert!(log.zero_from(0.0).is_some(), "the last command is not zero");
+}
+
+#[test]
+fn ur_builtin_force_sensor_runs_the_task() {
+    let _one = serial();
+    let sim = start_sim("ur-builtin", &["--no-netft"]);
+    let mut args = run_args(&sim, &["--duration", "8", "--v-d", "0.02"]);
+    let k = args.iter().position(|a| a == "--force").unwrap();
+    args[k + 1] = "ur-builtin".into();
+    args.extend(
+        [
+            "--max-gap-periods",
+            "15",
+            "--sensor-timeout-ms",
+            "30",
+            "--stall-cycles",
+            "25",
+        ]
+        .map(String::from),
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_tfa-run"))
+        .args(&args)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    println!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(0));
+    let (h, rows) = csv(&sim.dir.join("run.csv"));
+    let (mean, rms, n) = force_stats(&h, &rows, 4.0);
+    println!(
+        "ur-builtin: force error while following from 4 s: mean {mean:.3} N, RMS {rms:.3} N over {n} ticks"
+    );
+    assert!(n > 1000, "{n}");
+    // In contact and following the whole time (no rejection before 5 s).
+    assert!(rms < 5.0, "{rms}");
 }
