@@ -214,9 +214,9 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
     let _one = serial();
     let sim = start_sim(rate_name, &["--controller-version", version]);
     // Relaxed timing thresholds: this 2-core VM has no real-time kernel and
-    // stalls for several milliseconds now and then (tfa-sim's physics
-    // thread reports them); the defaults (2.5 periods, 2 periods, 5 cycles)
-    // are for a PREEMPT_RT control PC.
+    // stalls for several (once 35) milliseconds now and then (tfa-sim's
+    // physics thread reports them); the defaults (2.5 periods, 2 periods, 5
+    // cycles) are for a PREEMPT_RT control PC.
     let out = run_tfa(
         &sim,
         &[
@@ -231,7 +231,7 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
             "--max-gap-periods",
             "15",
             "--sensor-timeout-ms",
-            "30",
+            "100",
             "--stall-cycles",
             "25",
         ],
@@ -349,15 +349,29 @@ const PERIOD: f64 = 0.002;
 /// the SAFE-STOP: exit status 1, the cause named (any of `expect`), zero
 /// velocity as the last command the simulator received, and how soon.
 fn fault_case(name: &str, fault: &str, expect: &[&str], max_periods: f64) {
+    fault_case_with(name, fault, expect, max_periods, false);
+}
+
+/// `tight`: keep the default stream and sensor timeouts (the faults whose
+/// detection they are); the other faults are detected at once on a bit, a
+/// record or a closed link, so those runs relax the timeouts against this
+/// VM's stalls.
+fn fault_case_with(name: &str, fault: &str, expect: &[&str], max_periods: f64, tight: bool) {
     let _one = serial();
     // A run is valid when nothing stopped it before the fault: on this VM
     // the simulator itself stalls for several milliseconds now and then,
     // which the client rightly treats as a silent stream. Such runs are
-    // repeated (at most twice) and reported.
-    for attempt in 1..=3 {
-        match fault_attempt(&format!("{name}-{attempt}"), fault, expect, max_periods) {
+    // repeated (at most three times) and reported.
+    for attempt in 1..=4 {
+        match fault_attempt(
+            &format!("{name}-{attempt}"),
+            fault,
+            expect,
+            max_periods,
+            tight,
+        ) {
             Ok(()) => return,
-            Err(why) if attempt < 3 => {
+            Err(why) if attempt < 4 => {
                 println!("{fault}: attempt {attempt} invalid, repeated: {why}")
             }
             Err(why) => panic!("{fault}: {why}"),
@@ -365,21 +379,26 @@ fn fault_case(name: &str, fault: &str, expect: &[&str], max_periods: f64) {
     }
 }
 
-fn fault_attempt(name: &str, fault: &str, expect: &[&str], max_periods: f64) -> Result<(), String> {
-    // The timeouts stay at their defaults here: they are what is measured.
+fn fault_attempt(
+    name: &str,
+    fault: &str,
+    expect: &[&str],
+    max_periods: f64,
+    tight: bool,
+) -> Result<(), String> {
     let mut sim = start_sim(name, &["--fault", &format!("{fault}@{FAULT_AT}")]);
-    let out = run_tfa(
-        &sim,
-        &[
-            "--duration",
-            "15",
-            "--max-lost-records",
-            "0",
-            "--stall-cycles",
-            "25",
-        ],
-        Duration::from_secs(40),
-    );
+    let mut args = vec![
+        "--duration",
+        "15",
+        "--max-lost-records",
+        "0",
+        "--stall-cycles",
+        "25",
+    ];
+    if !tight {
+        args.extend(["--max-gap-periods", "15", "--sensor-timeout-ms", "100"]);
+    }
+    let out = run_tfa(&sim, &args, Duration::from_secs(40));
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     // Let the simulator log a few more ticks after the stop.
     std::thread::sleep(Duration::from_millis(300));
@@ -436,11 +455,12 @@ fn stop_streaming_is_a_safe_stop() {
     // The client waits 2.5 periods after the last packet (5 ms) for the
     // next one (poll(2): the socket timeout alone rounds up to the kernel
     // tick); the stop lands on the simulator's next tick.
-    fault_case(
+    fault_case_with(
         "stop-streaming",
         "stop-streaming",
         &["timed out", "timeout", "Timeout", "gap"],
         3.5,
+        true,
     );
 }
 
@@ -501,11 +521,12 @@ fn sensor_status_word_is_a_safe_stop() {
 
 #[test]
 fn silent_sensor_is_a_safe_stop() {
-    fault_case(
+    fault_case_with(
         "ft-silent",
         "ft-stop-streaming",
         &["timed out", "timeout", "Timeout", "no new"],
         3.5,
+        true,
     );
 }
 
@@ -544,7 +565,19 @@ fn sigint_ends_in_an_orderly_stop() {
     let _one = serial();
     let mut sim = start_sim("sigint", &[]);
     let mut child = Command::new(env!("CARGO_BIN_EXE_tfa-run"))
-        .args(run_args(&sim, &["--duration", "20"]))
+        .args(run_args(
+            &sim,
+            &[
+                "--duration",
+                "20",
+                "--max-gap-periods",
+                "15",
+                "--sensor-timeout-ms",
+                "100",
+                "--stall-cycles",
+                "25",
+            ],
+        ))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -589,7 +622,7 @@ fn ur_builtin_force_sensor_runs_the_task() {
             "--max-gap-periods",
             "15",
             "--sensor-timeout-ms",
-            "30",
+            "100",
             "--stall-cycles",
             "25",
         ]
