@@ -56,7 +56,7 @@ fn deployed_ticks_allocate_nothing() {
     let mut cfg = DeployConfig::new(robot, force, settings);
     cfg.duration = Some(10.0);
     cfg.max_gap_periods = 15.0;
-    cfg.sensor_timeout = Some(std::time::Duration::from_millis(30));
+    cfg.sensor_timeout = Some(std::time::Duration::from_millis(100));
     cfg.alloc_counter = Some(thread_allocations);
     // The simulator shares this process here, so the loop thread is not
     // made real-time (tfa-run against tfa-sim, as processes, is: see
