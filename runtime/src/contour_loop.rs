@@ -12,7 +12,7 @@
 //! controller's feasibility near joint limits. A stop gives zero velocity
 //! and the cause ([`StopCause`]); the loop does not resume after a stop.
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::Vector3;
 
 use crate::control::{ContourController, ContourInputs, ContourOutputs, ContourParams};
 use crate::filter::{BiasEstimator, Prefilter};
@@ -156,31 +156,14 @@ pub(crate) fn joint_near_limit(
     best.map(|(j, _)| j)
 }
 
-fn tool0_rotation(model: &ChainModel, q: &[f64; 6]) -> Matrix3<f64> {
-    // The sensor frame is parallel to the flange (ur10_roller.tfa).
-    model
-        .fk(q)
-        .map(|p| *p.rotation.to_rotation_matrix().matrix())
-        .unwrap_or_else(|_| Matrix3::identity())
-}
-
-/// Rotation of the modelled `{tf}` in `{w}`: the modelled `{tcp}` turned by
-/// `x_v1` about its z axis.
-fn tf_rotation(
-    model: &ChainModel,
-    q: &[f64; 6],
-    params: &ContourParams,
-    x_v1: f64,
-) -> Matrix3<f64> {
-    let tool0 = model.fk(q).unwrap_or_else(|_| Isometry3::identity());
-    let tool = ToolGeometry {
-        sensor_offset: params.sensor_offset,
-        tool_length: params.tool_length,
-        ..ToolGeometry::default()
-    };
-    let tcp = World::tcp_pose_at(&tool, &tool0);
-    let rz = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), x_v1);
-    tcp.rotation.to_rotation_matrix().matrix() * rz.matrix()
+/// A force in `{sensor}` expressed in the modelled `{tf}`. The sensor frame
+/// is parallel to the flange and `{tcp}` is the flange turned by a half turn
+/// about x (`ur10_roller.tfa`), `{tf}` is `{tcp}` turned by `x_v1` about z:
+/// so `R_tf^T R_sensor = Rz(x_v1)^T Rx(pi)^T`, whatever the joints.
+fn sensor_to_tf(f: [f64; 3], x_v1: f64) -> [f64; 3] {
+    let (fx, fy) = (f[0], -f[1]);
+    let (s, c) = x_v1.sin_cos();
+    [c * fx + s * fy, -s * fx + c * fy, -f[2]]
 }
 
 /// Setting up the loop failed.
@@ -416,17 +399,56 @@ impl<'c> ContourLoop<'c> {
         if self.stopped.is_some() {
             u = [0.0; 6];
         }
-        let r_tf = tf_rotation(&self.model, q, &self.params, self.last.x_v1);
-        let f_s = tool0_rotation(&self.model, q) * Vector3::new(f_meas[0], f_meas[1], f_meas[2]);
-        let f_tf = r_tf.transpose() * f_s;
+        let f_tf = sensor_to_tf(f_meas, self.last.x_v1);
         LoopTick {
             u,
             setpoints: sp,
             f_meas,
             f_norm,
-            f_tf: [f_tf.x, f_tf.y, f_tf.z],
+            f_tf,
             outputs: self.last,
             stop: self.stopped.clone(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn sensor_to_tf_equals_the_frames_product_at_any_joints() {
+        let model =
+            ChainModel::from_urdf_file(&crate::experiment::ur10_urdf(), "base_link", "tool0")
+                .unwrap();
+        let p = ContourParams::default();
+        let tool = ToolGeometry {
+            sensor_offset: p.sensor_offset,
+            tool_length: p.tool_length,
+            ..ToolGeometry::default()
+        };
+        let f = [3.0, -1.25, 0.5];
+        for k in 0..50 {
+            let a = f64::from(k);
+            let q = [
+                0.3 * a.sin(),
+                -1.5 + 0.1 * a.cos(),
+                1.2,
+                -0.7 * a.sin(),
+                -1.57,
+                0.2 * a,
+            ];
+            let x_v1 = 0.37 * a - 4.0;
+            let tool0 = model.fk(&q).unwrap();
+            let tcp = World::tcp_pose_at(&tool, &tool0);
+            let rz = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), x_v1);
+            let r_tf = tcp.rotation.to_rotation_matrix() * rz;
+            let want = r_tf.inverse() * (tool0.rotation * Vector3::from(f));
+            let got = sensor_to_tf(f, x_v1);
+            for i in 0..3 {
+                assert!((got[i] - want[i]).abs() < 1e-13, "{got:?} vs {want:?}");
+            }
         }
     }
 }
