@@ -115,15 +115,8 @@ enum NetFtFault {
 
 impl NetFtFault {
     fn parse(spec: &str) -> Option<Self> {
-        let (name, arg) = match spec.split_once('=') {
-            Some((n, a)) => (n, Some(a)),
-            None => (spec, None),
-        };
-        let switch = |arg: Option<&str>| match arg {
-            None | Some("on") => Some(true),
-            Some("off") => Some(false),
-            Some(_) => None,
-        };
+        let (name, arg) = tfa_runtime::simserver::split_fault_spec(spec);
+        let switch = tfa_runtime::simserver::parse_switch;
         match name {
             "drop-records" => match arg {
                 None => Some(NetFtFault::DropEvery(10)),

@@ -184,21 +184,31 @@ pub enum UrFault {
     NotFound(String),
 }
 
+/// `NAME=ARG` or `NAME` of a fault spec (`--fault`, without `@SECONDS`).
+pub fn split_fault_spec(spec: &str) -> (&str, Option<&str>) {
+    match spec.split_once('=') {
+        Some((n, a)) => (n, Some(a)),
+        None => (spec, None),
+    }
+}
+
+/// The argument of an on/off fault: none or `on` is on, `off` is off.
+pub fn parse_switch(arg: Option<&str>) -> Option<bool> {
+    match arg {
+        None | Some("on") => Some(true),
+        Some("off") => Some(false),
+        Some(_) => None,
+    }
+}
+
 impl UrFault {
     /// Parses a fault name as on the command line (`stop-streaming`,
     /// `stall-timestamp`, `protective-stop`, `emergency-stop`, `drop-link`,
     /// `in-use`, `not-found=NAME`; the on/off ones also take `=on` /
     /// `=off`). `None` when the name is not a UR fault.
     pub fn parse(spec: &str) -> Option<Self> {
-        let (name, arg) = match spec.split_once('=') {
-            Some((n, a)) => (n, Some(a)),
-            None => (spec, None),
-        };
-        let switch = |arg: Option<&str>| match arg {
-            None | Some("on") => Some(true),
-            Some("off") => Some(false),
-            Some(_) => None,
-        };
+        let (name, arg) = split_fault_spec(spec);
+        let switch = parse_switch;
         match name {
             "stop-streaming" => switch(arg).map(UrFault::StopStreaming),
             "stall-timestamp" => switch(arg).map(UrFault::StallTimestamp),

@@ -131,7 +131,7 @@ use crate::ft::{FtError, Wrench};
 use crate::proto::dashboard::{RobotMode, SafetyStatus};
 use crate::proto::rtde::{ControllerVersion, RuntimeState, safety_bits};
 
-pub use faults::{UrFault, UrFaults};
+pub use faults::{UrFault, UrFaults, parse_switch, split_fault_spec};
 pub use program::{ProgramKind, TfaParams};
 
 use shared::{Bus, Controller, Events, Hub, Net, lock};
