@@ -31,7 +31,7 @@ use crate::ft::netft::{NetFtClient, NetFtConfig};
 use crate::ft::ur_builtin::{UrBuiltinFt, UrFtSignal};
 use crate::ft::{ForceTorqueSource, FtError};
 use crate::rt::log::LogQueue;
-use crate::rt::pace::{MonoTime, Pacer, Tick};
+use crate::rt::pace::{ExternalPacing, MonoTime, Pacer, Tick};
 use crate::rt::setup::{RtReport, RtSettings, apply_rt};
 use crate::rt::signal::StopFlag;
 use crate::rt::stats::{CycleStats, StatsSummary};
@@ -470,7 +470,15 @@ pub fn run(
         let mut last_ts = first.timestamp;
         let mut stalled: u32 = 0;
         let mut prev_u = [0.0; 6];
-        let mut last_wake = MonoTime::now();
+        // Ticks paced by the robot's packets: deadlines are the expected
+        // arrivals, so lateness and gaps count as with the deadline pacer.
+        let mut stream = match ExternalPacing::new(rate) {
+            Ok(p) => p,
+            Err(e) => {
+                let _ = robot.stop();
+                return Err(DeployError::Setting(e.to_string()));
+            }
+        };
         let mut state: RobotState;
         let mut err_sum = (0.0, 0.0, 0u64);
         let mut last_sample_at = Instant::now();
@@ -498,17 +506,7 @@ pub fn run(
                         Ok(s) => state = s,
                         Err(e) => break o.stop(SafeStop::Robot(e)),
                     }
-                    let now = MonoTime::now();
-                    let since = now.since(last_wake);
-                    last_wake = now;
-                    Tick {
-                        index: o.ticks,
-                        deadline: now,
-                        woke_at: now,
-                        lateness: Duration::ZERO,
-                        missed: 0,
-                        since_last: (o.ticks > 0).then_some(since),
-                    }
+                    stream.on_packet_now()
                 }
             };
             let t = state.timestamp - t0;
