@@ -390,8 +390,13 @@ fn spawn(name: &str, f: impl FnOnce() + Send + 'static) -> Result<JoinHandle<()>
         .map_err(SimError::Thread)
 }
 
-/// Accept loop: polls the non-blocking listener until shutdown.
+/// Accept loop on the non-blocking listener until shutdown. It waits for
+/// a connection with poll(2), so a client connecting (a robot client's
+/// dashboard `stop` after its RTDE link broke, say) is served at once, and
+/// looks at the shutdown flag every 20 ms.
 fn accept_loop(hub: Arc<Hub>, listener: TcpListener, serve: fn(Arc<Hub>, TcpStream)) {
+    use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+    use std::os::fd::AsFd;
     while !hub.stopping() {
         match listener.accept() {
             Ok((stream, _)) => {
@@ -400,7 +405,8 @@ fn accept_loop(hub: Arc<Hub>, listener: TcpListener, serve: fn(Arc<Hub>, TcpStre
                 serve(Arc::clone(&hub), stream);
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(5));
+                let mut fds = [PollFd::new(listener.as_fd(), PollFlags::POLLIN)];
+                let _ = poll(&mut fds, PollTimeout::from(20u8));
             }
             Err(_) => std::thread::sleep(Duration::from_millis(5)),
         }
