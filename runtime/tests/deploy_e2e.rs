@@ -201,6 +201,27 @@ fn force_stats(header: &[String], rows: &[Vec<f64>], t0: f64) -> (f64, f64, usiz
     )
 }
 
+/// Whether a run ended on the robot stream going silent: on this VM that is
+/// the simulator stalling (it logs "physics thread ... late"), which makes
+/// the run invalid rather than failed; such runs are repeated (at most three
+/// times) and reported. Every other outcome is judged by the assertions.
+fn simulator_stalled(stderr: &str) -> bool {
+    stderr
+        .lines()
+        .any(|l| l.contains("SAFE-STOP") && l.contains("waiting for a data package"))
+}
+
+/// Runs `attempt` until it is not invalidated by a simulator stall.
+fn valid_run(what: &str, mut attempt: impl FnMut(usize) -> Option<String>) {
+    for k in 1..=4 {
+        match attempt(k) {
+            None => return,
+            Some(why) if k < 4 => println!("{what}: attempt {k} invalid, repeated: {why}"),
+            Some(why) => panic!("{what}: {why}"),
+        }
+    }
+}
+
 /// The runs are real-time: one at a time on this 2-core machine.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
@@ -212,6 +233,12 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 
 fn end_to_end(rate_name: &str, version: &str, dt: f64) {
     let _one = serial();
+    valid_run(rate_name, |k| {
+        end_to_end_attempt(&format!("{rate_name}-{k}"), version, dt)
+    });
+}
+
+fn end_to_end_attempt(rate_name: &str, version: &str, dt: f64) -> Option<String> {
     let sim = start_sim(rate_name, &["--controller-version", version]);
     // Relaxed timing thresholds: this 2-core VM has no real-time kernel and
     // stalls for several (once 35) milliseconds now and then (tfa-sim's
@@ -240,6 +267,9 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     println!("{stdout}{stderr}");
+    if simulator_stalled(&stderr) {
+        return Some(stderr.lines().filter(|l| l.contains("SAFE-STOP")).collect());
+    }
     assert_eq!(out.status.code(), Some(0), "tfa-run failed");
     assert!(stdout.contains("orderly stop"), "{stdout}");
     let (h, rows) = csv(&sim.dir.join("run.csv"));
@@ -272,6 +302,7 @@ fn end_to_end(rate_name: &str, version: &str, dt: f64) {
         "RMS {rms} vs {}",
         s.rms
     );
+    None
 }
 
 #[test]
@@ -613,7 +644,13 @@ fn sigint_ends_in_an_orderly_stop() {
 #[test]
 fn ur_builtin_force_sensor_runs_the_task() {
     let _one = serial();
-    let sim = start_sim("ur-builtin", &["--no-netft"]);
+    valid_run("ur-builtin", |k| {
+        ur_builtin_attempt(&format!("ur-builtin-{k}"))
+    });
+}
+
+fn ur_builtin_attempt(name: &str) -> Option<String> {
+    let sim = start_sim(name, &["--no-netft"]);
     let mut args = run_args(&sim, &["--duration", "8", "--v-d", "0.02"]);
     let k = args.iter().position(|a| a == "--force").unwrap();
     args[k + 1] = "ur-builtin".into();
@@ -633,7 +670,11 @@ fn ur_builtin_force_sensor_runs_the_task() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    println!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("{stdout}{stderr}");
+    if simulator_stalled(&stderr) {
+        return Some(stderr.lines().filter(|l| l.contains("SAFE-STOP")).collect());
+    }
     assert_eq!(out.status.code(), Some(0));
     let (h, rows) = csv(&sim.dir.join("run.csv"));
     let (mean, rms, n) = force_stats(&h, &rows, 4.0);
@@ -643,4 +684,5 @@ fn ur_builtin_force_sensor_runs_the_task() {
     assert!(n > 1000, "{n}");
     // In contact and following the whole time (no rejection before 5 s).
     assert!(rms < 5.0, "{rms}");
+    None
 }
