@@ -77,6 +77,9 @@ pub struct RowSet {
     /// Per row: Jacobian with respect to `x_u` (controller only: the
     /// disturbance-rejection term; empty rows for the estimator).
     pub j_u: Vec<Vec<Id>>,
+    /// Per row: the switch that enables it (`None`: always); a disabled
+    /// row has no sides (`-inf ..= inf`).
+    pub enabled: Vec<Option<Id>>,
 }
 
 impl RowSet {
@@ -91,7 +94,7 @@ impl RowSet {
     }
 
     /// Every node of the set, in a fixed order: per row error, lower,
-    /// upper, weight, Jacobian, `J_u` (absent optional nodes are skipped;
+    /// upper, weight, Jacobian, `J_u`, enabling switch (absent optional nodes are skipped;
     /// [`RowSet::layout`] records where each landed).
     fn push_nodes(&self, out: &mut Vec<Id>) -> RowLayout {
         let mut layout = RowLayout::default();
@@ -119,6 +122,10 @@ impl RowSet {
             out.extend_from_slice(&self.jacobian[i]);
             layout.j_u.push(out.len());
             out.extend_from_slice(&self.j_u[i]);
+            layout.enabled.push(self.enabled[i].map(|n| {
+                out.push(n);
+                out.len() - 1
+            }));
         }
         layout
     }
@@ -149,6 +156,16 @@ pub struct RowLayout {
     pub jacobian: Vec<usize>,
     /// Per row: first entry of the `J_u` row (contiguous).
     pub j_u: Vec<usize>,
+    /// Per row: the enabling switch's value (`> 0`: on), if any.
+    pub enabled: Vec<Option<usize>>,
+}
+
+impl RowLayout {
+    /// Whether row `i` takes part in its solve, with `out` the evaluated
+    /// nodes.
+    pub fn is_enabled(&self, out: &[f64], i: usize) -> bool {
+        self.enabled[i].is_none_or(|k| out[k] > 0.0)
+    }
 }
 
 impl RowLayout {
@@ -167,6 +184,7 @@ impl RowLayout {
             .iter_mut()
             .chain(&mut self.upper)
             .chain(&mut self.weight)
+            .chain(&mut self.enabled)
             .flatten()
         {
             *v += by;
@@ -232,6 +250,7 @@ impl DualProblem {
                     target: Target::Range(Some(lo), Some(hi)),
                     gain: Some(k),
                     priority: Priority::Hard,
+                    enabled: None,
                     origin: Origin::default(),
                 };
                 push_task_row(g, &mut controller, &c, &x_c, &x_u, t);
@@ -347,6 +366,7 @@ fn push_task_row(
     set.upper.push(upper);
     set.jacobian.push(g.gradient(y, x_c));
     set.j_u.push(g.gradient(y, x_u));
+    set.enabled.push(c.enabled);
 }
 
 fn push_measurement_row(g: &mut Graph, set: &mut RowSet, c: &Constraint, x_u: &[SymId], t: SymId) {
@@ -371,4 +391,5 @@ fn push_measurement_row(g: &mut Graph, set: &mut RowSet, c: &Constraint, x_u: &[
     set.upper.push(Some(b));
     set.jacobian.push(g.gradient(zhat, x_u));
     set.j_u.push(Vec::new());
+    set.enabled.push(c.enabled);
 }

@@ -787,11 +787,14 @@ fn check_rows(
         if !out[layout.error[i]].is_finite() {
             return Err(bad("error value".into()));
         }
-        for (k, b) in [layout.lower[i], layout.upper[i]]
-            .into_iter()
-            .flatten()
-            .enumerate()
-        {
+        // A disabled row's sides are not used (nor checked, as in the
+        // generated code).
+        let sides = if layout.is_enabled(out, i) {
+            [layout.lower[i], layout.upper[i]]
+        } else {
+            [None, None]
+        };
+        for (k, b) in sides.into_iter().flatten().enumerate() {
             if !out[b].is_finite() {
                 return Err(bad(if k == 0 { "bound" } else { "upper bound" }.into()));
             }
@@ -839,8 +842,14 @@ fn push_row(
             .sum(),
         None => 0.0,
     };
-    let lower = layout.lower[i].map_or(f64::NEG_INFINITY, |k| out[k] - shift);
-    let upper = layout.upper[i].map_or(f64::INFINITY, |k| out[k] - shift);
+    let (lower, upper) = if layout.is_enabled(out, i) {
+        (
+            layout.lower[i].map_or(f64::NEG_INFINITY, |k| out[k] - shift),
+            layout.upper[i].map_or(f64::INFINITY, |k| out[k] - shift),
+        )
+    } else {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    };
     let priority = match (set.rows[i].priority, layout.weight[i]) {
         (Priority::Soft(_), Some(w)) => qp::Priority::Soft { weight: out[w] },
         _ => qp::Priority::Hard,

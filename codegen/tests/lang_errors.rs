@@ -344,6 +344,26 @@ mod lang {
             )],
         );
         check(
+            "virtual x = 0;\ninput s = 1;\ntask g: x -> 0, K = 1, enable = s;",
+            &[(
+                3,
+                33,
+                "the `enable` switch of `g` must be a declared switch input; `s` is not one",
+            )],
+        );
+        check(
+            "virtual x = 0;\nswitch s = on;\ntask g: x -> 0, K = 1, enable = s > 0;",
+            &[(3, 33, "`enable` takes the name of a switch input")],
+        );
+        check(
+            "virtual x = 0;\nswitch s = on;\ntask g: x -> 0, K = 1, enable = s, enable = s;",
+            &[(3, 36, "`enable` given twice")],
+        );
+        check(
+            "virtual x = 0;\ntask g: x -> 0, K = 1, enable = nope;",
+            &[(2, 33, "unknown name `nope`")],
+        );
+        check(
             "virtual x = 0;\ntask b: 1 <= x <= -1, K = 1;",
             &[(
                 2,

@@ -14,6 +14,10 @@ mod unicode_names {
 mod force_1dof {
     include!("../../codegen/tests/fixtures/force_1dof.rs");
 }
+#[allow(dead_code, clippy::all, clippy::pedantic)]
+mod enabled_rows_1dof {
+    include!("../../codegen/tests/fixtures/enabled_rows_1dof.rs");
+}
 
 /// The ASCII identifiers of non-ASCII names are usable: `δ` (the desired
 /// value, field `u3b4`) drives the row `Δ_row` (constant `U394_ROW`).
@@ -118,4 +122,87 @@ fn the_force_fixture_through_the_controller_trait() {
     tfa_runtime::Controller::step(&mut ctl, &inputs).unwrap();
     tfa_runtime::Controller::reset(&mut ctl);
     assert_eq!(ctl.state, force_1dof::State::INITIAL);
+}
+
+/// Rows enabled by switches (`enable = sw`): a disabled row takes no part
+/// in its solve, its error is still reported, and the generated controller
+/// and the interpreter agree on every combination of the switches. With
+/// both position rows on, the two hard rows contradict each other and the
+/// tick is infeasible; with the measurement off the estimate is not
+/// corrected (only the regularization acts).
+#[test]
+fn rows_enabled_by_switches_generated_and_interpreted() {
+    use enabled_rows_1dof::{Controller, Inputs};
+    use tfa_codegen::interpreted_task::InterpretedTask;
+    use tfa_runtime::controller::{DynController, NameList, Slotted};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../codegen/tests/fixtures/enabled_rows_1dof.tfa");
+    let task = tfa_codegen::lang::load_task(&path).unwrap_or_else(|d| panic!("{d}"));
+    let k = 2.0;
+    let l = 4.0;
+    for (high, low, seeing) in [
+        (true, false, true),
+        (false, true, true),
+        (false, false, false),
+        (true, false, false),
+        (true, true, true),
+    ] {
+        let inputs = Inputs {
+            dt: 1e-3,
+            z_m: 0.5,
+            high,
+            low,
+            seeing,
+            ..Inputs::DEFAULT
+        };
+        let mut generated = Slotted::new(Controller::new());
+        let mut interp = InterpretedTask::new(&task).unwrap();
+        let n = generated.count(NameList::InputValues);
+        let mut values = vec![0.0; n];
+        let mut switches = vec![false; 3];
+        <Controller as tfa_runtime::Controller>::inputs_to_slots(
+            &inputs,
+            &mut values,
+            &mut switches,
+        );
+        let g = generated.step_slots(&values, &switches);
+        let i = interp.step_slots(&values, &switches);
+        if high && low {
+            assert!(
+                matches!(g, Err(tfa_runtime::Error::Infeasible { .. })),
+                "{g:?}"
+            );
+            assert_eq!(g, i);
+            continue;
+        }
+        g.unwrap();
+        i.unwrap();
+        let (og, oi) = (generated.outputs().unwrap(), interp.outputs().unwrap());
+        // x = 0: up asks for u = K (1 - x), down for u = -K (1 + x), none
+        // for the regularization's u = 0.
+        let want_u = match (high, low) {
+            (true, false) => k,
+            (false, true) => -k,
+            _ => 0.0,
+        };
+        assert!((og.u_v[0] - want_u).abs() < 1e-9, "{high} {low}: {og:?}");
+        // xhat = 0, z_m = 0.5: the estimate moves at L * 0.5 while seeing.
+        let want_xdot = if seeing { l * 0.5 } else { 0.0 };
+        assert!(
+            (og.xhat_u_dot[0] - want_xdot).abs() < 1e-9,
+            "{seeing}: {og:?}"
+        );
+        // Errors are reported whether or not the row is enabled.
+        assert_eq!(og.task_errors, &[-1.0, 1.0]);
+        for (a, b) in og
+            .u_v
+            .iter()
+            .chain(og.xhat_u_dot)
+            .zip(oi.u_v.iter().chain(oi.xhat_u_dot))
+        {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
+        }
+        assert_eq!(og.task_errors, oi.task_errors);
+        assert_eq!(og.prediction_errors, oi.prediction_errors);
+    }
 }

@@ -46,6 +46,7 @@ fn evaluated_nodes(s: &Shape) -> Vec<Id> {
             }
             outputs.extend_from_slice(&set.jacobian[i]);
             outputs.extend_from_slice(&set.j_u[i]);
+            outputs.extend(set.enabled[i]);
         }
     };
     collect(&s.dual.controller);
@@ -142,6 +143,16 @@ fn fill_rows(
         if let Some(hi) = set.upper[i] {
             let hi = body.expr(hi);
             ts.extend(quote!(#p.row_upper[#ii] = #hi;));
+        }
+        if let Some(on) = set.enabled[i] {
+            // A disabled row has no sides: it takes no part in the solve.
+            let on = body.expr(on);
+            ts.extend(quote! {
+                if !(#on > 0.0) {
+                    #p.row_lower[#ii] = f64::NEG_INFINITY;
+                    #p.row_upper[#ii] = f64::INFINITY;
+                }
+            });
         }
         if let Priority::Soft(w) = set.rows[i].priority {
             let w = body.expr(w);

@@ -114,6 +114,8 @@ pub(super) struct RowOpts {
     pub soft: Option<(Loc, Option<Expr>)>,
     /// `meas = ..`
     pub meas: Option<Expr>,
+    /// `enable = switch`
+    pub enable: Option<Name>,
 }
 
 /// A constant with its unit (`1 s`, `50 ms`, `1 Hz`), in SI units once

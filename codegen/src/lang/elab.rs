@@ -972,6 +972,20 @@ impl<'a> Elab<'a> {
             .as_ref()
             .map(|m| self.shaped(file, m, n, "the measured value `meas`"))
             .transpose();
+        let enable = match &opts.enable {
+            Some(sw) => match self.name(&sw.text, sw.loc) {
+                Ok(Value::Scalar(id)) if self.switches.contains(&sw.text) => Ok(Some(id)),
+                Ok(_) => self.fail(
+                    sw.loc,
+                    format!(
+                        "the `enable` switch of `{}` must be a declared switch input; `{}` is not one",
+                        name.text, sw.text
+                    ),
+                ),
+                Err(()) => Err(()),
+            },
+            None => Ok(None),
+        };
         let origin = self.origin(name.loc);
         let gain_err = match (&opts.gain, velocity) {
             (Some((kloc, _)), true) => Some((
@@ -994,7 +1008,7 @@ impl<'a> Elab<'a> {
         if let Some((loc, err)) = gain_err {
             let _ = self.builder_err::<()>(&err, loc);
         }
-        let (e, target, gain, soft, meas) = (e?, target?, gain?, soft?, meas?);
+        let (e, target, gain, soft, meas, enable) = (e?, target?, gain?, soft?, meas?, enable?);
         if gain_failed {
             return Err(());
         }
@@ -1081,6 +1095,9 @@ impl<'a> Elab<'a> {
             }
             if let Some(w) = soft {
                 spec = spec.soft(w);
+            }
+            if let Some(sw) = enable {
+                spec = spec.enabled_by(sw);
             }
             let origin = self.origin(name.loc);
             if !self.depends(e[k], ckind) {

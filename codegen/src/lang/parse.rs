@@ -514,7 +514,7 @@ fn uncontrollable_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
     while let Some(key) = state_option(c, "uncontrollable", &["reject", "at_start"], &mut given)? {
         let (e, eof) = c.option_value(&key)?;
         if key.text == "reject" {
-            reject = Some(reject_target(c.file, &e, eof)?);
+            reject = Some(switch_name(c.file, &e, eof, "reject")?);
         } else {
             at_start = Some(e);
         }
@@ -713,8 +713,9 @@ fn state_option(
     Ok(Some(key))
 }
 
-/// The value of `reject = ..`: a plain name (of a switch input).
-fn reject_target(file: FileId, e: &Expr, eof: Loc) -> Result<Name, PError> {
+/// The value of `reject = ..` or `enable = ..` (`key`): a plain name (of a
+/// switch input).
+fn switch_name(file: FileId, e: &Expr, eof: Loc, key: &str) -> Result<Name, PError> {
     match e {
         Expr::Path(p) if p.qself.is_none() && p.path.get_ident().is_some() => {
             let id = p
@@ -729,7 +730,7 @@ fn reject_target(file: FileId, e: &Expr, eof: Loc) -> Result<Name, PError> {
         }
         _ => Err((
             node_loc(file, e, eof),
-            "`reject` takes the name of a switch input".to_owned(),
+            format!("`{key}` takes the name of a switch input"),
         )),
     }
 }
@@ -1088,8 +1089,9 @@ fn row_opts(c: &mut Cur, kind: RowKind) -> Result<RowOpts, PError> {
     let mut o = RowOpts::default();
     let mut priority_given = false;
     while !c.is_empty() {
-        let key =
-            c.ident("a constraint option (`K = ..`, `L = ..`, `soft`, `hard`, `meas = ..`)")?;
+        let key = c.ident(
+            "a constraint option (`K = ..`, `L = ..`, `soft`, `hard`, `meas = ..`, `enable = ..`)",
+        )?;
         let value = if c.eat_punct('=') {
             Some(c.expr_until_comma()?)
         } else {
@@ -1148,10 +1150,17 @@ fn row_opts(c: &mut Cur, kind: RowKind) -> Result<RowOpts, PError> {
             ("meas", RowKind::Measure) => {
                 return Err((key.loc, "`meas` is for task constraints".to_owned()));
             }
+            ("enable", _) => {
+                if o.enable.is_some() {
+                    return twice();
+                }
+                let e = need(value)?;
+                o.enable = Some(switch_name(c.file, &e, key.loc.after(), "enable")?);
+            }
             (other, _) => {
                 let expected = match kind {
-                    RowKind::Task => "`K`, `soft`, `hard` or `meas`",
-                    RowKind::Measure => "`L`, `soft` or `hard`",
+                    RowKind::Task => "`K`, `soft`, `hard`, `meas` or `enable`",
+                    RowKind::Measure => "`L`, `soft`, `hard` or `enable`",
                 };
                 return Err((
                     key.loc,

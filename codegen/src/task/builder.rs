@@ -373,7 +373,7 @@ impl TaskBuilder {
         self.finite(name, init)?;
         let reject = match reject {
             None => None,
-            Some(id) => Some(self.switch_symbol(id, name)?),
+            Some(id) => Some(self.switch_symbol(id, "reject", name)?),
         };
         self.limit(
             self.task.uncertainties.len() + 1,
@@ -392,7 +392,7 @@ impl TaskBuilder {
         Ok(self.task.graph.sym(sym))
     }
 
-    fn switch_symbol(&self, id: Id, of: &str) -> Result<SymId, TaskError> {
+    fn switch_symbol(&self, id: Id, option: &'static str, of: &str) -> Result<SymId, TaskError> {
         if let Node::Sym(s) = *self.task.graph.node(id)
             && self
                 .task
@@ -403,6 +403,7 @@ impl TaskBuilder {
             return Ok(s);
         }
         Err(TaskError::NotASwitch {
+            option,
             what: of.to_owned(),
             origin: self.origin.clone(),
         })
@@ -478,10 +479,14 @@ impl TaskBuilder {
     ///
     /// # Errors
     /// A name clash, a missing gain on a position-level or range row, a
-    /// gain on a velocity-level row, or a gain or soft weight that is not a
-    /// positive finite constant or an expression of parameters.
+    /// gain on a velocity-level row, a gain or soft weight that is not a
+    /// positive finite constant or an expression of parameters, or an
+    /// `enabled` that is not a switch.
     pub fn constraint(&mut self, spec: ConstraintSpec) -> Result<(), TaskError> {
         let c = spec.0;
+        if let Some(sw) = c.enabled {
+            self.switch_symbol(sw, "enable", &c.name)?;
+        }
         let needs_gain = !matches!(c.target, Target::Velocity(_));
         if needs_gain && c.gain.is_none() {
             return Err(TaskError::MissingGain {
@@ -586,6 +591,7 @@ impl TaskBuilder {
             let mut roots = vec![c.expr];
             roots.extend(c.meas);
             roots.extend(c.gain);
+            roots.extend(c.enabled);
             match c.target {
                 Target::Value(v) | Target::Velocity(v) => roots.push(v),
                 Target::Range(lo, hi) => roots.extend(lo.into_iter().chain(hi)),
@@ -638,6 +644,7 @@ impl Constraint {
             target,
             gain: None,
             priority: Priority::Hard,
+            enabled: None,
             origin: Origin::default(),
         })
     }
@@ -678,6 +685,14 @@ impl ConstraintSpec {
     /// Makes the row hard (the default).
     pub fn hard(mut self) -> Self {
         self.0.priority = Priority::Hard;
+        self
+    }
+
+    /// Makes the row take part in its solve only while `switch` (a switch
+    /// input from [`TaskBuilder::switch`]) is on; while it is off the row
+    /// is still evaluated (its error is reported) but has no sides.
+    pub fn enabled_by(mut self, switch: Id) -> Self {
+        self.0.enabled = Some(switch);
         self
     }
 }

@@ -73,10 +73,12 @@ pub enum TaskError {
         /// Where.
         origin: Origin,
     },
-    /// `reject` given something that is not a switch input.
-    #[error("{origin}: the `reject` switch of `{what}` must be a declared switch input")]
+    /// `reject` or `enable` given something that is not a switch input.
+    #[error("{origin}: the `{option}` switch of `{what}` must be a declared switch input")]
     NotASwitch {
-        /// The uncertainty.
+        /// The option (`reject`, `enable`).
+        option: &'static str,
+        /// The uncertainty or constraint.
         what: String,
         /// Where.
         origin: Origin,

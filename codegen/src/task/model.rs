@@ -198,6 +198,10 @@ pub struct Constraint {
     pub gain: Option<Id>,
     /// Hard or soft.
     pub priority: Priority,
+    /// The switch input (its node) that enables the row: while it is off
+    /// the row has no sides (it takes no part in its solve, its error is
+    /// still reported). `None`: always enabled.
+    pub enabled: Option<Id>,
     /// Where it was declared.
     pub origin: Origin,
 }
