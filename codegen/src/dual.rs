@@ -215,6 +215,8 @@ pub struct DualProblem {
     pub reject: Vec<Option<SymId>>,
     /// Monitors: event name and value node (fires when `> 0`).
     pub monitors: Vec<(String, Id)>,
+    /// Named outputs (scalar components): name and value node.
+    pub named_outputs: Vec<(String, Id)>,
 }
 
 impl DualProblem {
@@ -288,12 +290,18 @@ impl DualProblem {
                 .iter()
                 .map(|m| (m.name.clone(), m.value))
                 .collect(),
+            named_outputs: task
+                .outputs
+                .iter()
+                .map(|o| (o.name.clone(), o.value))
+                .collect(),
         }
     }
 
     /// Every node the run-time tick needs, in one flat vector, with the
-    /// positions of the controller rows, estimator rows and monitors.
-    pub fn outputs(&self) -> (Vec<Id>, RowLayout, RowLayout, Vec<usize>) {
+    /// positions of the controller rows, estimator rows, monitors and
+    /// named outputs (the last after everything else).
+    pub fn outputs(&self) -> (Vec<Id>, RowLayout, RowLayout, Vec<usize>, Vec<usize>) {
         let mut out = Vec::new();
         let c = self.controller.push_nodes(&mut out);
         let e = self.estimator.push_nodes(&mut out);
@@ -305,7 +313,15 @@ impl DualProblem {
                 out.len() - 1
             })
             .collect();
-        (out, c, e, m)
+        let named = self
+            .named_outputs
+            .iter()
+            .map(|(_, id)| {
+                out.push(*id);
+                out.len() - 1
+            })
+            .collect();
+        (out, c, e, m, named)
     }
 }
 

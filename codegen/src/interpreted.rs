@@ -139,6 +139,9 @@ pub struct StepOutput {
     pub prediction_errors: Vec<f64>,
     /// Per monitor: whether its event is raised.
     pub events: Vec<bool>,
+    /// Per named output (`output name = ..`, scalar components): its
+    /// value at the evaluated state.
+    pub named: Vec<f64>,
     /// Per `x_c`: whether its velocity bound is active.
     pub saturated: Vec<bool>,
     /// Time at which this tick was evaluated.
@@ -153,6 +156,7 @@ pub struct Interpreted {
     layout_c: RowLayout,
     layout_e: RowLayout,
     layout_m: Vec<usize>,
+    layout_named: Vec<usize>,
     row_names_c: Vec<String>,
     row_names_e: Vec<String>,
     joints: Vec<(String, SymId)>,
@@ -262,7 +266,7 @@ impl Interpreted {
     pub fn with_options(task: &Task, opts: Options) -> Result<Self, StepError> {
         let mut g: Graph = task.graph.clone();
         let dual = DualProblem::new(task, &mut g);
-        let (nodes, layout_c, layout_e, layout_m) = dual.outputs();
+        let (nodes, layout_c, layout_e, layout_m, layout_named) = dual.outputs();
         let tape = Tape::compile(&g, &nodes);
         let mut values = vec![0.0; g.symbols().len()];
         for (i, s) in g.symbols().iter().enumerate() {
@@ -332,6 +336,7 @@ impl Interpreted {
             layout_c,
             layout_e,
             layout_m,
+            layout_named,
             values,
             est,
             ctl,
@@ -404,6 +409,16 @@ impl Interpreted {
     /// Monitor (event) names, in order.
     pub fn monitors(&self) -> &[String] {
         &self.monitor_names
+    }
+
+    /// Named output names (`output name = ..`; `name.x`, `name.y`,
+    /// `name.z` for a vector), in the order of [`StepOutput::named`].
+    pub fn named_outputs(&self) -> Vec<&str> {
+        self.dual
+            .named_outputs
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect()
     }
 
     /// Names of the controlled joints, in the order `step` expects them.
@@ -731,6 +746,9 @@ impl Interpreted {
         o.task_errors = self.layout_c.error.iter().map(|&k| self.out[k]).collect();
         o.prediction_errors = self.layout_e.error.iter().map(|&k| self.out[k]).collect();
         o.events = self.layout_m.iter().map(|&k| self.out[k] > 0.0).collect();
+        o.named.clear();
+        o.named
+            .extend(self.layout_named.iter().map(|&k| self.out[k]));
         let n_q = self.joints.len();
         o.u_q = u[..n_q].to_vec();
         o.u_v = u[n_q..].to_vec();

@@ -131,6 +131,10 @@ impl InterpretedTask {
                 NameList::Params,
                 owned(task.params.iter().map(|p| &p.name).collect()),
             ),
+            (
+                NameList::NamedOutputs,
+                owned(task.outputs.iter().map(|o| &o.name).collect()),
+            ),
         ];
         let mut value_syms: Vec<Option<SymId>> = task
             .joints
@@ -382,6 +386,7 @@ impl DynController for InterpretedTask {
             task_errors: &o.task_errors,
             prediction_errors: &o.prediction_errors,
             events: &o.events,
+            named: &o.named,
             saturated: &o.saturated,
             status: Status {
                 controller: tfa_runtime::solver::Status {

@@ -360,6 +360,23 @@ mod lang {
             &[(3, 36, "`enable` given twice")],
         );
         check(
+            "virtual x = 0;\noutput r = rot_z(x);",
+            &[(
+                2,
+                12,
+                "an output must be a scalar or a vector, found rotation",
+            )],
+        );
+        check(
+            "virtual x = 0;\noutput o = 2 * x;\ntask g: o -> 0, K = 1;",
+            &[(
+                3,
+                9,
+                "`o` names an output, not a value (use a `let` for both)",
+            )],
+        );
+        check("virtual x = 0;\noutput x = 1;", &[(2, 8, "`x`")]);
+        check(
             "virtual x = 0;\ntask g: x -> 0, K = 1, enable = nope;",
             &[(2, 33, "unknown name `nope`")],
         );

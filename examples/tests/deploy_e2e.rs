@@ -1073,12 +1073,23 @@ fn copied_binary_attempt(name: &str) -> Option<String> {
     None
 }
 
+/// The set-point inputs of `joint_move.tfa`, by joint.
+const GOAL_NAMES: [&str; 6] = [
+    "goal_shoulder_pan",
+    "goal_shoulder_lift",
+    "goal_elbow",
+    "goal_wrist_1",
+    "goal_wrist_2",
+    "goal_wrist_3",
+];
+
 /// Issue 13: a task that is neither contour nor surface following
 /// (`joint_move.tfa`: a joint-space move, then the task's `stop`) runs
 /// under the generic deployed run, generated (`--controller`) and
 /// interpreted (`--task`), as processes against `tfa-sim`: exit 0 at the
 /// task's own end, every joint within 2 mrad of its goal (one set with
-/// `--set`), the task's columns in the log.
+/// `--set`), the task's columns in the log, its named outputs (`output`)
+/// equal to an independent model at the logged joints on every row.
 #[test]
 fn a_joint_move_runs_to_its_own_end_generated_and_interpreted() {
     let _one = serial();
@@ -1116,6 +1127,24 @@ fn a_joint_move_runs_to_its_own_end_generated_and_interpreted() {
             }
             assert_eq!(last[col(&h, "monitor.arrived")], 1.0);
             assert_eq!(last[col(&h, "goal_wrist_3")], 0.3);
+            // The task's named outputs, at the logged q of every row: the
+            // flange position against the deploy path's own robot model
+            // (written without the generator), the distance to the goal.
+            let model = tfa_examples::robot_model::RobotModel::tool0_of(None).unwrap();
+            let mut worst: f64 = 0.0;
+            for r in &rows {
+                let q: [f64; 6] = std::array::from_fn(|j| r[col(&h, &format!("q{j}"))]);
+                let p = model.fk(&q).unwrap().translation;
+                for (k, c) in ["flange.x", "flange.y", "flange.z"].iter().enumerate() {
+                    worst = worst.max((r[col(&h, c)] - p.vector[k]).abs());
+                }
+                let d = (0..6)
+                    .map(|j| (q[j] - r[col(&h, GOAL_NAMES[j])]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                assert!((r[col(&h, "distance")] - d).abs() < 1e-12, "{d}");
+            }
+            assert!(worst < 1e-12, "{what}: flange output off by {worst} m");
             let t = last[col(&h, "t")];
             // exp(-K t) from 0.3 rad to 1 mrad at K = 1/s: about 6 s.
             assert!((3.0..15.0).contains(&t), "{what}: ended at {t} s");

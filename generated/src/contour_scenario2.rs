@@ -30,6 +30,8 @@ pub const N_SWITCHES: usize = 3;
 pub const N_PARAMS: usize = 14;
 /// Gains and soft weights that depend on parameters (see [`PARAM_CHECK_NAMES`]).
 pub const N_PARAM_CHECKS: usize = 7;
+/// Named outputs (see [`NAMED_OUTPUT_NAMES`]).
+pub const N_NAMED_OUTPUTS: usize = 0;
 /// Regularization `mu` of both solves.
 pub const REGULARIZATION: f64 = 1e-5;
 /// Cap on active-set changes per solve.
@@ -118,6 +120,8 @@ pub mod monitor {
     /// `lost`
     pub const LOST: usize = 2;
 }
+/// Indices of the named outputs in `Outputs::named`.
+pub mod named_output {}
 /// Names of the controlled joints, by index.
 pub const JOINT_NAMES: [&str; N_Q] = [
     "shoulder_pan_joint",
@@ -156,6 +160,8 @@ pub const MEASUREMENT_ROW_NAMES: [&str; M_E] = [
 ];
 /// Names of the monitors, by index.
 pub const MONITOR_NAMES: [&str; N_MONITORS] = ["force_limit", "contact", "lost"];
+/// Names of the named outputs (`output name = ..`; `name.x`, `name.y`, `name.z` for a vector), by index.
+pub const NAMED_OUTPUT_NAMES: [&str; N_NAMED_OUTPUTS] = [];
 /// Names of the checked inputs and states, by index.
 pub const INPUT_NAMES: [&str; N_CHECKED] = [
     "q.shoulder_pan_joint",
@@ -586,6 +592,8 @@ pub struct Outputs {
     pub prediction_errors: [f64; M_E],
     /// Monitor events raised.
     pub events: [bool; N_MONITORS],
+    /// Named outputs at the evaluated state (see [`named_output`]).
+    pub named: [f64; N_NAMED_OUTPUTS],
     /// Per controllable state: its velocity bound is active.
     pub saturated: [bool; N_C],
     /// Solver status.
@@ -612,6 +620,8 @@ pub struct Evaluation {
     pub predictions: [f64; M_E],
     /// Monitor events.
     pub events: [bool; N_MONITORS],
+    /// Named outputs.
+    pub named: [f64; N_NAMED_OUTPUTS],
 }
 /// The generated controller and estimator, with state, parameters and solver workspaces.
 #[derive(Clone, Debug)]
@@ -809,6 +819,7 @@ impl Controller {
             prediction_errors: [0.0; M_E],
             predictions: [0.0; M_E],
             events: [false; N_MONITORS],
+            named: [0.0; N_NAMED_OUTPUTS],
         };
         let x0 = state.x_v[0];
         let x1 = inputs.q[0];
@@ -1931,6 +1942,7 @@ impl Controller {
             task_errors: ev.task_errors,
             prediction_errors: ev.prediction_errors,
             events: ev.events,
+            named: ev.named,
             saturated: [false; N_C],
             status: Status {
                 estimator: est.status,
@@ -1987,6 +1999,7 @@ impl ::tfa_runtime::Controller for Controller {
     const PARAM_DEFAULTS: &'static [f64] = &PARAM_DEFAULTS;
     const PARAM_CHECK_NAMES: &'static [&'static str] = &PARAM_CHECK_NAMES;
     const VELOCITY_LIMIT: &'static [f64] = &VELOCITY_LIMIT;
+    const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
     const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
     type Inputs = Inputs;
     type Outputs = Outputs;
@@ -2076,6 +2089,7 @@ impl ::tfa_runtime::Controller for Controller {
             task_errors: &outputs.task_errors,
             prediction_errors: &outputs.prediction_errors,
             events: &outputs.events,
+            named: &outputs.named,
             saturated: &outputs.saturated,
             status: outputs.status,
             time: outputs.time,
@@ -2093,6 +2107,7 @@ impl ::tfa_runtime::Controller for Controller {
             task_errors: from(s.task_errors, 0.0),
             prediction_errors: from(s.prediction_errors, 0.0),
             events: from(s.events, false),
+            named: from(s.named, 0.0),
             saturated: from(s.saturated, false),
             status: s.status,
             time: s.time,

@@ -30,6 +30,8 @@ pub const N_SWITCHES: usize = 0;
 pub const N_PARAMS: usize = 1;
 /// Gains and soft weights that depend on parameters (see [`PARAM_CHECK_NAMES`]).
 pub const N_PARAM_CHECKS: usize = 1;
+/// Named outputs (see [`NAMED_OUTPUT_NAMES`]).
+pub const N_NAMED_OUTPUTS: usize = 4;
 /// Regularization `mu` of both solves.
 pub const REGULARIZATION: f64 = 1e-5;
 /// Cap on active-set changes per solve.
@@ -97,6 +99,17 @@ pub mod monitor {
     /// `arrived`
     pub const ARRIVED: usize = 0;
 }
+/// Indices of the named outputs in `Outputs::named`.
+pub mod named_output {
+    /// `flange.x`
+    pub const FLANGE_X: usize = 0;
+    /// `flange.y`
+    pub const FLANGE_Y: usize = 1;
+    /// `flange.z`
+    pub const FLANGE_Z: usize = 2;
+    /// `distance`
+    pub const DISTANCE: usize = 3;
+}
 /// Names of the controlled joints, by index.
 pub const JOINT_NAMES: [&str; N_Q] = [
     "shoulder_pan_joint",
@@ -131,6 +144,13 @@ pub const TASK_ROW_NAMES: [&str; M_C] = [
 pub const MEASUREMENT_ROW_NAMES: [&str; M_E] = [];
 /// Names of the monitors, by index.
 pub const MONITOR_NAMES: [&str; N_MONITORS] = ["arrived"];
+/// Names of the named outputs (`output name = ..`; `name.x`, `name.y`, `name.z` for a vector), by index.
+pub const NAMED_OUTPUT_NAMES: [&str; N_NAMED_OUTPUTS] = [
+    "flange.x",
+    "flange.y",
+    "flange.z",
+    "distance",
+];
 /// Names of the checked inputs and states, by index.
 pub const INPUT_NAMES: [&str; N_CHECKED] = [
     "q.shoulder_pan_joint",
@@ -410,6 +430,8 @@ pub struct Outputs {
     pub prediction_errors: [f64; M_E],
     /// Monitor events raised.
     pub events: [bool; N_MONITORS],
+    /// Named outputs at the evaluated state (see [`named_output`]).
+    pub named: [f64; N_NAMED_OUTPUTS],
     /// Per controllable state: its velocity bound is active.
     pub saturated: [bool; N_C],
     /// Solver status.
@@ -436,6 +458,8 @@ pub struct Evaluation {
     pub predictions: [f64; M_E],
     /// Monitor events.
     pub events: [bool; N_MONITORS],
+    /// Named outputs.
+    pub named: [f64; N_NAMED_OUTPUTS],
 }
 /// The generated controller and estimator, with state, parameters and solver workspaces.
 #[derive(Clone, Debug)]
@@ -536,6 +560,7 @@ impl Controller {
             prediction_errors: [0.0; M_E],
             predictions: [0.0; M_E],
             events: [false; N_MONITORS],
+            named: [0.0; N_NAMED_OUTPUTS],
         };
         let x0 = inputs.q[0];
         let x1 = inputs.q[1];
@@ -543,128 +568,221 @@ impl Controller {
         let x3 = inputs.q[3];
         let x4 = inputs.q[4];
         let x5 = inputs.q[5];
-        let x6 = params.k;
-        let x7 = inputs.goal_shoulder_pan;
-        let x8 = inputs.goal_shoulder_lift;
-        let x9 = inputs.goal_elbow;
-        let x10 = inputs.goal_wrist_1;
-        let x11 = inputs.goal_wrist_2;
-        let x12 = inputs.goal_wrist_3;
-        let x13 = x0 - x7;
-        let x14 = x1 - x8;
-        let x15 = x2 - x9;
-        let x16 = x3 - x10;
-        let x17 = x4 - x11;
-        let x18 = x5 - x12;
-        let x19 = x13 * x13;
-        let x20 = x14 * x14;
-        let x21 = x19 + x20;
-        let x22 = x15 * x15;
-        let x23 = x21 + x22;
-        let x24 = x16 * x16;
-        let x25 = x23 + x24;
-        let x26 = x17 * x17;
-        let x27 = x25 + x26;
-        let x28 = x18 * x18;
-        let x29 = x27 + x28;
-        let x30 = 1e-6 - x29;
-        let x31 = x6 * x13;
-        let x32 = -x31;
-        let x33 = x6 * x14;
-        let x34 = -x33;
-        let x35 = x6 * x15;
-        let x36 = -x35;
-        let x37 = x6 * x16;
-        let x38 = -x37;
-        let x39 = x6 * x17;
-        let x40 = -x39;
-        let x41 = x6 * x18;
-        let x42 = -x41;
-        let x43 = x0 - -6.283185307179586;
-        let x44 = -x43;
-        let x45 = x0 - 6.283185307179586;
-        let x46 = -x45;
-        let x47 = x1 - -6.283185307179586;
-        let x48 = -x47;
-        let x49 = x1 - 6.283185307179586;
-        let x50 = -x49;
-        let x51 = x2 - -6.283185307179586;
-        let x52 = -x51;
-        let x53 = x2 - 6.283185307179586;
-        let x54 = -x53;
-        let x55 = x3 - -6.283185307179586;
-        let x56 = -x55;
-        let x57 = x3 - 6.283185307179586;
-        let x58 = -x57;
-        let x59 = x4 - -6.283185307179586;
-        let x60 = -x59;
-        let x61 = x4 - 6.283185307179586;
-        let x62 = -x61;
-        let x63 = x5 - -6.283185307179586;
-        let x64 = -x63;
-        let x65 = x5 - 6.283185307179586;
-        let x66 = -x65;
-        ev.task_errors[0] = x13;
-        ev.task_values[0] = x13;
-        ev.controller.row_lower[0] = x32;
-        ev.controller.row_upper[0] = x32;
+        let x6 = libm::cos(x0);
+        let x7 = libm::sin(x0);
+        let x8 = libm::cos(x1);
+        let x9 = libm::sin(x1);
+        let x10 = -x9;
+        let x11 = libm::cos(x2);
+        let x12 = libm::sin(x2);
+        let x13 = -x12;
+        let x14 = libm::cos(x3);
+        let x15 = libm::sin(x3);
+        let x16 = -x15;
+        let x17 = libm::cos(x4);
+        let x18 = libm::sin(x4);
+        let x19 = -x18;
+        let x20 = -x6;
+        let x21 = x6 * x8;
+        let x22 = x6 * x10;
+        let x23 = x7 * x8;
+        let x24 = x7 * x10;
+        let x25 = -0.612 * x21;
+        let x26 = -0.612 * x23;
+        let x27 = x9 * -0.612;
+        let x28 = 0.1273 + x27;
+        let x29 = x11 * x21;
+        let x30 = x12 * x22;
+        let x31 = x29 + x30;
+        let x32 = x13 * x21;
+        let x33 = x11 * x22;
+        let x34 = x32 + x33;
+        let x35 = x11 * x23;
+        let x36 = x12 * x24;
+        let x37 = x35 + x36;
+        let x38 = x13 * x23;
+        let x39 = x11 * x24;
+        let x40 = x38 + x39;
+        let x41 = x9 * x11;
+        let x42 = x8 * x12;
+        let x43 = x41 + x42;
+        let x44 = x9 * x13;
+        let x45 = x8 * x11;
+        let x46 = x44 + x45;
+        let x47 = -0.5723 * x31;
+        let x48 = x7 * 0.163941;
+        let x49 = x47 + x48;
+        let x50 = -0.5723 * x37;
+        let x51 = 0.163941 * x20;
+        let x52 = x50 + x51;
+        let x53 = -0.5723 * x43;
+        let x54 = x25 + x49;
+        let x55 = x26 + x52;
+        let x56 = x28 + x53;
+        let x57 = x14 * x31;
+        let x58 = x15 * x34;
+        let x59 = x57 + x58;
+        let x60 = x16 * x31;
+        let x61 = x14 * x34;
+        let x62 = x60 + x61;
+        let x63 = x14 * x37;
+        let x64 = x15 * x40;
+        let x65 = x63 + x64;
+        let x66 = x16 * x37;
+        let x67 = x14 * x40;
+        let x68 = x66 + x67;
+        let x69 = x14 * x43;
+        let x70 = x15 * x46;
+        let x71 = x69 + x70;
+        let x72 = x16 * x43;
+        let x73 = x14 * x46;
+        let x74 = x72 + x73;
+        let x75 = -0.1157 * x62;
+        let x76 = -0.1157 * x68;
+        let x77 = -0.1157 * x74;
+        let x78 = x54 + x75;
+        let x79 = x55 + x76;
+        let x80 = x56 + x77;
+        let x81 = x19 * x59;
+        let x82 = x7 * x17;
+        let x83 = x81 + x82;
+        let x84 = x19 * x65;
+        let x85 = x17 * x20;
+        let x86 = x84 + x85;
+        let x87 = x19 * x71;
+        let x88 = 0.0922 * x83;
+        let x89 = 0.0922 * x86;
+        let x90 = 0.0922 * x87;
+        let x91 = x78 + x88;
+        let x92 = x79 + x89;
+        let x93 = x80 + x90;
+        let x94 = params.k;
+        let x95 = inputs.goal_shoulder_pan;
+        let x96 = inputs.goal_shoulder_lift;
+        let x97 = inputs.goal_elbow;
+        let x98 = inputs.goal_wrist_1;
+        let x99 = inputs.goal_wrist_2;
+        let x100 = inputs.goal_wrist_3;
+        let x101 = x0 - x95;
+        let x102 = x1 - x96;
+        let x103 = x2 - x97;
+        let x104 = x3 - x98;
+        let x105 = x4 - x99;
+        let x106 = x5 - x100;
+        let x107 = x101 * x101;
+        let x108 = x102 * x102;
+        let x109 = x107 + x108;
+        let x110 = x103 * x103;
+        let x111 = x109 + x110;
+        let x112 = x104 * x104;
+        let x113 = x111 + x112;
+        let x114 = x105 * x105;
+        let x115 = x113 + x114;
+        let x116 = x106 * x106;
+        let x117 = x115 + x116;
+        let x118 = libm::sqrt(x117);
+        let x119 = 1e-6 - x117;
+        let x120 = x94 * x101;
+        let x121 = -x120;
+        let x122 = x94 * x102;
+        let x123 = -x122;
+        let x124 = x94 * x103;
+        let x125 = -x124;
+        let x126 = x94 * x104;
+        let x127 = -x126;
+        let x128 = x94 * x105;
+        let x129 = -x128;
+        let x130 = x94 * x106;
+        let x131 = -x130;
+        let x132 = x0 - -6.283185307179586;
+        let x133 = -x132;
+        let x134 = x0 - 6.283185307179586;
+        let x135 = -x134;
+        let x136 = x1 - -6.283185307179586;
+        let x137 = -x136;
+        let x138 = x1 - 6.283185307179586;
+        let x139 = -x138;
+        let x140 = x2 - -6.283185307179586;
+        let x141 = -x140;
+        let x142 = x2 - 6.283185307179586;
+        let x143 = -x142;
+        let x144 = x3 - -6.283185307179586;
+        let x145 = -x144;
+        let x146 = x3 - 6.283185307179586;
+        let x147 = -x146;
+        let x148 = x4 - -6.283185307179586;
+        let x149 = -x148;
+        let x150 = x4 - 6.283185307179586;
+        let x151 = -x150;
+        let x152 = x5 - -6.283185307179586;
+        let x153 = -x152;
+        let x154 = x5 - 6.283185307179586;
+        let x155 = -x154;
+        ev.task_errors[0] = x101;
+        ev.task_values[0] = x101;
+        ev.controller.row_lower[0] = x121;
+        ev.controller.row_upper[0] = x121;
         ev.controller.a[0][0] = 1.0;
-        ev.task_errors[1] = x14;
-        ev.task_values[1] = x14;
-        ev.controller.row_lower[1] = x34;
-        ev.controller.row_upper[1] = x34;
+        ev.task_errors[1] = x102;
+        ev.task_values[1] = x102;
+        ev.controller.row_lower[1] = x123;
+        ev.controller.row_upper[1] = x123;
         ev.controller.a[1][1] = 1.0;
-        ev.task_errors[2] = x15;
-        ev.task_values[2] = x15;
-        ev.controller.row_lower[2] = x36;
-        ev.controller.row_upper[2] = x36;
+        ev.task_errors[2] = x103;
+        ev.task_values[2] = x103;
+        ev.controller.row_lower[2] = x125;
+        ev.controller.row_upper[2] = x125;
         ev.controller.a[2][2] = 1.0;
-        ev.task_errors[3] = x16;
-        ev.task_values[3] = x16;
-        ev.controller.row_lower[3] = x38;
-        ev.controller.row_upper[3] = x38;
+        ev.task_errors[3] = x104;
+        ev.task_values[3] = x104;
+        ev.controller.row_lower[3] = x127;
+        ev.controller.row_upper[3] = x127;
         ev.controller.a[3][3] = 1.0;
-        ev.task_errors[4] = x17;
-        ev.task_values[4] = x17;
-        ev.controller.row_lower[4] = x40;
-        ev.controller.row_upper[4] = x40;
+        ev.task_errors[4] = x105;
+        ev.task_values[4] = x105;
+        ev.controller.row_lower[4] = x129;
+        ev.controller.row_upper[4] = x129;
         ev.controller.a[4][4] = 1.0;
-        ev.task_errors[5] = x18;
-        ev.task_values[5] = x18;
-        ev.controller.row_lower[5] = x42;
-        ev.controller.row_upper[5] = x42;
+        ev.task_errors[5] = x106;
+        ev.task_values[5] = x106;
+        ev.controller.row_lower[5] = x131;
+        ev.controller.row_upper[5] = x131;
         ev.controller.a[5][5] = 1.0;
         ev.task_errors[6] = x0;
         ev.task_values[6] = x0;
-        ev.controller.row_lower[6] = x44;
-        ev.controller.row_upper[6] = x46;
+        ev.controller.row_lower[6] = x133;
+        ev.controller.row_upper[6] = x135;
         ev.controller.a[6][0] = 1.0;
         ev.task_errors[7] = x1;
         ev.task_values[7] = x1;
-        ev.controller.row_lower[7] = x48;
-        ev.controller.row_upper[7] = x50;
+        ev.controller.row_lower[7] = x137;
+        ev.controller.row_upper[7] = x139;
         ev.controller.a[7][1] = 1.0;
         ev.task_errors[8] = x2;
         ev.task_values[8] = x2;
-        ev.controller.row_lower[8] = x52;
-        ev.controller.row_upper[8] = x54;
+        ev.controller.row_lower[8] = x141;
+        ev.controller.row_upper[8] = x143;
         ev.controller.a[8][2] = 1.0;
         ev.task_errors[9] = x3;
         ev.task_values[9] = x3;
-        ev.controller.row_lower[9] = x56;
-        ev.controller.row_upper[9] = x58;
+        ev.controller.row_lower[9] = x145;
+        ev.controller.row_upper[9] = x147;
         ev.controller.a[9][3] = 1.0;
         ev.task_errors[10] = x4;
         ev.task_values[10] = x4;
-        ev.controller.row_lower[10] = x60;
-        ev.controller.row_upper[10] = x62;
+        ev.controller.row_lower[10] = x149;
+        ev.controller.row_upper[10] = x151;
         ev.controller.a[10][4] = 1.0;
         ev.task_errors[11] = x5;
         ev.task_values[11] = x5;
-        ev.controller.row_lower[11] = x64;
-        ev.controller.row_upper[11] = x66;
+        ev.controller.row_lower[11] = x153;
+        ev.controller.row_upper[11] = x155;
         ev.controller.a[11][5] = 1.0;
-        ev.events[0] = x30 > 0.0;
+        ev.events[0] = x119 > 0.0;
+        ev.named[0] = x91;
+        ev.named[1] = x92;
+        ev.named[2] = x93;
+        ev.named[3] = x118;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -721,6 +839,7 @@ impl Controller {
             task_errors: ev.task_errors,
             prediction_errors: ev.prediction_errors,
             events: ev.events,
+            named: ev.named,
             saturated: [false; N_C],
             status: Status {
                 estimator: est.status,
@@ -777,6 +896,7 @@ impl ::tfa_runtime::Controller for Controller {
     const PARAM_DEFAULTS: &'static [f64] = &PARAM_DEFAULTS;
     const PARAM_CHECK_NAMES: &'static [&'static str] = &PARAM_CHECK_NAMES;
     const VELOCITY_LIMIT: &'static [f64] = &VELOCITY_LIMIT;
+    const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
     const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
     type Inputs = Inputs;
     type Outputs = Outputs;
@@ -865,6 +985,7 @@ impl ::tfa_runtime::Controller for Controller {
             task_errors: &outputs.task_errors,
             prediction_errors: &outputs.prediction_errors,
             events: &outputs.events,
+            named: &outputs.named,
             saturated: &outputs.saturated,
             status: outputs.status,
             time: outputs.time,
@@ -882,6 +1003,7 @@ impl ::tfa_runtime::Controller for Controller {
             task_errors: from(s.task_errors, 0.0),
             prediction_errors: from(s.prediction_errors, 0.0),
             events: from(s.events, false),
+            named: from(s.named, 0.0),
             saturated: from(s.saturated, false),
             status: s.status,
             time: s.time,

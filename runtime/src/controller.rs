@@ -101,6 +101,10 @@ pub trait Controller {
     const PARAM_CHECK_NAMES: &'static [&'static str];
     /// Bound on `|u_j|` per controllable state (`N_C`; `inf`: none).
     const VELOCITY_LIMIT: &'static [f64];
+    /// Names of the task's named outputs (`output name = ..`; a vector
+    /// output is `name.x`, `name.y`, `name.z`), by index into
+    /// [`OutputSlots::named`]; none by default.
+    const NAMED_OUTPUT_NAMES: &'static [&'static str] = &[];
     /// The task's sensors, input bindings, phases and monitor actions
     /// (what a deploy loop runs it with); a controller whose task says
     /// nothing of it has [`Deployment::NONE`](crate::deploy::Deployment::NONE).
@@ -263,6 +267,9 @@ pub struct OutputSlots<'a> {
     pub prediction_errors: &'a [f64],
     /// Monitor events raised (`N_MONITORS`).
     pub events: &'a [bool],
+    /// The named outputs' values at the evaluated state
+    /// ([`Controller::NAMED_OUTPUT_NAMES`]).
+    pub named: &'a [f64],
     /// Per controllable state: its velocity bound is active (`N_C`).
     pub saturated: &'a [bool],
     /// Solver status.
@@ -317,6 +324,8 @@ pub enum NameList {
     Switches,
     /// [`Controller::PARAM_NAMES`].
     Params,
+    /// [`Controller::NAMED_OUTPUT_NAMES`].
+    NamedOutputs,
 }
 
 /// A controller seen through flat slots, object safe: what a deploy loop
@@ -416,6 +425,7 @@ fn list_of<C: Controller>(list: NameList) -> &'static [&'static str] {
         NameList::InputValues => C::INPUT_VALUE_NAMES,
         NameList::Switches => C::SWITCH_NAMES,
         NameList::Params => C::PARAM_NAMES,
+        NameList::NamedOutputs => C::NAMED_OUTPUT_NAMES,
     }
 }
 

@@ -372,7 +372,7 @@ impl DualRows {
         let mut graph = task.graph.clone();
         let dual = tfa_codegen::dual::DualProblem::new(task, &mut graph);
         // Compiled from the clone that holds the derivative nodes.
-        let (nodes, lc, le, _) = dual.outputs();
+        let (nodes, lc, le, _, _) = dual.outputs();
         let tape = tfa_codegen::tape::Tape::compile(&graph, &nodes);
         DualRows {
             dual,

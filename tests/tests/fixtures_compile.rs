@@ -203,6 +203,11 @@ fn rows_enabled_by_switches_generated_and_interpreted() {
             assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
         }
         assert_eq!(og.task_errors, oi.task_errors);
+        // The named output, at the evaluated state (x = x_u = 0).
+        assert_eq!(og.named, &[0.5]);
+        assert_eq!(og.named, oi.named);
+        assert_eq!(generated.name(NameList::NamedOutputs, 0), Some("gap"));
+        assert_eq!(interp.name(NameList::NamedOutputs, 0), Some("gap"));
         assert_eq!(og.prediction_errors, oi.prediction_errors);
     }
 }

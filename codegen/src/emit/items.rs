@@ -31,6 +31,7 @@ pub(super) fn sizes(s: &Shape) -> TokenStream {
     let n_switches = lit_usize(s.switches.len());
     let n_params = lit_usize(s.param_fields.len());
     let n_param_checks = lit_usize(s.task.param_checks().len());
+    let n_named = lit_usize(s.dual.named_outputs.len());
     let max_iter = proc_macro2::Literal::u32_unsuffixed(s.opts.max_iter);
     let mu_lit = float(s.opts.regularization);
     quote! {
@@ -60,6 +61,8 @@ pub(super) fn sizes(s: &Shape) -> TokenStream {
         pub const N_PARAMS: usize = #n_params;
         #[doc = " Gains and soft weights that depend on parameters (see [`PARAM_CHECK_NAMES`])."]
         pub const N_PARAM_CHECKS: usize = #n_param_checks;
+        #[doc = " Named outputs (see [`NAMED_OUTPUT_NAMES`])."]
+        pub const N_NAMED_OUTPUTS: usize = #n_named;
         #[doc = " Regularization `mu` of both solves."]
         pub const REGULARIZATION: f64 = #mu_lit;
         #[doc = " Cap on active-set changes per solve."]
@@ -83,6 +86,7 @@ struct NameLists {
     task_rows: Vec<String>,
     measurement_rows: Vec<String>,
     monitors: Vec<String>,
+    named: Vec<String>,
 }
 
 impl NameLists {
@@ -108,6 +112,12 @@ impl NameLists {
                 .map(|r| r.name.clone())
                 .collect(),
             monitors: s.dual.monitors.iter().map(|(n, _)| n.clone()).collect(),
+            named: s
+                .dual
+                .named_outputs
+                .iter()
+                .map(|(n, _)| n.clone())
+                .collect(),
         }
     }
 }
@@ -143,6 +153,11 @@ pub(super) fn index_modules(s: &Shape) -> TokenStream {
             &n.measurement_rows,
         ),
         index_module("monitor", "monitors in `Outputs::events`", &n.monitors),
+        index_module(
+            "named_output",
+            "named outputs in `Outputs::named`",
+            &n.named,
+        ),
     ];
     quote!(#(#mods)*)
 }
@@ -185,6 +200,12 @@ pub(super) fn name_arrays(s: &Shape) -> TokenStream {
             &quote!(N_MONITORS),
             "monitors",
             &n.monitors,
+        ),
+        str_array(
+            "NAMED_OUTPUT_NAMES",
+            &quote!(N_NAMED_OUTPUTS),
+            "named outputs (`output name = ..`; `name.x`, `name.y`, `name.z` for a vector)",
+            &n.named,
         ),
         str_array(
             "INPUT_NAMES",
@@ -449,6 +470,8 @@ pub(super) fn outputs_and_evaluation() -> TokenStream {
             pub prediction_errors: [f64; M_E],
             #[doc = " Monitor events raised."]
             pub events: [bool; N_MONITORS],
+            #[doc = " Named outputs at the evaluated state (see [`named_output`])."]
+            pub named: [f64; N_NAMED_OUTPUTS],
             #[doc = " Per controllable state: its velocity bound is active."]
             pub saturated: [bool; N_C],
             #[doc = " Solver status."]
@@ -476,6 +499,8 @@ pub(super) fn outputs_and_evaluation() -> TokenStream {
             pub predictions: [f64; M_E],
             #[doc = " Monitor events."]
             pub events: [bool; N_MONITORS],
+            #[doc = " Named outputs."]
+            pub named: [f64; N_NAMED_OUTPUTS],
         }
     }
 }
@@ -543,6 +568,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
             const PARAM_DEFAULTS: &'static [f64] = &PARAM_DEFAULTS;
             const PARAM_CHECK_NAMES: &'static [&'static str] = &PARAM_CHECK_NAMES;
             const VELOCITY_LIMIT: &'static [f64] = &VELOCITY_LIMIT;
+            const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
             #deployment
             type Inputs = Inputs;
             type Outputs = Outputs;
@@ -601,6 +627,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                     task_errors: &outputs.task_errors,
                     prediction_errors: &outputs.prediction_errors,
                     events: &outputs.events,
+                    named: &outputs.named,
                     saturated: &outputs.saturated,
                     status: outputs.status,
                     time: outputs.time,
@@ -618,6 +645,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                     task_errors: from(s.task_errors, 0.0),
                     prediction_errors: from(s.prediction_errors, 0.0),
                     events: from(s.events, false),
+                    named: from(s.named, 0.0),
                     saturated: from(s.saturated, false),
                     status: s.status,
                     time: s.time,

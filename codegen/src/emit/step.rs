@@ -21,7 +21,7 @@ pub(super) struct EvaluationBody {
     fill_controller: TokenStream,
     /// Assignments of the estimator rows into `ev`.
     fill_estimator: TokenStream,
-    /// Assignments of the monitor events into `ev`.
+    /// Assignments of the monitor events and named outputs into `ev`.
     fill_monitors: TokenStream,
     /// The import of `wrap_angle` (`tfa_runtime::eval`), if the task uses
     /// `angle_diff`.
@@ -52,6 +52,7 @@ fn evaluated_nodes(s: &Shape) -> Vec<Id> {
     collect(&s.dual.controller);
     collect(&s.dual.estimator);
     outputs.extend(s.dual.monitors.iter().map(|(_, m)| *m));
+    outputs.extend(s.dual.named_outputs.iter().map(|(_, v)| *v));
     outputs
 }
 
@@ -102,7 +103,12 @@ impl EvaluationBody {
             let m = body.expr(*m);
             quote!(ev.events[#k] = #m > 0.0;)
         });
-        let fill_monitors = quote!(#(#fill_monitors)*);
+        let fill_named = s.dual.named_outputs.iter().enumerate().map(|(k, (_, v))| {
+            let k = lit_usize(k);
+            let v = body.expr(*v);
+            quote!(ev.named[#k] = #v;)
+        });
+        let fill_monitors = quote!(#(#fill_monitors)* #(#fill_named)*);
         EvaluationBody {
             lets: body.lets.clone(),
             fill_controller,
@@ -256,6 +262,7 @@ fn evaluate_body(ev: &EvaluationBody) -> TokenStream {
             prediction_errors: [0.0; M_E],
             predictions: [0.0; M_E],
             events: [false; N_MONITORS],
+            named: [0.0; N_NAMED_OUTPUTS],
         };
         #lets
         #fill_controller
@@ -302,6 +309,7 @@ fn step_body(s: &Shape) -> TokenStream {
             task_errors: ev.task_errors,
             prediction_errors: ev.prediction_errors,
             events: ev.events,
+            named: ev.named,
             saturated: [false; N_C],
             status: Status { estimator: est.status, controller: sol.status },
             time: self.state.t,

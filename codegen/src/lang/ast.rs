@@ -242,6 +242,11 @@ pub(super) enum StmtKind {
         /// `=> target` (with `for 50 ms` before the `=>`).
         action: Option<TransitionAst>,
     },
+    /// `output name = expr`: a named value logged every tick.
+    Output {
+        name: Name,
+        value: Expr,
+    },
     Options {
         items: Vec<(Name, Expr)>,
     },
@@ -265,6 +270,7 @@ impl StmtKind {
             | StmtKind::Let { name, .. }
             | StmtKind::Row { name, .. }
             | StmtKind::Monitor { name, .. }
+            | StmtKind::Output { name, .. }
             | StmtKind::Sensor { name, .. }
             | StmtKind::Phase { name, .. }
             | StmtKind::Broken { name } => Some(name),
@@ -286,6 +292,7 @@ pub(super) const KEYWORDS: &[&str] = &[
     "task",
     "measure",
     "monitor",
+    "output",
     "options",
     "sensor",
     "phase",

@@ -132,7 +132,10 @@ impl<'a> Elab<'a> {
                 }
                 let this_pass = match k {
                     StmtKind::Let { .. } => 1,
-                    StmtKind::Row { .. } | StmtKind::Monitor { .. } | StmtKind::Options { .. } => 2,
+                    StmtKind::Row { .. }
+                    | StmtKind::Monitor { .. }
+                    | StmtKind::Output { .. }
+                    | StmtKind::Options { .. } => 2,
                     StmtKind::Phase { .. } | StmtKind::Sensor { .. } => 3,
                     _ => 0,
                 };
@@ -449,11 +452,13 @@ impl<'a> Elab<'a> {
                 }
                 Ok(v)
             }
-            StmtKind::Row { name, .. } | StmtKind::Monitor { name, .. } => {
-                let what = if matches!(s.kind, StmtKind::Row { .. }) {
-                    "a constraint"
-                } else {
-                    "a monitor"
+            StmtKind::Row { name, .. }
+            | StmtKind::Monitor { name, .. }
+            | StmtKind::Output { name, .. } => {
+                let what = match s.kind {
+                    StmtKind::Row { .. } => "a constraint",
+                    StmtKind::Monitor { .. } => "a monitor",
+                    _ => "an output",
                 };
                 let loc = name.loc;
                 self.fail(loc, format!("`{}` names {what}, not a value", name.text))
@@ -541,6 +546,10 @@ impl<'a> Elab<'a> {
                 StmtKind::Monitor { .. } => {
                     self.fail(loc, format!("`{name}` names a monitor, not a value"))
                 }
+                StmtKind::Output { .. } => self.fail(
+                    loc,
+                    format!("`{name}` names an output, not a value (use a `let` for both)"),
+                ),
                 StmtKind::Sensor { .. } => self.fail(
                     loc,
                     format!(
@@ -564,6 +573,7 @@ impl<'a> Elab<'a> {
                             self.stmts[**i].kind,
                             StmtKind::Row { .. }
                                 | StmtKind::Monitor { .. }
+                                | StmtKind::Output { .. }
                                 | StmtKind::Sensor { .. }
                                 | StmtKind::Phase { .. }
                         )
@@ -852,6 +862,9 @@ impl<'a> Elab<'a> {
                     self.pending.push((file, a, None));
                 }
             }
+            StmtKind::Output { name, value } => {
+                let _ = self.output(file, name, value);
+            }
             StmtKind::Phase {
                 name,
                 settings,
@@ -863,6 +876,17 @@ impl<'a> Elab<'a> {
                 }
             }
             _ => {}
+        }
+    }
+
+    /// `output name = value`: a scalar or a vector (three outputs
+    /// `name.x`, `name.y`, `name.z`).
+    fn output(&mut self, file: FileId, name: &Name, value: &Expr) -> R<()> {
+        let c = self.components(file, value, "an output")?;
+        self.at(name.loc);
+        match self.b.output(&name.text, &c) {
+            Ok(()) => Ok(()),
+            Err(e) => self.builder_err(&e, name.loc),
         }
     }
 

@@ -410,6 +410,7 @@ fn statement(file: FileId, toks: &[TokenTree], end: Loc) -> Result<Item, PError>
         "task" => row_stmt(c, RowKind::Task),
         "measure" => row_stmt(c, RowKind::Measure),
         "monitor" => monitor_stmt(c),
+        "output" => output_stmt(c),
         "options" => options_stmt(c),
         "sensor" => deploy::sensor_stmt(c),
         "phase" => deploy::phase_stmt(c),
@@ -538,6 +539,13 @@ fn let_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
     )?;
     let (value, _) = assigned_value(c, "and a value after the name")?;
     Ok(StmtKind::Let { name, ty, value })
+}
+
+/// `output name = value`.
+fn output_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
+    let name = c.value_name("the output's name")?;
+    let (value, _) = assigned_value(c, "and a value after the name")?;
+    Ok(StmtKind::Output { name, value })
 }
 
 /// `task name: body, options..` and `measure name: body, options..`: the

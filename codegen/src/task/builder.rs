@@ -57,6 +57,7 @@ impl TaskBuilder {
                 params: Vec::new(),
                 constraints: Vec::new(),
                 monitors: Vec::new(),
+                outputs: Vec::new(),
                 options: TaskOptions::default(),
                 sources: Vec::new(),
                 deployment: super::Deployment::default(),
@@ -556,6 +557,42 @@ impl TaskBuilder {
         Ok(())
     }
 
+    /// A named output `name` (one value: scalar) or `name.x`, `name.y`,
+    /// `name.z` (three values: a vector), reported by every tick.
+    ///
+    /// # Errors
+    /// A name clash, or a number of values other than 1 or 3.
+    pub fn output(&mut self, name: &str, values: &[Id]) -> Result<(), TaskError> {
+        let names: Vec<String> = match values.len() {
+            1 => vec![name.to_owned()],
+            3 => ["x", "y", "z"]
+                .iter()
+                .map(|c| format!("{name}.{c}"))
+                .collect(),
+            n => {
+                return Err(TaskError::OutputShape {
+                    output: name.to_owned(),
+                    values: n,
+                    origin: self.origin.clone(),
+                });
+            }
+        };
+        self.limit(
+            self.task.outputs.len() + values.len(),
+            MAX_ROWS,
+            "output values",
+        )?;
+        self.claim(name)?;
+        for (n, v) in names.into_iter().zip(values) {
+            self.task.outputs.push(NamedOutput {
+                name: n,
+                value: *v,
+                origin: self.origin.clone(),
+            });
+        }
+        Ok(())
+    }
+
     /// Validates and returns the task.
     ///
     /// # Errors
@@ -623,6 +660,15 @@ impl TaskBuilder {
                     constraint: c.name.clone(),
                     kind: c.kind,
                     origin: c.origin.clone(),
+                });
+            }
+        }
+        for o in &task.outputs {
+            if let Some(s) = symbols_of(&[o.value]).into_iter().find(|&s| !declared(s)) {
+                return Err(TaskError::Undeclared {
+                    symbol: g.symbol_info(s).name.clone(),
+                    constraint: o.name.clone(),
+                    origin: o.origin.clone(),
                 });
             }
         }

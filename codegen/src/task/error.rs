@@ -73,6 +73,16 @@ pub enum TaskError {
         /// Where.
         origin: Origin,
     },
+    /// An output that is neither one value nor three.
+    #[error("{origin}: output `{output}` must be a scalar or a vector, not {values} values")]
+    OutputShape {
+        /// The output.
+        output: String,
+        /// How many values it was given.
+        values: usize,
+        /// Where.
+        origin: Origin,
+    },
     /// `reject` or `enable` given something that is not a switch input.
     #[error("{origin}: the `{option}` switch of `{what}` must be a declared switch input")]
     NotASwitch {
@@ -197,6 +207,7 @@ impl TaskError {
             | TaskError::NonFinite { origin, .. }
             | TaskError::NegativeWeight { origin, .. }
             | TaskError::NotASwitch { origin, .. }
+            | TaskError::OutputShape { origin, .. }
             | TaskError::MissingGain { origin, .. }
             | TaskError::GainOnVelocity { origin, .. }
             | TaskError::MeasurementTarget { origin, .. }

@@ -206,6 +206,19 @@ pub struct Constraint {
     pub origin: Origin,
 }
 
+/// A named value the task reports every tick (`output name = expr`; a
+/// vector output is three of these, `name.x`, `name.y`, `name.z`): what a
+/// deployed run logs beside the rows. It takes no part in either solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NamedOutput {
+    /// The output's name.
+    pub name: String,
+    /// Its value.
+    pub value: Id,
+    /// Where it was declared.
+    pub origin: Origin,
+}
+
 /// A monitor: raises the named event while `value > 0`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Monitor {
@@ -297,6 +310,8 @@ pub struct Task {
     pub constraints: Vec<Constraint>,
     /// Monitors.
     pub monitors: Vec<Monitor>,
+    /// Named outputs, scalar components in declaration order.
+    pub outputs: Vec<NamedOutput>,
     /// Options of the dual problem.
     pub options: TaskOptions,
     /// Every file the task was read from (task file, includes, URDFs), for

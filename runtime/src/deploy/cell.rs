@@ -1103,7 +1103,8 @@ impl<'d, 'c> TaskCell<'d, 'c> {
             + 2 * ctl.count(NameList::Uncertainties)
             + ctl.count(NameList::TaskRows)
             + ctl.count(NameList::MeasurementRows)
-            + ctl.count(NameList::Monitors);
+            + ctl.count(NameList::Monitors)
+            + ctl.count(NameList::NamedOutputs);
         Ok(Self {
             output_columns,
             q: vec![0.0; robot_index.len()],
@@ -1145,6 +1146,7 @@ impl<'d, 'c> TaskCell<'d, 'c> {
         names(NameList::TaskRows, "e.", &mut cols);
         names(NameList::MeasurementRows, "ez.", &mut cols);
         names(NameList::Monitors, "monitor.", &mut cols);
+        names(NameList::NamedOutputs, "", &mut cols);
         if cols.len() > MAX_LOG_COLUMNS {
             eprintln!(
                 "warning: the task's log has {} columns; the run log keeps the first {MAX_LOG_COLUMNS}",
@@ -1264,6 +1266,9 @@ impl CellTask for TaskCell<'_, '_> {
                 }
                 for e in o.events {
                     row.push(if *e { 1.0 } else { 0.0 });
+                }
+                for v in o.named {
+                    row.push(*v);
                 }
             }
             None => {

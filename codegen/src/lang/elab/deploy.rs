@@ -336,6 +336,7 @@ impl<'a> Elab<'a> {
                         "a parameter (fixed for the run; `--set` changes it at start)"
                     }
                     StmtKind::Monitor { .. } => "a monitor",
+                    StmtKind::Output { .. } => "an output",
                     StmtKind::Phase { .. } => "a phase",
                     _ => "no input or switch",
                 };

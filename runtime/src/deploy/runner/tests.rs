@@ -83,6 +83,7 @@ impl DynController for Fake {
             task_errors: &[],
             prediction_errors: &[],
             events: &self.events,
+            named: &[],
             saturated: &[],
             status: Status::default(),
             time: 0.0,
