@@ -70,6 +70,10 @@ pub struct InterpretedTask {
     start_tape: Tape,
     start_targets: Vec<StartTarget>,
     joint_syms: Vec<SymId>,
+    /// Per declared sensor: the tape of its frame's rotation (row-major),
+    /// if it has a frame; and the symbol values it is evaluated at.
+    frame_tapes: Vec<Option<Tape>>,
+    frame_values: Vec<f64>,
 }
 
 impl InterpretedTask {
@@ -191,6 +195,13 @@ impl InterpretedTask {
             last: None,
             last_error: None,
             deployment,
+            frame_tapes: task
+                .deployment
+                .sensors
+                .iter()
+                .map(|d| d.frame.map(|f| Tape::compile(&task.graph, &f)))
+                .collect(),
+            frame_values: vec![0.0; task.graph.symbols().len()],
         })
     }
 
@@ -402,6 +413,30 @@ impl DynController for InterpretedTask {
     fn reset(&mut self) {
         self.ctl.reset();
         self.last = None;
+    }
+
+    fn sensor_rotation(&mut self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        let tape = self.frame_tapes.get_mut(sensor)?.as_mut()?;
+        if q.len() < self.joint_syms.len() {
+            return None;
+        }
+        let values = self.ctl.symbol_values();
+        self.frame_values.clear();
+        self.frame_values.extend_from_slice(values);
+        for (s, v) in self.joint_syms.iter().zip(q) {
+            if let Some(slot) = self.frame_values.get_mut(s.index()) {
+                *slot = *v;
+            }
+        }
+        let mut out = [0.0; 9];
+        tape.eval(&self.frame_values, &mut out).ok()?;
+        out.iter().all(|v| v.is_finite()).then(|| {
+            [
+                [out[0], out[1], out[2]],
+                [out[3], out[4], out[5]],
+                [out[6], out[7], out[8]],
+            ]
+        })
     }
 
     fn start(&mut self, q: &[f64]) -> Result<(), Error> {

@@ -79,6 +79,90 @@ phase follow {
 monitor too_far: d_m > 0.2 => safe_stop("stand-off above 0.2 m");
 monitor hard: norm(f_s) > f_max for 20 ms => safe_stop("contact lost");"#;
 
+    /// Gravity compensation of a sensor's tool: a constant or parameter
+    /// mass, a centre of mass for the torque, the sensor's frame.
+    #[test]
+    fn gravity_compensation_elaborates_and_its_errors_are_placed() {
+        use tfa_codegen::task::deploy::{GravityDecl, MassDecl};
+        let ok = "param m_tool = 1.2;
+sensor ft: force_torque, frame = frame(rot_x(f_max / 100), vector(0, 0, 0.1));
+input f_s: vector from ft.force, gravity = m_tool, bias = 0.2 s;
+input t_s: vector from ft.torque, gravity = 0.8, com = vector(0, 0, 0.05);";
+        let t = task(ok).map_err(|d| d.to_string()).unwrap();
+        let d = &t.deployment;
+        assert!(d.sensors[0].frame.is_some());
+        let grav = |n: &str| match &d.binding(n).unwrap().source {
+            Source::Signal(b) => b.gravity.clone(),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(
+            grav("f_s"),
+            Some(GravityDecl {
+                mass: MassDecl::Param("m_tool".into()),
+                com: [0.0; 3]
+            })
+        );
+        assert_eq!(
+            grav("t_s"),
+            Some(GravityDecl {
+                mass: MassDecl::Value(0.8),
+                com: [0.0, 0.0, 0.05]
+            })
+        );
+        // No frame for the sensor.
+        check(
+            "sensor ft: force_torque;\ninput f_s: vector from ft.force, gravity = 1;",
+            &[(
+                9,
+                34,
+                "gravity compensation needs the orientation of sensor `ft`",
+            )],
+        );
+        // Not a sensor's signal.
+        check(
+            "input d from robot.analog_in(0), gravity = 1;",
+            &[(8, 34, "gravity compensation is for a force/torque sensor's")],
+        );
+        // A negative mass; `com` on the force; `com` without a mass.
+        check(
+            "sensor ft: force_torque, frame = translation(vector(0, 0, 1));\ninput f_s: vector from ft.force, gravity = -1;",
+            &[(9, 44, "must be finite and >= 0 kg, found -1")],
+        );
+        check(
+            "sensor ft: force_torque, frame = translation(vector(0, 0, 1));\ninput f_s: vector from ft.force, gravity = 1, com = vector(0, 0, 1);",
+            &[(9, 47, "`com` matters for the torque only")],
+        );
+        check(
+            "sensor ft: force_torque, frame = translation(vector(0, 0, 1));\ninput tq: vector from ft.torque, com = vector(0, 0, 1);",
+            &[(9, 34, "give its mass too")],
+        );
+        // A frame that is not one, or that depends on a state.
+        check(
+            "sensor ft: force_torque, frame = vector(0, 0, 1);",
+            &[(
+                8,
+                34,
+                "the frame of sensor `ft` must be a frame, found vector",
+            )],
+        );
+        check(
+            "sensor ft: force_torque, frame = frame(rot_z(x), vector(0, 0, 0));",
+            &[(
+                8,
+                34,
+                "from the joint positions and parameters only; it depends on `x`",
+            )],
+        );
+        check(
+            "sensor ft: force_torque, mount = translation(vector(0, 0, 1));",
+            &[(
+                8,
+                26,
+                "unknown option `mount` for a sensor (expected `frame`)",
+            )],
+        );
+    }
+
     #[test]
     fn a_complete_deployment_elaborates_to_names_values_and_si_units() {
         let t = task(CONTOUR_LIKE).map_err(|d| d.to_string()).unwrap();
@@ -98,6 +182,7 @@ monitor hard: norm(f_s) > f_max for 20 ms => safe_stop("contact lost");"#;
                     cutoff_hz: 1.0,
                     order: 2
                 }),
+                gravity: None,
             })
         );
         let dm = d.binding("d_m").unwrap();

@@ -13,21 +13,16 @@
 
 use std::path::PathBuf;
 
-use nalgebra::Vector3;
-
 use crate::contour_loop::{ContourLoop, LoopError, LoopSettings, LoopTick};
 use crate::control::ContourController;
 use crate::robot_model::{ModelError, RobotModel};
 use crate::run_log::{HEADER, LogRow};
-use tfa_runtime::controller::DynController;
+use tfa_runtime::controller::{DynController, NameList};
 use tfa_runtime::deploy::Deployment;
 use tfa_runtime::deploy::cell::{CellConfig, CellError, CellReport, CellTask, TaskTick, run_cell};
 pub use tfa_runtime::deploy::cell::{ForceSource, Pacing, SafeStop, clamp_command};
 use tfa_runtime::rt::signal::StopFlag;
 use tfa_runtime::ur::{RobotState, UrConfig};
-
-/// Standard gravity, m/s².
-pub const GRAVITY: f64 = 9.80665;
 
 /// The tool's load on the sensor, for gravity compensation of the forces
 /// (the contour task uses forces only, so the centre of mass, which only
@@ -103,22 +98,10 @@ impl DeployReport {
     }
 }
 
-/// The tool's weight in the sensor frame (force the weight exerts on the
-/// tool side), N.
-fn gravity_in_sensor(model: &RobotModel, q: &[f64; 6], mass: f64) -> Vector3<f64> {
-    if mass == 0.0 {
-        return Vector3::zeros();
-    }
-    // The sensor frame is parallel to the flange (ur10_roller.tfa).
-    let r = model.fk(q).map(|p| p.rotation).unwrap_or_default();
-    r.inverse() * Vector3::new(0.0, 0.0, -mass * GRAVITY)
-}
-
 /// The contour loop as a task of the generic run.
 struct ContourCell<'c> {
     settings: LoopSettings,
     model: RobotModel,
-    tool_mass: f64,
     pending: Option<(&'c mut dyn DynController, &'c Deployment<'c>, String)>,
     lp: Option<ContourLoop<'c>>,
     last: Option<LoopTick>,
@@ -159,8 +142,9 @@ impl CellTask for ContourCell<'_> {
                 end: Some(Err("the loop was not started".into())),
             };
         };
-        let g = gravity_in_sensor(&self.model, &state.q, self.tool_mass);
-        self.f_raw = [wrench[0] - g.x, wrench[1] - g.y, wrench[2] - g.z];
+        // The tool's weight is the task's (`gravity = tool_mass` on its
+        // force input), compensated by the generic tick.
+        self.f_raw = [wrench[0], wrench[1], wrench[2]];
         let lt = lp.tick(t, &state.q, self.f_raw);
         let tick = TaskTick {
             u: lt.u,
@@ -214,12 +198,20 @@ pub fn run(
     };
     let label = controller.label();
     let (ctl, source) = controller.task();
+    if cfg.tool.mass != 0.0 {
+        let k = ctl.index_of(NameList::Params, "tool_mass").ok_or_else(|| {
+            DeployError::Setting(
+                "--tool-mass: the contour task has no parameter `tool_mass`".into(),
+            )
+        })?;
+        ctl.set_param(k, cfg.tool.mass)
+            .map_err(|e| DeployError::Setting(format!("tool mass {} kg: {e:?}", cfg.tool.mass)))?;
+    }
     let mut holder = crate::control::DeploymentHolder::default();
     let dep = source.lend(&mut holder);
     let mut task = ContourCell {
         settings: cfg.loop_settings,
         model,
-        tool_mass: cfg.tool.mass,
         pending: Some((ctl, &dep, label)),
         lp: None,
         last: None,

@@ -27,7 +27,7 @@ pub const N_INPUT_VALUES: usize = 12;
 /// Switches (see [`SWITCH_NAMES`]).
 pub const N_SWITCHES: usize = 3;
 /// Parameters.
-pub const N_PARAMS: usize = 14;
+pub const N_PARAMS: usize = 15;
 /// Gains and soft weights that depend on parameters (see [`PARAM_CHECK_NAMES`]).
 pub const N_PARAM_CHECKS: usize = 7;
 /// Named outputs (see [`NAMED_OUTPUT_NAMES`]).
@@ -137,13 +137,13 @@ pub const VIRTUAL_NAMES: [&str; N_V] = ["x_v2"];
 pub const UNCERTAINTY_NAMES: [&str; N_U] = ["x_u1", "x_u2"];
 /// Names of the controller rows (with task file positions), by index.
 pub const TASK_ROW_NAMES: [&str; M_C] = [
-    "g1 (contour_common.tfa:59:6)",
-    "g2 (contour_common.tfa:61:6)",
-    "g3 (contour_common.tfa:63:6)",
-    "g4 (contour_common.tfa:64:6)",
-    "g5 (contour_common.tfa:65:6)",
-    "g6 (contour_common.tfa:66:6)",
-    "x_v2_integral (contour_common.tfa:67:6)",
+    "g1 (contour_common.tfa:62:6)",
+    "g2 (contour_common.tfa:64:6)",
+    "g3 (contour_common.tfa:66:6)",
+    "g4 (contour_common.tfa:67:6)",
+    "g5 (contour_common.tfa:68:6)",
+    "g6 (contour_common.tfa:69:6)",
+    "x_v2_integral (contour_common.tfa:70:6)",
     "joint_limit.shoulder_pan_joint",
     "joint_limit.shoulder_lift_joint",
     "joint_limit.elbow_joint",
@@ -153,8 +153,8 @@ pub const TASK_ROW_NAMES: [&str; M_C] = [
 ];
 /// Names of the estimator rows (with task file positions), by index.
 pub const MEASUREMENT_ROW_NAMES: [&str; M_E] = [
-    "h1 (contour_common.tfa:60:9)",
-    "h2 (contour_common.tfa:62:9)",
+    "h1 (contour_common.tfa:63:9)",
+    "h2 (contour_common.tfa:65:9)",
 ];
 /// Names of the monitors, by index.
 pub const MONITOR_NAMES: [&str; N_MONITORS] = ["force_limit", "contact", "lost"];
@@ -211,6 +211,7 @@ pub const PARAM_NAMES: [&str; N_PARAMS] = [
     "p_z_c",
     "force_gate",
     "f_max",
+    "tool_mass",
 ];
 /// Names of the gains and soft weights that depend on parameters, by index.
 pub const PARAM_CHECK_NAMES: [&str; N_PARAM_CHECKS] = [
@@ -291,6 +292,11 @@ pub const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = ::tfa_runtime
                 lowpass: Some(::tfa_runtime::deploy::LowPassSpec {
                     cutoff_hz: 1.0,
                     order: 1,
+                }),
+                gravity: Some(::tfa_runtime::deploy::GravitySpec {
+                    mass: 0.0,
+                    mass_param: Some(14),
+                    com: [0.0, 0.0, 0.0],
                 }),
             }),
         },
@@ -415,6 +421,8 @@ pub struct Params {
     pub force_gate: f64,
     /// `f_max` (default 50)
     pub f_max: f64,
+    /// `tool_mass` (default 0)
+    pub tool_mass: f64,
 }
 #[allow(
     clippy::approx_constant,
@@ -439,6 +447,7 @@ impl Params {
         p_z_c: 0.3,
         force_gate: 1.0,
         f_max: 50.0,
+        tool_mass: 0.0,
     };
     /// The values by index (as in [`PARAM_NAMES`]).
     pub const fn to_array(self) -> [f64; N_PARAMS] {
@@ -457,6 +466,7 @@ impl Params {
             self.p_z_c,
             self.force_gate,
             self.f_max,
+            self.tool_mass,
         ]
     }
     /// Checks the parameters: each finite ([`Error::NonFiniteParam`]), and every gain and soft weight that depends on them positive and finite ([`Error::InvalidParam`]). [`Controller::step`] calls it every tick.
@@ -1811,6 +1821,19 @@ impl ::tfa_runtime::Controller for Controller {
     const VELOCITY_LIMIT: &'static [f64] = &VELOCITY_LIMIT;
     const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
     const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
+    #[allow(clippy::absurd_extreme_comparisons)]
+    fn sensor_rotation(&self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        if q.len() < N_Q + N_HELD {
+            return None;
+        }
+        let held = q.get(N_Q..).unwrap_or(&[]);
+        Controller::sensor_rotation(
+            self,
+            sensor,
+            &::tfa_runtime::controller::array_from_slots(q, 0.0),
+            &::tfa_runtime::controller::array_from_slots(held, 0.0),
+        )
+    }
     type Inputs = Inputs;
     type Outputs = Outputs;
     type Params = Params;
@@ -1951,11 +1974,138 @@ impl ::tfa_runtime::Controller for Controller {
             11 => &mut params.p_z_c,
             12 => &mut params.force_gate,
             13 => &mut params.f_max,
+            14 => &mut params.tool_mass,
             _ => return Err(Error::UnknownParam),
         };
         *slot = value;
         params.check()?;
         self.params = params;
         Ok(())
+    }
+}
+impl Controller {
+    /// The orientation of sensor `sensor` (index into `DEPLOYMENT.sensors`) in the robot's base frame at the joint positions `q` and `held`, from the task's `sensor .., frame = ..`: rows are the base axes, columns the sensor's. `None` for a sensor without a frame or a value that is not finite.
+    #[allow(
+        clippy::approx_constant,
+        clippy::excessive_precision,
+        clippy::unreadable_literal,
+        unused_variables
+    )]
+    pub fn sensor_rotation(
+        &self,
+        sensor: usize,
+        q: &[f64; N_Q],
+        held: &[f64; N_HELD],
+    ) -> Option<[[f64; 3]; 3]> {
+        let inputs = Inputs {
+            q: *q,
+            held: *held,
+            ..Inputs::DEFAULT
+        };
+        let params = self.params;
+        let state = self.state;
+        let r: [[f64; 3]; 3] = match sensor {
+            0 => {
+                let x0 = inputs.q[0];
+                let x1 = inputs.q[1];
+                let x2 = inputs.q[2];
+                let x3 = inputs.q[3];
+                let x4 = inputs.q[4];
+                let x5 = inputs.q[5];
+                let x6 = libm::cos(x0);
+                let x7 = libm::sin(x0);
+                let x8 = libm::cos(x1);
+                let x9 = libm::sin(x1);
+                let x10 = -x9;
+                let x11 = libm::cos(x2);
+                let x12 = libm::sin(x2);
+                let x13 = -x12;
+                let x14 = libm::cos(x3);
+                let x15 = libm::sin(x3);
+                let x16 = -x15;
+                let x17 = libm::cos(x4);
+                let x18 = libm::sin(x4);
+                let x19 = -x18;
+                let x20 = libm::cos(x5);
+                let x21 = libm::sin(x5);
+                let x22 = -x21;
+                let x23 = -x6;
+                let x24 = x6 * x8;
+                let x25 = x6 * x10;
+                let x26 = x7 * x8;
+                let x27 = x7 * x10;
+                let x28 = x11 * x24;
+                let x29 = x12 * x25;
+                let x30 = x28 + x29;
+                let x31 = x13 * x24;
+                let x32 = x11 * x25;
+                let x33 = x31 + x32;
+                let x34 = x11 * x26;
+                let x35 = x12 * x27;
+                let x36 = x34 + x35;
+                let x37 = x13 * x26;
+                let x38 = x11 * x27;
+                let x39 = x37 + x38;
+                let x40 = x9 * x11;
+                let x41 = x8 * x12;
+                let x42 = x40 + x41;
+                let x43 = x9 * x13;
+                let x44 = x8 * x11;
+                let x45 = x43 + x44;
+                let x46 = x14 * x30;
+                let x47 = x15 * x33;
+                let x48 = x46 + x47;
+                let x49 = x16 * x30;
+                let x50 = x14 * x33;
+                let x51 = x49 + x50;
+                let x52 = x14 * x36;
+                let x53 = x15 * x39;
+                let x54 = x52 + x53;
+                let x55 = x16 * x36;
+                let x56 = x14 * x39;
+                let x57 = x55 + x56;
+                let x58 = x14 * x42;
+                let x59 = x15 * x45;
+                let x60 = x58 + x59;
+                let x61 = x16 * x42;
+                let x62 = x14 * x45;
+                let x63 = x61 + x62;
+                let x64 = x17 * x48;
+                let x65 = x7 * x18;
+                let x66 = x64 + x65;
+                let x67 = x19 * x48;
+                let x68 = x7 * x17;
+                let x69 = x67 + x68;
+                let x70 = x17 * x54;
+                let x71 = x18 * x23;
+                let x72 = x70 + x71;
+                let x73 = x19 * x54;
+                let x74 = x17 * x23;
+                let x75 = x73 + x74;
+                let x76 = x17 * x60;
+                let x77 = x19 * x60;
+                let x78 = x20 * x66;
+                let x79 = x21 * x51;
+                let x80 = x78 + x79;
+                let x81 = x22 * x66;
+                let x82 = x20 * x51;
+                let x83 = x81 + x82;
+                let x84 = x20 * x72;
+                let x85 = x21 * x57;
+                let x86 = x84 + x85;
+                let x87 = x22 * x72;
+                let x88 = x20 * x57;
+                let x89 = x87 + x88;
+                let x90 = x20 * x76;
+                let x91 = x21 * x63;
+                let x92 = x90 + x91;
+                let x93 = x22 * x76;
+                let x94 = x20 * x63;
+                let x95 = x93 + x94;
+                [[x80, x83, x69], [x86, x89, x75], [x92, x95, x77]]
+            }
+            _ => return None,
+        };
+        r.iter().flatten().all(|v| v.is_finite()).then_some(r)
     }
 }

@@ -203,6 +203,18 @@ pub trait Controller {
         Ok(())
     }
 
+    /// The orientation in the robot's base frame of sensor `sensor` (an
+    /// index into the deployment's sensors) at the joint positions `q`
+    /// (controlled joints, then held joints), from the task's
+    /// `sensor .., frame = ..`: rows are the base axes, columns the
+    /// sensor's. `None` for a sensor without a frame, a short `q` or a
+    /// value that is not finite. What gravity compensation of the tool
+    /// needs ([`GravitySpec`](crate::deploy::GravitySpec)).
+    fn sensor_rotation(&self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        let _ = (sensor, q);
+        None
+    }
+
     /// The index of the parameter called `name` in the task file.
     fn param_index(name: &str) -> Option<usize> {
         Self::PARAM_NAMES.iter().position(|n| *n == name)
@@ -371,6 +383,11 @@ pub trait DynController {
         let _ = q;
         Ok(())
     }
+    /// See [`Controller::sensor_rotation`].
+    fn sensor_rotation(&mut self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        let _ = (sensor, q);
+        None
+    }
     /// See [`Controller::param`].
     fn param(&self, index: usize) -> Option<f64>;
     /// See [`Controller::set_param`].
@@ -459,6 +476,10 @@ impl<C: Controller> DynController for Slotted<C> {
 
     fn start(&mut self, q: &[f64]) -> Result<(), Error> {
         Controller::start(&mut self.controller, q)
+    }
+
+    fn sensor_rotation(&mut self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        Controller::sensor_rotation(&self.controller, sensor, q)
     }
 
     fn param(&self, index: usize) -> Option<f64> {

@@ -617,3 +617,41 @@ fn interpreted_task_errors_have_the_generated_indices() {
     assert_eq!(g, i);
     println!("{}", C::describe(i));
 }
+
+/// The sensor frame that gravity compensation uses (`sensor ft:
+/// force_torque, frame = w_T_sensor;`): the generated `sensor_rotation`
+/// and the interpreter's agree with each other and with the deploy path's
+/// own robot model (the sensor is parallel to the flange) at 50 random
+/// poses; a sensor index the task does not have gives `None`.
+#[test]
+fn sensor_rotation_generated_equals_interpreted_and_the_flange_model() {
+    use tfa_codegen::interpreted_task::InterpretedTask;
+    use tfa_runtime::controller::{DynController, Slotted};
+    let task = load_task(examples_path("tasks/contour_scenario2.tfa")).unwrap();
+    let mut interp = InterpretedTask::new(&task).unwrap();
+    let mut generated = Slotted::new(contour_scenario2::Controller::new());
+    let model = tfa_examples::robot_model::RobotModel::tool0_of(None).unwrap();
+    let mut r = rng(12);
+    let mut worst: f64 = 0.0;
+    for _ in 0..50 {
+        let q: Vec<f64> = Q0
+            .iter()
+            .map(|q0| q0 + uniform(&mut r, -1.0, 1.0))
+            .collect();
+        let a = generated.sensor_rotation(0, &q).unwrap();
+        let b = interp.sensor_rotation(0, &q).unwrap();
+        let m = model.fk(&q).unwrap().rotation.to_rotation_matrix();
+        for i in 0..3 {
+            for j in 0..3 {
+                worst = worst
+                    .max((a[i][j] - b[i][j]).abs())
+                    .max((a[i][j] - m[(i, j)]).abs());
+            }
+        }
+    }
+    println!("sensor rotation: generated vs interpreted vs model within {worst:.2e}");
+    assert!(worst < 1e-12, "{worst}");
+    assert_eq!(generated.sensor_rotation(1, &Q0), None);
+    assert_eq!(interp.sensor_rotation(1, &Q0), None);
+    assert_eq!(generated.sensor_rotation(0, &Q0[..3]), None);
+}

@@ -108,6 +108,21 @@ fn source(s: &Source) -> TokenStream {
                 }
                 None => quote!(None),
             };
+            let gravity = match x.gravity {
+                Some(g) => {
+                    let mass = float(g.mass);
+                    let mass_param = match g.mass_param {
+                        Some(k) => {
+                            let k = lit_usize(k);
+                            quote!(Some(#k))
+                        }
+                        None => quote!(None),
+                    };
+                    let com = g.com.map(float);
+                    quote!(Some(::tfa_runtime::deploy::GravitySpec { mass: #mass, mass_param: #mass_param, com: [#(#com),*] }))
+                }
+                None => quote!(None),
+            };
             quote! {
                 ::tfa_runtime::deploy::Source::Signal(::tfa_runtime::deploy::SignalSource {
                     signal: #signal,
@@ -116,6 +131,7 @@ fn source(s: &Source) -> TokenStream {
                     valid: #valid,
                     bias_seconds: #bias,
                     lowpass: #lowpass,
+                    gravity: #gravity,
                 })
             }
         }

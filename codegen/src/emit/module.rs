@@ -157,7 +157,9 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
     let wrap_angle = &evaluation.wrap_angle;
     let controller_impl = step::controller_impl(&shape, &evaluation);
     let (deployment, deployment_trait) = super::deploy::deployment(&shape)?;
-    let trait_impl = items::trait_impl(&shape, &deployment_trait);
+    let (rotation, rotation_trait) = step::sensor_rotation(&shape);
+    let trait_lines = quote!(#deployment_trait #rotation_trait);
+    let trait_impl = items::trait_impl(&shape, &trait_lines);
     let tokens = quote! {
         #sizes
         #index_modules
@@ -172,6 +174,17 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
         #wrap_angle
         #controller_impl
         #trait_impl
+    };
+    // The sensor frames, in their own impl block (only for a task with one).
+    let tokens = if rotation.is_empty() {
+        tokens
+    } else {
+        quote! {
+            #tokens
+            impl Controller {
+                #rotation
+            }
+        }
     };
     let text = module_text(tokens, &shape)?;
     Ok((

@@ -381,6 +381,63 @@ fn start_body(s: &Shape) -> TokenStream {
     }
 }
 
+/// The inherent `sensor_rotation` and the trait's, for a task with a
+/// sensor frame (`sensor .., frame = ..`); nothing otherwise (the trait's
+/// default says `None`).
+pub(super) fn sensor_rotation(s: &Shape) -> (TokenStream, TokenStream) {
+    let frames: Vec<(usize, [Id; 9])> = s
+        .task
+        .deployment
+        .sensors
+        .iter()
+        .enumerate()
+        .filter_map(|(k, d)| d.frame.map(|f| (k, f)))
+        .collect();
+    if frames.is_empty() {
+        return (TokenStream::new(), TokenStream::new());
+    }
+    let read = |sym: SymId| s.read[sym.index()].clone();
+    let arms = frames.iter().map(|(k, f)| {
+        let body = Body::new(&s.g, f, &read);
+        let lets = &body.lets;
+        let e: Vec<TokenStream> = f.iter().map(|&n| body.expr(n)).collect();
+        let (r0, r1, r2) = (&e[0..3], &e[3..6], &e[6..9]);
+        let k = lit_usize(*k);
+        quote! {
+            #k => {
+                #lets
+                [[#(#r0),*], [#(#r1),*], [#(#r2),*]]
+            }
+        }
+    });
+    let inherent = quote! {
+        #[doc = " The orientation of sensor `sensor` (index into `DEPLOYMENT.sensors`) in the robot's base frame at the joint positions `q` and `held`, from the task's `sensor .., frame = ..`: rows are the base axes, columns the sensor's. `None` for a sensor without a frame or a value that is not finite."]
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, unused_variables)]
+        pub fn sensor_rotation(&self, sensor: usize, q: &[f64; N_Q], held: &[f64; N_HELD]) -> Option<[[f64; 3]; 3]> {
+            let inputs = Inputs { q: *q, held: *held, ..Inputs::DEFAULT };
+            let params = self.params;
+            let state = self.state;
+            let r: [[f64; 3]; 3] = match sensor {
+                #(#arms)*
+                _ => return None,
+            };
+            r.iter().flatten().all(|v| v.is_finite()).then_some(r)
+        }
+    };
+    let in_trait = quote! {
+        // A task without joints has `N_Q + N_HELD = 0`.
+        #[allow(clippy::absurd_extreme_comparisons)]
+        fn sensor_rotation(&self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+            if q.len() < N_Q + N_HELD {
+                return None;
+            }
+            let held = q.get(N_Q..).unwrap_or(&[]);
+            Controller::sensor_rotation(self, sensor, &::tfa_runtime::controller::array_from_slots(q, 0.0), &::tfa_runtime::controller::array_from_slots(held, 0.0))
+        }
+    };
+    (inherent, in_trait)
+}
+
 /// The inherent `impl Controller`: `new`, `reset`, `start`, `check`,
 /// `evaluate`, `step`.
 pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {

@@ -202,6 +202,8 @@ pub(super) enum StmtKind {
     Sensor {
         name: Name,
         kind: Name,
+        /// `, frame = expr`: the sensor's frame in the robot's base.
+        frame: Option<Expr>,
     },
     Phase {
         name: Name,

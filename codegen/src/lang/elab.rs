@@ -83,6 +83,9 @@ pub(super) struct Elab<'a> {
     pending: Vec<deploy::PendingTransition<'a>>,
     /// Per phase: where its name and its (valid) settings are written.
     phase_locs: Vec<(Loc, Vec<Loc>)>,
+    /// Gravity-compensated bindings: the sensor's name and where the
+    /// `gravity` option is written (its sensor needs a frame).
+    gravity_uses: Vec<(String, Loc)>,
 }
 
 impl<'a> Elab<'a> {
@@ -120,6 +123,7 @@ impl<'a> Elab<'a> {
             deployment: crate::task::Deployment::default(),
             pending: Vec::new(),
             phase_locs: Vec::new(),
+            gravity_uses: Vec::new(),
         };
         e.register();
         e.sensors();
@@ -150,6 +154,7 @@ impl<'a> Elab<'a> {
             }
         }
         e.start_values();
+        e.sensor_frames();
         e.finish_deployment();
         e.check_param_gains();
         for name in overrides.names() {

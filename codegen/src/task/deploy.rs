@@ -102,6 +102,10 @@ pub struct SensorDecl {
     pub name: String,
     /// What it measures.
     pub kind: SensorKind,
+    /// Its orientation in the robot's base frame (`frame = ..`), row-major
+    /// nodes of the task's graph (joints, parameters and constants only):
+    /// what gravity compensation of its tool needs.
+    pub frame: Option<[crate::expr::Id; 9]>,
     /// Where it is declared.
     pub origin: Origin,
 }
@@ -163,6 +167,29 @@ pub struct SignalBinding {
     pub bias: Option<f64>,
     /// Butterworth low-pass prefilter.
     pub lowpass: Option<LowPassDecl>,
+    /// Gravity compensation of the tool (`gravity = mass, com = ..`; a
+    /// force/torque sensor's force or torque only).
+    pub gravity: Option<GravityDecl>,
+}
+
+/// `gravity = 1.2` or `gravity = tool_mass`, with `com = vector(..)` for
+/// a torque: the tool's weight, as its sensor measures it, is taken from
+/// the reading before the bias.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GravityDecl {
+    /// The tool's mass, kg.
+    pub mass: MassDecl,
+    /// The centre of mass in the sensor frame, m.
+    pub com: [f64; 3],
+}
+
+/// Where a tool's mass comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MassDecl {
+    /// A constant, kg.
+    Value(f64),
+    /// A parameter, by name (kg; `--set tool_mass=1.2`).
+    Param(String),
 }
 
 /// A Butterworth low-pass prefilter.
@@ -457,6 +484,29 @@ impl Deployment {
                             cutoff_hz: l.cutoff_hz,
                             order: l.order,
                         }),
+                        gravity: match &s.gravity {
+                            None => None,
+                            Some(g) => Some(rt_deploy::GravitySpec {
+                                mass: match &g.mass {
+                                    MassDecl::Value(m) => *m,
+                                    MassDecl::Param(p) => task
+                                        .params
+                                        .iter()
+                                        .find(|q| &q.name == p)
+                                        .map_or(0.0, |q| q.default),
+                                },
+                                mass_param: match &g.mass {
+                                    MassDecl::Value(_) => None,
+                                    MassDecl::Param(p) => Some(
+                                        task.params
+                                            .iter()
+                                            .position(|q| &q.name == p)
+                                            .ok_or_else(|| unknown("a parameter", p))?,
+                                    ),
+                                },
+                                com: g.com,
+                            }),
+                        },
                     })
                 }
             };

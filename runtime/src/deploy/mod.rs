@@ -34,6 +34,7 @@
 //!         valid: Some((0.0, 10.0)),
 //!         bias_seconds: 0.0,
 //!         lowpass: None,
+//!         gravity: None,
 //!     }),
 //! };
 //! let Source::Signal(s) = LASER.source else { unreachable!() };
@@ -42,7 +43,7 @@
 //! ```
 
 use crate::phase::{Phase, PhaseTable};
-use crate::signal::Signal;
+use crate::signal::{SensorMember, Signal};
 
 /// The phase of a task that declares none: it runs until a monitor action
 /// or the end of the run.
@@ -136,9 +137,9 @@ pub enum Source {
     },
 }
 
-/// A device signal and how it is conditioned: bias removal, then the
-/// low-pass prefilter, then `scale * x + offset`; a raw reading outside
-/// `valid` stops the run.
+/// A device signal and how it is conditioned: gravity compensation of the
+/// tool, bias removal, then the low-pass prefilter, then
+/// `scale * x + offset`; a raw reading outside `valid` stops the run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SignalSource {
     /// The device signal.
@@ -154,6 +155,72 @@ pub struct SignalSource {
     pub bias_seconds: f64,
     /// Butterworth low-pass prefilter.
     pub lowpass: Option<LowPassSpec>,
+    /// Gravity compensation of the tool on a force/torque sensor: its
+    /// weight, as the sensor measures it at the current joint positions,
+    /// is subtracted from the raw reading (before the bias).
+    pub gravity: Option<GravitySpec>,
+}
+
+/// Standard gravity, m/s²: the tool's weight is `mass * STANDARD_GRAVITY`
+/// along `-z` of the robot's base frame (an arm mounted upright).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// The tool carried by a force/torque sensor, for gravity compensation.
+///
+/// With `R` the sensor frame's orientation in the robot's base frame (the
+/// task's `sensor .., frame = ..`, at the measured joint positions), the
+/// tool's weight in the sensor frame is `w = R^T (0, 0, -m g)`: the sensor
+/// measures `w` on its force and `com × w` on its torque, which
+/// [`GravitySpec::load`] computes and the deploy loop subtracts. The bias
+/// removal that follows then only takes the sensor's own offset.
+///
+/// ```
+/// use tfa_runtime::deploy::{GravitySpec, STANDARD_GRAVITY};
+/// use tfa_runtime::signal::SensorMember;
+/// let tool = GravitySpec { mass: 2.0, mass_param: None, com: [0.0, 0.0, 0.1] };
+/// // Sensor z axis pointing down (rotated by pi about x): the weight
+/// // pulls along +z of the sensor.
+/// let down = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+/// let f = tool.load(2.0, &down, SensorMember::Force);
+/// assert!((f[2] - 2.0 * STANDARD_GRAVITY).abs() < 1e-12);
+/// // Tilted by 90 degrees about x: the weight is across the sensor and the
+/// // centre of mass 0.1 m out gives a moment.
+/// let side = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+/// let t = tool.load(2.0, &side, SensorMember::Torque);
+/// assert!((t[0] - 0.1 * 2.0 * STANDARD_GRAVITY).abs() < 1e-12);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GravitySpec {
+    /// The tool's mass, kg (used when `mass_param` is `None`).
+    pub mass: f64,
+    /// The parameter (index into the controller's `PARAM_NAMES`) that
+    /// holds the mass, read every tick (`--set tool_mass=1.2`).
+    pub mass_param: Option<usize>,
+    /// The tool's centre of mass in the sensor frame, m (for the torque).
+    pub com: [f64; 3],
+}
+
+impl GravitySpec {
+    /// The part of the reading of `member` that the tool's weight causes,
+    /// for a tool of `mass` with the sensor at orientation `r` (rows: the
+    /// base frame's axes, columns: the sensor's; `v_base = r v_sensor`).
+    #[inline]
+    pub fn load(&self, mass: f64, r: &[[f64; 3]; 3], member: SensorMember) -> [f64; 3] {
+        let down = -mass * STANDARD_GRAVITY;
+        // R^T (0, 0, down): the base z row of R, scaled.
+        let w = [r[2][0] * down, r[2][1] * down, r[2][2] * down];
+        match member {
+            SensorMember::Force => w,
+            SensorMember::Torque => {
+                let c = self.com;
+                [
+                    c[1] * w[2] - c[2] * w[1],
+                    c[2] * w[0] - c[0] * w[2],
+                    c[0] * w[1] - c[1] * w[0],
+                ]
+            }
+        }
+    }
 }
 
 impl SignalSource {

@@ -350,6 +350,32 @@ impl<'d, 'c> TaskRunner<'d, 'c> {
                 )));
             }
             if let Source::Signal(s) = &b.source {
+                if let Some(g) = s.gravity {
+                    let Signal::Sensor { sensor, .. } = s.signal else {
+                        return Err(RunnerError::Mismatch(format!(
+                            "input `{}`: gravity compensation is for a force/torque sensor's force or torque",
+                            b.input
+                        )));
+                    };
+                    // The rotation at some joint positions: a controller
+                    // without a frame for the sensor says so now.
+                    let q0 = vec![0.0; n_q + n_held];
+                    if ctl.sensor_rotation(sensor, &q0).is_none() {
+                        return Err(RunnerError::Mismatch(format!(
+                            "input `{}`: gravity compensation needs the frame of sensor `{}`, which the controller does not give",
+                            b.input,
+                            dep.sensors.get(sensor).copied().unwrap_or("?")
+                        )));
+                    }
+                    if let Some(k) = g.mass_param
+                        && ctl.param(k).is_none()
+                    {
+                        return Err(RunnerError::Mismatch(format!(
+                            "input `{}`: the tool mass is parameter {k}, which the controller does not have",
+                            b.input
+                        )));
+                    }
+                }
                 let filter = match s.lowpass {
                     Some(lp) => Prefilter::from_order(lp.order, lp.cutoff_hz, dt),
                     None => Ok(Prefilter::None),
@@ -841,6 +867,23 @@ impl<'d, 'c> TaskRunner<'d, 'c> {
                     lo,
                     hi,
                 });
+            }
+            if let (Some(g), Signal::Sensor { sensor, member }) = (s.gravity, s.signal) {
+                let mass = g.mass_param.map_or(Some(g.mass), |p| self.ctl.param(p));
+                let rot = self.ctl.sensor_rotation(sensor, &q[..n]);
+                match (mass, rot) {
+                    (Some(m), Some(r)) if m.is_finite() => {
+                        let load = g.load(m, &r, member);
+                        for (x, l) in raw[..w].iter_mut().zip(load) {
+                            *x -= l;
+                        }
+                    }
+                    _ => {
+                        return Some(bad(
+                            ": no gravity compensation (sensor frame or tool mass not finite)",
+                        ));
+                    }
+                }
             }
             let c = &mut self.conditioned[k];
             c.raw = raw;

@@ -9,11 +9,11 @@ use tfa_runtime::phase as rt;
 use tfa_runtime::signal::{RobotSignal, Signal};
 
 use super::*;
-use crate::task::deploy::StartTarget;
 use crate::task::deploy::{
     Binding, Deployment, LowPassDecl, PhaseDecl, SensorDecl, SensorKind, SettingDecl, SettingValue,
     SignalBinding, Source, Then, TransitionDecl, When,
 };
+use crate::task::deploy::{GravityDecl, MassDecl, StartTarget};
 
 /// Highest Butterworth order of a prefilter (`tfa_runtime::filter`).
 const MAX_LOWPASS_ORDER: usize = 8;
@@ -28,7 +28,7 @@ impl<'a> Elab<'a> {
     /// sensor declared further down).
     pub(super) fn sensors(&mut self) {
         for s in self.stmts {
-            if let StmtKind::Sensor { name, kind } = &s.kind {
+            if let StmtKind::Sensor { name, kind, .. } = &s.kind {
                 if kind.text != "force_torque" {
                     self.err(
                         kind.loc,
@@ -43,8 +43,183 @@ impl<'a> Elab<'a> {
                 self.deployment.sensors.push(SensorDecl {
                     name: name.text.clone(),
                     kind: SensorKind::ForceTorque,
+                    frame: None,
                     origin,
                 });
+            }
+        }
+    }
+
+    /// The `gravity = mass` and `com = vector(..)` options of input
+    /// `name` bound to `sig`: a constant mass (kg) or a parameter's name;
+    /// a constant centre of mass (m, sensor frame), for a torque only.
+    fn gravity(
+        &mut self,
+        file: FileId,
+        name: &Name,
+        sig: &Str,
+        opts: &[(Name, OptValue)],
+    ) -> R<Option<GravityDecl>> {
+        let find = |k: &str| opts.iter().find(|(key, _)| key.text == k);
+        let (mass, com) = (find("gravity"), find("com"));
+        let Some((gkey, gv)) = mass else {
+            if let Some((ckey, _)) = com {
+                return self.fail(
+                    ckey.loc,
+                    "`com` is the tool's centre of mass for gravity compensation: give its mass too (`gravity = ..`)",
+                );
+            }
+            return Ok(None);
+        };
+        let member = sig
+            .value
+            .rsplit_once('.')
+            .filter(|(s, _)| self.deployment.sensors.iter().any(|d| d.name == *s));
+        let Some((sensor, member)) = member else {
+            return self.fail(
+                gkey.loc,
+                format!(
+                    "gravity compensation is for a force/torque sensor's `force` or `torque`; input `{}` comes from `{}`",
+                    name.text, sig.value
+                ),
+            );
+        };
+        let what = format!("the tool mass of input `{}`", name.text);
+        let OptValue::Expr(me) = gv else {
+            return self.fail(gkey.loc, format!("{what} is a number (kg) or a parameter"));
+        };
+        let param = match me {
+            Expr::Path(p) if p.qself.is_none() => p.path.get_ident().map(|i| i.unraw().to_string()),
+            _ => None,
+        }
+        .filter(|n| {
+            self.names
+                .get(n)
+                .is_some_and(|&i| matches!(self.stmts[i].kind, StmtKind::Param { .. }))
+        });
+        let mass = match param {
+            Some(p) => MassDecl::Param(p),
+            None => {
+                let m = self.const_scalar(file, me, &what)?;
+                if !(m.is_finite() && m >= 0.0) {
+                    let loc = self.loc(file, me);
+                    return self.fail(loc, format!("{what} must be finite and >= 0 kg, found {m}"));
+                }
+                MassDecl::Value(m)
+            }
+        };
+        let mut c = [0.0; 3];
+        if let Some((ckey, cv)) = com {
+            if member != "torque" {
+                return self.fail(
+                    ckey.loc,
+                    format!(
+                        "`com` matters for the torque only; input `{}` is the force (its weight does not depend on where the centre of mass is)",
+                        name.text
+                    ),
+                );
+            }
+            let what = format!("the centre of mass of input `{}`", name.text);
+            let OptValue::Expr(ce) = cv else {
+                return self.fail(ckey.loc, format!("{what} is a constant vector (m)"));
+            };
+            let loc = self.loc(file, ce);
+            let v = match self.expr(file, ce)? {
+                Value::Vector(v) => v,
+                other => {
+                    return self.fail(
+                        loc,
+                        format!("{what} must be a vector, found {}", other.type_name()),
+                    );
+                }
+            };
+            let g = self.b.graph();
+            let consts: Option<Vec<f64>> = v.0.iter().map(|&id| g.as_const(id)).collect();
+            match consts {
+                Some(k) if k.iter().all(|x| x.is_finite()) => c.copy_from_slice(&k),
+                _ => return self.fail(loc, format!("{what} must be a constant vector (m)")),
+            }
+        }
+        self.gravity_uses.push((sensor.to_owned(), gkey.loc));
+        Ok(Some(GravityDecl { mass, com: c }))
+    }
+
+    /// The `frame = ..` of each sensor: a frame of the joints, parameters
+    /// and constants, whose rotation gravity compensation needs (every
+    /// sensor with a gravity-compensated input must have one).
+    pub(super) fn sensor_frames(&mut self) {
+        for st in self.stmts {
+            let StmtKind::Sensor {
+                name,
+                frame: Some(fe),
+                ..
+            } = &st.kind
+            else {
+                continue;
+            };
+            let loc = self.loc(st.file, fe);
+            let what = format!("the frame of sensor `{}`", name.text);
+            let f = match self.expr(st.file, fe) {
+                Ok(Value::Frame(f)) => f,
+                Ok(other) => {
+                    self.err(
+                        loc,
+                        format!("{what} must be a frame, found {}", other.type_name()),
+                    );
+                    continue;
+                }
+                Err(()) => continue,
+            };
+            let ids: Vec<crate::expr::Id> = f.rot.0.iter().flatten().copied().collect();
+            let g = self.b.graph();
+            let other = g.cone(&ids).into_iter().find_map(|n| match g.node(n) {
+                crate::expr::Node::Sym(s)
+                    if !matches!(
+                        g.symbol_info(*s).kind,
+                        crate::expr::SymbolKind::Joint | crate::expr::SymbolKind::Parameter
+                    ) =>
+                {
+                    Some(g.symbol_info(*s).name.clone())
+                }
+                _ => None,
+            });
+            if let Some(sym) = other {
+                self.err(
+                    loc,
+                    format!(
+                        "{what} is computed from the joint positions and parameters only; it depends on `{sym}`"
+                    ),
+                );
+                continue;
+            }
+            let mut rot = [ids[0]; 9];
+            rot.copy_from_slice(&ids);
+            if let Some(d) = self
+                .deployment
+                .sensors
+                .iter_mut()
+                .find(|d| d.name == name.text)
+            {
+                d.frame = Some(rot);
+            }
+        }
+        for (sensor, loc) in std::mem::take(&mut self.gravity_uses) {
+            let has = self
+                .deployment
+                .sensors
+                .iter()
+                .any(|d| d.name == sensor && d.frame.is_some());
+            let declared = self.stmts.iter().any(|st| {
+                matches!(&st.kind, StmtKind::Sensor { name, frame: Some(_), .. } if name.text == sensor)
+            });
+            // A frame that failed is reported at the frame already.
+            if !has && !declared {
+                self.err(
+                    loc,
+                    format!(
+                        "gravity compensation needs the orientation of sensor `{sensor}`: declare its frame (`sensor {sensor}: force_torque, frame = w_T_sensor;`)"
+                    ),
+                );
             }
         }
     }
@@ -115,6 +290,7 @@ impl<'a> Elab<'a> {
                     valid: None,
                     bias: None,
                     lowpass: None,
+                    gravity: None,
                 };
                 self.check_signal(sig, width, &name.text)?;
                 let mut order = None;
@@ -134,6 +310,7 @@ impl<'a> Elab<'a> {
                         _ => {}
                     }
                 }
+                b.gravity = self.gravity(file, name, sig, opts)?;
                 if b.scale == 0.0 {
                     let k = opts
                         .iter()

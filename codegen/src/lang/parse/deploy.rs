@@ -2,8 +2,8 @@
 //! bindings and options of `input`, `phase` blocks and monitor actions.
 //!
 //! ```text
-//! sensor ft: force_torque;
-//! input f_s: vector from ft.force, bias = 0.2 s, lowpass = 1 Hz;
+//! sensor ft: force_torque, frame = w_T_sensor;
+//! input f_s: vector from ft.force, gravity = tool_mass, bias = 0.2 s, lowpass = 1 Hz;
 //! input f_d = 10, range = 0 .. 40, unit = "N";
 //! phase approach { v_d = 0; when contact -> settle; }
 //! phase settle { after 1 s -> follow; }
@@ -24,7 +24,7 @@ pub(super) const FREQUENCY_UNITS: &[(&str, f64)] = &[("Hz", 1.0)];
 
 /// Options of an input bound to a signal (`from`), and of a set-point.
 const SIGNAL_OPTIONS: &[&str] = &[
-    "scale", "offset", "valid", "bias", "lowpass", "order", "unit",
+    "scale", "offset", "valid", "bias", "lowpass", "order", "gravity", "com", "unit",
 ];
 const SETPOINT_OPTIONS: &[&str] = &["range", "unit"];
 
@@ -318,8 +318,24 @@ pub(super) fn sensor_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
     let name = c.decl_name("the sensor's name")?;
     c.expect_punct(':', "and the sensor's kind after its name (`force_torque`)")?;
     let kind = c.ident("the sensor's kind (`force_torque`)")?;
-    c.finish()?;
-    Ok(StmtKind::Sensor { name, kind })
+    let mut frame = None;
+    if !c.is_empty() {
+        c.expect_punct(',', "or `;` after the sensor's kind")?;
+        let key = c.ident("`frame = ..` (the sensor's frame in the robot's base)")?;
+        if key.text != "frame" {
+            return Err((
+                key.loc,
+                format!(
+                    "unknown option `{}` for a sensor (expected `frame`)",
+                    key.text
+                ),
+            ));
+        }
+        c.expect_punct('=', "after `frame`")?;
+        frame = Some(c.expr_until_comma()?);
+        c.finish()?;
+    }
+    Ok(StmtKind::Sensor { name, kind, frame })
 }
 
 /// A monitor's `cond [for 50 ms] => dest` split into the condition's

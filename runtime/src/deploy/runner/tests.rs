@@ -111,6 +111,7 @@ const F_SOURCE: SignalSource = SignalSource {
     valid: Some((-10.0, 10.0)),
     bias_seconds: 0.1,
     lowpass: None,
+    gravity: None,
 };
 
 const BINDINGS: &[Binding<'static>] = &[
@@ -470,4 +471,253 @@ fn the_prefilter_runs_on_the_bias_free_signal() {
         (v - (1.0 - (-2.0 * core::f64::consts::PI).exp())).abs() < 0.01,
         "{v}"
     );
+}
+
+/// A one-joint controller whose sensor `ft` turns about the base x axis
+/// by the joint angle (no frame with `frame: false`), with the tool mass
+/// as parameter 0 and the force and torque inputs `f`, `tq` in slots
+/// 2..5 and 5..8; it records the slots it steps with.
+struct Tilting {
+    mass: f64,
+    frame: bool,
+    last: Vec<f64>,
+    u: [f64; 1],
+}
+
+const TILT_VALUES: &[&str] = &["q.j1", "dt", "f.x", "f.y", "f.z", "tq.x", "tq.y", "tq.z"];
+
+fn rot_x(a: f64) -> [[f64; 3]; 3] {
+    let (s, c) = a.sin_cos();
+    [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+}
+
+impl DynController for Tilting {
+    fn count(&self, list: NameList) -> usize {
+        match list {
+            NameList::Joints => 1,
+            NameList::InputValues => TILT_VALUES.len(),
+            NameList::Params => 1,
+            _ => 0,
+        }
+    }
+    fn name(&self, list: NameList, index: usize) -> Option<&str> {
+        match list {
+            NameList::Joints => ["j1"].get(index).copied(),
+            NameList::InputValues => TILT_VALUES.get(index).copied(),
+            NameList::Params => ["tool_mass"].get(index).copied(),
+            _ => None,
+        }
+    }
+    fn default_slots(&self, values: &mut [f64], _: &mut [bool]) {
+        values.fill(0.0);
+    }
+    fn step_slots(&mut self, values: &[f64], _: &[bool]) -> Result<(), crate::Error> {
+        self.last = values.to_vec();
+        Ok(())
+    }
+    fn outputs(&self) -> Option<OutputSlots<'_>> {
+        Some(OutputSlots {
+            u_q: &self.u,
+            u_v: &[],
+            xhat_u_dot: &[],
+            dhat: &[],
+            xhat_u: &[],
+            x_v: &[],
+            task_errors: &[],
+            prediction_errors: &[],
+            events: &[],
+            named: &[],
+            saturated: &[],
+            status: Status::default(),
+            time: 0.0,
+        })
+    }
+    fn reset(&mut self) {}
+    fn sensor_rotation(&mut self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
+        (self.frame && sensor == 0).then(|| rot_x(q[0]))
+    }
+    fn param(&self, index: usize) -> Option<f64> {
+        (index == 0).then_some(self.mass)
+    }
+    fn set_param(&mut self, index: usize, value: f64) -> Result<(), crate::Error> {
+        if index != 0 {
+            return Err(crate::Error::UnknownParam);
+        }
+        self.mass = value;
+        Ok(())
+    }
+    fn set_state(&mut self, _: &[f64], _: &[f64], _: f64) -> Result<(), crate::Error> {
+        Ok(())
+    }
+    fn describe_error(&self, e: crate::Error, f: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        write!(f, "{e:?}")
+    }
+}
+
+const COM: [f64; 3] = [0.01, -0.02, 0.08];
+
+const fn ft_source(member: crate::signal::SensorMember, com: [f64; 3]) -> SignalSource {
+    SignalSource {
+        signal: Signal::Sensor { sensor: 0, member },
+        scale: 1.0,
+        offset: 0.0,
+        valid: None,
+        bias_seconds: 0.1,
+        lowpass: None,
+        gravity: Some(crate::deploy::GravitySpec {
+            mass: 0.0,
+            mass_param: Some(0),
+            com,
+        }),
+    }
+}
+
+const TILT_BINDINGS: &[Binding<'static>] = &[
+    Binding {
+        input: "f",
+        slot: 2,
+        width: 3,
+        unit: "N",
+        source: Source::Signal(ft_source(crate::signal::SensorMember::Force, [0.0; 3])),
+    },
+    Binding {
+        input: "tq",
+        slot: 5,
+        width: 3,
+        unit: "N m",
+        source: Source::Signal(ft_source(crate::signal::SensorMember::Torque, COM)),
+    },
+];
+
+const TILT_DEP: Deployment<'static> = Deployment {
+    sensors: &["ft"],
+    bindings: TILT_BINDINGS,
+    phases: PhaseTable {
+        phases: crate::deploy::IMPLICIT_PHASES,
+        global: &[],
+        n_values: 8,
+        n_switches: 0,
+        n_monitors: 0,
+        n_causes: 0,
+    },
+    causes: &[],
+};
+
+/// Gravity compensation (`gravity = tool_mass`): a sensor that tilts
+/// with the joint reads the contact wrench, the tool's weight at its
+/// current orientation and an offset; after the bias at rest (at 0.3
+/// rad) the inputs are the contact wrench alone within 1e-12 at every
+/// other angle, force and torque (the centre of mass off every axis),
+/// with the mass taken from the parameter. Without compensation (mass
+/// 0) the weight's change shows in full.
+#[test]
+fn gravity_compensation_leaves_the_contact_wrench_at_every_tilt() {
+    let mass = 1.7;
+    let g = crate::deploy::STANDARD_GRAVITY;
+    let offset = [0.4, -1.1, 2.5, 0.03, 0.01, -0.02];
+    let contact = |k: usize| -> [f64; 6] {
+        let s = k as f64 * 0.01;
+        [s, -2.0 * s, 3.0 + s, 0.1 * s, 0.2, -0.05 * s]
+    };
+    let angle = |k: usize| {
+        if k < 10 {
+            0.3
+        } else {
+            0.3 + 0.02 * (k - 10) as f64
+        }
+    };
+    // What the sensor reads: its own frame sees the weight R^T (0, 0, -m g)
+    // and the moment com x weight.
+    let reading = |k: usize| -> [f64; 6] {
+        let r = rot_x(angle(k));
+        let w = [
+            r[2][0] * -mass * g,
+            r[2][1] * -mass * g,
+            r[2][2] * -mass * g,
+        ];
+        let t = [
+            COM[1] * w[2] - COM[2] * w[1],
+            COM[2] * w[0] - COM[0] * w[2],
+            COM[0] * w[1] - COM[1] * w[0],
+        ];
+        let c = contact(k);
+        let mut out = [0.0; 6];
+        for i in 0..3 {
+            out[i] = c[i] + w[i] + offset[i];
+            out[3 + i] = c[3 + i] + t[i] + offset[3 + i];
+        }
+        // At rest there is no contact.
+        if k < 10 {
+            for i in 0..6 {
+                out[i] -= c[i];
+            }
+        }
+        out
+    };
+    for (compensated, tool_mass) in [(true, mass), (false, 0.0)] {
+        let mut c = Tilting {
+            mass: 0.0,
+            frame: true,
+            last: Vec::new(),
+            u: [0.0],
+        };
+        let mut r = TaskRunner::new(&mut c, &TILT_DEP, &RunnerSettings::new(DT)).unwrap();
+        r.set("tool_mass", tool_mass).unwrap();
+        let mut worst: f64 = 0.0;
+        let mut weight_change: f64 = 0.0;
+        for k in 0..80 {
+            let raw = reading(k);
+            let mut read = |s: Signal, out: &mut [f64]| {
+                let from = match s {
+                    Signal::Sensor {
+                        member: crate::signal::SensorMember::Force,
+                        ..
+                    } => &raw[..3],
+                    _ => &raw[3..],
+                };
+                out.copy_from_slice(from);
+                true
+            };
+            let tick = r.tick(k as f64 * DT, &[angle(k)], &mut read);
+            if k < 10 {
+                assert!(tick.outputs.is_none(), "tick {k} is at rest");
+                continue;
+            }
+            let v = tick.values;
+            let want = contact(k);
+            for i in 0..6 {
+                let e = (v[2 + i] - want[i]).abs();
+                if compensated {
+                    worst = worst.max(e);
+                } else {
+                    weight_change = weight_change.max(e);
+                }
+            }
+        }
+        if compensated {
+            assert!(worst < 1e-12, "compensated inputs off by {worst}");
+        } else {
+            // 1.38 rad of tilt past the bias pose: the weight along y of
+            // the sensor grows by about m g (sin(1.68) - sin(0.3)).
+            assert!(weight_change > 10.0, "{weight_change}");
+        }
+    }
+}
+
+/// A gravity-compensated binding on a controller that gives no frame for
+/// its sensor is refused when the runner is made, naming the input and
+/// the sensor.
+#[test]
+fn gravity_compensation_without_a_sensor_frame_is_refused() {
+    let mut c = Tilting {
+        mass: 1.0,
+        frame: false,
+        last: Vec::new(),
+        u: [0.0],
+    };
+    let Err(e) = TaskRunner::new(&mut c, &TILT_DEP, &RunnerSettings::new(DT)) else {
+        panic!("accepted a binding without a sensor frame");
+    };
+    let m = e.to_string();
+    assert!(m.contains("input `f`") && m.contains("sensor `ft`"), "{m}");
 }
