@@ -144,6 +144,23 @@ impl<'a> Elab<'a> {
         Ok(Some(GravityDecl { mass, com: c }))
     }
 
+    /// The first symbol other than a joint or a parameter that `ids`
+    /// depend on (what a value taken before the controller runs may not).
+    fn not_of_joints_and_params(&mut self, ids: &[crate::expr::Id]) -> Option<String> {
+        let g = self.b.graph();
+        g.cone(ids).into_iter().find_map(|n| match g.node(n) {
+            crate::expr::Node::Sym(s)
+                if !matches!(
+                    g.symbol_info(*s).kind,
+                    crate::expr::SymbolKind::Joint | crate::expr::SymbolKind::Parameter
+                ) =>
+            {
+                Some(g.symbol_info(*s).name.clone())
+            }
+            _ => None,
+        })
+    }
+
     /// The `frame = ..` of each sensor: a frame of the joints, parameters
     /// and constants, whose rotation gravity compensation needs (every
     /// sensor with a gravity-compensated input must have one).
@@ -171,19 +188,7 @@ impl<'a> Elab<'a> {
                 Err(()) => continue,
             };
             let ids: Vec<crate::expr::Id> = f.rot.0.iter().flatten().copied().collect();
-            let g = self.b.graph();
-            let other = g.cone(&ids).into_iter().find_map(|n| match g.node(n) {
-                crate::expr::Node::Sym(s)
-                    if !matches!(
-                        g.symbol_info(*s).kind,
-                        crate::expr::SymbolKind::Joint | crate::expr::SymbolKind::Parameter
-                    ) =>
-                {
-                    Some(g.symbol_info(*s).name.clone())
-                }
-                _ => None,
-            });
-            if let Some(sym) = other {
+            if let Some(sym) = self.not_of_joints_and_params(&ids) {
                 self.err(
                     loc,
                     format!(
@@ -586,19 +591,7 @@ impl<'a> Elab<'a> {
                 continue;
             };
             let loc = self.loc(st.file, e);
-            let g = self.b.graph();
-            let other = g.cone(&[id]).into_iter().find_map(|n| match g.node(n) {
-                crate::expr::Node::Sym(s)
-                    if !matches!(
-                        g.symbol_info(*s).kind,
-                        crate::expr::SymbolKind::Joint | crate::expr::SymbolKind::Parameter
-                    ) =>
-                {
-                    Some(g.symbol_info(*s).name.clone())
-                }
-                _ => None,
-            });
-            if let Some(sym) = other {
+            if let Some(sym) = self.not_of_joints_and_params(&[id]) {
                 self.err(
                     loc,
                     format!(
