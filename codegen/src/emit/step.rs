@@ -152,9 +152,10 @@ fn fill_rows(
         }
         if let Some(on) = set.enabled[i] {
             // A disabled row has no sides: it takes no part in the solve.
+            // (The switch reads as exactly 0 or 1.)
             let on = body.expr(on);
             ts.extend(quote! {
-                if !(#on > 0.0) {
+                if #on <= 0.0 {
                     #p.row_lower[#ii] = f64::NEG_INFINITY;
                     #p.row_upper[#ii] = f64::INFINITY;
                 }
