@@ -816,7 +816,7 @@ fn control_loop<T: CellTask>(
             // Dry runs report the measured state once a second (the only
             // I/O in the loop, and only without motion).
             println!(
-                "t {:8.3} s  q [{:+.4} {:+.4} {:+.4} {:+.4} {:+.4} {:+.4}] rad  f_s [{:+.3} {:+.3} {:+.3}] N  mode {} safety {} program {}",
+                "t {:8.3} s  q [{:+.4} {:+.4} {:+.4} {:+.4} {:+.4} {:+.4}] rad  force [{:+.3} {:+.3} {:+.3}] N  mode {} safety {} program {}",
                 t,
                 state.q[0],
                 state.q[1],
