@@ -13,6 +13,14 @@
 //! | `lo <= y <= hi`, gain `K` | `-K (y - lo) - dy/dt + dlo/dt` and `-K (y - hi) - dy/dt + dhi/dt` |
 //! | `zhat -> z_m`, gain `L` | `-L e_z - de_z/dt`, `e_z = zhat - z_m` |
 //!
+//! The Jacobians `J_c`, `J_u` of a row are those of its whole error: of
+//! `y - y_d` (a target that depends on the states counts as the left side
+//! does, so `y -> y_d + b` feeds `b`'s drift forward like `y - b -> y_d`),
+//! of `y - bound` for a range side, of `zhat - z_m` for a measurement. A
+//! two-sided range with a side that depends on the states becomes two
+//! one-sided rows, `name.lower` and `name.upper` (each side has its own
+//! Jacobian). A velocity target is a rate and is taken as it is.
+//!
 //! Partial time derivatives are symbolic (`d/dt` with all states held).
 //! Joint position limits of the URDF become range rows named
 //! `joint_limit.<joint>` with [`TaskOptions::joint_limit_gain`], velocity
@@ -334,6 +342,27 @@ fn row_info(c: &Constraint, kind: RowKind) -> RowInfo {
     }
 }
 
+/// Whether `id` depends on one of the states `x_c`, `x_u`.
+fn depends_on(g: &Graph, id: Id, x_c: &[SymId], x_u: &[SymId]) -> bool {
+    g.cone(&[id]).into_iter().any(
+        |n| matches!(g.node(n), crate::expr::Node::Sym(s) if x_c.contains(s) || x_u.contains(s)),
+    )
+}
+
+/// `d(y - b)/dx` per state: the Jacobian of an error whose target (or
+/// bound) `b` may depend on the states as the expression `y` does (it
+/// folds to `dy/dx` where `b` does not).
+fn error_gradient(g: &mut Graph, y: Id, b: Option<Id>, x: &[SymId]) -> Vec<Id> {
+    let dy = g.gradient(y, x);
+    match b {
+        None => dy,
+        Some(b) => {
+            let db = g.gradient(b, x);
+            dy.into_iter().zip(db).map(|(a, c)| g.sub(a, c)).collect()
+        }
+    }
+}
+
 fn push_task_row(
     g: &mut Graph,
     set: &mut RowSet,
@@ -347,7 +376,27 @@ fn push_task_row(
     let dy_dt = g.derivative(y, t);
     let zero = g.constant(0.0);
     let k = c.gain.unwrap_or(zero);
-    let (kind, error, lower, upper) = match c.target {
+    // Each side of a range that depends on the states has its own
+    // Jacobian, so a two-sided range with such a side is two rows.
+    if let Target::Range(Some(lo), Some(hi)) = c.target
+        && (depends_on(g, lo, x_c, x_u) || depends_on(g, hi, x_c, x_u))
+    {
+        for (side, target) in [
+            ("lower", Target::Range(Some(lo), None)),
+            ("upper", Target::Range(None, Some(hi))),
+        ] {
+            let one = Constraint {
+                name: format!("{}.{side}", c.name),
+                target,
+                ..c.clone()
+            };
+            push_task_row(g, set, &one, x_c, x_u, t);
+        }
+        return;
+    }
+    // The target or bound whose dependence on the states enters the
+    // Jacobians (the row is derived from the whole error `y - y_d`).
+    let (kind, error, lower, upper, target) = match c.target {
         Target::Value(y_d) => {
             let e = g.sub(value, y_d);
             let dyd = g.derivative(y_d, t);
@@ -355,11 +404,12 @@ fn push_task_row(
             let ke = g.mul(k, e);
             let nke = g.neg(ke);
             let b = g.sub(nke, de);
-            (RowKind::Equality, e, Some(b), Some(b))
+            (RowKind::Equality, e, Some(b), Some(b), Some(y_d))
         }
+        // A velocity target is a rate, taken as it is.
         Target::Velocity(v) => {
             let b = g.sub(v, dy_dt);
-            (RowKind::Equality, zero, Some(b), Some(b))
+            (RowKind::Equality, zero, Some(b), Some(b), None)
         }
         Target::Range(lo, hi) => {
             let mut side = |bound: Id| {
@@ -372,7 +422,12 @@ fn push_task_row(
             };
             let lower = lo.map(&mut side);
             let upper = hi.map(&mut side);
-            (RowKind::Inequality, value, lower, upper)
+            // At most one side depends on the states here (see above).
+            let moving = lo
+                .into_iter()
+                .chain(hi)
+                .find(|&b| depends_on(g, b, x_c, x_u));
+            (RowKind::Inequality, value, lower, upper, moving)
         }
     };
     set.rows.push(row_info(c, kind));
@@ -380,8 +435,8 @@ fn push_task_row(
     set.error.push(error);
     set.lower.push(lower);
     set.upper.push(upper);
-    set.jacobian.push(g.gradient(y, x_c));
-    set.j_u.push(g.gradient(y, x_u));
+    set.jacobian.push(error_gradient(g, y, target, x_c));
+    set.j_u.push(error_gradient(g, y, target, x_u));
     set.enabled.push(c.enabled);
 }
 
@@ -405,7 +460,7 @@ fn push_measurement_row(g: &mut Graph, set: &mut RowSet, c: &Constraint, x_u: &[
     set.error.push(e);
     set.lower.push(Some(b));
     set.upper.push(Some(b));
-    set.jacobian.push(g.gradient(zhat, x_u));
+    set.jacobian.push(error_gradient(g, zhat, Some(z_m), x_u));
     set.j_u.push(Vec::new());
     set.enabled.push(c.enabled);
 }

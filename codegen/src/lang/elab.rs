@@ -1129,7 +1129,13 @@ impl<'a> Elab<'a> {
                 spec = spec.enabled_by(sw);
             }
             let origin = self.origin(name.loc);
-            if !self.depends(e[k], ckind) {
+            // The whole error counts: `p_d + b -> origin(tcp)` is a row.
+            let error_of: Vec<Id> = match tgt {
+                Target::Value(v) => vec![e[k], v],
+                Target::Range(lo, hi) => std::iter::once(e[k]).chain(lo).chain(hi).collect(),
+                Target::Velocity(_) => vec![e[k]],
+            };
+            if !error_of.iter().any(|&id| self.depends(id, ckind)) {
                 let err = TaskError::NoDependence {
                     constraint: row_name,
                     kind: ckind,

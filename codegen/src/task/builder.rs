@@ -643,7 +643,16 @@ impl TaskBuilder {
                     origin: c.origin.clone(),
                 });
             }
-            let model = symbols_of(&[c.expr]);
+            // The row is derived from its whole error: the target (or a
+            // bound) may carry the dependence on the states. A velocity
+            // target is a rate and does not.
+            let mut error_of = vec![c.expr];
+            match c.target {
+                Target::Value(v) => error_of.push(v),
+                Target::Range(lo, hi) => error_of.extend(lo.into_iter().chain(hi)),
+                Target::Velocity(_) => {}
+            }
+            let model = symbols_of(&error_of);
             let kind_in = |k: SymbolKind| model.iter().any(|&s| g.symbol_info(s).kind == k);
             let ok = match c.kind {
                 ConstraintKind::Task => {
