@@ -28,5 +28,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (text, _) = emit_task(&task, &opts)?;
         std::fs::write(out.join(format!("chain{n}.rs")), text)?;
     }
+    // The UR10 pose task under each infeasibility policy
+    // (tests/tests/infeasible_policy.rs).
+    println!("cargo::rerun-if-changed=tasks/ur10_pose.tfa");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks");
+    let text = std::fs::read_to_string(dir.join("ur10_pose.tfa"))?;
+    for policy in ["error", "relax"] {
+        let with = format!("{text}\noptions on_infeasible = {policy};\n");
+        let task = tfa_codegen::lang::parse_task(&with, "ur10_pose.tfa", &dir)
+            .map_err(|d| d.to_string())?;
+        let opts = EmitOptions {
+            source: format!("tests/tasks/ur10_pose.tfa (on_infeasible = {policy})"),
+            ..EmitOptions::default()
+        };
+        let (text, _) = emit_task(&task, &opts)?;
+        std::fs::write(out.join(format!("ur10_pose_{policy}.rs")), text)?;
+    }
     Ok(())
 }

@@ -51,6 +51,10 @@ pub struct RowInfo {
     pub kind: RowKind,
     /// Hard or soft (with a weight node).
     pub priority: Priority,
+    /// Whether the least-violation compromise of an infeasible solve may
+    /// violate it (a hard task or measurement row); `false` for the joint
+    /// position limits, which hold exactly then too.
+    pub relaxable: bool,
 }
 
 impl RowInfo {
@@ -264,6 +268,10 @@ impl DualProblem {
                     origin: Origin::default(),
                 };
                 push_task_row(g, &mut controller, &c, &x_c, &x_u, t);
+                // The limits hold in an infeasible tick's compromise too.
+                if let Some(r) = controller.rows.last_mut() {
+                    r.relaxable = false;
+                }
             }
         }
         let velocity_limit = task
@@ -339,6 +347,7 @@ fn row_info(c: &Constraint, kind: RowKind) -> RowInfo {
         origin: c.origin.clone(),
         kind,
         priority: c.priority,
+        relaxable: true,
     }
 }
 

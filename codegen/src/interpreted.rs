@@ -142,6 +142,11 @@ pub struct StepOutput {
     /// Per named output (`output name = ..`, scalar components): its
     /// value at the evaluated state.
     pub named: Vec<f64>,
+    /// Per controller row: a hard row the least-violation compromise of an
+    /// infeasible tick violates (`options on_infeasible = relax`).
+    pub relaxed_task_rows: Vec<bool>,
+    /// Per estimator row: as `relaxed_task_rows`.
+    pub relaxed_measurement_rows: Vec<bool>,
     /// Per `x_c`: whether its velocity bound is active.
     pub saturated: Vec<bool>,
     /// Time at which this tick was evaluated.
@@ -157,6 +162,7 @@ pub struct Interpreted {
     layout_e: RowLayout,
     layout_m: Vec<usize>,
     layout_named: Vec<usize>,
+    on_infeasible: crate::task::OnInfeasible,
     row_names_c: Vec<String>,
     row_names_e: Vec<String>,
     joints: Vec<(String, SymId)>,
@@ -337,6 +343,7 @@ impl Interpreted {
             layout_e,
             layout_m,
             layout_named,
+            on_infeasible: task.options.on_infeasible,
             values,
             est,
             ctl,
@@ -669,6 +676,8 @@ impl Interpreted {
         let mu_opts = &self.opts.qp;
 
         // Estimator (eq. 20): J_z,xu xhat_u_dot = -L e_z - de_z/dt.
+        let mut relaxed_e = vec![false; self.dual.estimator.len()];
+        let mut relaxed_c = vec![false; self.dual.controller.len()];
         let xhat_u_dot = if n_u == 0 || self.dual.estimator.is_empty() {
             vec![0.0; n_u]
         } else {
@@ -690,12 +699,20 @@ impl Interpreted {
                     source,
                 })?;
             }
-            qp::solve(&self.est, mu_opts)
+            let relaxable: Vec<bool> = self
+                .dual
+                .estimator
+                .rows
+                .iter()
+                .map(|r| r.relaxable)
+                .collect();
+            let (sol, flags) = solve_or_relax(&self.est, mu_opts, &relaxable, self.on_infeasible)
                 .map_err(|source| StepError::Qp {
-                    side: Side::Estimator,
-                    source,
-                })?
-                .x
+                side: Side::Estimator,
+                source,
+            })?;
+            relaxed_e = flags;
+            sol.x
         };
         let dhat: Vec<f64> = xhat_u_dot
             .iter()
@@ -728,10 +745,19 @@ impl Interpreted {
                     source,
                 })?;
             }
-            let sol = qp::solve(&self.ctl, mu_opts).map_err(|source| StepError::Qp {
+            let relaxable: Vec<bool> = self
+                .dual
+                .controller
+                .rows
+                .iter()
+                .map(|r| r.relaxable)
+                .collect();
+            let (sol, flags) = solve_or_relax(&self.ctl, mu_opts, &relaxable, self.on_infeasible)
+                .map_err(|source| StepError::Qp {
                 side: Side::Controller,
                 source,
             })?;
+            relaxed_c = flags;
             let sat = sol
                 .bound_activity
                 .iter()
@@ -746,6 +772,8 @@ impl Interpreted {
         o.task_errors = self.layout_c.error.iter().map(|&k| self.out[k]).collect();
         o.prediction_errors = self.layout_e.error.iter().map(|&k| self.out[k]).collect();
         o.events = self.layout_m.iter().map(|&k| self.out[k] > 0.0).collect();
+        o.relaxed_task_rows = relaxed_c;
+        o.relaxed_measurement_rows = relaxed_e;
         o.named.clear();
         o.named
             .extend(self.layout_named.iter().map(|&k| self.out[k]));
@@ -835,6 +863,123 @@ fn check_rows(
         }
     }
     Ok(())
+}
+
+/// Solves `p`; when its hard rows cannot all hold, solves its
+/// least-violation compromise (the generated solver's: every hard row that
+/// is `relaxable` and has a side becomes soft with weight
+/// `RELAX_WEIGHT * hmax / ‖a_i‖∞²`, `hmax` the largest regularization or
+/// soft weight on power-of-two equilibrated rows; the rest and the bounds
+/// stay hard) and flags the rows it violates. Under `Relax` that solution
+/// is returned; otherwise, or when the compromise fails too, the error
+/// names the rows, the one violated most first (a row that may not be
+/// relaxed before it).
+///
+/// # Errors
+/// As [`qp::solve`].
+fn solve_or_relax(
+    p: &Problem,
+    opts: &qp::Options,
+    relaxable: &[bool],
+    policy: crate::task::OnInfeasible,
+) -> Result<(qp::Solution, Vec<bool>), QpError> {
+    let m = p.num_rows();
+    let first = match qp::solve(p, opts) {
+        Ok(sol) => return Ok((sol, vec![false; m])),
+        Err(e @ QpError::Infeasible { .. }) => e,
+        Err(e) => return Err(e),
+    };
+    let pow2 = |v: f64| {
+        let e = (v.to_bits() >> 52) & 0x7ff;
+        if e == 0 || e == 0x7ff {
+            1.0
+        } else {
+            f64::from_bits(e << 52)
+        }
+    };
+    let norm = |a: &[f64]| a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let mut hmax: f64 = 0.0;
+    for j in 0..p.n() {
+        hmax = hmax.max(opts.regularization * p.reg_weight(j).unwrap_or(1.0));
+    }
+    let has_side = |r: &Row<'_>| r.lower.is_finite() || r.upper.is_finite();
+    for i in 0..m {
+        if let Some(r) = p.row(i)
+            && let qp::Priority::Soft { weight } = r.priority
+            && has_side(&r)
+        {
+            let s = pow2(norm(r.a));
+            hmax = hmax.max(weight * s * s);
+        }
+    }
+    let weight = tfa_runtime::solver::RELAX_WEIGHT * if hmax > 0.0 { hmax } else { 1.0 };
+    let mut relaxed = Problem::new(p.n());
+    for j in 0..p.n() {
+        if let Some((lo, hi)) = p.bounds(j) {
+            relaxed.set_bounds(j, lo, hi)?;
+        }
+        relaxed.set_reg_weight(j, p.reg_weight(j).unwrap_or(1.0))?;
+        if let Some(n) = p.unknown_name(j) {
+            relaxed.set_unknown_name(j, n)?;
+        }
+    }
+    for i in 0..m {
+        let Some(mut r) = p.row(i) else { continue };
+        if r.priority == qp::Priority::Hard
+            && relaxable.get(i).copied().unwrap_or(true)
+            && has_side(&r)
+        {
+            let a = norm(r.a);
+            let a2 = if a > 0.0 { a * a } else { 1.0 };
+            r.priority = qp::Priority::Soft {
+                weight: weight / a2,
+            };
+        }
+        relaxed.push_row(r)?;
+    }
+    let Ok(sol) = qp::solve(&relaxed, opts) else {
+        return Err(first);
+    };
+    let mut flags = vec![false; m];
+    let mut worst: Option<(usize, f64)> = None;
+    let mut kept = None;
+    for (i, flag) in flags.iter_mut().enumerate() {
+        let Some(r) = p.row(i) else { continue };
+        if r.priority != qp::Priority::Hard {
+            continue;
+        }
+        let d = tfa_runtime::eval::row_violation(r.a, r.lower, r.upper, &sol.x);
+        *flag = d > 0.0;
+        if d > 0.0 {
+            if relaxable.get(i).copied().unwrap_or(true) {
+                if worst.is_none_or(|(_, w)| d > w) {
+                    worst = Some((i, d));
+                }
+            } else if kept.is_none() {
+                kept = Some(i);
+            }
+        }
+    }
+    let relax = policy == crate::task::OnInfeasible::Relax;
+    match (kept, worst) {
+        (None, Some(_)) if relax => Ok((sol, flags)),
+        (kept, worst) => {
+            let lead = kept.or(worst.map(|(i, _)| i));
+            let mut rows: Vec<String> = Vec::new();
+            if let Some(i) = lead {
+                rows.push(p.row_name(i).to_owned());
+            }
+            for (i, f) in flags.iter().enumerate() {
+                if *f && Some(i) != lead {
+                    rows.push(p.row_name(i).to_owned());
+                }
+            }
+            if rows.is_empty() {
+                return Err(first);
+            }
+            Err(QpError::Infeasible { rows })
+        }
+    }
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -337,7 +337,21 @@ impl InterpretedTask {
                     row: rows.iter().position(|r| r == row).unwrap_or(0),
                 }
             }
-            StepError::Qp { side: s, .. } => Error::Infeasible { side: side(s) },
+            StepError::Qp { side: s, source } => {
+                let rows = match s {
+                    Side::Estimator => self.ctl.estimator_rows(),
+                    Side::Controller => self.ctl.controller_rows(),
+                };
+                // The row violated most is named first.
+                let row = match source {
+                    crate::qp::QpError::Infeasible { rows: named } => named
+                        .first()
+                        .and_then(|n| rows.iter().position(|r| r == n))
+                        .unwrap_or(usize::MAX),
+                    _ => usize::MAX,
+                };
+                Error::Infeasible { side: side(s), row }
+            }
             // Sizes are the task's own (no joint count mismatch); names
             // come from its lists.
             _ => Error::UnknownParam,
@@ -398,6 +412,8 @@ impl DynController for InterpretedTask {
             prediction_errors: &o.prediction_errors,
             events: &o.events,
             named: &o.named,
+            relaxed_task_rows: &o.relaxed_task_rows,
+            relaxed_measurement_rows: &o.relaxed_measurement_rows,
             saturated: &o.saturated,
             status: Status {
                 controller: tfa_runtime::solver::Status {

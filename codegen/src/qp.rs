@@ -437,9 +437,14 @@ impl Problem {
         }
     }
 
-    fn row_name(&self, i: usize) -> &str {
-        let start = if i == 0 { 0 } else { self.name_ends[i - 1] };
-        &self.names[start..self.name_ends[i]]
+    /// The name of row `i` (`""` if there is none).
+    pub fn row_name(&self, i: usize) -> &str {
+        let start = match i.checked_sub(1) {
+            None => 0,
+            Some(k) => self.name_ends.get(k).copied().unwrap_or(0),
+        };
+        let end = self.name_ends.get(i).copied().unwrap_or(start);
+        self.names.get(start..end).unwrap_or("")
     }
 
     fn coeffs_of(&self, i: usize) -> &[f64] {

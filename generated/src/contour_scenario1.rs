@@ -591,6 +591,10 @@ pub struct Outputs {
     pub events: [bool; N_MONITORS],
     /// Named outputs at the evaluated state (see [`named_output`]).
     pub named: [f64; N_NAMED_OUTPUTS],
+    /// Per controller row: a hard row the least-violation compromise of an infeasible tick violates (`options on_infeasible = relax`).
+    pub relaxed_task_rows: [bool; M_C],
+    /// Per estimator row: as `relaxed_task_rows`.
+    pub relaxed_measurement_rows: [bool; M_E],
     /// Per controllable state: its velocity bound is active.
     pub saturated: [bool; N_C],
     /// Solver status.
@@ -1660,31 +1664,37 @@ impl Controller {
         ev.task_values[7] = x0;
         ev.controller.row_lower[7] = x753;
         ev.controller.row_upper[7] = x755;
+        ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x1;
         ev.task_values[8] = x1;
         ev.controller.row_lower[8] = x757;
         ev.controller.row_upper[8] = x759;
+        ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x2;
         ev.task_values[9] = x2;
         ev.controller.row_lower[9] = x761;
         ev.controller.row_upper[9] = x763;
+        ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x3;
         ev.task_values[10] = x3;
         ev.controller.row_lower[10] = x765;
         ev.controller.row_upper[10] = x767;
+        ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x4;
         ev.task_values[11] = x4;
         ev.controller.row_lower[11] = x769;
         ev.controller.row_upper[11] = x771;
+        ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x5;
         ev.task_values[12] = x5;
         ev.controller.row_lower[12] = x773;
         ev.controller.row_upper[12] = x775;
+        ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
         ev.prediction_errors[0] = x448;
         ev.predictions[0] = x210;
@@ -1727,9 +1737,17 @@ impl Controller {
             M_E,
             C_E,
         >(&ev.estimator, MAX_ITER, &mut self.est_work);
+        let relaxed_measurement_rows = [false; M_E];
         if est.status.infeasible {
+            let mut relaxed = [false; M_E];
+            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+                &ev.estimator,
+                &est.x,
+                &mut relaxed,
+            );
             return Err(Error::Infeasible {
                 side: Side::Estimator,
+                row: kept.or(worst).unwrap_or(usize::MAX),
             });
         }
         let xhat_u_dot = est.x;
@@ -1749,9 +1767,17 @@ impl Controller {
             M_C,
             C_C,
         >(&ctl, MAX_ITER, &mut self.ctl_work);
+        let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
+            let mut relaxed = [false; M_C];
+            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+                &ctl,
+                &sol.x,
+                &mut relaxed,
+            );
             return Err(Error::Infeasible {
                 side: Side::Controller,
+                row: kept.or(worst).unwrap_or(usize::MAX),
             });
         }
         let mut out = Outputs {
@@ -1765,6 +1791,8 @@ impl Controller {
             prediction_errors: ev.prediction_errors,
             events: ev.events,
             named: ev.named,
+            relaxed_task_rows,
+            relaxed_measurement_rows,
             saturated: [false; N_C],
             status: Status {
                 estimator: est.status,
@@ -1925,6 +1953,8 @@ impl ::tfa_runtime::Controller for Controller {
             prediction_errors: &outputs.prediction_errors,
             events: &outputs.events,
             named: &outputs.named,
+            relaxed_task_rows: &outputs.relaxed_task_rows,
+            relaxed_measurement_rows: &outputs.relaxed_measurement_rows,
             saturated: &outputs.saturated,
             status: outputs.status,
             time: outputs.time,
@@ -1943,6 +1973,8 @@ impl ::tfa_runtime::Controller for Controller {
             prediction_errors: from(s.prediction_errors, 0.0),
             events: from(s.events, false),
             named: from(s.named, 0.0),
+            relaxed_task_rows: from(s.relaxed_task_rows, false),
+            relaxed_measurement_rows: from(s.relaxed_measurement_rows, false),
             saturated: from(s.saturated, false),
             status: s.status,
             time: s.time,

@@ -282,6 +282,12 @@ pub struct OutputSlots<'a> {
     /// The named outputs' values at the evaluated state
     /// ([`Controller::NAMED_OUTPUT_NAMES`]).
     pub named: &'a [f64],
+    /// Per controller row (`M_C`): a hard row that the least-violation
+    /// compromise of an infeasible tick violates (a task with
+    /// `options on_infeasible = relax`; all `false` otherwise).
+    pub relaxed_task_rows: &'a [bool],
+    /// Per estimator row (`M_E`): as `relaxed_task_rows`.
+    pub relaxed_measurement_rows: &'a [bool],
     /// Per controllable state: its velocity bound is active (`N_C`).
     pub saturated: &'a [bool],
     /// Solver status.

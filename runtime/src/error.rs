@@ -76,6 +76,10 @@ pub enum Error {
     Infeasible {
         /// Which solve.
         side: Side,
+        /// The hard row the least-violation compromise violates most
+        /// (index into the side's row names; `usize::MAX` if none could
+        /// be told).
+        row: usize,
     },
     /// A start value (`at_start = ..`, taken at the first robot state) is
     /// not finite.
@@ -131,7 +135,9 @@ impl fmt::Display for Error {
             Error::UnknownParam => f.write_str("unknown parameter"),
             Error::TimeStep => f.write_str("time step must be finite and > 0"),
             Error::NonFiniteRow { side, row } => write!(f, "{side} row #{row} is not finite"),
-            Error::Infeasible { side } => write!(f, "{side}: infeasible hard rows"),
+            Error::Infeasible { side, row } => {
+                write!(f, "{side}: infeasible hard rows (row #{row} violated most)")
+            }
             Error::NonFiniteStart { index } => {
                 write!(f, "start value #{index} (at_start) is not finite")
             }
@@ -167,6 +173,22 @@ impl<'a> fmt::Display for Described<'a> {
             } => write!(
                 f,
                 "estimator row {} is not finite",
+                get(n.measurement_rows, row)
+            ),
+            Error::Infeasible {
+                side: Side::Controller,
+                row,
+            } => write!(
+                f,
+                "controller: infeasible hard rows, violated most: {}",
+                get(n.task_rows, row)
+            ),
+            Error::Infeasible {
+                side: Side::Estimator,
+                row,
+            } => write!(
+                f,
+                "estimator: infeasible hard rows, violated most: {}",
                 get(n.measurement_rows, row)
             ),
             other => other.fmt(f),

@@ -94,6 +94,115 @@ pub fn positive(value: f64, index: usize, check: usize) -> Result<(), Error> {
     }
 }
 
+/// How far the hard rows of `p` are from holding at `x`, per row: the
+/// violation of its sides divided by `‖a_i‖∞` (soft rows and rows that
+/// hold: 0), what [`relaxed_rows`] flags.
+#[inline]
+#[must_use]
+pub fn hard_violation<const N: usize, const M: usize>(
+    p: &Problem<N, M>,
+    x: &[f64; N],
+    i: usize,
+) -> f64 {
+    let (Some(a), Some(&lo), Some(&up), Some(&hard)) = (
+        p.a.get(i),
+        p.row_lower.get(i),
+        p.row_upper.get(i),
+        p.hard.get(i),
+    ) else {
+        return 0.0;
+    };
+    if !hard {
+        return 0.0;
+    }
+    row_violation(a, lo, up, x)
+}
+
+/// How far `lo <= a · x <= up` is from holding, divided by `‖a‖∞`; 0 if it
+/// holds to [`RELAXED_TOL`] (relative to the side, also divided). The rule
+/// of [`hard_violation`], for rows of any length (the interpreter's).
+///
+/// ```
+/// use tfa_runtime::eval::row_violation;
+/// assert_eq!(row_violation(&[2.0, 0.0], 1.0, 1.0, &[1.0, 5.0]), 0.5);
+/// assert_eq!(row_violation(&[2.0, 0.0], 1.0, 3.0, &[1.0, 5.0]), 0.0);
+/// ```
+#[inline]
+#[must_use]
+pub fn row_violation(a: &[f64], lo: f64, up: f64, x: &[f64]) -> f64 {
+    let mut v = 0.0;
+    let mut norm: f64 = 0.0;
+    for (aj, xj) in a.iter().zip(x) {
+        v += aj * xj;
+        norm = norm.max(aj.abs());
+    }
+    let over = if v > up {
+        v - up
+    } else if v < lo {
+        lo - v
+    } else {
+        0.0
+    };
+    let side = if v > up { up } else { lo };
+    let scale = if norm > 0.0 { norm } else { 1.0 };
+    let d = over / scale;
+    // Below the solver's own accuracy a row holds.
+    let tol = RELAXED_TOL
+        * (1.0
+            + if side.is_finite() {
+                side.abs() / scale
+            } else {
+                0.0
+            });
+    if d > tol { d } else { 0.0 }
+}
+
+/// Relative violation (of a row divided by `‖a_i‖∞`) below which a hard
+/// row counts as holding in [`relaxed_rows`].
+pub const RELAXED_TOL: f64 = 1e-9;
+
+/// The hard rows of `p` that the solution `x` of its least-violation
+/// compromise violates: `relaxed[i]` per row, and the row violated most
+/// among those that may be relaxed, and the first violated among those
+/// that may not (`relaxable[i] == false`: the compromise failed).
+///
+/// ```
+/// use tfa_runtime::eval::relaxed_rows;
+/// use tfa_runtime::solver::Problem;
+/// // x0 = 1 and x0 = 3, both hard: the compromise x0 = 2 violates both.
+/// let mut p = Problem::<1, 2>::new();
+/// p.a = [[1.0], [1.0]];
+/// p.row_lower = [1.0, 3.0];
+/// p.row_upper = [1.0, 3.0];
+/// let mut flags = [false; 2];
+/// let (worst, kept) = relaxed_rows(&p, &[2.0], &mut flags);
+/// assert_eq!(flags, [true, true]);
+/// assert_eq!((worst, kept), (Some(0), None));
+/// ```
+#[inline]
+pub fn relaxed_rows<const N: usize, const M: usize>(
+    p: &Problem<N, M>,
+    x: &[f64; N],
+    relaxed: &mut [bool; M],
+) -> (Option<usize>, Option<usize>) {
+    let mut worst: Option<(usize, f64)> = None;
+    let mut kept = None;
+    for (i, flag) in relaxed.iter_mut().enumerate() {
+        let d = hard_violation(p, x, i);
+        *flag = d > 0.0;
+        if d > 0.0 {
+            if p.relaxable.get(i).copied().unwrap_or(true) {
+                if worst.is_none_or(|(_, w)| d > w) {
+                    worst = Some((i, d));
+                }
+            } else if kept.is_none() {
+                kept = Some(i);
+            }
+        }
+    }
+    (worst.map(|(i, _)| i), kept)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -40,7 +40,7 @@ const HESSIAN_FLOOR: f64 = 1e-12;
 /// In the least-violation compromise for infeasible hard constraints, the
 /// weight of a hard row's violation (on the equilibrated row) relative to
 /// the largest regularization or soft weight.
-const RELAX_WEIGHT: f64 = 1e6;
+pub const RELAX_WEIGHT: f64 = 1e6;
 /// Fast path: a Cholesky pivot of the Schur complement below this times its
 /// diagonal entry (`sin²` of the angle of a row to the previous ones, in the
 /// `H⁻¹` metric) hands the problem to the orthogonal method.
@@ -76,6 +76,10 @@ pub struct Problem<const N: usize, const M: usize> {
     pub row_upper: [f64; M],
     /// Whether each row is hard (exact) rather than soft (weighted).
     pub hard: [bool; M],
+    /// Whether a hard row may be violated in the least-violation
+    /// compromise of an infeasible problem (`false`: it stays hard then
+    /// too, like the bounds; the joint position limits).
+    pub relaxable: [bool; M],
     /// The weights of the soft rows (finite, `> 0`; ignored for hard rows).
     pub weight: [f64; M],
     /// The lower bounds of the unknowns `x` (`-∞` for none).
@@ -96,6 +100,7 @@ impl<const N: usize, const M: usize> Problem<N, M> {
             row_lower: [f64::NEG_INFINITY; M],
             row_upper: [f64::INFINITY; M],
             hard: [true; M],
+            relaxable: [true; M],
             weight: [1.0; M],
             x_lower: [f64::NEG_INFINITY; N],
             x_upper: [f64::INFINITY; N],
@@ -724,7 +729,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         let weight = RELAX_WEIGHT * if hmax > 0.0 { hmax } else { 1.0 };
         for i in 0..M {
             let has_side = ws.lo[i].is_finite() || ws.up[i].is_finite();
-            if p.hard[i] && has_side && nz < C {
+            if p.hard[i] && p.relaxable[i] && has_side && nz < C {
                 // The violation measured on the row divided by ‖a_i‖∞.
                 ws.h[nz] = weight / (ws.amax[i] * ws.amax[i]);
                 ws.slack[i] = nz;

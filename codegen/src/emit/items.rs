@@ -472,6 +472,10 @@ pub(super) fn outputs_and_evaluation() -> TokenStream {
             pub events: [bool; N_MONITORS],
             #[doc = " Named outputs at the evaluated state (see [`named_output`])."]
             pub named: [f64; N_NAMED_OUTPUTS],
+            #[doc = " Per controller row: a hard row the least-violation compromise of an infeasible tick violates (`options on_infeasible = relax`)."]
+            pub relaxed_task_rows: [bool; M_C],
+            #[doc = " Per estimator row: as `relaxed_task_rows`."]
+            pub relaxed_measurement_rows: [bool; M_E],
             #[doc = " Per controllable state: its velocity bound is active."]
             pub saturated: [bool; N_C],
             #[doc = " Solver status."]
@@ -628,6 +632,8 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                     prediction_errors: &outputs.prediction_errors,
                     events: &outputs.events,
                     named: &outputs.named,
+                    relaxed_task_rows: &outputs.relaxed_task_rows,
+                    relaxed_measurement_rows: &outputs.relaxed_measurement_rows,
                     saturated: &outputs.saturated,
                     status: outputs.status,
                     time: outputs.time,
@@ -646,6 +652,8 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                     prediction_errors: from(s.prediction_errors, 0.0),
                     events: from(s.events, false),
                     named: from(s.named, 0.0),
+                    relaxed_task_rows: from(s.relaxed_task_rows, false),
+                    relaxed_measurement_rows: from(s.relaxed_measurement_rows, false),
                     saturated: from(s.saturated, false),
                     status: s.status,
                     time: s.time,

@@ -165,6 +165,9 @@ fn fill_rows(
             let w = body.expr(w);
             ts.extend(quote!(#p.hard[#ii] = false; #p.weight[#ii] = #w;));
         }
+        if !set.rows[i].relaxable {
+            ts.extend(quote!(#p.relaxable[#ii] = false;));
+        }
         for (j, &a) in set.jacobian[i].iter().enumerate() {
             if is_zero(g, a) {
                 continue;
@@ -281,25 +284,71 @@ fn evaluate_body(ev: &EvaluationBody) -> TokenStream {
     }
 }
 
+/// What a solve `sol` of `problem` does when its hard rows cannot all
+/// hold, by the task's `on_infeasible` policy; it binds `flags` (the
+/// relaxed rows, `[bool; m]`).
+fn on_infeasible(
+    s: &Shape,
+    sol: TokenStream,
+    problem: TokenStream,
+    side: TokenStream,
+    flags: TokenStream,
+    m: TokenStream,
+) -> TokenStream {
+    match s.task.options.on_infeasible {
+        crate::task::OnInfeasible::Error => quote! {
+            let #flags = [false; #m];
+            if #sol.status.infeasible {
+                let mut relaxed = [false; #m];
+                let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(&#problem, &#sol.x, &mut relaxed);
+                return Err(Error::Infeasible { side: #side, row: kept.or(worst).unwrap_or(usize::MAX) });
+            }
+        },
+        // The least-violation compromise, unless even the rows that may
+        // not be relaxed (the joint limits) fail, or the data did.
+        crate::task::OnInfeasible::Relax => quote! {
+            let mut #flags = [false; #m];
+            if #sol.status.infeasible {
+                let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(&#problem, &#sol.x, &mut #flags);
+                if kept.is_some() || worst.is_none() || #sol.status.invalid_input || #sol.status.size_error {
+                    return Err(Error::Infeasible { side: #side, row: kept.or(worst).unwrap_or(usize::MAX) });
+                }
+            }
+        },
+    }
+}
+
 /// The body of `Controller::step`: estimator solve, disturbance rejection,
 /// controller solve, outputs, integration.
 fn step_body(s: &Shape) -> TokenStream {
     let dhat_items = dhat_items(s);
     let reject = rejection(s);
+    let est_check = on_infeasible(
+        s,
+        quote!(est),
+        quote!(ev.estimator),
+        quote!(Side::Estimator),
+        quote!(relaxed_measurement_rows),
+        quote!(M_E),
+    );
+    let ctl_check = on_infeasible(
+        s,
+        quote!(sol),
+        quote!(ctl),
+        quote!(Side::Controller),
+        quote!(relaxed_task_rows),
+        quote!(M_C),
+    );
     quote! {
         let ev = self.evaluate(inputs)?;
         let est = ::tfa_runtime::solver::solve::<N_U, M_E, C_E>(&ev.estimator, MAX_ITER, &mut self.est_work);
-        if est.status.infeasible {
-            return Err(Error::Infeasible { side: Side::Estimator });
-        }
+        #est_check
         let xhat_u_dot = est.x;
         let dhat: [f64; N_U] = [#(#dhat_items),*];
         let mut ctl = ev.controller;
         #reject
         let sol = ::tfa_runtime::solver::solve::<N_C, M_C, C_C>(&ctl, MAX_ITER, &mut self.ctl_work);
-        if sol.status.infeasible {
-            return Err(Error::Infeasible { side: Side::Controller });
-        }
+        #ctl_check
         let mut out = Outputs {
             u_q: [0.0; N_Q],
             u_v: [0.0; N_V],
@@ -311,6 +360,8 @@ fn step_body(s: &Shape) -> TokenStream {
             prediction_errors: ev.prediction_errors,
             events: ev.events,
             named: ev.named,
+            relaxed_task_rows,
+            relaxed_measurement_rows,
             saturated: [false; N_C],
             status: Status { estimator: est.status, controller: sol.status },
             time: self.state.t,

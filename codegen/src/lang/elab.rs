@@ -1352,6 +1352,24 @@ impl<'a> Elab<'a> {
                 let v = on_off(file, e, loc).or_else(|(l, m)| self.fail(l, m))?;
                 self.b.options_mut().joint_limits = v;
             }
+            "on_infeasible" => {
+                let word = match e {
+                    Expr::Path(p) if p.qself.is_none() => {
+                        p.path.get_ident().map(|i| i.unraw().to_string())
+                    }
+                    _ => None,
+                };
+                self.b.options_mut().on_infeasible = match word.as_deref() {
+                    Some("relax") => crate::task::OnInfeasible::Relax,
+                    Some("error") => crate::task::OnInfeasible::Error,
+                    _ => {
+                        return self.fail(
+                            loc,
+                            "option `on_infeasible` is `relax` (go on with the least-violation compromise) or `error` (fail the tick)",
+                        );
+                    }
+                };
+            }
             k => {
                 let v = self.const_scalar(file, e, &format!("option `{k}`"))?;
                 if v <= 0.0 {

@@ -744,8 +744,12 @@ fn switch_name(file: FileId, e: &Expr, eof: Loc, key: &str) -> Result<Name, PErr
 }
 
 /// Keys of the `options` statement.
-pub(super) const OPTION_KEYS: &[&str] =
-    &["joint_limit_gain", "velocity_limit_scale", "joint_limits"];
+pub(super) const OPTION_KEYS: &[&str] = &[
+    "joint_limit_gain",
+    "velocity_limit_scale",
+    "joint_limits",
+    "on_infeasible",
+];
 
 fn string_lit(c: &mut Cur, what: &str) -> Result<Str, PError> {
     if let Some(TokenTree::Literal(l)) = c.peek()

@@ -272,6 +272,8 @@ pub struct TaskOptions {
     pub velocity_limit_scale: f64,
     /// Whether joint position and velocity limits from the URDF are added.
     pub joint_limits: bool,
+    /// What a tick does when the hard rows cannot all hold.
+    pub on_infeasible: OnInfeasible,
 }
 
 impl Default for TaskOptions {
@@ -280,8 +282,27 @@ impl Default for TaskOptions {
             joint_limit_gain: 1.0,
             velocity_limit_scale: 1.0,
             joint_limits: true,
+            on_infeasible: OnInfeasible::Error,
         }
     }
+}
+
+/// The policy for a solve whose hard rows cannot all hold
+/// (`options on_infeasible = relax | error`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum OnInfeasible {
+    /// The tick fails with `Error::Infeasible` naming the row the
+    /// least-violation compromise violates most; the state is unchanged
+    /// (a deployed run stops the robot).
+    #[default]
+    Error,
+    /// The tick goes on with the least-violation compromise: the task's
+    /// hard rows are violated as little as possible (least squares on rows
+    /// divided by `‖a_i‖∞`), the joint position limits and velocity bounds
+    /// still hold exactly, and the outputs flag the rows that do not hold
+    /// (`relaxed_task_rows`, `relaxed_measurement_rows`). If even the
+    /// limits cannot hold, the tick fails as with `Error`.
+    Relax,
 }
 
 /// A complete, validated task.

@@ -1104,7 +1104,8 @@ impl<'d, 'c> TaskCell<'d, 'c> {
             + ctl.count(NameList::TaskRows)
             + ctl.count(NameList::MeasurementRows)
             + ctl.count(NameList::Monitors)
-            + ctl.count(NameList::NamedOutputs);
+            + ctl.count(NameList::NamedOutputs)
+            + 1;
         Ok(Self {
             output_columns,
             q: vec![0.0; robot_index.len()],
@@ -1147,6 +1148,8 @@ impl<'d, 'c> TaskCell<'d, 'c> {
         names(NameList::MeasurementRows, "ez.", &mut cols);
         names(NameList::Monitors, "monitor.", &mut cols);
         names(NameList::NamedOutputs, "", &mut cols);
+        // Hard rows the tick relaxed (`options on_infeasible = relax`).
+        cols.push("relaxed".into());
         if cols.len() > MAX_LOG_COLUMNS {
             eprintln!(
                 "warning: the task's log has {} columns; the run log keeps the first {MAX_LOG_COLUMNS}",
@@ -1270,6 +1273,13 @@ impl CellTask for TaskCell<'_, '_> {
                 for v in o.named {
                     row.push(*v);
                 }
+                let relaxed = o
+                    .relaxed_task_rows
+                    .iter()
+                    .chain(o.relaxed_measurement_rows)
+                    .filter(|&&f| f)
+                    .count();
+                row.push(relaxed as f64);
             }
             None => {
                 for _ in 0..self.output_columns {

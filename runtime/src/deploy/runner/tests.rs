@@ -84,6 +84,8 @@ impl DynController for Fake {
             prediction_errors: &[],
             events: &self.events,
             named: &[],
+            relaxed_task_rows: &[],
+            relaxed_measurement_rows: &[],
             saturated: &[],
             status: Status::default(),
             time: 0.0,
@@ -369,6 +371,7 @@ fn an_infeasible_controller_next_to_a_joint_limit_names_the_joint() {
     drop(r);
     c.fail = Some(crate::Error::Infeasible {
         side: crate::Side::Controller,
+        row: 0,
     });
     let mut r = TaskRunner::new(&mut c, &DEP, &settings).unwrap();
     for k in 0..10 {
@@ -383,6 +386,7 @@ fn an_infeasible_controller_next_to_a_joint_limit_names_the_joint() {
     let mut c2 = Fake::new();
     c2.fail = Some(crate::Error::Infeasible {
         side: crate::Side::Controller,
+        row: 0,
     });
     let mut r = TaskRunner::new(&mut c2, &DEP, &settings).unwrap();
     for k in 0..10 {
@@ -527,6 +531,8 @@ impl DynController for Tilting {
             prediction_errors: &[],
             events: &[],
             named: &[],
+            relaxed_task_rows: &[],
+            relaxed_measurement_rows: &[],
             saturated: &[],
             status: Status::default(),
             time: 0.0,
