@@ -437,3 +437,79 @@ mod lang {
         assert!(e.to_string().starts_with("err.tfa:2:13"));
     }
 }
+
+/// eTaSL's priorities (issue 14, item 3): `priority = 1` is hard, 2 soft
+/// (weight from `weight = ..` or `soft = ..`, default 1), each level below
+/// scales the weight by 1e-3; and the conflicting spellings are errors.
+mod priorities {
+    use tfa_codegen::lang::parse_task;
+    use tfa_codegen::task::Priority;
+
+    fn weight(opts: &str) -> Option<f64> {
+        let text = format!("virtual x = 0;\ntask g: x -> 0, K = 1, {opts};");
+        let t =
+            parse_task(&text, "p.tfa", std::path::Path::new(".")).unwrap_or_else(|d| panic!("{d}"));
+        match t.constraints[0].priority {
+            Priority::Hard => None,
+            Priority::Soft(w) => Some(t.graph.as_const(w).unwrap()),
+        }
+    }
+
+    fn fails(opts: &str) -> String {
+        let text = format!("virtual x = 0;\ntask g: x -> 0, K = 1, {opts};");
+        match parse_task(&text, "p.tfa", std::path::Path::new(".")) {
+            Ok(_) => panic!("accepted `{opts}`"),
+            Err(d) => d.to_string(),
+        }
+    }
+
+    #[test]
+    fn levels_and_weights() {
+        assert_eq!(weight("priority = 1"), None);
+        assert_eq!(weight("priority = 2"), Some(1.0));
+        assert_eq!(weight("priority = 2, weight = 0.5"), Some(0.5));
+        assert_eq!(weight("weight = 0.5"), Some(0.5));
+        assert_eq!(weight("soft = 4, priority = 2"), Some(4.0));
+        assert!((weight("priority = 3, weight = 2").unwrap() - 2e-3).abs() < 1e-18);
+        assert!((weight("priority = 4").unwrap() - 1e-6).abs() < 1e-21);
+    }
+
+    #[test]
+    fn conflicting_spellings_are_errors_at_their_place() {
+        for (opts, col, msg) in [
+            (
+                "priority = 0",
+                35,
+                "priority 0 (eTaSL's initialisation level) is not supported",
+            ),
+            (
+                "priority = 1.5",
+                35,
+                "the priority is a whole number from 1 (hard) to 5, found 1.5",
+            ),
+            ("priority = 9", 35, "found 9"),
+            (
+                "hard, priority = 2",
+                30,
+                "priority 2 is soft, and the constraint says `hard`",
+            ),
+            (
+                "soft, priority = 1",
+                30,
+                "priority 1 is hard, and the constraint says `soft`",
+            ),
+            (
+                "priority = 1, weight = 2",
+                24,
+                "priority 1 is hard: a hard row has no weight",
+            ),
+            ("hard, weight = 2", 30, "a hard row has no weight"),
+            ("soft = 1, weight = 2", 34, "the weight is given twice"),
+            ("weight = -1", 33, "the soft weight"),
+        ] {
+            let d = fails(opts);
+            assert!(d.contains(&format!("p.tfa:2:{col}")), "`{opts}`: {d}");
+            assert!(d.contains(msg), "`{opts}`: {d}");
+        }
+    }
+}

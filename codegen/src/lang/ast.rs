@@ -116,6 +116,13 @@ pub(super) struct RowOpts {
     pub meas: Option<Expr>,
     /// `enable = switch`
     pub enable: Option<Name>,
+    /// `priority = n` (eTaSL's levels: 1 hard, 2 and up soft), with the
+    /// key's location.
+    pub priority: Option<(Loc, Expr)>,
+    /// `weight = w` (eTaSL's name of a soft row's weight).
+    pub weight: Option<(Loc, Expr)>,
+    /// Where `hard` is written.
+    pub hard: Option<Loc>,
 }
 
 /// A constant with its unit (`1 s`, `50 ms`, `1 Hz`), in SI units once

@@ -88,6 +88,14 @@ pub(super) struct Elab<'a> {
     gravity_uses: Vec<(String, Loc)>,
 }
 
+/// The weight ratio between two soft priority levels: a row at
+/// `priority = 3` and weight `w` weighs as a `priority = 2` row of weight
+/// `w * LEVEL_RATIO`.
+pub const LEVEL_RATIO: f64 = 1e-3;
+
+/// The lowest priority level (`priority = 1` .. `MAX_LEVEL`).
+pub const MAX_LEVEL: u32 = 5;
+
 impl<'a> Elab<'a> {
     /// Elaborates `stmts` into a task named `name`.
     pub fn run(
@@ -989,13 +997,7 @@ impl<'a> Elab<'a> {
             .as_ref()
             .map(|(_, g)| self.scalar_of(file, g, "a gain"))
             .transpose();
-        let soft = match &opts.soft {
-            Some((_, Some(w))) => self
-                .scalar_of(file, w, "a soft constraint's weight")
-                .map(Some),
-            Some((_, None)) => Ok(Some(self.b.graph().constant(1.0))),
-            None => Ok(None),
-        };
+        let soft = self.soft_weight(file, opts);
         let meas = opts
             .meas
             .as_ref()
@@ -1049,7 +1051,11 @@ impl<'a> Elab<'a> {
             };
             bad |= self.positive(file, ge, gn, what, &name.text).is_err();
         }
-        if let (Some((_, Some(we))), Some(w)) = (&opts.soft, soft) {
+        let weight_expr = match (&opts.soft, &opts.weight) {
+            (Some((_, Some(we))), _) | (_, Some((_, we))) => Some(we),
+            _ => None,
+        };
+        if let (Some(we), Some(w)) = (weight_expr, soft) {
             bad |= self
                 .positive(file, we, w, "the soft weight", &name.text)
                 .is_err();
@@ -1150,6 +1156,70 @@ impl<'a> Elab<'a> {
             }
         }
         Ok(())
+    }
+
+    /// The weight node of a soft row, `None` for a hard one, from `soft`,
+    /// `soft = w`, `hard`, `weight = w` and `priority = n` (eTaSL's levels:
+    /// 1 is hard, 2 soft; each level below 2 scales the weight by
+    /// [`LEVEL_RATIO`]).
+    fn soft_weight(&mut self, file: FileId, opts: &RowOpts) -> R<Option<Id>> {
+        let level = match &opts.priority {
+            None => None,
+            Some((kloc, e)) => {
+                let loc = self.loc(file, e);
+                let p = self.const_scalar(file, e, "the priority")?;
+                if p == 0.0 {
+                    return self.fail(
+                        loc,
+                        "priority 0 (eTaSL's initialisation level) is not supported: give the state an initial value instead",
+                    );
+                }
+                if !(p.fract() == 0.0 && (1.0..=MAX_LEVEL as f64).contains(&p)) {
+                    return self.fail(
+                        loc,
+                        format!(
+                            "the priority is a whole number from 1 (hard) to {MAX_LEVEL}, found {p}"
+                        ),
+                    );
+                }
+                Some((*kloc, p as u32))
+            }
+        };
+        match (level, &opts.hard, &opts.soft, &opts.weight) {
+            (Some((kloc, l)), Some(_), _, _) if l >= 2 => self.fail(
+                kloc,
+                format!("priority {l} is soft, and the constraint says `hard`"),
+            ),
+            (Some((kloc, 1)), _, Some(_), _) => self.fail(
+                kloc,
+                "priority 1 is hard, and the constraint says `soft`".to_owned(),
+            ),
+            (Some((kloc, 1)), _, _, Some(_)) => self.fail(
+                kloc,
+                "priority 1 is hard: a hard row has no weight".to_owned(),
+            ),
+            (None, Some(hloc), _, Some(_)) => {
+                let _ = hloc;
+                let loc = opts.weight.as_ref().map_or(*hloc, |(l, _)| *l);
+                self.fail(loc, "a hard row has no weight".to_owned())
+            }
+            (Some((_, 1)), _, _, _) | (None, _, None, None) => Ok(None),
+            (level, _, soft, weight) => {
+                let w = match (soft, weight) {
+                    (Some((_, Some(w))), _) | (_, Some((_, w))) => {
+                        self.scalar_of(file, w, "a soft constraint's weight")?
+                    }
+                    _ => self.b.graph().constant(1.0),
+                };
+                let l = level.map_or(2, |(_, l)| l);
+                if l == 2 {
+                    return Ok(Some(w));
+                }
+                let g = self.b.graph();
+                let scale = g.constant(LEVEL_RATIO.powi(l as i32 - 2));
+                Ok(Some(g.mul(scale, w)))
+            }
+        }
     }
 
     /// Whether `id` depends on a controllable state (task rows) or on an

@@ -1149,9 +1149,34 @@ fn row_opts(c: &mut Cur, kind: RowKind) -> Result<RowOpts, PError> {
                     if value.is_some() {
                         return Err((key.loc, "`hard` takes no value".to_owned()));
                     }
+                    o.hard = Some(key.loc);
                 } else {
+                    if value.is_some() && o.weight.is_some() {
+                        return Err((
+                            key.loc,
+                            "the weight is given twice (`soft = w` and `weight = w`)".to_owned(),
+                        ));
+                    }
                     o.soft = Some((key.loc, value));
                 }
+            }
+            ("priority", _) => {
+                if o.priority.is_some() {
+                    return twice();
+                }
+                o.priority = Some((key.loc, need(value)?));
+            }
+            ("weight", _) => {
+                if o.weight.is_some() {
+                    return twice();
+                }
+                if matches!(o.soft, Some((_, Some(_)))) {
+                    return Err((
+                        key.loc,
+                        "the weight is given twice (`soft = w` and `weight = w`)".to_owned(),
+                    ));
+                }
+                o.weight = Some((key.loc, need(value)?));
             }
             ("meas", RowKind::Task) => {
                 if o.meas.is_some() {
@@ -1171,8 +1196,10 @@ fn row_opts(c: &mut Cur, kind: RowKind) -> Result<RowOpts, PError> {
             }
             (other, _) => {
                 let expected = match kind {
-                    RowKind::Task => "`K`, `soft`, `hard`, `meas` or `enable`",
-                    RowKind::Measure => "`L`, `soft`, `hard` or `enable`",
+                    RowKind::Task => {
+                        "`K`, `soft`, `hard`, `priority`, `weight`, `meas` or `enable`"
+                    }
+                    RowKind::Measure => "`L`, `soft`, `hard`, `priority`, `weight` or `enable`",
                 };
                 return Err((
                     key.loc,
