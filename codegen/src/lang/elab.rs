@@ -903,12 +903,72 @@ impl<'a> Elab<'a> {
         }
     }
 
+    /// The error components of a rotation or frame constraint `lhs ->
+    /// target`: the rotation vector of `R_d^T R` (rows `.x .y .z`, in the
+    /// target's frame) and, for frames, the position difference first
+    /// (rows `.x .y .z .rx .ry .rz`); `None` if `lhs` is a scalar or a
+    /// vector.
+    fn pose_error(
+        &mut self,
+        file: FileId,
+        lhs: &Expr,
+        target: &Expr,
+        opts: &RowOpts,
+    ) -> R<Option<(Vec<Id>, &'static [&'static str])>> {
+        let l = self.expr(file, lhs)?;
+        if !matches!(l, Value::Rotation(_) | Value::Frame(_)) {
+            return Ok(None);
+        }
+        let tloc = self.loc(file, target);
+        if opts.meas.is_some() {
+            let loc = self.loc(file, lhs);
+            return self.fail(
+                loc,
+                "`meas` is for scalar and vector constraints; write the measured rotation as the target of a `measure`",
+            );
+        }
+        let t = self.expr(file, target)?;
+        let g = self.b.graph();
+        match (l, t) {
+            (Value::Rotation(r), Value::Rotation(rd)) => {
+                let rel = rd.transpose().compose(g, &r);
+                Ok(Some((rel.rotation_vector(g).0.to_vec(), &["x", "y", "z"])))
+            }
+            (Value::Frame(f), Value::Frame(fd)) => {
+                let dp = f.origin().sub(g, &fd.origin());
+                let rel = fd.rotation().transpose().compose(g, &f.rotation());
+                let w = rel.rotation_vector(g);
+                let mut ids = dp.0.to_vec();
+                ids.extend(w.0);
+                Ok(Some((ids, &["x", "y", "z", "rx", "ry", "rz"])))
+            }
+            (l, t) => self.fail(
+                tloc,
+                format!(
+                    "the target of a {} constraint must be a {}, found {}",
+                    l.type_name(),
+                    l.type_name(),
+                    t.type_name()
+                ),
+            ),
+        }
+    }
+
     /// A scalar or vector operand of a constraint, as components.
     fn components(&mut self, file: FileId, e: &Expr, what: &str) -> R<Vec<Id>> {
         let loc = self.loc(file, e);
         match self.expr(file, e)? {
             Value::Scalar(x) => Ok(vec![x]),
             Value::Vector(v) => Ok(v.0.to_vec()),
+            other @ (Value::Rotation(_) | Value::Frame(_)) if what.contains("constraint") => {
+                let t = other.type_name();
+                self.fail(
+                    loc,
+                    format!(
+                        "{what} must be a scalar or a vector, found {t}: a {t} is constrained to a target {t} (`x -> x_d`, rows on the rotation vector of `inverse(x_d) * x`), not by a range or a velocity"
+                    ),
+                )
+            }
             other => self.fail(
                 loc,
                 format!(
@@ -967,9 +1027,22 @@ impl<'a> Elab<'a> {
             RowKind::Task => "the expression of a constraint",
             RowKind::Measure => "the predicted measurement",
         };
-        let e = self.components(file, expr, what);
+        // A rotation or a frame: rows on the rotation vector of R_d^T R
+        // (and the position difference), target 0.
+        let pose = match body {
+            Body::Value { expr, target } => self.pose_error(file, expr, target, opts)?,
+            _ => None,
+        };
+        let (e, suffixes): (R<Vec<Id>>, &[&str]) = match &pose {
+            Some((ids, sfx)) => (Ok(ids.clone()), sfx),
+            None => (self.components(file, expr, what), &["x", "y", "z"]),
+        };
         let n = e.as_ref().map_or(1, Vec::len);
         let target = match body {
+            Body::Value { .. } if pose.is_some() => {
+                let zero = self.b.graph().constant(0.0);
+                Ok((Some(vec![zero; n]), None))
+            }
             Body::Value { target, .. } | Body::Velocity { target, .. } => {
                 let w = match kind {
                     RowKind::Task => "the target",
@@ -1061,6 +1134,7 @@ impl<'a> Elab<'a> {
                 .is_err();
         }
         match body {
+            Body::Value { .. } if pose.is_some() => {}
             Body::Value { target: te, .. } | Body::Velocity { target: te, .. } => {
                 if let Some(t) = &target.0 {
                     let w = match kind {
@@ -1103,10 +1177,9 @@ impl<'a> Elab<'a> {
                 }
             }
         }
-        let vector = n == 3;
         for k in 0..n {
-            let row_name = if vector {
-                format!("{}.{}", name.text, ["x", "y", "z"][k])
+            let row_name = if n > 1 {
+                format!("{}.{}", name.text, suffixes[k])
             } else {
                 name.text.clone()
             };
