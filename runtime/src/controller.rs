@@ -101,6 +101,12 @@ pub trait Controller {
     const PARAM_CHECK_NAMES: &'static [&'static str];
     /// Bound on `|u_j|` per controllable state (`N_C`; `inf`: none).
     const VELOCITY_LIMIT: &'static [f64];
+    /// The URDF's lower position limit per controlled joint (`N_Q`;
+    /// `-inf`: none); empty by default.
+    const POSITION_LOWER: &'static [f64] = &[];
+    /// The URDF's upper position limit per controlled joint (`N_Q`;
+    /// `inf`: none); empty by default.
+    const POSITION_UPPER: &'static [f64] = &[];
     /// Names of the task's named outputs (`output name = ..`; a vector
     /// output is `name.x`, `name.y`, `name.z`), by index into
     /// [`OutputSlots::named`]; none by default.

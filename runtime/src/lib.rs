@@ -40,6 +40,18 @@ pub mod signal;
 pub mod solver;
 
 pub use controller::Controller;
+
+/// Includes the module that `tfa_codegen::Config` generated from task
+/// file `<name>.tfa` into `OUT_DIR` (as tonic's `include_proto!`): the
+/// body of a `mod`, e.g. `mod wave { tfa_runtime::include_task!("wave"); }`
+/// in a crate whose `build.rs` runs
+/// `tfa_codegen::Config::new().task("tasks/wave.tfa").generate()`.
+#[macro_export]
+macro_rules! include_task {
+    ($name:literal) => {
+        include!(concat!(env!("OUT_DIR"), "/", $name, ".rs"));
+    };
+}
 pub use error::{Described, Error, ErrorNames, Side, Status};
 
 #[cfg(feature = "std")]

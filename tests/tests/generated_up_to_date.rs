@@ -61,6 +61,7 @@ fn generated_crate_is_up_to_date() {
         let task = load_task(examples_path(task_file)).unwrap();
         let opts = EmitOptions {
             source: format!("examples/{task_file}"),
+            regenerate: "Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test generated_up_to_date`.".into(),
             ..EmitOptions::default()
         };
         let (text, stats) = emit_task(&task, &opts).unwrap();

@@ -20,7 +20,8 @@ let R_d = rpy(rpy_d.x, rpy_d.y, rpy_d.z);
 
 fn load(rows: &str) -> InterpretedTask {
     let text = format!("{HEAD}{rows}");
-    let task = parse_task(&text, "pose.tfa", &examples_path("robots")).unwrap_or_else(|d| panic!("{d}"));
+    let task =
+        parse_task(&text, "pose.tfa", &examples_path("robots")).unwrap_or_else(|d| panic!("{d}"));
     InterpretedTask::new(&task).unwrap()
 }
 
@@ -53,12 +54,18 @@ fn rotation_and_frame_constraints_are_their_rows_written_out() {
     // Without the URDF limits: random states would often be infeasible.
     let free = "options joint_limits = off;\n";
     for (short, long) in pairs {
-        let (mut a, mut b) = (load(&format!("{free}{short}")), load(&format!("{free}{long}")));
+        let (mut a, mut b) = (
+            load(&format!("{free}{short}")),
+            load(&format!("{free}{long}")),
+        );
         for _ in 0..50 {
             let q: [f64; 6] = std::array::from_fn(|_| uniform(&mut r, -2.0, 2.0));
             let (ua, ub) = (step(&mut a, &q), step(&mut b, &q));
             for (x, y) in ua.iter().zip(&ub) {
-                assert!((x - y).abs() <= 1e-12 * (1.0 + x.abs()), "`{short}`: {ua:?} vs {ub:?}");
+                assert!(
+                    (x - y).abs() <= 1e-12 * (1.0 + x.abs()),
+                    "`{short}`: {ua:?} vs {ub:?}"
+                );
             }
         }
     }
@@ -67,7 +74,10 @@ fn rotation_and_frame_constraints_are_their_rows_written_out() {
         .map(|k| pose.name(NameList::TaskRows, k).unwrap())
         .collect();
     for (row, sfx) in rows.iter().zip(["x", "y", "z", "rx", "ry", "rz"]) {
-        assert!(row.starts_with(&format!("pose.{sfx} (pose.tfa:7:6)")), "{rows:?}");
+        assert!(
+            row.starts_with(&format!("pose.{sfx} (pose.tfa:7:6)")),
+            "{rows:?}"
+        );
     }
 }
 
@@ -147,6 +157,9 @@ fn rotation_constraint_errors() {
             Ok(_) => panic!("accepted `{row}`"),
             Err(d) => d.to_string(),
         };
-        assert!(d.contains(&format!("pose.tfa:7:{col}")) && d.contains(msg), "`{row}`: {d}");
+        assert!(
+            d.contains(&format!("pose.tfa:7:{col}")) && d.contains(msg),
+            "`{row}`: {d}"
+        );
     }
 }

@@ -259,6 +259,18 @@ pub(super) fn const_arrays(s: &Shape) -> TokenStream {
             &s.dual.velocity_limit,
         ),
         f64_array(
+            "POSITION_LOWER",
+            &quote!(N_Q),
+            "The URDF's lower position limit per controlled joint (rad or m; `-inf`: none), as the joint-limit rows use it when `options joint_limits` is on.",
+            &t.joints.iter().map(|j| j.lower).collect::<Vec<_>>(),
+        ),
+        f64_array(
+            "POSITION_UPPER",
+            &quote!(N_Q),
+            "The URDF's upper position limit per controlled joint (rad or m; `inf`: none).",
+            &t.joints.iter().map(|j| j.upper).collect::<Vec<_>>(),
+        ),
+        f64_array(
             "REG_C",
             &quote!(N_C),
             "Controller regularization `mu w_j`.",
@@ -572,6 +584,8 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
             const PARAM_DEFAULTS: &'static [f64] = &PARAM_DEFAULTS;
             const PARAM_CHECK_NAMES: &'static [&'static str] = &PARAM_CHECK_NAMES;
             const VELOCITY_LIMIT: &'static [f64] = &VELOCITY_LIMIT;
+            const POSITION_LOWER: &'static [f64] = &POSITION_LOWER;
+            const POSITION_UPPER: &'static [f64] = &POSITION_UPPER;
             const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
             #deployment
             type Inputs = Inputs;

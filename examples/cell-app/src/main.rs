@@ -2,7 +2,7 @@
 
 #[allow(dead_code)] // the module's name tables and sizes, for those who want them
 mod wave {
-    include!(concat!(env!("OUT_DIR"), "/wave.rs"));
+    tfa_runtime::include_task!("wave");
 }
 
 fn main() -> std::process::ExitCode {
