@@ -64,13 +64,23 @@ mod lang {
 
     #[test]
     fn wrong_type() {
+        // A frame is constrained to a frame (six rows), not to a number.
         let text = format!("{UR10}\nlet tf = ur10.link(\"tool0\");\ntask a: tf -> 0, K = 1;");
         check(
             &text,
             &[(
                 3,
+                15,
+                "the target of a frame constraint must be a frame, found scalar",
+            )],
+        );
+        let text = format!("{UR10}\nlet tf = ur10.link(\"tool0\");\ntask a: tf ->vel 0;");
+        check(
+            &text,
+            &[(
+                3,
                 9,
-                "the expression of a constraint must be a scalar or a vector, found frame",
+                "the expression of a constraint must be a scalar or a vector, found frame: a frame is constrained to a target frame",
             )],
         );
         let text = format!("{UR10}\nlet tf = ur10.link(\"tool0\");\ntask b: sin(tf) -> 0, K = 1;");
@@ -410,7 +420,7 @@ mod lang {
             &[
                 (4, 9, "unknown name `unknown_thing`"),
                 (6, 21, "unknown function `sinn`"),
-                (8, 16, "must be a scalar or a vector, found rotation"),
+                (8, 21, "the target of a rotation constraint must be a rotation, found scalar"),
                 (9, 28, "expected `;` at the end of the statement"),
             ],
         );
