@@ -964,19 +964,19 @@ fn solve_or_relax(
     match (kept, worst) {
         (None, Some(_)) if relax => Ok((sol, flags)),
         (kept, worst) => {
-            let lead = kept.or(worst.map(|(i, _)| i));
-            let mut rows: Vec<String> = Vec::new();
-            if let Some(i) = lead {
-                rows.push(p.row_name(i).to_owned());
-            }
-            for (i, f) in flags.iter().enumerate() {
-                if *f && Some(i) != lead {
-                    rows.push(p.row_name(i).to_owned());
-                }
-            }
-            if rows.is_empty() {
+            // The rows the diagnosis named (bounds among them), the one
+            // the compromise violates most first.
+            let QpError::Infeasible { rows: named } = first else {
                 return Err(first);
-            }
+            };
+            let Some(lead) = kept
+                .or(worst.map(|(i, _)| i))
+                .map(|i| p.row_name(i).to_owned())
+            else {
+                return Err(QpError::Infeasible { rows: named });
+            };
+            let mut rows = vec![lead.clone()];
+            rows.extend(named.into_iter().filter(|r| *r != lead));
             Err(QpError::Infeasible { rows })
         }
     }

@@ -420,7 +420,11 @@ mod lang {
             &[
                 (4, 9, "unknown name `unknown_thing`"),
                 (6, 21, "unknown function `sinn`"),
-                (8, 21, "the target of a rotation constraint must be a rotation, found scalar"),
+                (
+                    8,
+                    21,
+                    "the target of a rotation constraint must be a rotation, found scalar",
+                ),
                 (9, 28, "expected `;` at the end of the statement"),
             ],
         );

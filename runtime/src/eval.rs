@@ -146,7 +146,9 @@ pub fn row_violation(a: &[f64], lo: f64, up: f64, x: &[f64]) -> f64 {
     let side = if v > up { up } else { lo };
     let scale = if norm > 0.0 { norm } else { 1.0 };
     let d = over / scale;
-    // Below the solver's own accuracy a row holds.
+    // The compromise misses every relaxed row by about 1e-6 of its rate
+    // (the regularization against the relaxation weight, 1e6 times
+    // larger); only a miss well above that is a conflict.
     let tol = RELAXED_TOL
         * (1.0
             + if side.is_finite() {
@@ -157,9 +159,11 @@ pub fn row_violation(a: &[f64], lo: f64, up: f64, x: &[f64]) -> f64 {
     if d > tol { d } else { 0.0 }
 }
 
-/// Relative violation (of a row divided by `‖a_i‖∞`) below which a hard
-/// row counts as holding in [`relaxed_rows`].
-pub const RELAXED_TOL: f64 = 1e-9;
+/// Violation (of a row divided by `‖a_i‖∞`, relative to `1 + |side|`)
+/// below which a hard row counts as holding in [`relaxed_rows`]: ten times
+/// what the least-violation compromise misses on every relaxed row (its
+/// relaxation weight is `RELAX_WEIGHT = 1e6` times the regularization).
+pub const RELAXED_TOL: f64 = 1e-5;
 
 /// The hard rows of `p` that the solution `x` of its least-violation
 /// compromise violates: `relaxed[i]` per row, and the row violated most

@@ -204,3 +204,48 @@ fn error_names_the_row_violated_most_generated_equal_interpreted() {
         "the generated and the interpreted error name different rows"
     );
 }
+
+/// The flags name the conflict, not every row: `x -> 1` and `x -> -1`
+/// are relaxed (the compromise meets them halfway, u_x = 0), `y -> 1`
+/// holds; under `error` the error's row is one of the two and the message
+/// names both, not the third.
+#[test]
+fn only_the_conflicting_rows_are_flagged() {
+    let text = |policy: &str| {
+        format!(
+            "virtual x = 0;\nvirtual y = 0;\ntask one: x -> 1, K = 1;\ntask minus: x -> -1, K = 1;\n\
+             task other: y -> 1, K = 2;\noptions on_infeasible = {policy};\n"
+        )
+    };
+    let load = |policy: &str| {
+        let t = parse_task(&text(policy), "conflict.tfa", std::path::Path::new("."))
+            .unwrap_or_else(|d| panic!("{d}"));
+        InterpretedTask::new(&t).unwrap()
+    };
+    let mut c = load("relax");
+    let mut values = vec![0.0; c.count(NameList::InputValues)];
+    let mut switches = vec![false; c.count(NameList::Switches)];
+    c.default_slots(&mut values, &mut switches);
+    values[c.index_of(NameList::InputValues, "dt").unwrap()] = 0.01;
+    c.step_slots(&values, &switches).unwrap();
+    let o = c.outputs().unwrap();
+    assert_eq!(o.relaxed_task_rows, &[true, true, false]);
+    assert!(
+        o.u_v[0].abs() < 1e-12 && (o.u_v[1] - 2.0).abs() < 1e-5,
+        "{:?}",
+        o.u_v
+    );
+    let mut e = load("error");
+    let err = e.step_slots(&values, &switches).unwrap_err();
+    assert!(
+        matches!(err, Error::Infeasible { row: 0 | 1, .. }),
+        "{err:?}"
+    );
+    let mut text = String::new();
+    e.describe_error(err, &mut text).unwrap();
+    assert!(
+        text.contains("one (conflict.tfa:3:6)") && text.contains("minus (conflict.tfa:4:6)"),
+        "{text}"
+    );
+    assert!(!text.contains("other"), "{text}");
+}

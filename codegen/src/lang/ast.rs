@@ -228,6 +228,8 @@ pub(super) enum StmtKind {
     },
     Uncontrollable {
         name: Name,
+        /// `: scalar` or `: vector` (three states `name.x`, `.y`, `.z`).
+        ty: Option<(Ty, Loc)>,
         init: Option<Expr>,
         reject: Option<Name>,
         /// `, at_start = <expr>`: the first estimate, at the first robot

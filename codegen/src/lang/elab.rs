@@ -407,15 +407,30 @@ impl<'a> Elab<'a> {
                 }
             }
             StmtKind::Uncontrollable {
-                name, init, reject, ..
+                name,
+                ty,
+                init,
+                reject,
+                ..
             } => {
+                let vector = matches!(ty, Some((Ty::Vector, _)));
+                let what = format!("the initial estimate of `{}`", name.text);
                 let init = match init {
-                    Some(e) => self.const_scalar(
-                        file,
-                        e,
-                        &format!("the initial estimate of `{}`", name.text),
-                    ),
-                    None => Ok(0.0),
+                    Some(e) => match self.const_numbers(file, e, &what) {
+                        Ok(v) if v.len() == 3 && !vector => {
+                            let loc = self.loc(file, e);
+                            self.fail(
+                                loc,
+                                format!(
+                                    "{what} is a vector: declare `uncontrollable {}: vector = ..` (three states `{0}.x`, `{0}.y`, `{0}.z`)",
+                                    name.text
+                                ),
+                            )
+                        }
+                        Ok(v) if v.len() == 1 && vector => Ok(vec![v[0]; 3]),
+                        other => other,
+                    },
+                    None => Ok(vec![0.0; if vector { 3 } else { 1 }]),
                 };
                 let reject = match reject {
                     Some(r) => {
@@ -436,10 +451,25 @@ impl<'a> Elab<'a> {
                 };
                 let (init, reject) = (init?, reject?);
                 self.at(name.loc);
-                match self.b.uncertainty(&name.text, init, reject) {
-                    Ok(id) => Ok(Value::Scalar(id)),
-                    Err(e) => self.builder_err(&e, name.loc),
+                if !vector {
+                    return match self.b.uncertainty(&name.text, init[0], reject) {
+                        Ok(id) => Ok(Value::Scalar(id)),
+                        Err(e) => self.builder_err(&e, name.loc),
+                    };
                 }
+                let mut ids = Vec::with_capacity(3);
+                for (c, v) in ["x", "y", "z"].iter().zip(&init) {
+                    match self
+                        .b
+                        .uncertainty(&format!("{}.{c}", name.text), *v, reject)
+                    {
+                        Ok(id) => ids.push(id),
+                        Err(e) => return self.builder_err(&e, name.loc),
+                    }
+                }
+                Ok(Value::Vector(crate::geom::Vector3::new(
+                    ids[0], ids[1], ids[2],
+                )))
             }
             StmtKind::Let { name, ty, value } => {
                 let v = self.expr(file, value)?;

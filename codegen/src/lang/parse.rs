@@ -508,6 +508,12 @@ fn virtual_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
 /// `, reject = switch_input` and `, at_start = value`.
 fn uncontrollable_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
     let name = c.value_name("the uncontrollable state's name")?;
+    let ty = type_annotation(
+        c,
+        "`scalar` or `vector`",
+        |ty| matches!(ty, Ty::Scalar | Ty::Vector),
+        |t| format!("an uncontrollable state is a `scalar` or a `vector`, not `{t}`"),
+    )?;
     let init = state_init(c)?;
     let mut reject = None;
     let mut at_start = None;
@@ -522,6 +528,7 @@ fn uncontrollable_stmt(c: &mut Cur) -> Result<StmtKind, PError> {
     }
     Ok(StmtKind::Uncontrollable {
         name,
+        ty,
         init,
         reject,
         at_start,

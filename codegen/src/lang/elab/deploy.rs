@@ -144,6 +144,41 @@ impl<'a> Elab<'a> {
         Ok(Some(GravityDecl { mass, com: c }))
     }
 
+    /// The `at_start = ..` of a vector uncontrollable state: a vector of
+    /// the joints and parameters, one start value per component.
+    fn vector_start(&mut self, file: FileId, name: &Name, e: &Expr) {
+        let what = format!("the start value of `{}`", name.text);
+        let loc = self.loc(file, e);
+        let v = match self.expr(file, e) {
+            Ok(Value::Vector(v)) => v,
+            Ok(other) => {
+                self.err(
+                    loc,
+                    format!("{what} must be a vector, found {}", other.type_name()),
+                );
+                return;
+            }
+            Err(()) => return,
+        };
+        if let Some(sym) = self.not_of_joints_and_params(&v.0) {
+            self.err(
+                loc,
+                format!(
+                    "{what} is taken at the first robot state, from the joint positions and parameters only; it depends on `{sym}`"
+                ),
+            );
+            return;
+        }
+        let origin = self.origin(loc);
+        for (c, id) in ["x", "y", "z"].iter().zip(v.0) {
+            self.deployment.start.push(crate::task::deploy::StartDecl {
+                target: StartTarget::Estimate(format!("{}.{c}", name.text)),
+                value: id,
+                origin: origin.clone(),
+            });
+        }
+    }
+
     /// The first symbol other than a joint or a parameter that `ids`
     /// depend on (what a value taken before the controller runs may not).
     fn not_of_joints_and_params(&mut self, ids: &[crate::expr::Id]) -> Option<String> {
@@ -579,6 +614,15 @@ impl<'a> Elab<'a> {
                     at_start: Some(e),
                     ..
                 } => (StartTarget::Param(name.text.clone()), name, e),
+                StmtKind::Uncontrollable {
+                    name,
+                    ty: Some((Ty::Vector, _)),
+                    at_start: Some(e),
+                    ..
+                } => {
+                    self.vector_start(st.file, name, e);
+                    continue;
+                }
                 StmtKind::Uncontrollable {
                     name,
                     at_start: Some(e),
