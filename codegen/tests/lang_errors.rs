@@ -541,27 +541,41 @@ mod vector_uncertainties {
         let text = "virtual x = 0;\nswitch rb = on;\nparam z0 = 0.5;\n\
                     uncontrollable b: vector = vector(1, 2, 3), reject = rb, at_start = vector(0, 0, z0);\n\
                     task g: x -> b.y, K = 1;\nmeasure m: b -> vector(0, 0, 0), L = 1;";
-        let t = parse_task(text, "v.tfa", std::path::Path::new(".")).unwrap_or_else(|d| panic!("{d}"));
+        let t =
+            parse_task(text, "v.tfa", std::path::Path::new(".")).unwrap_or_else(|d| panic!("{d}"));
         let names: Vec<&str> = t.uncertainties.iter().map(|u| u.name.as_str()).collect();
         assert_eq!(names, ["b.x", "b.y", "b.z"]);
         let inits: Vec<f64> = t.uncertainties.iter().map(|u| u.init).collect();
         assert_eq!(inits, [1.0, 2.0, 3.0]);
         assert!(t.uncertainties.iter().all(|u| u.reject.is_some()));
-        let starts: Vec<StartTarget> = t.deployment.start.iter().map(|s| s.target.clone()).collect();
+        let starts: Vec<StartTarget> = t
+            .deployment
+            .start
+            .iter()
+            .map(|s| s.target.clone())
+            .collect();
         assert_eq!(
             starts,
             ["b.x", "b.y", "b.z"].map(|n| StartTarget::Estimate(n.into()))
         );
         // A scalar start broadcasts nothing: it is an error for a vector.
-        let bad = "virtual x = 0;\nuncontrollable b: vector, at_start = 1;\ntask g: x -> b.x, K = 1;";
-        let d = parse_task(bad, "v.tfa", std::path::Path::new(".")).unwrap_err().to_string();
-        assert!(d.contains("v.tfa:2:38") && d.contains("must be a vector, found scalar"), "{d}");
+        let bad =
+            "virtual x = 0;\nuncontrollable b: vector, at_start = 1;\ntask g: x -> b.x, K = 1;";
+        let d = parse_task(bad, "v.tfa", std::path::Path::new("."))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            d.contains("v.tfa:2:38") && d.contains("must be a vector, found scalar"),
+            "{d}"
+        );
     }
 
     #[test]
     fn a_vector_estimate_needs_the_annotation() {
         let text = "virtual x = 0;\nuncontrollable b = vector(0, 0, 1);\ntask g: x -> 0, K = 1;";
-        let d = parse_task(text, "v.tfa", std::path::Path::new(".")).unwrap_err().to_string();
+        let d = parse_task(text, "v.tfa", std::path::Path::new("."))
+            .unwrap_err()
+            .to_string();
         assert!(
             d.contains("v.tfa:2:20") && d.contains("declare `uncontrollable b: vector = ..`"),
             "{d}"
