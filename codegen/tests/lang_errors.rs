@@ -582,3 +582,62 @@ mod vector_uncertainties {
         );
     }
 }
+
+/// Diagnostics a new user hit (issue 14, item 6).
+mod diagnostics {
+    use tfa_codegen::lang::parse_task;
+
+    fn errors(text: &str) -> String {
+        let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robots");
+        match parse_task(text, "d.tfa", &base) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(d) => d.to_string(),
+        }
+    }
+
+    const ROBOT: &str = "robot ur10 = urdf(\"ur10.urdf\", base = \"base_link\");\n";
+
+    /// A wrong link name is one error, not a second one about the
+    /// target's shape.
+    #[test]
+    fn a_wrong_link_is_one_error() {
+        let d = errors(&format!(
+            "{ROBOT}task p: origin(link(ur10, \"tool9\")) -> vector(0.5, 0, 0.3), K = 1;"
+        ));
+        assert_eq!(d.matches("error:").count(), 1, "{d}");
+        assert!(d.contains("tool9"), "{d}");
+    }
+
+    /// Near misses get a suggestion: case and underscores, and one edit
+    /// in a short name.
+    #[test]
+    fn near_misses_are_suggested() {
+        for (wrong, right) in [("Kr", "K_r"), ("k_r", "K_r"), ("K_q", "K_r")] {
+            let d = errors(&format!(
+                "param K_r = 1;\nvirtual x = 0;\ntask g: x -> 0, K = {wrong};"
+            ));
+            assert!(
+                d.contains(&format!("did you mean `{right}`?")),
+                "{wrong}: {d}"
+            );
+        }
+    }
+
+    /// A method's arguments are counted as written, after the receiver.
+    #[test]
+    fn method_arguments_are_counted_as_written() {
+        let d = errors(&format!(
+            "{ROBOT}let j = ur10.joint(4);\nvirtual x = 0;\ntask g: x -> j, K = 1;"
+        ));
+        assert!(d.contains("the argument of `.joint(..)`"), "{d}");
+        assert!(!d.contains("argument 2"), "{d}");
+        let d = errors(&format!(
+            "{ROBOT}let j = ur10.joint(\"elbow_joint\", 2);\nvirtual x = 0;\ntask g: x -> j, K = 1;"
+        ));
+        assert!(
+            d.contains("`.joint(..)` takes 1 argument after its receiver"),
+            "{d}"
+        );
+        assert!(d.contains("found 2"), "{d}");
+    }
+}

@@ -842,7 +842,8 @@ impl<'a> Elab<'a> {
             return Err(());
         }
         let at = if receiver.is_some() { floc } else { loc };
-        functions::call(&mut self.b, f, at, &vals).or_else(|(l, m)| self.fail(l, m))
+        functions::call(&mut self.b, f, at, &vals, receiver.is_some())
+            .or_else(|(l, m)| self.fail(l, m))
     }
 
     /// The scalar constant of `e`.
@@ -1069,6 +1070,18 @@ impl<'a> Elab<'a> {
         };
         let n = e.as_ref().map_or(1, Vec::len);
         let target = match body {
+            // The expression failed (and said why): the target's own
+            // errors are reported, not a shape it cannot be checked against.
+            _ if e.is_err() => {
+                let sides: Vec<&Expr> = match body {
+                    Body::Value { target, .. } | Body::Velocity { target, .. } => vec![target],
+                    Body::Range { lower, upper, .. } => lower.iter().chain(upper).collect(),
+                };
+                for s in sides {
+                    let _ = self.components(file, s, "the target");
+                }
+                Err(())
+            }
             Body::Value { .. } if pose.is_some() => {
                 let zero = self.b.graph().constant(0.0);
                 Ok((Some(vec![zero; n]), None))

@@ -123,15 +123,21 @@ pub(super) fn not_constant(g: &Graph, what: &str, ids: &[Id]) -> String {
 struct Args<'a> {
     f: &'static Builtin,
     args: &'a [Arg],
+    /// Called as a method: `args[0]` is the receiver (`panda.joint(4)`).
+    method: bool,
 }
 
 impl Args<'_> {
     fn bad(&self, i: usize, want: &str) -> CallError {
         let a = &self.args[i];
-        let which = if self.args.len() == 1 {
-            format!("the argument of `{}`", self.f.name)
-        } else {
-            format!("argument {} of `{}`", i + 1, self.f.name)
+        let name = self.f.name;
+        // A method's arguments are counted after its receiver, as written.
+        let which = match (self.method, i, self.args.len()) {
+            (true, 0, _) => format!("the receiver of `.{name}(..)`"),
+            (true, _, 2) => format!("the argument of `.{name}(..)`"),
+            (true, i, _) => format!("argument {i} of `.{name}(..)`"),
+            (false, _, 1) => format!("the argument of `{name}`"),
+            (false, i, _) => format!("argument {} of `{name}`", i + 1),
         };
         (
             a.loc,
@@ -191,24 +197,32 @@ pub(super) fn call(
     f: &'static Builtin,
     at: Loc,
     args: &[Arg],
+    method: bool,
 ) -> Result<Value, CallError> {
     if args.len() < f.min || args.len() > f.max {
-        let n = if f.min == f.max {
-            format!("{} argument{}", f.min, if f.min == 1 { "" } else { "s" })
+        // A method is told with its arguments counted as written.
+        let skip = usize::from(method);
+        let (min, max) = (f.min.saturating_sub(skip), f.max.saturating_sub(skip));
+        let n = if min == max {
+            format!("{min} argument{}", if min == 1 { "" } else { "s" })
         } else {
-            format!("{} to {} arguments", f.min, f.max)
+            format!("{min} to {max} arguments")
+        };
+        let what = if method {
+            format!("`.{}(..)` takes {n} after its receiver", f.name)
+        } else {
+            format!("`{}` takes {n}", f.name)
         };
         return Err((
             at,
             format!(
-                "`{}` takes {n} (`{}`), found {}",
-                f.name,
+                "{what} (`{}`), found {}",
                 f.signature,
-                args.len()
+                args.len().saturating_sub(skip)
             ),
         ));
     }
-    let a = Args { f, args };
+    let a = Args { f, args, method };
     // Strings are only link and joint names.
     if !matches!(f.canonical, "link" | "joint")
         && let Some(i) = args.iter().position(|x| matches!(x.value, Value::Str(_)))

@@ -212,10 +212,24 @@ pub(crate) fn suggest<'a>(
     name: &str,
     candidates: impl Iterator<Item = &'a str>,
 ) -> Option<&'a str> {
-    // Names of one or two characters get no suggestion.
-    let limit = name.chars().count() / 3;
+    // The same name but for case and underscores (`Kr`, `k_r` for `K_r`)
+    // first; then by edits, at most one per three characters (one for
+    // names of two to five), none for a single character.
+    let plain = |s: &str| -> String {
+        s.chars()
+            .filter(|c| *c != '_')
+            .flat_map(char::to_lowercase)
+            .collect()
+    };
+    let n = name.chars().count();
+    let limit = if n < 2 { 0 } else { (n / 3).max(1) };
+    let key = plain(name);
+    let candidates: Vec<&'a str> = candidates.filter(|c| *c != name).collect();
+    if let Some(c) = candidates.iter().find(|c| plain(c) == key) {
+        return Some(c);
+    }
     candidates
-        .filter(|c| *c != name)
+        .into_iter()
         .map(|c| (edit_distance(name, c), c))
         .filter(|(d, _)| *d <= limit)
         .min()

@@ -22,15 +22,41 @@ struct Args {
     /// URDF file (plain URDF, no xacro). Default: the bundled UR10.
     #[arg(long)]
     urdf: Option<PathBuf>,
-    /// Link whose pose is printed.
-    #[arg(long, default_value = "tool0")]
-    tip: String,
+    /// Link whose pose is printed. Default: `tool0` for the bundled UR10,
+    /// the URDF's one end link otherwise (several ends: name one).
+    #[arg(long)]
+    tip: Option<String>,
     /// Link the pose is expressed in. Default: the URDF's root link.
     #[arg(long)]
     base: Option<String>,
+    /// Print JSON with every number at full precision (round-trip
+    /// shortest form) instead of the table.
+    #[arg(long)]
+    json: bool,
     /// Joint values in URDF order of the independent joints (rad or m).
     #[arg(allow_negative_numbers = true)]
     q: Vec<f64>,
+}
+
+/// `s` as a JSON string.
+fn json_str(s: &str) -> String {
+    let mut o = String::from('"');
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            c if (c as u32) < 0x20 => o.push_str(&format!("\\u{:04x}", c as u32)),
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+/// `v` as a JSON array of round-trip numbers.
+fn json_nums(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+    format!("[{}]", items.join(", "))
 }
 
 fn main() -> ExitCode {
@@ -68,12 +94,52 @@ fn run(args: Args) -> Result<(), String> {
     if let Some(i) = args.q.iter().position(|v| !v.is_finite()) {
         return Err(format!("value of joint `{}` is not finite", names[i]));
     }
-    let link = |name: &str| {
+    let all_links = || {
         robot
-            .link(name)
-            .ok_or_else(|| format!("{source}: no link named `{name}`"))
+            .links()
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     };
-    let tip = link(&args.tip)?;
+    let link = |name: &str| {
+        robot.link(name).ok_or_else(|| {
+            format!(
+                "{source}: no link named `{name}` (its links: {})",
+                all_links()
+            )
+        })
+    };
+    let tip_name = match (&args.tip, &args.urdf) {
+        (Some(t), _) => t.clone(),
+        (None, None) => "tool0".to_owned(),
+        (None, Some(_)) => {
+            // The URDF's end: the one link without children.
+            let ends: Vec<&str> = robot
+                .links()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| {
+                    robot
+                        .children(tfa_codegen::urdf::LinkIdx(*i))
+                        .next()
+                        .is_none()
+                })
+                .map(|(_, l)| l.name.as_str())
+                .collect();
+            match ends.as_slice() {
+                [one] => (*one).to_owned(),
+                _ => {
+                    return Err(format!(
+                        "{source} has {} end links ({}): choose one with --tip",
+                        ends.len(),
+                        ends.join(", ")
+                    ));
+                }
+            }
+        }
+    };
+    let tip = link(&tip_name)?;
     let base = match &args.base {
         Some(b) => link(b)?,
         None => robot.root(),
@@ -103,7 +169,30 @@ fn run(args: Args) -> Result<(), String> {
     tape.eval(&symbols, &mut o).map_err(|e| e.to_string())?;
 
     let base_name = &robot.links()[base.index()].name;
-    println!("pose of `{}` in `{base_name}` (m, rad):", args.tip);
+    let n = names.len();
+    if args.json {
+        let jac: Vec<String> = (0..6)
+            .map(|r| json_nums(&o[18 + r * n..18 + (r + 1) * n]))
+            .collect();
+        let rot: Vec<String> = (0..3)
+            .map(|r| json_nums(&o[3 + 3 * r..6 + 3 * r]))
+            .collect();
+        let joint_names: Vec<String> = names.iter().map(|s| json_str(s)).collect();
+        println!(
+            "{{\"tip\": {}, \"base\": {}, \"joints\": [{}], \"q\": {}, \"position\": {}, \"rotation\": [{}], \"rpy\": {}, \"rotation_vector\": {}, \"jacobian\": [{}]}}",
+            json_str(&tip_name),
+            json_str(base_name),
+            joint_names.join(", "),
+            json_nums(&args.q),
+            json_nums(&o[0..3]),
+            rot.join(", "),
+            json_nums(&o[12..15]),
+            json_nums(&o[15..18]),
+            jac.join(", ")
+        );
+        return Ok(());
+    }
+    println!("pose of `{tip_name}` in `{base_name}` (m, rad):");
     for r in 0..3 {
         println!(
             "  [{:>10.6} {:>10.6} {:>10.6} | {:>10.6}]",
@@ -125,7 +214,6 @@ fn run(args: Args) -> Result<(), String> {
         "geometric Jacobian [v; w] in `{base_name}`, columns {}:",
         names.join(", ")
     );
-    let n = names.len();
     for r in 0..6 {
         let row: Vec<String> = (0..n)
             .map(|c| format!("{:>10.6}", o[18 + r * n + c]))
