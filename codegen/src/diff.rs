@@ -98,6 +98,10 @@ impl Graph {
             Node::Sym(s) => {
                 if s == wrt {
                     self.constant(1.0)
+                } else if wrt == self.time_symbol()
+                    && let Some(r) = self.rate(s)
+                {
+                    r
                 } else {
                     zero
                 }

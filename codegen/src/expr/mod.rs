@@ -90,6 +90,8 @@ pub struct Graph {
     pub(crate) derivatives: HashMap<(Id, SymId), Id>,
     /// Hash-consing lookups made (see [`Graph::lookups`]).
     lookups: u64,
+    /// Known time rates of input symbols (see [`Graph::set_rate`]).
+    rates: HashMap<SymId, Id>,
 }
 
 impl Default for Graph {
@@ -116,6 +118,7 @@ impl Graph {
             time,
             derivatives: HashMap::new(),
             lookups: 0,
+            rates: HashMap::new(),
         }
     }
 
@@ -376,6 +379,20 @@ impl Graph {
     pub fn sub(&mut self, a: Id, b: Id) -> Id {
         self.binary(BinOp::Sub, a, b)
     }
+    /// Declares `rate` the time derivative of the input symbol `s`: the
+    /// partial derivative with respect to time (`d/dt` with the states
+    /// held) then carries it, so that a row's `de/dt` feeds a target's
+    /// known rate forward (eTaSL's derivative input ports). Set it before
+    /// derivatives are taken.
+    pub fn set_rate(&mut self, s: SymId, rate: Id) {
+        self.rates.insert(s, rate);
+    }
+
+    /// The time rate declared for symbol `s`, if any.
+    pub fn rate(&self, s: SymId) -> Option<Id> {
+        self.rates.get(&s).copied()
+    }
+
     /// `a * b`
     pub fn mul(&mut self, a: Id, b: Id) -> Id {
         self.binary(BinOp::Mul, a, b)

@@ -351,7 +351,7 @@ impl<'a> Elab<'a> {
                 let width = if vector { 3 } else { 1 };
                 let defaults = value.as_ref().map(|(v, _)| v.clone());
                 let _ = self.bind_input(file, name, width, defaults, from.as_ref(), opts);
-                if vector {
+                let v = if vector {
                     let d = value.map_or([0.0; 3], |(v, _)| [v[0], v[1], v[2]]);
                     match self.b.input_vector(&name.text, d) {
                         Ok(v) => Ok(Value::Vector(v)),
@@ -363,7 +363,11 @@ impl<'a> Elab<'a> {
                         Ok(id) => Ok(Value::Scalar(id)),
                         Err(e) => self.builder_err(&e, name.loc),
                     }
+                }?;
+                if let Some((key, rv)) = opts.iter().find(|(k, _)| k.text == "rate") {
+                    self.input_rate(file, name, &v, key, rv)?;
                 }
+                Ok(v)
             }
             StmtKind::Switch { name, default } => {
                 self.at(name.loc);
@@ -1269,6 +1273,66 @@ impl<'a> Elab<'a> {
             self.at(name.loc);
             if let Err(err) = self.b.constraint(spec) {
                 return self.builder_err(&err, name.loc);
+            }
+        }
+        Ok(())
+    }
+
+    /// `rate = other_input` of input `name` (value `v`): the other input,
+    /// of the same shape, is `name`'s time derivative in every row's
+    /// `de/dt` (the target's rate fed forward).
+    fn input_rate(
+        &mut self,
+        file: FileId,
+        name: &Name,
+        v: &Value,
+        key: &Name,
+        rv: &OptValue,
+    ) -> R<()> {
+        let OptValue::Expr(e) = rv else {
+            return self.fail(key.loc, "`rate` takes the name of another input");
+        };
+        let loc = self.loc(file, e);
+        let other = match e {
+            Expr::Path(p) if p.qself.is_none() => p.path.get_ident().map(|i| i.unraw().to_string()),
+            _ => None,
+        };
+        let is_input = other.as_ref().is_some_and(|n| {
+            *n != name.text
+                && self
+                    .names
+                    .get(n)
+                    .is_some_and(|&i| matches!(self.stmts[i].kind, StmtKind::Input { .. }))
+        });
+        let Some(other) = other.filter(|_| is_input) else {
+            return self.fail(
+                loc,
+                format!(
+                    "the `rate` of input `{}` is another input (its time derivative, e.g. `input {0}_rate = 0;`)",
+                    name.text
+                ),
+            );
+        };
+        let r = self.name(&other, loc)?;
+        let pairs: Vec<(Id, Id)> = match (v, &r) {
+            (Value::Scalar(a), Value::Scalar(b)) => vec![(*a, *b)],
+            (Value::Vector(a), Value::Vector(b)) => a.0.iter().copied().zip(b.0).collect(),
+            _ => {
+                return self.fail(
+                    loc,
+                    format!(
+                        "the `rate` of input `{}` must be a {} like the input, found {}",
+                        name.text,
+                        v.type_name(),
+                        r.type_name()
+                    ),
+                );
+            }
+        };
+        let g = self.b.graph();
+        for (a, b) in pairs {
+            if let Node::Sym(s) = *g.node(a) {
+                g.set_rate(s, b);
             }
         }
         Ok(())

@@ -24,9 +24,9 @@ pub(super) const FREQUENCY_UNITS: &[(&str, f64)] = &[("Hz", 1.0)];
 
 /// Options of an input bound to a signal (`from`), and of a set-point.
 const SIGNAL_OPTIONS: &[&str] = &[
-    "scale", "offset", "valid", "bias", "lowpass", "order", "gravity", "com", "unit",
+    "scale", "offset", "valid", "bias", "lowpass", "order", "gravity", "com", "unit", "rate",
 ];
-const SETPOINT_OPTIONS: &[&str] = &["range", "unit"];
+const SETPOINT_OPTIONS: &[&str] = &["range", "unit", "rate"];
 
 fn is_ident(tt: &TokenTree, s: &str) -> bool {
     matches!(tt, TokenTree::Ident(id) if id == s)
