@@ -163,3 +163,33 @@ fn rotation_constraint_errors() {
         );
     }
 }
+
+/// A target orientation given as a quaternion (`rot_quat`, ROS order) is
+/// the same constraint as the same rotation given by roll, pitch, yaw; and
+/// `quat_w`/`quat_vec` give the quaternion back (named outputs).
+#[test]
+fn quaternion_targets_and_outputs() {
+    let (roll, pitch, yaw) = (3.0, 0.2, 0.5);
+    let uq = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    let c = uq.coords;
+    let free = "options joint_limits = off;\n";
+    let by_quat = format!(
+        "{free}task ori: rotation(flange) -> rot_quat({:?}, {:?}, {:?}, {:?}), K = K;\noutput w = quat_w(R_d);\noutput v = quat_vec(R_d);",
+        c[0], c[1], c[2], c[3]
+    );
+    let (mut a, mut b) = (
+        load(&by_quat),
+        load(&format!("{free}task ori: rotation(flange) -> R_d, K = K;")),
+    );
+    let q = [0.3, -1.2, 1.4, -1.8, -1.5, 0.4];
+    let (ua, ub) = (step(&mut a, &q), step(&mut b, &q));
+    for (x, y) in ua.iter().zip(&ub) {
+        assert!((x - y).abs() <= 1e-12 * (1.0 + x.abs()), "{ua:?} vs {ub:?}");
+    }
+    let named = a.outputs().unwrap().named.to_vec();
+    let sign = if c[3] < 0.0 { -1.0 } else { 1.0 };
+    let want = [c[3] * sign, c[0] * sign, c[1] * sign, c[2] * sign];
+    for (g, w) in named.iter().zip(want) {
+        assert!((g - w).abs() < 1e-12, "{named:?} vs {want:?}");
+    }
+}

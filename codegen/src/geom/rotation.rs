@@ -174,6 +174,88 @@ impl Rotation {
 
     /// The rotation of roll-pitch-yaw angles in the URDF/KDL convention,
     /// `R = Rz(yaw) Ry(pitch) Rx(roll)` (roll about the fixed x axis
+    /// The rotation of the quaternion `x i + y j + z k + w` (ROS's and
+    /// KDL's order), normalized first: any non-zero quaternion is a
+    /// rotation, `q` and `-q` the same one.
+    pub fn from_quaternion(g: &mut Graph, x: Id, y: Id, z: Id, w: Id) -> Rotation {
+        let n2 = {
+            let (a, b, c, d) = (g.sqr(x), g.sqr(y), g.sqr(z), g.sqr(w));
+            let ab = g.add(a, b);
+            let cd = g.add(c, d);
+            g.add(ab, cd)
+        };
+        let two = g.constant(2.0);
+        let s = g.div(two, n2);
+        let m = |g: &mut Graph, a: Id, b: Id| {
+            let p = g.mul(a, b);
+            g.mul(s, p)
+        };
+        let (xx, yy, zz) = (m(g, x, x), m(g, y, y), m(g, z, z));
+        let (xy, xz, yz) = (m(g, x, y), m(g, x, z), m(g, y, z));
+        let (wx, wy, wz) = (m(g, w, x), m(g, w, y), m(g, w, z));
+        let one = g.constant(1.0);
+        let diag = |g: &mut Graph, a: Id, b: Id| {
+            let ab = g.add(a, b);
+            g.sub(one, ab)
+        };
+        let r00 = diag(g, yy, zz);
+        let r11 = diag(g, xx, zz);
+        let r22 = diag(g, xx, yy);
+        let r01 = g.sub(xy, wz);
+        let r10 = g.add(xy, wz);
+        let r02 = g.add(xz, wy);
+        let r20 = g.sub(xz, wy);
+        let r12 = g.sub(yz, wx);
+        let r21 = g.add(yz, wx);
+        Rotation([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+    }
+
+    /// The unit quaternion `(x, y, z, w)` of this rotation with `w >= 0`:
+    /// `w = sqrt(1 + trace) / 2`, the vector part `(r21 - r12, r02 - r20,
+    /// r10 - r01) / (4 w)` where `w > 0.1`, and Shepperd's square roots
+    /// with their signs from those differences nearer a half turn.
+    pub fn quaternion(&self, g: &mut Graph) -> [Id; 4] {
+        let r = &self.0;
+        let zero = g.constant(0.0);
+        let one = g.constant(1.0);
+        let half = g.constant(0.5);
+        let quarter = g.constant(0.25);
+        let root = |g: &mut Graph, a: Id, b: Id, c: Id| {
+            let ab = g.add(a, b);
+            let abc = g.add(ab, c);
+            let s = g.add(one, abc);
+            let s = g.max(s, zero);
+            let q = g.sqrt(s);
+            g.mul(half, q)
+        };
+        let (n00, n11, n22) = (g.neg(r[0][0]), g.neg(r[1][1]), g.neg(r[2][2]));
+        let w = root(g, r[0][0], r[1][1], r[2][2]);
+        let diffs = [
+            g.sub(r[2][1], r[1][2]),
+            g.sub(r[0][2], r[2][0]),
+            g.sub(r[1][0], r[0][1]),
+        ];
+        let roots = [
+            root(g, r[0][0], n11, n22),
+            root(g, n00, r[1][1], n22),
+            root(g, n00, n11, r[2][2]),
+        ];
+        let tenth = g.constant(0.1);
+        let w_big = g.sub(w, tenth);
+        let mut v = [zero; 3];
+        for k in 0..3 {
+            let by_w = {
+                let q = g.div(quarter, w);
+                g.mul(diffs[k], q)
+            };
+            let neg = g.neg(roots[k]);
+            let signed = g.conditional(diffs[k], roots[k], neg);
+            v[k] = g.conditional(w_big, by_w, signed);
+        }
+        [v[0], v[1], v[2], w]
+    }
+
+    /// The rotation of roll, pitch and yaw (fixed axes: roll about fixed x
     /// first, then pitch about fixed y, then yaw about fixed z). The same
     /// convention as nalgebra's `Rotation3::from_euler_angles(roll, pitch,
     /// yaw)`.

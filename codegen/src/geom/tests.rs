@@ -811,3 +811,57 @@ fn rotation_vector_node_count() {
         assert!((g.as_const(*k).unwrap() - want).abs() < 1e-15);
     }
 }
+
+/// `Rotation::from_quaternion` and `quaternion` against nalgebra's unit
+/// quaternions (ROS order x, y, z, w; `w >= 0` on the way out), at random
+/// rotations and at half turns and the identity, where the branch changes.
+#[test]
+fn quaternions_match_nalgebra() {
+    let mut b = Bench::new();
+    let (sq, q3) = b.vector("q");
+    let (sw, w) = b.param("qw");
+    let r = Rotation::from_quaternion(&mut b.g, q3.0[0], q3.0[1], q3.0[2], w);
+    let (sm, m) = b.matrix("m");
+    let back = m.quaternion(&mut b.g);
+    let mut outs = rot_ids(&r);
+    outs.extend(back);
+    let mut tape = b.tape(&outs);
+    let mut rng = Rng::new(17);
+    let mut angles: Vec<f64> = (0..200).map(|_| rng.uniform(0.0, PI)).collect();
+    angles.extend([
+        0.0,
+        1e-9,
+        PI - 1e-9,
+        PI,
+        2.0 * (0.1f64).acos(),
+        2.0 * (0.1f64).acos() + 1e-9,
+    ]);
+    let mut worst: f64 = 0.0;
+    for t in angles {
+        let a = rng.unit();
+        let uq = na::UnitQuaternion::from_axis_angle(&na::Unit::new_normalize(na_vec(a)), t);
+        let c = uq.coords; // (x, y, z, w)
+        // A scaled quaternion is the same rotation.
+        let s = rng.uniform(0.5, 2.0);
+        b.set_vector(&sq, [c[0] * s, c[1] * s, c[2] * s]);
+        b.set(sw, c[3] * s);
+        let rm = from_na(uq.to_rotation_matrix().matrix());
+        b.set_matrix(&sm, &rm);
+        let got = b.eval(&mut tape);
+        worst = worst.max(max_abs_diff(&got[..9], &flat(&rm)));
+        // The same quaternion with w >= 0 (at w = 0 either sign).
+        let sign = if c[3] < 0.0 { -1.0 } else { 1.0 };
+        let want = [c[0] * sign, c[1] * sign, c[2] * sign, c[3] * sign];
+        let err = max_abs_diff(&got[9..], &want);
+        let flipped = max_abs_diff(&got[9..], &want.map(|x| -x));
+        let e = if c[3].abs() < 1e-9 {
+            err.min(flipped)
+        } else {
+            err
+        };
+        assert!(e < 1e-8, "angle {t}: {:?} vs {want:?}", &got[9..]);
+        worst = worst.max(e);
+    }
+    eprintln!("quaternions vs nalgebra: worst {worst:e}");
+    assert!(worst < 1e-8);
+}

@@ -71,6 +71,9 @@ builtins! {
     "rot_z": "rot_z(angle)", 1..=1;
     "rot_axis": "rot_axis(axis, angle)", 2..=2;
     "rpy": "rpy(roll, pitch, yaw)", 3..=3;
+    "rot_quat": "rot_quat(x, y, z, w)", 4..=4;
+    "quat_vec": "quat_vec(R)", 1..=1;
+    "quat_w": "quat_w(R)", 1..=1;
     "roll": "roll(R)", 1..=1;
     "pitch": "pitch(R)", 1..=1;
     "yaw": "yaw(R)", 1..=1;
@@ -323,6 +326,20 @@ pub(super) fn call(
         "rpy" => {
             let (r, p, y) = (a.scalar(0)?, a.scalar(1)?, a.scalar(2)?);
             Ok(Value::Rotation(crate::geom::Rotation::from_rpy(g, r, p, y)))
+        }
+        "rot_quat" => {
+            let (x, y, z, w) = (a.scalar(0)?, a.scalar(1)?, a.scalar(2)?, a.scalar(3)?);
+            Ok(Value::Rotation(crate::geom::Rotation::from_quaternion(
+                g, x, y, z, w,
+            )))
+        }
+        "quat_vec" | "quat_w" => {
+            let q = a.rotation(0)?.quaternion(g);
+            Ok(if f.canonical == "quat_w" {
+                Value::Scalar(q[3])
+            } else {
+                Value::Vector(Vector3::new(q[0], q[1], q[2]))
+            })
         }
         "roll" | "pitch" | "yaw" => {
             let rpy = a.rotation(0)?.rpy(g);
