@@ -540,3 +540,48 @@ fn non_ascii_task_file_names_follow_the_identifier_rule() {
         .unwrap_or_else(|| panic!("a non-ASCII module name must be refused"));
     assert!(matches!(err, BuildError::ModuleName { .. }), "{err}");
 }
+
+/// A crate that includes a generated module but lacks the `tfa-runtime`
+/// and `libm` dependencies gets one error per missing crate, at the
+/// generated file's imports, under the comment that names them (it got one
+/// per use before: 34 for a small task).
+#[test]
+fn a_missing_runtime_dependency_is_one_error_per_crate() {
+    let dir = tempfile_dir("tfa-missing-dep");
+    let task =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rotation_1dof.tfa");
+    let loaded = load_task(&task).unwrap_or_else(|e| panic!("{e}"));
+    let (code, _) = emit_task(&loaded, &EmitOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::create_dir_all(dir.join("src")).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(dir.join("src/gen.rs"), &code).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(
+        dir.join("src/lib.rs"),
+        "#[allow(dead_code)]\nmod task {\n    include!(\"gen.rs\");\n}\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(
+        dir.join("Cargo.toml"),
+        "[package]\nname = \"missing-dep\"\nversion = \"0.1.0\"\nedition = \"2024\"\n\n[dependencies]\n\n[workspace]\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let out = std::process::Command::new(env!("CARGO"))
+        .args(["build", "--offline", "--quiet"])
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error[")).collect();
+    let libm = code.contains("use ::libm;");
+    assert_eq!(errors.len(), 1 + usize::from(libm), "{stderr}");
+    assert!(stderr.contains("tfa_runtime"), "{stderr}");
+    assert!(code.contains("needs `tfa-runtime`"), "{code}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn tempfile_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}

@@ -4,6 +4,10 @@
 // 2 uncertainties, 13 controller rows, 2 estimator rows.
 // Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test generated_up_to_date`.
 
+// The crate that includes this file needs `tfa-runtime` and `libm` as dependencies.
+use ::tfa_runtime;
+use ::libm;
+
 /// Controlled robot joints `x_q`.
 pub const N_Q: usize = 6;
 /// Virtual states `x_v`.
@@ -287,46 +291,46 @@ pub const PARAM_DEFAULTS: [f64; N_PARAMS] = Params::DEFAULT.to_array();
     clippy::excessive_precision,
     clippy::unreadable_literal
 )]
-pub const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = ::tfa_runtime::deploy::Deployment {
+pub const DEPLOYMENT: tfa_runtime::deploy::Deployment<'static> = tfa_runtime::deploy::Deployment {
     sensors: &["ft"],
     bindings: &[
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "f_d",
             slot: 7,
             width: 1,
             unit: "N",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((0.0, 40.0)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "v_d",
             slot: 8,
             width: 1,
             unit: "m/s",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((0.0, 0.1)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "f_s",
             slot: 9,
             width: 3,
             unit: "N",
-            source: ::tfa_runtime::deploy::Source::Signal(::tfa_runtime::deploy::SignalSource {
-                signal: ::tfa_runtime::signal::Signal::Sensor {
+            source: tfa_runtime::deploy::Source::Signal(tfa_runtime::deploy::SignalSource {
+                signal: tfa_runtime::signal::Signal::Sensor {
                     sensor: 0,
-                    member: ::tfa_runtime::signal::SensorMember::Force,
+                    member: tfa_runtime::signal::SensorMember::Force,
                 },
                 scale: 1.0,
                 offset: 0.0,
                 valid: None,
                 bias_seconds: 0.2,
-                lowpass: Some(::tfa_runtime::deploy::LowPassSpec {
+                lowpass: Some(tfa_runtime::deploy::LowPassSpec {
                     cutoff_hz: 1.0,
                     order: 1,
                 }),
-                gravity: Some(::tfa_runtime::deploy::GravitySpec {
+                gravity: Some(tfa_runtime::deploy::GravitySpec {
                     mass: 0.0,
                     mass_param: Some(14),
                     com: [0.0, 0.0, 0.0],
@@ -334,72 +338,72 @@ pub const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = ::tfa_runtime
             }),
         },
     ],
-    phases: ::tfa_runtime::phase::PhaseTable {
+    phases: tfa_runtime::phase::PhaseTable {
         phases: &[
-            ::tfa_runtime::phase::Phase {
+            tfa_runtime::phase::Phase {
                 name: "approach",
                 entry: &[
-                    ::tfa_runtime::phase::Set::Switch {
+                    tfa_runtime::phase::Set::Switch {
                         slot: 0,
                         on: false,
                     },
                 ],
                 timed: &[],
                 transitions: &[
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::Monitor {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::Monitor {
                             index: 1,
                         },
-                        then: ::tfa_runtime::phase::Target::Phase(1),
+                        then: tfa_runtime::phase::Target::Phase(1),
                     },
                 ],
             },
-            ::tfa_runtime::phase::Phase {
+            tfa_runtime::phase::Phase {
                 name: "settle",
                 entry: &[],
                 timed: &[],
                 transitions: &[
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::After {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::After {
                             seconds: 1.0,
                         },
-                        then: ::tfa_runtime::phase::Target::Phase(2),
+                        then: tfa_runtime::phase::Target::Phase(2),
                     },
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::MonitorFor {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::MonitorFor {
                             index: 2,
                             seconds: 0.05,
                         },
-                        then: ::tfa_runtime::phase::Target::SafeStop {
+                        then: tfa_runtime::phase::Target::SafeStop {
                             cause: 1,
                         },
                     },
                 ],
             },
-            ::tfa_runtime::phase::Phase {
+            tfa_runtime::phase::Phase {
                 name: "follow",
                 entry: &[
-                    ::tfa_runtime::phase::Set::Switch {
+                    tfa_runtime::phase::Set::Switch {
                         slot: 0,
                         on: true,
                     },
                 ],
                 timed: &[
-                    ::tfa_runtime::phase::TimedSet {
+                    tfa_runtime::phase::TimedSet {
                         after: 5.0,
-                        set: ::tfa_runtime::phase::Set::Switch {
+                        set: tfa_runtime::phase::Set::Switch {
                             slot: 1,
                             on: true,
                         },
                     },
                 ],
                 transitions: &[
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::MonitorFor {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::MonitorFor {
                             index: 2,
                             seconds: 0.05,
                         },
-                        then: ::tfa_runtime::phase::Target::SafeStop {
+                        then: tfa_runtime::phase::Target::SafeStop {
                             cause: 1,
                         },
                     },
@@ -407,11 +411,11 @@ pub const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = ::tfa_runtime
             },
         ],
         global: &[
-            ::tfa_runtime::phase::Transition {
-                when: ::tfa_runtime::phase::Condition::Monitor {
+            tfa_runtime::phase::Transition {
+                when: tfa_runtime::phase::Condition::Monitor {
                     index: 0,
                 },
-                then: ::tfa_runtime::phase::Target::SafeStop {
+                then: tfa_runtime::phase::Target::SafeStop {
                     cause: 0,
                 },
             },
@@ -516,13 +520,13 @@ impl Params {
         let x4 = self.k5;
         let x5 = self.l1;
         let x6 = self.l2;
-        ::tfa_runtime::eval::positive(x0, 3, 0)?;
-        ::tfa_runtime::eval::positive(x5, 8, 1)?;
-        ::tfa_runtime::eval::positive(x1, 4, 2)?;
-        ::tfa_runtime::eval::positive(x6, 9, 3)?;
-        ::tfa_runtime::eval::positive(x2, 5, 4)?;
-        ::tfa_runtime::eval::positive(x3, 6, 5)?;
-        ::tfa_runtime::eval::positive(x4, 7, 6)?;
+        tfa_runtime::eval::positive(x0, 3, 0)?;
+        tfa_runtime::eval::positive(x5, 8, 1)?;
+        tfa_runtime::eval::positive(x1, 4, 2)?;
+        tfa_runtime::eval::positive(x6, 9, 3)?;
+        tfa_runtime::eval::positive(x2, 5, 4)?;
+        tfa_runtime::eval::positive(x3, 6, 5)?;
+        tfa_runtime::eval::positive(x4, 7, 6)?;
         Ok(())
     }
 }
@@ -600,7 +604,7 @@ impl Default for Inputs {
         Self::DEFAULT
     }
 }
-pub use ::tfa_runtime::{Error, Side, Status};
+pub use tfa_runtime::{Error, Side, Status};
 /// What one tick produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outputs {
@@ -639,11 +643,11 @@ pub struct Outputs {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
     /// Controller rows before disturbance rejection, with bounds and regularization.
-    pub controller: ::tfa_runtime::solver::Problem<N_C, M_C>,
+    pub controller: tfa_runtime::solver::Problem<N_C, M_C>,
     /// `J_y,xu` per controller row.
     pub j_u: [[f64; N_U]; M_C],
     /// Estimator rows.
-    pub estimator: ::tfa_runtime::solver::Problem<N_U, M_E>,
+    pub estimator: tfa_runtime::solver::Problem<N_U, M_E>,
     /// Task errors.
     pub task_errors: [f64; M_C],
     /// Model values `y` of the controller rows (the expressions their Jacobians are of).
@@ -664,15 +668,15 @@ pub struct Controller {
     pub state: State,
     /// Parameters.
     pub params: Params,
-    est_work: ::tfa_runtime::solver::Workspace<N_U, C_E>,
-    ctl_work: ::tfa_runtime::solver::Workspace<N_C, C_C>,
+    est_work: tfa_runtime::solver::Workspace<N_U, C_E>,
+    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C>,
 }
 impl Default for Controller {
     fn default() -> Self {
         Self::new()
     }
 }
-use ::tfa_runtime::eval::wrap_angle;
+use tfa_runtime::eval::wrap_angle;
 #[allow(
     clippy::approx_constant,
     clippy::excessive_precision,
@@ -689,8 +693,8 @@ impl Controller {
         Controller {
             state: State::INITIAL,
             params: Params::DEFAULT,
-            est_work: ::tfa_runtime::solver::Workspace::new(),
-            ctl_work: ::tfa_runtime::solver::Workspace::new(),
+            est_work: tfa_runtime::solver::Workspace::new(),
+            ctl_work: tfa_runtime::solver::Workspace::new(),
         }
     }
     /// Resets the state to its initial values (parameters are kept).
@@ -845,9 +849,9 @@ impl Controller {
         let state = &self.state;
         let params = &self.params;
         let mut ev = Evaluation {
-            controller: ::tfa_runtime::solver::Problem::new(),
+            controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
-            estimator: ::tfa_runtime::solver::Problem::new(),
+            estimator: tfa_runtime::solver::Problem::new(),
             task_errors: [0.0; M_C],
             task_values: [0.0; M_C],
             prediction_errors: [0.0; M_E],
@@ -1925,13 +1929,13 @@ impl Controller {
         }
         ev.controller.reg = REG_C;
         ev.estimator.reg = REG_E;
-        ::tfa_runtime::eval::check_rows(
+        tfa_runtime::eval::check_rows(
             Side::Estimator,
             &ev.estimator,
             &ev.prediction_errors,
             &[[]; M_E],
         )?;
-        ::tfa_runtime::eval::check_rows(
+        tfa_runtime::eval::check_rows(
             Side::Controller,
             &ev.controller,
             &ev.task_errors,
@@ -1942,7 +1946,7 @@ impl Controller {
     /// One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged.
     pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
         let ev = self.evaluate(inputs)?;
-        let est = ::tfa_runtime::solver::solve::<
+        let est = tfa_runtime::solver::solve::<
             N_U,
             M_E,
             C_E,
@@ -1950,7 +1954,7 @@ impl Controller {
         let relaxed_measurement_rows = [false; M_E];
         if est.status.infeasible {
             let mut relaxed = [false; M_E];
-            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+            let (worst, kept) = tfa_runtime::eval::relaxed_rows(
                 &ev.estimator,
                 &est.x,
                 &mut relaxed,
@@ -1972,7 +1976,7 @@ impl Controller {
         let shift = ev.j_u[1][1] * dhat[1];
         ctl.row_lower[1] -= shift;
         ctl.row_upper[1] -= shift;
-        let sol = ::tfa_runtime::solver::solve::<
+        let sol = tfa_runtime::solver::solve::<
             N_C,
             M_C,
             C_C,
@@ -1980,7 +1984,7 @@ impl Controller {
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
             let mut relaxed = [false; M_C];
-            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+            let (worst, kept) = tfa_runtime::eval::relaxed_rows(
                 &ctl,
                 &sol.x,
                 &mut relaxed,
@@ -2028,8 +2032,8 @@ impl Controller {
         Ok(out)
     }
 }
-/// The task-independent interface ([`Controller`](::tfa_runtime::Controller), the trait); every method delegates to the inherent one of the same name, or reads the consts of this module.
-impl ::tfa_runtime::Controller for Controller {
+/// The task-independent interface ([`Controller`](tfa_runtime::Controller), the trait); every method delegates to the inherent one of the same name, or reads the consts of this module.
+impl tfa_runtime::Controller for Controller {
     const N_Q: usize = N_Q;
     const N_V: usize = N_V;
     const N_C: usize = N_C;
@@ -2062,7 +2066,7 @@ impl ::tfa_runtime::Controller for Controller {
     const POSITION_LOWER: &'static [f64] = &POSITION_LOWER;
     const POSITION_UPPER: &'static [f64] = &POSITION_UPPER;
     const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
-    const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
+    const DEPLOYMENT: tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
     #[allow(clippy::absurd_extreme_comparisons)]
     fn sensor_rotation(&self, sensor: usize, q: &[f64]) -> Option<[[f64; 3]; 3]> {
         if q.len() < N_Q + N_HELD {
@@ -2072,8 +2076,8 @@ impl ::tfa_runtime::Controller for Controller {
         Controller::sensor_rotation(
             self,
             sensor,
-            &::tfa_runtime::controller::array_from_slots(q, 0.0),
-            &::tfa_runtime::controller::array_from_slots(held, 0.0),
+            &tfa_runtime::controller::array_from_slots(q, 0.0),
+            &tfa_runtime::controller::array_from_slots(held, 0.0),
         )
     }
     type Inputs = Inputs;
@@ -2099,8 +2103,8 @@ impl ::tfa_runtime::Controller for Controller {
         let held = q.get(N_Q..).unwrap_or(&[]);
         Controller::start(
             self,
-            &::tfa_runtime::controller::array_from_slots(q, 0.0),
-            &::tfa_runtime::controller::array_from_slots(held, 0.0),
+            &tfa_runtime::controller::array_from_slots(q, 0.0),
+            &tfa_runtime::controller::array_from_slots(held, 0.0),
         )
     }
     fn params(&self) -> &Params {
@@ -2134,7 +2138,7 @@ impl ::tfa_runtime::Controller for Controller {
     }
     #[allow(unused_mut, unused_variables, unused_imports)]
     fn inputs_from_slots(values: &[f64], switches: &[bool]) -> Inputs {
-        use ::tfa_runtime::controller::slot_or as slot;
+        use tfa_runtime::controller::slot_or as slot;
         let mut inputs = Inputs::DEFAULT;
         inputs.q[0] = slot(values, 0, inputs.q[0]);
         inputs.q[1] = slot(values, 1, inputs.q[1]);
@@ -2153,8 +2157,8 @@ impl ::tfa_runtime::Controller for Controller {
         inputs.reject_d2 = slot(switches, 2, inputs.reject_d2);
         inputs
     }
-    fn output_slots(outputs: &Outputs) -> ::tfa_runtime::controller::OutputSlots<'_> {
-        ::tfa_runtime::controller::OutputSlots {
+    fn output_slots(outputs: &Outputs) -> tfa_runtime::controller::OutputSlots<'_> {
+        tfa_runtime::controller::OutputSlots {
             u_q: &outputs.u_q,
             u_v: &outputs.u_v,
             xhat_u_dot: &outputs.xhat_u_dot,
@@ -2172,8 +2176,8 @@ impl ::tfa_runtime::Controller for Controller {
             time: outputs.time,
         }
     }
-    fn outputs_from_slots(s: &::tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
-        use ::tfa_runtime::controller::array_from_slots as from;
+    fn outputs_from_slots(s: &tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
+        use tfa_runtime::controller::array_from_slots as from;
         Outputs {
             u_q: from(s.u_q, 0.0),
             u_v: from(s.u_v, 0.0),

@@ -4,6 +4,10 @@
 // 0 uncertainties, 12 controller rows, 0 estimator rows.
 // Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test generated_up_to_date`.
 
+// The crate that includes this file needs `tfa-runtime` and `libm` as dependencies.
+use ::tfa_runtime;
+use ::libm;
+
 /// Controlled robot joints `x_q`.
 pub const N_Q: usize = 6;
 /// Virtual states `x_v`.
@@ -232,83 +236,83 @@ pub const PARAM_DEFAULTS: [f64; N_PARAMS] = Params::DEFAULT.to_array();
     clippy::excessive_precision,
     clippy::unreadable_literal
 )]
-pub const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = ::tfa_runtime::deploy::Deployment {
+pub const DEPLOYMENT: tfa_runtime::deploy::Deployment<'static> = tfa_runtime::deploy::Deployment {
     sensors: &[],
     bindings: &[
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_shoulder_pan",
             slot: 7,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-6.28, 6.28)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_shoulder_lift",
             slot: 8,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-6.28, 6.28)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_elbow",
             slot: 9,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-3.14, 3.14)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_wrist_1",
             slot: 10,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-6.28, 6.28)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_wrist_2",
             slot: 11,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-6.28, 6.28)),
             },
         },
-        ::tfa_runtime::deploy::Binding {
+        tfa_runtime::deploy::Binding {
             input: "goal_wrist_3",
             slot: 12,
             width: 1,
             unit: "rad",
-            source: ::tfa_runtime::deploy::Source::SetPoint {
+            source: tfa_runtime::deploy::Source::SetPoint {
                 range: Some((-6.28, 6.28)),
             },
         },
     ],
-    phases: ::tfa_runtime::phase::PhaseTable {
+    phases: tfa_runtime::phase::PhaseTable {
         phases: &[
-            ::tfa_runtime::phase::Phase {
+            tfa_runtime::phase::Phase {
                 name: "move",
                 entry: &[],
                 timed: &[],
                 transitions: &[
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::MonitorFor {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::MonitorFor {
                             index: 0,
                             seconds: 0.2,
                         },
-                        then: ::tfa_runtime::phase::Target::Stop,
+                        then: tfa_runtime::phase::Target::Stop,
                     },
-                    ::tfa_runtime::phase::Transition {
-                        when: ::tfa_runtime::phase::Condition::After {
+                    tfa_runtime::phase::Transition {
+                        when: tfa_runtime::phase::Condition::After {
                             seconds: 30.0,
                         },
-                        then: ::tfa_runtime::phase::Target::SafeStop {
+                        then: tfa_runtime::phase::Target::SafeStop {
                             cause: 0,
                         },
                     },
@@ -350,7 +354,7 @@ impl Params {
             }
         }
         let x0 = self.k;
-        ::tfa_runtime::eval::positive(x0, 0, 0)?;
+        tfa_runtime::eval::positive(x0, 0, 0)?;
         Ok(())
     }
 }
@@ -428,7 +432,7 @@ impl Default for Inputs {
         Self::DEFAULT
     }
 }
-pub use ::tfa_runtime::{Error, Side, Status};
+pub use tfa_runtime::{Error, Side, Status};
 /// What one tick produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outputs {
@@ -467,11 +471,11 @@ pub struct Outputs {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
     /// Controller rows before disturbance rejection, with bounds and regularization.
-    pub controller: ::tfa_runtime::solver::Problem<N_C, M_C>,
+    pub controller: tfa_runtime::solver::Problem<N_C, M_C>,
     /// `J_y,xu` per controller row.
     pub j_u: [[f64; N_U]; M_C],
     /// Estimator rows.
-    pub estimator: ::tfa_runtime::solver::Problem<N_U, M_E>,
+    pub estimator: tfa_runtime::solver::Problem<N_U, M_E>,
     /// Task errors.
     pub task_errors: [f64; M_C],
     /// Model values `y` of the controller rows (the expressions their Jacobians are of).
@@ -492,8 +496,8 @@ pub struct Controller {
     pub state: State,
     /// Parameters.
     pub params: Params,
-    est_work: ::tfa_runtime::solver::Workspace<N_U, C_E>,
-    ctl_work: ::tfa_runtime::solver::Workspace<N_C, C_C>,
+    est_work: tfa_runtime::solver::Workspace<N_U, C_E>,
+    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C>,
 }
 impl Default for Controller {
     fn default() -> Self {
@@ -516,8 +520,8 @@ impl Controller {
         Controller {
             state: State::INITIAL,
             params: Params::DEFAULT,
-            est_work: ::tfa_runtime::solver::Workspace::new(),
-            ctl_work: ::tfa_runtime::solver::Workspace::new(),
+            est_work: tfa_runtime::solver::Workspace::new(),
+            ctl_work: tfa_runtime::solver::Workspace::new(),
         }
     }
     /// Resets the state to its initial values (parameters are kept).
@@ -576,9 +580,9 @@ impl Controller {
         let state = &self.state;
         let params = &self.params;
         let mut ev = Evaluation {
-            controller: ::tfa_runtime::solver::Problem::new(),
+            controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
-            estimator: ::tfa_runtime::solver::Problem::new(),
+            estimator: tfa_runtime::solver::Problem::new(),
             task_errors: [0.0; M_C],
             task_values: [0.0; M_C],
             prediction_errors: [0.0; M_E],
@@ -819,13 +823,13 @@ impl Controller {
         }
         ev.controller.reg = REG_C;
         ev.estimator.reg = REG_E;
-        ::tfa_runtime::eval::check_rows(
+        tfa_runtime::eval::check_rows(
             Side::Estimator,
             &ev.estimator,
             &ev.prediction_errors,
             &[[]; M_E],
         )?;
-        ::tfa_runtime::eval::check_rows(
+        tfa_runtime::eval::check_rows(
             Side::Controller,
             &ev.controller,
             &ev.task_errors,
@@ -836,7 +840,7 @@ impl Controller {
     /// One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged.
     pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
         let ev = self.evaluate(inputs)?;
-        let est = ::tfa_runtime::solver::solve::<
+        let est = tfa_runtime::solver::solve::<
             N_U,
             M_E,
             C_E,
@@ -844,7 +848,7 @@ impl Controller {
         let relaxed_measurement_rows = [false; M_E];
         if est.status.infeasible {
             let mut relaxed = [false; M_E];
-            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+            let (worst, kept) = tfa_runtime::eval::relaxed_rows(
                 &ev.estimator,
                 &est.x,
                 &mut relaxed,
@@ -857,7 +861,7 @@ impl Controller {
         let xhat_u_dot = est.x;
         let dhat: [f64; N_U] = [];
         let mut ctl = ev.controller;
-        let sol = ::tfa_runtime::solver::solve::<
+        let sol = tfa_runtime::solver::solve::<
             N_C,
             M_C,
             C_C,
@@ -865,7 +869,7 @@ impl Controller {
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
             let mut relaxed = [false; M_C];
-            let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(
+            let (worst, kept) = tfa_runtime::eval::relaxed_rows(
                 &ctl,
                 &sol.x,
                 &mut relaxed,
@@ -913,8 +917,8 @@ impl Controller {
         Ok(out)
     }
 }
-/// The task-independent interface ([`Controller`](::tfa_runtime::Controller), the trait); every method delegates to the inherent one of the same name, or reads the consts of this module.
-impl ::tfa_runtime::Controller for Controller {
+/// The task-independent interface ([`Controller`](tfa_runtime::Controller), the trait); every method delegates to the inherent one of the same name, or reads the consts of this module.
+impl tfa_runtime::Controller for Controller {
     const N_Q: usize = N_Q;
     const N_V: usize = N_V;
     const N_C: usize = N_C;
@@ -947,7 +951,7 @@ impl ::tfa_runtime::Controller for Controller {
     const POSITION_LOWER: &'static [f64] = &POSITION_LOWER;
     const POSITION_UPPER: &'static [f64] = &POSITION_UPPER;
     const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
-    const DEPLOYMENT: ::tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
+    const DEPLOYMENT: tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
     type Inputs = Inputs;
     type Outputs = Outputs;
     type Params = Params;
@@ -971,8 +975,8 @@ impl ::tfa_runtime::Controller for Controller {
         let held = q.get(N_Q..).unwrap_or(&[]);
         Controller::start(
             self,
-            &::tfa_runtime::controller::array_from_slots(q, 0.0),
-            &::tfa_runtime::controller::array_from_slots(held, 0.0),
+            &tfa_runtime::controller::array_from_slots(q, 0.0),
+            &tfa_runtime::controller::array_from_slots(held, 0.0),
         )
     }
     fn params(&self) -> &Params {
@@ -1007,7 +1011,7 @@ impl ::tfa_runtime::Controller for Controller {
     }
     #[allow(unused_mut, unused_variables, unused_imports)]
     fn inputs_from_slots(values: &[f64], switches: &[bool]) -> Inputs {
-        use ::tfa_runtime::controller::slot_or as slot;
+        use tfa_runtime::controller::slot_or as slot;
         let mut inputs = Inputs::DEFAULT;
         inputs.q[0] = slot(values, 0, inputs.q[0]);
         inputs.q[1] = slot(values, 1, inputs.q[1]);
@@ -1024,8 +1028,8 @@ impl ::tfa_runtime::Controller for Controller {
         inputs.goal_wrist_3 = slot(values, 12, inputs.goal_wrist_3);
         inputs
     }
-    fn output_slots(outputs: &Outputs) -> ::tfa_runtime::controller::OutputSlots<'_> {
-        ::tfa_runtime::controller::OutputSlots {
+    fn output_slots(outputs: &Outputs) -> tfa_runtime::controller::OutputSlots<'_> {
+        tfa_runtime::controller::OutputSlots {
             u_q: &outputs.u_q,
             u_v: &outputs.u_v,
             xhat_u_dot: &outputs.xhat_u_dot,
@@ -1043,8 +1047,8 @@ impl ::tfa_runtime::Controller for Controller {
             time: outputs.time,
         }
     }
-    fn outputs_from_slots(s: &::tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
-        use ::tfa_runtime::controller::array_from_slots as from;
+    fn outputs_from_slots(s: &tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
+        use tfa_runtime::controller::array_from_slots as from;
         Outputs {
             u_q: from(s.u_q, 0.0),
             u_v: from(s.u_v, 0.0),
