@@ -7,9 +7,11 @@
 //! `μ = 1e-5` and clarabel's tolerances at `1e-10`). Polishing guesses the
 //! active set from the interior point solution (a nonnegative-cone row is
 //! active when its dual exceeds its slack), solves the equality-constrained
-//! QP on that set exactly, and keeps the result only if it is optimal: every
-//! KKT equation holds, the inactive rows still hold and the multipliers of
-//! the active inequality rows have the right sign. The result is then the
+//! QP on that set exactly, corrects the guess where the point is not
+//! optimal (adds the most violated row, drops the most negative
+//! multiplier, as an active-set method does), and keeps the result only
+//! if it is optimal: every KKT equation holds, the inactive rows still hold
+//! and the multipliers of the active inequality rows have the right sign. The result is then the
 //! same solution a dense factorization of the equality-constrained problem
 //! gives (what the generated code computes where no inequality is active).
 //!
@@ -41,13 +43,70 @@ const CHECK_TOL: f64 = 1e-9;
 
 /// Polishes the interior point solution (`z` primal, `s` cone slacks, `y`
 /// duals, all in the standard form of `data`). Returns the polished `z`, or
-/// `None` if the guessed active set does not yield an optimal point.
+/// `None` if no active set near the guess yields an optimal point.
+///
+/// The guess (a row is active when its dual exceeds its slack) can be off
+/// where the multipliers are of the order of the regularization (`μ`
+/// small): a side the solution touches then has a dual no larger than the
+/// interior point's slack. So the guess is corrected as an active-set
+/// method would: the most violated inactive row is added, else the active
+/// row with the most negative multiplier dropped, until the point is
+/// optimal (at most `2 m_in + 2` solves).
 pub(super) fn polish(data: &Data<'_>, s: &[f64], y: &[f64]) -> Option<Vec<f64>> {
     let nz = data.nz;
     let m_eq = data.eq_b.len();
     let m_in = data.in_b.len();
     let in_row = |k: usize| &data.in_a[k * nz..(k + 1) * nz];
-    let active: Vec<bool> = (0..m_in).map(|k| y[m_eq + k] > s[m_eq + k]).collect();
+    let mut active: Vec<bool> = (0..m_in).map(|k| y[m_eq + k] > s[m_eq + k]).collect();
+    for _ in 0..2 * m_in + 2 {
+        let (z, lambda) = solve_on(data, &active)?;
+        let lambda_norm = inf_norm(&lambda).max(1.0);
+        // The most violated inactive row.
+        let mut worst: Option<(usize, f64)> = None;
+        for k in (0..m_in).filter(|&k| !active[k]) {
+            let value: f64 = in_row(k).iter().zip(&z).map(|(a, z)| a * z).sum();
+            let b = data.in_b[k];
+            if value.is_nan() {
+                return None;
+            }
+            let over = (value - b) / b.abs().max(1.0);
+            if over > CHECK_TOL && worst.is_none_or(|(_, w)| over > w) {
+                worst = Some((k, over));
+            }
+        }
+        if let Some((k, _)) = worst {
+            active[k] = true;
+            continue;
+        }
+        // The active inequality row with the most negative multiplier.
+        let mut negative: Option<(usize, f64)> = None;
+        let mut at = m_eq;
+        for k in 0..m_in {
+            if !active[k] {
+                continue;
+            }
+            let l = lambda[at];
+            at += 1;
+            if l < -CHECK_TOL * lambda_norm && negative.is_none_or(|(_, n)| l < n) {
+                negative = Some((k, l));
+            }
+        }
+        match negative {
+            Some((k, _)) => active[k] = false,
+            None => return Some(z),
+        }
+    }
+    None
+}
+
+/// The solution `(z, multipliers)` of the equality-constrained QP with the
+/// equality rows and the `active` inequality rows held as equalities;
+/// `None` if the factorization fails or the refined residual is not small.
+fn solve_on(data: &Data<'_>, active: &[bool]) -> Option<(Vec<f64>, Vec<f64>)> {
+    let nz = data.nz;
+    let m_eq = data.eq_b.len();
+    let m_in = data.in_b.len();
+    let in_row = |k: usize| &data.in_a[k * nz..(k + 1) * nz];
     // Active rows: all equality rows, then the active inequality rows.
     let rows: Vec<(&[f64], f64)> = (0..m_eq)
         .map(|r| (&data.eq_a[r * nz..(r + 1) * nz], data.eq_b[r]))
@@ -102,22 +161,8 @@ pub(super) fn polish(data: &Data<'_>, s: &[f64], y: &[f64]) -> Option<Vec<f64>> 
     if norm.is_nan() || norm > CHECK_TOL * rhs_norm {
         return None;
     }
-    let z = &v[..nz];
-    let lambda = &v[nz..];
-    let lambda_norm = inf_norm(lambda).max(1.0);
-    // Multipliers of the active inequality rows must be nonnegative.
-    if lambda[m_eq..].iter().any(|&l| l < -CHECK_TOL * lambda_norm) {
-        return None;
-    }
-    // The inactive rows must still hold.
-    for k in (0..m_in).filter(|&k| !active[k]) {
-        let value: f64 = in_row(k).iter().zip(z).map(|(a, z)| a * z).sum();
-        let b = data.in_b[k];
-        if value.is_nan() || value - b > CHECK_TOL * b.abs().max(1.0) {
-            return None;
-        }
-    }
-    Some(z.to_vec())
+    let lambda = v.split_off(nz);
+    Some((v, lambda))
 }
 
 fn inf_norm(v: &[f64]) -> f64 {

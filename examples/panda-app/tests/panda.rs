@@ -111,15 +111,12 @@ fn the_panda_reaches_the_seen_target_to_1e4_m() {
     assert!(r.peak_speed <= 1.0 + 1e-12, "{r:?}");
 }
 
-/// Where a joint limit row or a velocity bound is active (and the problem
-/// is feasible), clarabel's interior point solution (the interpreter's)
-/// meets the generated active set's only to about this, relative; the
-/// other cases to [`EQUALITY_TOL`].
-const ACTIVE_TOL: f64 = 1e-3;
-
-/// With only equalities at their sides (hard pose rows, the soft posture
-/// against the regularization in the seventh degree of freedom), or in the
-/// least-violation compromise, relative.
+/// With only equalities at their sides (six hard pose rows and the soft
+/// posture against the regularization `μ = 1e-5` in the seventh degree of
+/// freedom), relative: the interpreter's polished KKT solve is accurate to
+/// about `1e-16` times its condition (`~1e5`), the generated null-space
+/// solve better. With a limit or bound active, and in the relaxed
+/// compromise, the two agree to 1e-12.
 const EQUALITY_TOL: f64 = 1e-10;
 
 /// Generated vs interpreted at 1000 random states: joints within their
@@ -189,7 +186,7 @@ fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
         {
             let d = (a - b).abs() / (1.0 + a.abs().max(b.abs()));
             let slot = usize::from(is_relaxed) * 2 + usize::from(bounded);
-            let tol = if slot == 1 { ACTIVE_TOL } else { EQUALITY_TOL };
+            let tol = if slot == 0 { EQUALITY_TOL } else { 1e-12 };
             assert!(d <= tol, "state {n}: {a} vs {b} (case {slot})");
             worsts[slot] = worsts[slot].max(d);
             worst = worst.max(d);
