@@ -80,13 +80,8 @@ pub(super) fn polish(data: &Data<'_>, s: &[f64], y: &[f64]) -> Option<Vec<f64>> 
         }
         // The active inequality row with the most negative multiplier.
         let mut negative: Option<(usize, f64)> = None;
-        let mut at = m_eq;
-        for k in 0..m_in {
-            if !active[k] {
-                continue;
-            }
-            let l = lambda[at];
-            at += 1;
+        let on = (0..m_in).filter(|&k| active[k]);
+        for (k, &l) in on.zip(&lambda[m_eq..]) {
             if l < -CHECK_TOL * lambda_norm && negative.is_none_or(|(_, n)| l < n) {
                 negative = Some((k, l));
             }
@@ -268,10 +263,28 @@ mod tests {
     }
 
     #[test]
-    fn a_wrong_active_set_is_rejected() {
-        // z ≤ 1 guessed active: z = 1 with a negative multiplier.
-        assert_eq!(polish(&one_row(1.0, 1.0), &[0.0], &[1.0]), None);
-        // z ≥ 1 guessed inactive: z = 0 violates it.
-        assert_eq!(polish(&one_row(-1.0, -1.0), &[1.0], &[0.0]), None);
+    fn a_wrong_active_set_is_corrected() {
+        // z ≤ 1 guessed active: z = 1 with a negative multiplier, so the
+        // row is dropped and z = 0.
+        assert_eq!(polish(&one_row(1.0, 1.0), &[0.0], &[1.0]), Some(vec![0.0]));
+        // z ≥ 1 guessed inactive: z = 0 violates it, so it is added: z = 1.
+        assert_eq!(
+            polish(&one_row(-1.0, -1.0), &[1.0], &[0.0]),
+            Some(vec![1.0])
+        );
+    }
+
+    #[test]
+    fn contradicting_rows_are_rejected() {
+        // z ≤ -1 and -z ≤ -1 (z ≥ 1): no active set is optimal.
+        let data = Data {
+            nz: 1,
+            p: &[1.0],
+            eq_a: &[],
+            eq_b: &[],
+            in_a: &[1.0, -1.0],
+            in_b: &[-1.0, -1.0],
+        };
+        assert_eq!(polish(&data, &[0.0, 0.0], &[0.0, 0.0]), None);
     }
 }
