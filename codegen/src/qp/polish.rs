@@ -166,14 +166,22 @@ fn inf_norm(v: &[f64]) -> f64 {
 
 /// `rhs - K v` for the dense symmetric `n × n` matrix `k`.
 fn residual(k: &[f64], n: usize, v: &[f64], rhs: &[f64]) -> Vec<f64> {
+    // In twice the working precision (error-free sums and products,
+    // Ogita, Rump and Oishi's Dot2), so that refinement is limited by the
+    // factorization's convergence, not by the residual's rounding.
     (0..n)
         .map(|i| {
-            let kv: f64 = k[i * n..(i + 1) * n]
-                .iter()
-                .zip(v)
-                .map(|(a, b)| a * b)
-                .sum();
-            rhs[i] - kv
+            let (mut s, mut c) = (rhs[i], 0.0);
+            for (a, b) in k[i * n..(i + 1) * n].iter().zip(v) {
+                let p = -a * b;
+                let ep = (-a).mul_add(*b, -p);
+                let t = s + p;
+                let bb = t - s;
+                let es = (s - (t - bb)) + (p - bb);
+                s = t;
+                c += es + ep;
+            }
+            s + c
         })
         .collect()
 }

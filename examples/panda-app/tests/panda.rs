@@ -113,10 +113,11 @@ fn the_panda_reaches_the_seen_target_to_1e4_m() {
 
 /// With only equalities at their sides (six hard pose rows and the soft
 /// posture against the regularization `μ = 1e-5` in the seventh degree of
-/// freedom), relative: the interpreter's polished KKT solve is accurate to
-/// about `1e-16` times its condition (`~1e5`), the generated null-space
-/// solve better. With a limit or bound active, and in the relaxed
-/// compromise, the two agree to 1e-12.
+/// freedom), relative: measured 8.7e-12 at small gains (K < 0.1/s, u about
+/// 0.2 rad/s), the same with the interpreter's refinement residuals in
+/// twice the working precision, so which of the two solves is the nearer
+/// one is not settled here. With a limit or bound active, and in the
+/// relaxed compromise, the two agree to 1e-12.
 const EQUALITY_TOL: f64 = 1e-10;
 
 /// Generated vs interpreted at 1000 random states: joints within their
