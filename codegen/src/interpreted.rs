@@ -163,6 +163,10 @@ pub struct Interpreted {
     layout_m: Vec<usize>,
     layout_named: Vec<usize>,
     on_infeasible: crate::task::OnInfeasible,
+    /// Per controller and estimator row: whether the compromise of an
+    /// infeasible solve may relax it.
+    relaxable_c: Vec<bool>,
+    relaxable_e: Vec<bool>,
     row_names_c: Vec<String>,
     row_names_e: Vec<String>,
     joints: Vec<(String, SymId)>,
@@ -301,6 +305,8 @@ impl Interpreted {
         let checks = task.param_checks();
         let check_nodes: Vec<_> = checks.iter().map(|c| c.node).collect();
         let checks_tape = Tape::compile(&g, &check_nodes);
+        let relaxable_c = dual.controller.rows.iter().map(|r| r.relaxable).collect();
+        let relaxable_e = dual.estimator.rows.iter().map(|r| r.relaxable).collect();
         let mut me = Interpreted {
             row_names_c: names(&dual.controller),
             row_names_e: names(&dual.estimator),
@@ -344,6 +350,8 @@ impl Interpreted {
             layout_m,
             layout_named,
             on_infeasible: task.options.on_infeasible,
+            relaxable_c,
+            relaxable_e,
             values,
             est,
             ctl,
@@ -699,18 +707,13 @@ impl Interpreted {
                     source,
                 })?;
             }
-            let relaxable: Vec<bool> = self
-                .dual
-                .estimator
-                .rows
-                .iter()
-                .map(|r| r.relaxable)
-                .collect();
-            let (sol, flags) = solve_or_relax(&self.est, mu_opts, &relaxable, self.on_infeasible)
-                .map_err(|source| StepError::Qp {
-                side: Side::Estimator,
-                source,
-            })?;
+            let (sol, flags) =
+                solve_or_relax(&self.est, mu_opts, &self.relaxable_e, self.on_infeasible).map_err(
+                    |source| StepError::Qp {
+                        side: Side::Estimator,
+                        source,
+                    },
+                )?;
             relaxed_e = flags;
             sol.x
         };
@@ -745,18 +748,13 @@ impl Interpreted {
                     source,
                 })?;
             }
-            let relaxable: Vec<bool> = self
-                .dual
-                .controller
-                .rows
-                .iter()
-                .map(|r| r.relaxable)
-                .collect();
-            let (sol, flags) = solve_or_relax(&self.ctl, mu_opts, &relaxable, self.on_infeasible)
-                .map_err(|source| StepError::Qp {
-                side: Side::Controller,
-                source,
-            })?;
+            let (sol, flags) =
+                solve_or_relax(&self.ctl, mu_opts, &self.relaxable_c, self.on_infeasible).map_err(
+                    |source| StepError::Qp {
+                        side: Side::Controller,
+                        source,
+                    },
+                )?;
             relaxed_c = flags;
             let sat = sol
                 .bound_activity
@@ -889,14 +887,6 @@ fn solve_or_relax(
         Err(e @ QpError::Infeasible { .. }) => e,
         Err(e) => return Err(e),
     };
-    let pow2 = |v: f64| {
-        let e = (v.to_bits() >> 52) & 0x7ff;
-        if e == 0 || e == 0x7ff {
-            1.0
-        } else {
-            f64::from_bits(e << 52)
-        }
-    };
     let norm = |a: &[f64]| a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     let mut hmax: f64 = 0.0;
     for j in 0..p.n() {
@@ -908,7 +898,7 @@ fn solve_or_relax(
             && let qp::Priority::Soft { weight } = r.priority
             && has_side(&r)
         {
-            let s = pow2(norm(r.a));
+            let s = tfa_runtime::solver::equilibration_scale(norm(r.a));
             hmax = hmax.max(weight * s * s);
         }
     }
@@ -941,25 +931,18 @@ fn solve_or_relax(
         return Err(first);
     };
     let mut flags = vec![false; m];
-    let mut worst: Option<(usize, f64)> = None;
-    let mut kept = None;
-    for (i, flag) in flags.iter_mut().enumerate() {
-        let Some(r) = p.row(i) else { continue };
-        if r.priority != qp::Priority::Hard {
-            continue;
-        }
-        let d = tfa_runtime::eval::row_violation(r.a, r.lower, r.upper, &sol.x);
-        *flag = d > 0.0;
-        if d > 0.0 {
-            if relaxable.get(i).copied().unwrap_or(true) {
-                if worst.is_none_or(|(_, w)| d > w) {
-                    worst = Some((i, d));
+    let (worst, kept) = tfa_runtime::eval::classify_relaxed(
+        (0..m).map(|i| {
+            let d = match p.row(i) {
+                Some(r) if r.priority == qp::Priority::Hard => {
+                    tfa_runtime::eval::row_violation(r.a, r.lower, r.upper, &sol.x)
                 }
-            } else if kept.is_none() {
-                kept = Some(i);
-            }
-        }
-    }
+                _ => 0.0,
+            };
+            (d, relaxable.get(i).copied().unwrap_or(true))
+        }),
+        &mut flags,
+    );
     let relax = policy == crate::task::OnInfeasible::Relax;
     match (kept, worst) {
         (None, Some(_)) if relax => Ok((sol, flags)),
@@ -969,10 +952,7 @@ fn solve_or_relax(
             let QpError::Infeasible { rows: named } = first else {
                 return Err(first);
             };
-            let Some(lead) = kept
-                .or(worst.map(|(i, _)| i))
-                .map(|i| p.row_name(i).to_owned())
-            else {
+            let Some(lead) = kept.or(worst).map(|i| p.row_name(i).to_owned()) else {
                 return Err(QpError::Infeasible { rows: named });
             };
             let mut rows = vec![lead.clone()];

@@ -189,13 +189,28 @@ pub fn relaxed_rows<const N: usize, const M: usize>(
     x: &[f64; N],
     relaxed: &mut [bool; M],
 ) -> (Option<usize>, Option<usize>) {
+    classify_relaxed(
+        (0..M).map(|i| (hard_violation(p, x, i), p.relaxable[i])),
+        relaxed,
+    )
+}
+
+/// The rule of [`relaxed_rows`] on per-row `(violation, relaxable)` pairs
+/// (violation 0 for a row that holds or is soft): sets `relaxed[i]` where
+/// row `i` is violated and returns the relaxable row violated most and the
+/// first violated row that may not be relaxed. For rows of any number (the
+/// interpreter's).
+#[inline]
+pub fn classify_relaxed(
+    rows: impl Iterator<Item = (f64, bool)>,
+    relaxed: &mut [bool],
+) -> (Option<usize>, Option<usize>) {
     let mut worst: Option<(usize, f64)> = None;
     let mut kept = None;
-    for (i, flag) in relaxed.iter_mut().enumerate() {
-        let d = hard_violation(p, x, i);
+    for ((i, flag), (d, relaxable)) in relaxed.iter_mut().enumerate().zip(rows) {
         *flag = d > 0.0;
         if d > 0.0 {
-            if p.relaxable.get(i).copied().unwrap_or(true) {
+            if relaxable {
                 if worst.is_none_or(|(_, w)| d > w) {
                     worst = Some((i, d));
                 }

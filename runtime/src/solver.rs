@@ -300,6 +300,15 @@ enum Outcome {
 // in each generated controller's crate, and without the attribute these
 // would be called out of line across the crate boundary (no LTO).
 
+/// The power of two a row of largest coefficient `v` is divided by in
+/// equilibration (1 for 0, a subnormal or a non-finite `v`): the row's
+/// slack weights are measured on the row divided by it.
+#[inline]
+#[must_use]
+pub fn equilibration_scale(v: f64) -> f64 {
+    pow2_scale(v).1
+}
+
 /// `(2^-e, 2^e)` for the binary exponent `e` of `v ≥ 0` (`v 2^-e ∈ [1, 2)`),
 /// `(1, 1)` for zero, subnormal or non-finite `v`.
 #[inline]
