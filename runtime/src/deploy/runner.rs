@@ -826,6 +826,9 @@ impl<'d, 'c> TaskRunner<'d, 'c> {
         if let Some(v) = self.values.get_mut(self.dt_slot) {
             *v = self.settings.dt;
         }
+        // A sensor's orientation, once per tick for all its bindings
+        // (force and torque).
+        let mut rotation: Option<(usize, Option<[[f64; 3]; 3]>)> = None;
         for k in 0..self.conditioned.len() {
             let b = &self.dep.bindings[self.conditioned[k].binding];
             let Source::Signal(s) = b.source else {
@@ -870,9 +873,18 @@ impl<'d, 'c> TaskRunner<'d, 'c> {
             }
             if let (Some(g), Signal::Sensor { sensor, member }) = (s.gravity, s.signal) {
                 let mass = g.mass_param.map_or(Some(g.mass), |p| self.ctl.param(p));
-                let rot = self.ctl.sensor_rotation(sensor, &q[..n]);
+                let rot = match rotation {
+                    Some((s, r)) if s == sensor => r,
+                    _ => {
+                        let r = self.ctl.sensor_rotation(sensor, &q[..n]);
+                        rotation = Some((sensor, r));
+                        r
+                    }
+                };
+                // A mass from a parameter (`--set tool_mass=..`) is checked
+                // as the task language checks a constant one.
                 match (mass, rot) {
-                    (Some(m), Some(r)) if m.is_finite() => {
+                    (Some(m), Some(r)) if m.is_finite() && m >= 0.0 => {
                         let load = g.load(m, &r, member);
                         for (x, l) in raw[..w].iter_mut().zip(load) {
                             *x -= l;
@@ -880,7 +892,7 @@ impl<'d, 'c> TaskRunner<'d, 'c> {
                     }
                     _ => {
                         return Some(bad(
-                            ": no gravity compensation (sensor frame or tool mass not finite)",
+                            ": no gravity compensation (sensor frame not finite, or tool mass not finite and >= 0 kg)",
                         ));
                     }
                 }

@@ -727,3 +727,28 @@ fn gravity_compensation_without_a_sensor_frame_is_refused() {
     let m = e.to_string();
     assert!(m.contains("input `f`") && m.contains("sensor `ft`"), "{m}");
 }
+
+/// A tool mass from a parameter is checked every tick as a constant one is
+/// when the task loads: a negative mass (`--set tool_mass=-1`) would
+/// compensate the weight the wrong way round, so the first tick ends the
+/// run naming the input.
+#[test]
+fn a_negative_tool_mass_ends_the_run() {
+    let mut c = Tilting {
+        mass: 0.0,
+        frame: true,
+        last: Vec::new(),
+        u: [0.0],
+    };
+    let mut r = TaskRunner::new(&mut c, &TILT_DEP, &RunnerSettings::new(DT)).unwrap();
+    r.set("tool_mass", -1.0).unwrap();
+    let mut read = |_: Signal, out: &mut [f64]| {
+        out.fill(0.0);
+        true
+    };
+    let end = r.tick(0.0, &[0.3], &mut read).end.unwrap().to_string();
+    assert!(
+        end.contains("input f") && end.contains("tool mass"),
+        "{end}"
+    );
+}
