@@ -436,23 +436,7 @@ impl<'a> Elab<'a> {
                     },
                     None => Ok(vec![0.0; if vector { 3 } else { 1 }]),
                 };
-                let reject = match reject {
-                    Some(r) => {
-                        let v = self.name(&r.text, r.loc);
-                        match v {
-                            Ok(Value::Scalar(id)) if self.switches.contains(&r.text) => Ok(Some(id)),
-                            Ok(_) => self.fail(
-                                r.loc,
-                                format!(
-                                    "the `reject` switch of `{}` must be a declared switch input; `{}` is not one",
-                                    name.text, r.text
-                                ),
-                            ),
-                            Err(()) => Err(()),
-                        }
-                    }
-                    None => Ok(None),
-                };
+                let reject = self.switch_ref(reject.as_ref(), "reject", &name.text);
                 let (init, reject) = (init?, reject?);
                 self.at(name.loc);
                 if !vector {
@@ -1123,20 +1107,7 @@ impl<'a> Elab<'a> {
             .as_ref()
             .map(|m| self.shaped(file, m, n, "the measured value `meas`"))
             .transpose();
-        let enable = match &opts.enable {
-            Some(sw) => match self.name(&sw.text, sw.loc) {
-                Ok(Value::Scalar(id)) if self.switches.contains(&sw.text) => Ok(Some(id)),
-                Ok(_) => self.fail(
-                    sw.loc,
-                    format!(
-                        "the `enable` switch of `{}` must be a declared switch input; `{}` is not one",
-                        name.text, sw.text
-                    ),
-                ),
-                Err(()) => Err(()),
-            },
-            None => Ok(None),
-        };
+        let enable = self.switch_ref(opts.enable.as_ref(), "enable", &name.text);
         let origin = self.origin(name.loc);
         let gain_err = match (&opts.gain, velocity) {
             (Some((kloc, _)), true) => Some((
@@ -1338,6 +1309,25 @@ impl<'a> Elab<'a> {
         Ok(())
     }
 
+    /// The switch named by option `option` (`reject`, `enable`) of `owner`,
+    /// if given: its node, or an error at the name if it is not a declared
+    /// switch.
+    fn switch_ref(&mut self, sw: Option<&Name>, option: &str, owner: &str) -> R<Option<Id>> {
+        let Some(sw) = sw else {
+            return Ok(None);
+        };
+        match self.name(&sw.text, sw.loc)? {
+            Value::Scalar(id) if self.switches.contains(&sw.text) => Ok(Some(id)),
+            _ => self.fail(
+                sw.loc,
+                format!(
+                    "the `{option}` switch of `{owner}` must be a declared switch input; `{}` is not one",
+                    sw.text
+                ),
+            ),
+        }
+    }
+
     /// The weight node of a soft row, `None` for a hard one, from `soft`,
     /// `soft = w`, `hard`, `weight = w` and `priority = n` (eTaSL's levels:
     /// 1 is hard, 2 soft; each level below 2 scales the weight by
@@ -1378,10 +1368,8 @@ impl<'a> Elab<'a> {
                 kloc,
                 "priority 1 is hard: a hard row has no weight".to_owned(),
             ),
-            (None, Some(hloc), _, Some(_)) => {
-                let _ = hloc;
-                let loc = opts.weight.as_ref().map_or(*hloc, |(l, _)| *l);
-                self.fail(loc, "a hard row has no weight".to_owned())
+            (None, Some(_), _, Some((wloc, _))) => {
+                self.fail(*wloc, "a hard row has no weight".to_owned())
             }
             (Some((_, 1)), _, _, _) | (None, _, None, None) => Ok(None),
             (level, _, soft, weight) => {
