@@ -136,23 +136,30 @@ fn solve_on(data: &Data<'_>, active: &[bool]) -> Option<(Vec<f64>, Vec<f64>)> {
     let mut v = rhs.clone();
     ldl_solve(&factor, n, &mut v);
     let mut res = residual(&kkt, n, &v, &rhs);
-    let mut norm = inf_norm(&res);
-    let rhs_norm = inf_norm(&rhs).max(1.0);
+    // Stop on the size of the correction, not of the residual: near the
+    // solution the residual is at the floor that rounding `v` to f64 leaves
+    // (`ε |K| |v|`), which a remaining error in the directions only the
+    // small regularization determines (`P ≈ μ`) matches in size, so a
+    // residual that no longer falls does not mean the error no longer does.
+    let mut last = f64::INFINITY;
     for _ in 0..REFINE_MAX {
-        if norm <= 1e-16 * rhs_norm {
+        let mut d = res.clone();
+        ldl_solve(&factor, n, &mut d);
+        let size = inf_norm(&d);
+        if size.is_nan() || size >= last {
             break;
         }
-        ldl_solve(&factor, n, &mut res);
-        let candidate: Vec<f64> = v.iter().zip(&res).map(|(v, d)| v + d).collect();
-        let cres = residual(&kkt, n, &candidate, &rhs);
-        let cnorm = inf_norm(&cres);
-        if cnorm.is_nan() || cnorm >= norm {
+        last = size;
+        for (v, d) in v.iter_mut().zip(&d) {
+            *v += d;
+        }
+        res = residual(&kkt, n, &v, &rhs);
+        if size <= f64::EPSILON * inf_norm(&v) {
             break;
         }
-        v = candidate;
-        res = cres;
-        norm = cnorm;
     }
+    let norm = inf_norm(&res);
+    let rhs_norm = inf_norm(&rhs).max(1.0);
     if norm.is_nan() || norm > CHECK_TOL * rhs_norm {
         return None;
     }

@@ -6,11 +6,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use nalgebra::{Matrix4, Vector3};
+use num_rational::BigRational;
+use num_traits::{ToPrimitive, Zero};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tfa_codegen::interpreted_task::InterpretedTask;
 use tfa_panda_example::panda_reach::{self, Controller, Inputs};
-use tfa_runtime::controller::{DynController, NameList, Slotted};
+use tfa_runtime::controller::{Controller as _, DynController, NameList, Slotted};
+use tfa_runtime::solver::Problem;
 
 /// Craig's modified DH: `RotX(alpha) TransX(a) RotZ(theta) TransZ(d)`.
 fn mdh(a: f64, d: f64, alpha: f64, theta: f64) -> Matrix4<f64> {
@@ -111,18 +114,57 @@ fn the_panda_reaches_the_seen_target_to_1e4_m() {
     assert!(r.peak_speed <= 1.0 + 1e-12, "{r:?}");
 }
 
-/// With only equalities at their sides (six hard pose rows and the soft
-/// posture against the regularization `μ = 1e-5` in the seventh degree of
-/// freedom), relative: measured 8.7e-12 at small gains (K < 0.1/s, u about
-/// 0.2 rad/s), the same with the interpreter's refinement residuals in
-/// twice the working precision, so which of the two solves is the nearer
-/// one is not settled here. With a limit or bound active, and in the
-/// relaxed compromise, the two agree to 1e-12.
-const EQUALITY_TOL: f64 = 1e-10;
+/// One random state of the 1000: joints within their limits, targets and
+/// offsets anywhere near the arm, the gain from 0.03 to 30 1/s so that many
+/// states ask for more than the limits allow.
+struct State {
+    values: Vec<f64>,
+    switches: Vec<bool>,
+    b: Vec<f64>,
+    gain: f64,
+}
 
-/// Generated vs interpreted at 1000 random states: joints within their
-/// limits, targets and offsets anywhere near the arm, the gain from 0.03
-/// to 30 1/s so that many states ask for more than the limits allow.
+fn random_state(r: &mut ChaCha8Rng, c: &dyn DynController) -> State {
+    let q = random_q(r);
+    let mut values = vec![0.0; c.count(NameList::InputValues)];
+    let mut switches = vec![false; c.count(NameList::Switches)];
+    c.default_slots(&mut values, &mut switches);
+    values[..7].copy_from_slice(&q);
+    values[c.index_of(NameList::InputValues, "dt").unwrap()] = 1e-3;
+    for name in ["p_nom", "p_cam"] {
+        for (axis, lo, hi) in [("x", -0.6, 0.7), ("y", -0.6, 0.6), ("z", 0.0, 0.9)] {
+            let k = c
+                .index_of(NameList::InputValues, &format!("{name}.{axis}"))
+                .unwrap();
+            values[k] = r.random_range(lo..hi);
+        }
+    }
+    for axis in ["x", "y", "z"] {
+        let k = c
+            .index_of(NameList::InputValues, &format!("rpy_d.{axis}"))
+            .unwrap();
+        values[k] = r.random_range(-3.1..3.1);
+    }
+    switches[0] = r.random_bool(0.5);
+    let b = (0..3).map(|_| r.random_range(-0.1..0.1)).collect();
+    let gain = 10f64.powf(r.random_range(-1.5..1.5));
+    State {
+        values,
+        switches,
+        b,
+        gain,
+    }
+}
+
+/// Resets `c` and puts it in `state`.
+fn prepare(c: &mut dyn DynController, state: &State) {
+    let k_slot = c.index_of(NameList::Params, "K").unwrap();
+    c.reset();
+    c.set_param(k_slot, state.gain).unwrap();
+    c.set_state(&[], &state.b, 0.0).unwrap();
+}
+
+/// Generated vs interpreted at 1000 random states ([`random_state`]).
 #[test]
 fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -135,38 +177,13 @@ fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
     // Worst relative difference: [no side active, a limit active, relaxed,
     // relaxed with a limit active].
     let mut worsts = [0.0_f64; 4];
-    let k_slot = generated.index_of(NameList::Params, "K").unwrap();
     for n in 0..1000 {
-        let q = random_q(&mut r);
-        let mut values = vec![0.0; generated.count(NameList::InputValues)];
-        let mut switches = vec![false; generated.count(NameList::Switches)];
-        generated.default_slots(&mut values, &mut switches);
-        values[..7].copy_from_slice(&q);
-        values[generated.index_of(NameList::InputValues, "dt").unwrap()] = 1e-3;
-        for name in ["p_nom", "p_cam"] {
-            for (c, lo, hi) in [("x", -0.6, 0.7), ("y", -0.6, 0.6), ("z", 0.0, 0.9)] {
-                let k = generated
-                    .index_of(NameList::InputValues, &format!("{name}.{c}"))
-                    .unwrap();
-                values[k] = r.random_range(lo..hi);
-            }
-        }
-        for c in ["x", "y", "z"] {
-            let k = generated
-                .index_of(NameList::InputValues, &format!("rpy_d.{c}"))
-                .unwrap();
-            values[k] = r.random_range(-3.1..3.1);
-        }
-        switches[0] = r.random_bool(0.5);
-        let b: Vec<f64> = (0..3).map(|_| r.random_range(-0.1..0.1)).collect();
-        let gain = 10f64.powf(r.random_range(-1.5..1.5));
+        let state = random_state(&mut r, &generated);
         for c in [&mut generated as &mut dyn DynController, &mut interp] {
-            c.reset();
-            c.set_param(k_slot, gain).unwrap();
-            c.set_state(&[], &b, 0.0).unwrap();
+            prepare(c, &state);
         }
-        let g = generated.step_slots(&values, &switches);
-        let i = interp.step_slots(&values, &switches);
+        let g = generated.step_slots(&state.values, &state.switches);
+        let i = interp.step_slots(&state.values, &state.switches);
         assert_eq!(g.is_ok(), i.is_ok(), "state {n}: {g:?} vs {i:?}");
         if g.is_err() {
             failed += 1;
@@ -179,6 +196,7 @@ fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
         relaxed += usize::from(is_relaxed);
         // A joint limit row or a velocity bound at its side.
         let bounded = og.status.controller.bounds_active;
+        let slot = usize::from(is_relaxed) * 2 + usize::from(bounded);
         for (a, b) in og
             .u_q
             .iter()
@@ -186,9 +204,7 @@ fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
             .zip(oi.u_q.iter().chain(oi.xhat_u_dot))
         {
             let d = (a - b).abs() / (1.0 + a.abs().max(b.abs()));
-            let slot = usize::from(is_relaxed) * 2 + usize::from(bounded);
-            let tol = if slot == 0 { EQUALITY_TOL } else { 1e-12 };
-            assert!(d <= tol, "state {n}: {a} vs {b} (case {slot})");
+            assert!(d <= 1e-12, "state {n}: {a} vs {b} (case {slot})");
             worsts[slot] = worsts[slot].max(d);
             worst = worst.max(d);
         }
@@ -201,5 +217,131 @@ fn generated_equals_interpreted_on_1000_states_infeasible_ones_included() {
     assert!(
         relaxed >= 100,
         "{relaxed} relaxed states: the test does not test infeasibility"
+    );
+}
+
+fn rational(v: f64) -> BigRational {
+    BigRational::from_float(v).expect("finite")
+}
+
+/// The exact solution, in rational arithmetic, of the controller's problem
+/// with its equality rows only (hard ones held, soft ones weighted, the
+/// regularization): the KKT system
+/// `[reg + Σ_soft w a aᵀ, A_hardᵀ; A_hard, 0] [x; λ] = [Σ_soft w b a; b_hard]`
+/// by Gauss-Jordan elimination, rounded to f64 at the end.
+fn exact_equality_solution(p: &Problem<{ panda_reach::N_C }, { panda_reach::M_C }>) -> Vec<f64> {
+    let n = panda_reach::N_C;
+    let equality = |i: usize| p.row_lower[i] == p.row_upper[i];
+    let hard: Vec<usize> = (0..panda_reach::M_C)
+        .filter(|&i| p.hard[i] && equality(i))
+        .collect();
+    let dim = n + hard.len();
+    let mut k = vec![vec![BigRational::zero(); dim + 1]; dim];
+    for (j, row) in k.iter_mut().enumerate().take(n) {
+        row[j] = rational(p.reg[j]);
+    }
+    for i in (0..panda_reach::M_C).filter(|&i| !p.hard[i] && equality(i)) {
+        let (w, b) = (rational(p.weight[i]), rational(p.row_lower[i]));
+        for a in 0..n {
+            let wa = &w * rational(p.a[i][a]);
+            for c in 0..n {
+                k[a][c] += &wa * rational(p.a[i][c]);
+            }
+            k[a][dim] += &wa * &b;
+        }
+    }
+    for (h, &i) in hard.iter().enumerate() {
+        for a in 0..n {
+            k[a][n + h] = rational(p.a[i][a]);
+            k[n + h][a] = rational(p.a[i][a]);
+        }
+        k[n + h][dim] = rational(p.row_lower[i]);
+    }
+    for col in 0..dim {
+        let pivot = (col..dim)
+            .find(|&i| !k[i][col].is_zero())
+            .expect("regular KKT system");
+        k.swap(col, pivot);
+        let pv = k[col][col].clone();
+        for c in col..=dim {
+            k[col][c] = &k[col][c] / &pv;
+        }
+        for i in (0..dim).filter(|&i| i != col) {
+            if !k[i][col].is_zero() {
+                let f = k[i][col].clone();
+                for c in col..=dim {
+                    let t = &f * &k[col][c];
+                    k[i][c] -= t;
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|j| k[j][dim].to_f64().expect("finite"))
+        .collect()
+}
+
+/// Where no side is active, generated and interpreted each against the
+/// exact (rational) solution of the same rows: both within 1e-14 relative,
+/// so the 1e-12 of the comparison above is not one solver's error hidden
+/// in the other's. (The interpreter's refinement once stopped on the
+/// residual, which stalls at f64's rounding floor before the error in the
+/// directions the regularization alone decides does: 8.7e-12 here.)
+#[test]
+fn both_solvers_are_exact_where_no_side_is_active() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let task = tfa_codegen::lang::load_task(dir.join("tasks/panda_reach.tfa"))
+        .unwrap_or_else(|d| panic!("{d}"));
+    let mut interp = InterpretedTask::new(&task).unwrap();
+    let mut generated = Slotted::new(Controller::new());
+    let mut r = ChaCha8Rng::seed_from_u64(14);
+    let (mut count, mut worst_g, mut worst_i) = (0, 0.0_f64, 0.0_f64);
+    for n in 0..1000 {
+        let state = random_state(&mut r, &generated);
+        for c in [&mut generated as &mut dyn DynController, &mut interp] {
+            prepare(c, &state);
+        }
+        let inputs = Controller::inputs_from_slots(&state.values, &state.switches);
+        let ev = generated.controller.evaluate(&inputs).unwrap();
+        if generated
+            .step_slots(&state.values, &state.switches)
+            .is_err()
+        {
+            continue;
+        }
+        interp.step_slots(&state.values, &state.switches).unwrap();
+        let (og, oi) = (generated.outputs().unwrap(), interp.outputs().unwrap());
+        if og.status.controller.bounds_active || og.status.controller.infeasible {
+            continue;
+        }
+        // The rows as solved: the target offset's rate fed forward.
+        let mut p = ev.controller;
+        for i in 0..panda_reach::M_C {
+            let shift: f64 = ev.j_u[i].iter().zip(og.dhat).map(|(j, d)| j * d).sum();
+            p.row_lower[i] -= shift;
+            p.row_upper[i] -= shift;
+        }
+        let x = exact_equality_solution(&p);
+        let error = |u: &[f64]| {
+            u.iter()
+                .zip(&x)
+                .map(|(u, x)| (u - x).abs() / (1.0 + x.abs()))
+                .fold(0.0, f64::max)
+        };
+        let (eg, ei) = (error(og.u_q), error(oi.u_q));
+        assert!(
+            eg <= 1e-14 && ei <= 1e-14,
+            "state {n}: generated {eg:.1e}, interpreted {ei:.1e}"
+        );
+        worst_g = worst_g.max(eg);
+        worst_i = worst_i.max(ei);
+        count += 1;
+    }
+    println!(
+        "Panda: {count} states with no side active; against the exact solution: generated {worst_g:.1e}, interpreted {worst_i:.1e} (relative)"
+    );
+    assert!(
+        count >= 50,
+        "{count} states with no side active: too few to test"
     );
 }
