@@ -229,6 +229,8 @@ fn rational(v: f64) -> BigRational {
 /// regularization): the KKT system
 /// `[reg + Σ_soft w a aᵀ, A_hardᵀ; A_hard, 0] [x; λ] = [Σ_soft w b a; b_hard]`
 /// by Gauss-Jordan elimination, rounded to f64 at the end.
+// Index loops: the elimination reads rows and columns of one matrix.
+#[allow(clippy::needless_range_loop)]
 fn exact_equality_solution(p: &Problem<{ panda_reach::N_C }, { panda_reach::M_C }>) -> Vec<f64> {
     let n = panda_reach::N_C;
     let equality = |i: usize| p.row_lower[i] == p.row_upper[i];
