@@ -668,6 +668,645 @@ use tfa_runtime::eval::wrap_angle;
     clippy::approx_constant,
     clippy::excessive_precision,
     clippy::unreadable_literal,
+    clippy::too_many_lines,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::nonminimal_bool,
+    unused_variables
+)]
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
+#[inline]
+fn fast_controller(
+    p: &tfa_runtime::solver::Problem<N_C, M_C>,
+) -> Option<tfa_runtime::solver::Solution<N_C, M_C>> {
+    #[inline(always)]
+    fn max(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
+    }
+    if !(p.row_lower[0] == p.row_upper[0] && p.row_lower[1] == p.row_upper[1]
+        && p.row_lower[2] == p.row_upper[2] && p.row_lower[3] == p.row_upper[3]
+        && p.row_lower[4] == p.row_upper[4] && p.row_lower[5] == p.row_upper[5]
+        && p.row_lower[6] == p.row_upper[6] && p.row_lower[7] < p.row_upper[7]
+        && p.row_lower[8] < p.row_upper[8] && p.row_lower[9] < p.row_upper[9]
+        && p.row_lower[10] < p.row_upper[10] && p.row_lower[11] < p.row_upper[11]
+        && p.row_lower[12] < p.row_upper[12] && p.x_lower[0] < p.x_upper[0]
+        && p.x_lower[1] < p.x_upper[1] && p.x_lower[2] < p.x_upper[2]
+        && p.x_lower[3] < p.x_upper[3] && p.x_lower[4] < p.x_upper[4]
+        && p.x_lower[5] < p.x_upper[5] && p.x_lower[6] < p.x_upper[6])
+    {
+        return None;
+    }
+    let d0 = 1.0 / p.reg[0];
+    let d1 = 1.0 / p.reg[1];
+    let d2 = 1.0 / p.reg[2];
+    let d3 = 1.0 / p.reg[3];
+    let d4 = 1.0 / p.reg[4];
+    let d5 = 1.0 / p.reg[5];
+    let d6 = 1.0 / p.reg[6];
+    let floor = tfa_runtime::solver::HESSIAN_FLOOR
+        * max(
+            max(
+                max(
+                    max(max(max(max(0.0, p.reg[0]), p.reg[1]), p.reg[2]), p.reg[3]),
+                    p.reg[4],
+                ),
+                p.reg[5],
+            ),
+            p.reg[6],
+        );
+    if !(p.reg[0] >= floor && p.reg[0] < f64::INFINITY && p.reg[1] >= floor
+        && p.reg[1] < f64::INFINITY && p.reg[2] >= floor && p.reg[2] < f64::INFINITY
+        && p.reg[3] >= floor && p.reg[3] < f64::INFINITY && p.reg[4] >= floor
+        && p.reg[4] < f64::INFINITY && p.reg[5] >= floor && p.reg[5] < f64::INFINITY
+        && p.reg[6] >= floor && p.reg[6] < f64::INFINITY)
+    {
+        return None;
+    }
+    let b0_0 = p.a[0][0] * d0;
+    let b0_1 = p.a[0][1] * d1;
+    let b0_2 = p.a[0][2] * d2;
+    let b0_3 = p.a[0][3] * d3;
+    let b0_4 = p.a[0][4] * d4;
+    let b0_5 = p.a[0][5] * d5;
+    let b1_6 = p.a[1][6] * d6;
+    let b2_1 = p.a[2][1] * d1;
+    let b2_2 = p.a[2][2] * d2;
+    let b2_3 = p.a[2][3] * d3;
+    let b2_4 = p.a[2][4] * d4;
+    let b3_1 = p.a[3][1] * d1;
+    let b3_2 = p.a[3][2] * d2;
+    let b3_3 = p.a[3][3] * d3;
+    let b3_4 = p.a[3][4] * d4;
+    let b3_5 = p.a[3][5] * d5;
+    let b4_0 = p.a[4][0] * d0;
+    let b4_1 = p.a[4][1] * d1;
+    let b4_2 = p.a[4][2] * d2;
+    let b4_3 = p.a[4][3] * d3;
+    let b4_4 = p.a[4][4] * d4;
+    let b4_5 = p.a[4][5] * d5;
+    let b5_0 = p.a[5][0] * d0;
+    let b5_1 = p.a[5][1] * d1;
+    let b5_2 = p.a[5][2] * d2;
+    let b5_3 = p.a[5][3] * d3;
+    let b5_4 = p.a[5][4] * d4;
+    let b6_0 = p.a[6][0] * d0;
+    let b6_1 = p.a[6][1] * d1;
+    let b6_2 = p.a[6][2] * d2;
+    let b6_3 = p.a[6][3] * d3;
+    let b6_4 = p.a[6][4] * d4;
+    let b6_6 = p.a[6][6] * d6;
+    let s0_0 = b0_0 * p.a[0][0] + b0_1 * p.a[0][1] + b0_2 * p.a[0][2] + b0_3 * p.a[0][3]
+        + b0_4 * p.a[0][4] + b0_5 * p.a[0][5];
+    let s1_1 = b1_6 * p.a[1][6];
+    let s2_0 = b2_1 * p.a[0][1] + b2_2 * p.a[0][2] + b2_3 * p.a[0][3] + b2_4 * p.a[0][4];
+    let s2_2 = b2_1 * p.a[2][1] + b2_2 * p.a[2][2] + b2_3 * p.a[2][3] + b2_4 * p.a[2][4];
+    let s3_0 = b3_1 * p.a[0][1] + b3_2 * p.a[0][2] + b3_3 * p.a[0][3] + b3_4 * p.a[0][4]
+        + b3_5 * p.a[0][5];
+    let s3_2 = b3_1 * p.a[2][1] + b3_2 * p.a[2][2] + b3_3 * p.a[2][3] + b3_4 * p.a[2][4];
+    let s3_3 = b3_1 * p.a[3][1] + b3_2 * p.a[3][2] + b3_3 * p.a[3][3] + b3_4 * p.a[3][4]
+        + b3_5 * p.a[3][5];
+    let s4_0 = b4_0 * p.a[0][0] + b4_1 * p.a[0][1] + b4_2 * p.a[0][2] + b4_3 * p.a[0][3]
+        + b4_4 * p.a[0][4] + b4_5 * p.a[0][5];
+    let s4_2 = b4_1 * p.a[2][1] + b4_2 * p.a[2][2] + b4_3 * p.a[2][3] + b4_4 * p.a[2][4];
+    let s4_3 = b4_1 * p.a[3][1] + b4_2 * p.a[3][2] + b4_3 * p.a[3][3] + b4_4 * p.a[3][4]
+        + b4_5 * p.a[3][5];
+    let s4_4 = b4_0 * p.a[4][0] + b4_1 * p.a[4][1] + b4_2 * p.a[4][2] + b4_3 * p.a[4][3]
+        + b4_4 * p.a[4][4] + b4_5 * p.a[4][5];
+    let s5_0 = b5_0 * p.a[0][0] + b5_1 * p.a[0][1] + b5_2 * p.a[0][2] + b5_3 * p.a[0][3]
+        + b5_4 * p.a[0][4];
+    let s5_2 = b5_1 * p.a[2][1] + b5_2 * p.a[2][2] + b5_3 * p.a[2][3] + b5_4 * p.a[2][4];
+    let s5_3 = b5_1 * p.a[3][1] + b5_2 * p.a[3][2] + b5_3 * p.a[3][3] + b5_4 * p.a[3][4];
+    let s5_4 = b5_0 * p.a[4][0] + b5_1 * p.a[4][1] + b5_2 * p.a[4][2] + b5_3 * p.a[4][3]
+        + b5_4 * p.a[4][4];
+    let s5_5 = b5_0 * p.a[5][0] + b5_1 * p.a[5][1] + b5_2 * p.a[5][2] + b5_3 * p.a[5][3]
+        + b5_4 * p.a[5][4];
+    let s6_0 = b6_0 * p.a[0][0] + b6_1 * p.a[0][1] + b6_2 * p.a[0][2] + b6_3 * p.a[0][3]
+        + b6_4 * p.a[0][4];
+    let s6_1 = b6_6 * p.a[1][6];
+    let s6_2 = b6_1 * p.a[2][1] + b6_2 * p.a[2][2] + b6_3 * p.a[2][3] + b6_4 * p.a[2][4];
+    let s6_3 = b6_1 * p.a[3][1] + b6_2 * p.a[3][2] + b6_3 * p.a[3][3] + b6_4 * p.a[3][4];
+    let s6_4 = b6_0 * p.a[4][0] + b6_1 * p.a[4][1] + b6_2 * p.a[4][2] + b6_3 * p.a[4][3]
+        + b6_4 * p.a[4][4];
+    let s6_5 = b6_0 * p.a[5][0] + b6_1 * p.a[5][1] + b6_2 * p.a[5][2] + b6_3 * p.a[5][3]
+        + b6_4 * p.a[5][4];
+    let s6_6 = b6_0 * p.a[6][0] + b6_1 * p.a[6][1] + b6_2 * p.a[6][2] + b6_3 * p.a[6][3]
+        + b6_4 * p.a[6][4] + b6_6 * p.a[6][6];
+    let piv0 = s0_0;
+    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+        return None;
+    }
+    let l0_0 = libm::sqrt(piv0);
+    let il0 = 1.0 / l0_0;
+    let piv1 = s1_1;
+    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+        return None;
+    }
+    let l1_1 = libm::sqrt(piv1);
+    let il1 = 1.0 / l1_1;
+    let l2_0 = (s2_0) * il0;
+    let piv2 = s2_2 - l2_0 * l2_0;
+    if !(piv2 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s2_2) {
+        return None;
+    }
+    let l2_2 = libm::sqrt(piv2);
+    let il2 = 1.0 / l2_2;
+    let l3_0 = (s3_0) * il0;
+    let l3_2 = (s3_2 - l3_0 * l2_0) * il2;
+    let piv3 = s3_3 - l3_0 * l3_0 - l3_2 * l3_2;
+    if !(piv3 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s3_3) {
+        return None;
+    }
+    let l3_3 = libm::sqrt(piv3);
+    let il3 = 1.0 / l3_3;
+    let l4_0 = (s4_0) * il0;
+    let l4_2 = (s4_2 - l4_0 * l2_0) * il2;
+    let l4_3 = (s4_3 - l4_0 * l3_0 - l4_2 * l3_2) * il3;
+    let piv4 = s4_4 - l4_0 * l4_0 - l4_2 * l4_2 - l4_3 * l4_3;
+    if !(piv4 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s4_4) {
+        return None;
+    }
+    let l4_4 = libm::sqrt(piv4);
+    let il4 = 1.0 / l4_4;
+    let l5_0 = (s5_0) * il0;
+    let l5_2 = (s5_2 - l5_0 * l2_0) * il2;
+    let l5_3 = (s5_3 - l5_0 * l3_0 - l5_2 * l3_2) * il3;
+    let l5_4 = (s5_4 - l5_0 * l4_0 - l5_2 * l4_2 - l5_3 * l4_3) * il4;
+    let piv5 = s5_5 - l5_0 * l5_0 - l5_2 * l5_2 - l5_3 * l5_3 - l5_4 * l5_4;
+    if !(piv5 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s5_5) {
+        return None;
+    }
+    let l5_5 = libm::sqrt(piv5);
+    let il5 = 1.0 / l5_5;
+    let l6_0 = (s6_0) * il0;
+    let l6_1 = (s6_1) * il1;
+    let l6_2 = (s6_2 - l6_0 * l2_0) * il2;
+    let l6_3 = (s6_3 - l6_0 * l3_0 - l6_2 * l3_2) * il3;
+    let l6_4 = (s6_4 - l6_0 * l4_0 - l6_2 * l4_2 - l6_3 * l4_3) * il4;
+    let l6_5 = (s6_5 - l6_0 * l5_0 - l6_2 * l5_2 - l6_3 * l5_3 - l6_4 * l5_4) * il5;
+    let piv6 = s6_6 - l6_0 * l6_0 - l6_1 * l6_1 - l6_2 * l6_2 - l6_3 * l6_3 - l6_4 * l6_4
+        - l6_5 * l6_5;
+    if !(piv6 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s6_6) {
+        return None;
+    }
+    let l6_6 = libm::sqrt(piv6);
+    let il6 = 1.0 / l6_6;
+    let ta_0 = (p.row_lower[0]) * il0;
+    let ta_1 = (p.row_lower[1]) * il1;
+    let ta_2 = (p.row_lower[2] - l2_0 * ta_0) * il2;
+    let ta_3 = (p.row_lower[3] - l3_0 * ta_0 - l3_2 * ta_2) * il3;
+    let ta_4 = (p.row_lower[4] - l4_0 * ta_0 - l4_2 * ta_2 - l4_3 * ta_3) * il4;
+    let ta_5 = (p.row_lower[5] - l5_0 * ta_0 - l5_2 * ta_2 - l5_3 * ta_3 - l5_4 * ta_4)
+        * il5;
+    let ta_6 = (p.row_lower[6] - l6_0 * ta_0 - l6_1 * ta_1 - l6_2 * ta_2 - l6_3 * ta_3
+        - l6_4 * ta_4 - l6_5 * ta_5) * il6;
+    let ya_6 = (ta_6) * il6;
+    let ya_5 = (ta_5 - l6_5 * ya_6) * il5;
+    let ya_4 = (ta_4 - l5_4 * ya_5 - l6_4 * ya_6) * il4;
+    let ya_3 = (ta_3 - l4_3 * ya_4 - l5_3 * ya_5 - l6_3 * ya_6) * il3;
+    let ya_2 = (ta_2 - l3_2 * ya_3 - l4_2 * ya_4 - l5_2 * ya_5 - l6_2 * ya_6) * il2;
+    let ya_1 = (ta_1 - l6_1 * ya_6) * il1;
+    let ya_0 = (ta_0 - l2_0 * ya_2 - l3_0 * ya_3 - l4_0 * ya_4 - l5_0 * ya_5
+        - l6_0 * ya_6) * il0;
+    let xa_0 = d0
+        * (p.a[0][0] * ya_0 + p.a[4][0] * ya_4 + p.a[5][0] * ya_5 + p.a[6][0] * ya_6);
+    let xa_1 = d1
+        * (p.a[0][1] * ya_0 + p.a[2][1] * ya_2 + p.a[3][1] * ya_3 + p.a[4][1] * ya_4
+            + p.a[5][1] * ya_5 + p.a[6][1] * ya_6);
+    let xa_2 = d2
+        * (p.a[0][2] * ya_0 + p.a[2][2] * ya_2 + p.a[3][2] * ya_3 + p.a[4][2] * ya_4
+            + p.a[5][2] * ya_5 + p.a[6][2] * ya_6);
+    let xa_3 = d3
+        * (p.a[0][3] * ya_0 + p.a[2][3] * ya_2 + p.a[3][3] * ya_3 + p.a[4][3] * ya_4
+            + p.a[5][3] * ya_5 + p.a[6][3] * ya_6);
+    let xa_4 = d4
+        * (p.a[0][4] * ya_0 + p.a[2][4] * ya_2 + p.a[3][4] * ya_3 + p.a[4][4] * ya_4
+            + p.a[5][4] * ya_5 + p.a[6][4] * ya_6);
+    let xa_5 = d5 * (p.a[0][5] * ya_0 + p.a[3][5] * ya_3 + p.a[4][5] * ya_4);
+    let xa_6 = d6 * (p.a[1][6] * ya_1 + p.a[6][6] * ya_6);
+    let r0 = p.row_lower[0]
+        - (0.0 + p.a[0][0] * xa_0 + p.a[0][1] * xa_1 + p.a[0][2] * xa_2
+            + p.a[0][3] * xa_3 + p.a[0][4] * xa_4 + p.a[0][5] * xa_5);
+    let r1 = p.row_lower[1] - (0.0 + p.a[1][6] * xa_6);
+    let r2 = p.row_lower[2]
+        - (0.0 + p.a[2][1] * xa_1 + p.a[2][2] * xa_2 + p.a[2][3] * xa_3
+            + p.a[2][4] * xa_4);
+    let r3 = p.row_lower[3]
+        - (0.0 + p.a[3][1] * xa_1 + p.a[3][2] * xa_2 + p.a[3][3] * xa_3
+            + p.a[3][4] * xa_4 + p.a[3][5] * xa_5);
+    let r4 = p.row_lower[4]
+        - (0.0 + p.a[4][0] * xa_0 + p.a[4][1] * xa_1 + p.a[4][2] * xa_2
+            + p.a[4][3] * xa_3 + p.a[4][4] * xa_4 + p.a[4][5] * xa_5);
+    let r5 = p.row_lower[5]
+        - (0.0 + p.a[5][0] * xa_0 + p.a[5][1] * xa_1 + p.a[5][2] * xa_2
+            + p.a[5][3] * xa_3 + p.a[5][4] * xa_4);
+    let r6 = p.row_lower[6]
+        - (0.0 + p.a[6][0] * xa_0 + p.a[6][1] * xa_1 + p.a[6][2] * xa_2
+            + p.a[6][3] * xa_3 + p.a[6][4] * xa_4 + p.a[6][6] * xa_6);
+    if !(libm::fabs(r0)
+        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)
+                + libm::fabs(p.a[0][1] * xa_1) + libm::fabs(p.a[0][2] * xa_2)
+                + libm::fabs(p.a[0][3] * xa_3) + libm::fabs(p.a[0][4] * xa_4)
+                + libm::fabs(p.a[0][5] * xa_5))
+        && libm::fabs(r1)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][6] * xa_6))
+        && libm::fabs(r2)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][1] * xa_1)
+                    + libm::fabs(p.a[2][2] * xa_2) + libm::fabs(p.a[2][3] * xa_3)
+                    + libm::fabs(p.a[2][4] * xa_4))
+        && libm::fabs(r3)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][1] * xa_1)
+                    + libm::fabs(p.a[3][2] * xa_2) + libm::fabs(p.a[3][3] * xa_3)
+                    + libm::fabs(p.a[3][4] * xa_4) + libm::fabs(p.a[3][5] * xa_5))
+        && libm::fabs(r4)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][0] * xa_0)
+                    + libm::fabs(p.a[4][1] * xa_1) + libm::fabs(p.a[4][2] * xa_2)
+                    + libm::fabs(p.a[4][3] * xa_3) + libm::fabs(p.a[4][4] * xa_4)
+                    + libm::fabs(p.a[4][5] * xa_5))
+        && libm::fabs(r5)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][0] * xa_0)
+                    + libm::fabs(p.a[5][1] * xa_1) + libm::fabs(p.a[5][2] * xa_2)
+                    + libm::fabs(p.a[5][3] * xa_3) + libm::fabs(p.a[5][4] * xa_4))
+        && libm::fabs(r6)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[6]) + libm::fabs(p.a[6][0] * xa_0)
+                    + libm::fabs(p.a[6][1] * xa_1) + libm::fabs(p.a[6][2] * xa_2)
+                    + libm::fabs(p.a[6][3] * xa_3) + libm::fabs(p.a[6][4] * xa_4)
+                    + libm::fabs(p.a[6][6] * xa_6)))
+    {
+        return None;
+    }
+    let tb_0 = (r0) * il0;
+    let tb_1 = (r1) * il1;
+    let tb_2 = (r2 - l2_0 * tb_0) * il2;
+    let tb_3 = (r3 - l3_0 * tb_0 - l3_2 * tb_2) * il3;
+    let tb_4 = (r4 - l4_0 * tb_0 - l4_2 * tb_2 - l4_3 * tb_3) * il4;
+    let tb_5 = (r5 - l5_0 * tb_0 - l5_2 * tb_2 - l5_3 * tb_3 - l5_4 * tb_4) * il5;
+    let tb_6 = (r6 - l6_0 * tb_0 - l6_1 * tb_1 - l6_2 * tb_2 - l6_3 * tb_3 - l6_4 * tb_4
+        - l6_5 * tb_5) * il6;
+    let yb_6 = (tb_6) * il6;
+    let yb_5 = (tb_5 - l6_5 * yb_6) * il5;
+    let yb_4 = (tb_4 - l5_4 * yb_5 - l6_4 * yb_6) * il4;
+    let yb_3 = (tb_3 - l4_3 * yb_4 - l5_3 * yb_5 - l6_3 * yb_6) * il3;
+    let yb_2 = (tb_2 - l3_2 * yb_3 - l4_2 * yb_4 - l5_2 * yb_5 - l6_2 * yb_6) * il2;
+    let yb_1 = (tb_1 - l6_1 * yb_6) * il1;
+    let yb_0 = (tb_0 - l2_0 * yb_2 - l3_0 * yb_3 - l4_0 * yb_4 - l5_0 * yb_5
+        - l6_0 * yb_6) * il0;
+    let xb_0 = d0
+        * (p.a[0][0] * (ya_0 + yb_0) + p.a[4][0] * (ya_4 + yb_4)
+            + p.a[5][0] * (ya_5 + yb_5) + p.a[6][0] * (ya_6 + yb_6));
+    let xb_1 = d1
+        * (p.a[0][1] * (ya_0 + yb_0) + p.a[2][1] * (ya_2 + yb_2)
+            + p.a[3][1] * (ya_3 + yb_3) + p.a[4][1] * (ya_4 + yb_4)
+            + p.a[5][1] * (ya_5 + yb_5) + p.a[6][1] * (ya_6 + yb_6));
+    let xb_2 = d2
+        * (p.a[0][2] * (ya_0 + yb_0) + p.a[2][2] * (ya_2 + yb_2)
+            + p.a[3][2] * (ya_3 + yb_3) + p.a[4][2] * (ya_4 + yb_4)
+            + p.a[5][2] * (ya_5 + yb_5) + p.a[6][2] * (ya_6 + yb_6));
+    let xb_3 = d3
+        * (p.a[0][3] * (ya_0 + yb_0) + p.a[2][3] * (ya_2 + yb_2)
+            + p.a[3][3] * (ya_3 + yb_3) + p.a[4][3] * (ya_4 + yb_4)
+            + p.a[5][3] * (ya_5 + yb_5) + p.a[6][3] * (ya_6 + yb_6));
+    let xb_4 = d4
+        * (p.a[0][4] * (ya_0 + yb_0) + p.a[2][4] * (ya_2 + yb_2)
+            + p.a[3][4] * (ya_3 + yb_3) + p.a[4][4] * (ya_4 + yb_4)
+            + p.a[5][4] * (ya_5 + yb_5) + p.a[6][4] * (ya_6 + yb_6));
+    let xb_5 = d5
+        * (p.a[0][5] * (ya_0 + yb_0) + p.a[3][5] * (ya_3 + yb_3)
+            + p.a[4][5] * (ya_4 + yb_4));
+    let xb_6 = d6 * (p.a[1][6] * (ya_1 + yb_1) + p.a[6][6] * (ya_6 + yb_6));
+    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
+        + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5) + libm::fabs(xb_6);
+    if !xn.is_finite() {
+        return None;
+    }
+    let lo = p.x_lower[0];
+    let hi = p.x_upper[0];
+    if xb_0 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_0))
+        || hi - xb_0 < -tol * (libm::fabs(hi) + libm::fabs(xb_0))
+    {
+        return None;
+    }
+    let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
+    let lo = p.x_lower[1];
+    let hi = p.x_upper[1];
+    if xb_1 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_1))
+        || hi - xb_1 < -tol * (libm::fabs(hi) + libm::fabs(xb_1))
+    {
+        return None;
+    }
+    let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
+    let lo = p.x_lower[2];
+    let hi = p.x_upper[2];
+    if xb_2 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_2))
+        || hi - xb_2 < -tol * (libm::fabs(hi) + libm::fabs(xb_2))
+    {
+        return None;
+    }
+    let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
+    let lo = p.x_lower[3];
+    let hi = p.x_upper[3];
+    if xb_3 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_3))
+        || hi - xb_3 < -tol * (libm::fabs(hi) + libm::fabs(xb_3))
+    {
+        return None;
+    }
+    let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
+    let lo = p.x_lower[4];
+    let hi = p.x_upper[4];
+    if xb_4 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_4))
+        || hi - xb_4 < -tol * (libm::fabs(hi) + libm::fabs(xb_4))
+    {
+        return None;
+    }
+    let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
+    let lo = p.x_lower[5];
+    let hi = p.x_upper[5];
+    if xb_5 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_5))
+        || hi - xb_5 < -tol * (libm::fabs(hi) + libm::fabs(xb_5))
+    {
+        return None;
+    }
+    let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
+    let lo = p.x_lower[6];
+    let hi = p.x_upper[6];
+    if xb_6 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_6))
+        || hi - xb_6 < -tol * (libm::fabs(hi) + libm::fabs(xb_6))
+    {
+        return None;
+    }
+    let c6 = if xb_6 < lo { lo } else if xb_6 > hi { hi } else { xb_6 };
+    let act7 = {
+        let lo = p.row_lower[7];
+        let up = p.row_upper[7];
+        let norm = max(0.0, libm::fabs(p.a[7][0]));
+        let v = 0.0 + p.a[7][0] * xb_0;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[7][0] * c0;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act8 = {
+        let lo = p.row_lower[8];
+        let up = p.row_upper[8];
+        let norm = max(0.0, libm::fabs(p.a[8][1]));
+        let v = 0.0 + p.a[8][1] * xb_1;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[8][1] * c1;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act9 = {
+        let lo = p.row_lower[9];
+        let up = p.row_upper[9];
+        let norm = max(0.0, libm::fabs(p.a[9][2]));
+        let v = 0.0 + p.a[9][2] * xb_2;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[9][2] * c2;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act10 = {
+        let lo = p.row_lower[10];
+        let up = p.row_upper[10];
+        let norm = max(0.0, libm::fabs(p.a[10][3]));
+        let v = 0.0 + p.a[10][3] * xb_3;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[10][3] * c3;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act11 = {
+        let lo = p.row_lower[11];
+        let up = p.row_upper[11];
+        let norm = max(0.0, libm::fabs(p.a[11][4]));
+        let v = 0.0 + p.a[11][4] * xb_4;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[11][4] * c4;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act12 = {
+        let lo = p.row_lower[12];
+        let up = p.row_upper[12];
+        let norm = max(0.0, libm::fabs(p.a[12][5]));
+        let v = 0.0 + p.a[12][5] * xb_5;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[12][5] * c5;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let row_active = [0, 0, 0, 0, 0, 0, 0, act7, act8, act9, act10, act11, act12];
+    let bound_active = [
+        tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
+        tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
+        tfa_runtime::solver::side_activity(c2, p.x_lower[2], p.x_upper[2], 1.0),
+        tfa_runtime::solver::side_activity(c3, p.x_lower[3], p.x_upper[3], 1.0),
+        tfa_runtime::solver::side_activity(c4, p.x_lower[4], p.x_upper[4], 1.0),
+        tfa_runtime::solver::side_activity(c5, p.x_lower[5], p.x_upper[5], 1.0),
+        tfa_runtime::solver::side_activity(c6, p.x_lower[6], p.x_upper[6], 1.0),
+    ];
+    let bounds_active = row_active.iter().any(|&a| a != 0)
+        || bound_active.iter().any(|&a| a != 0);
+    Some(tfa_runtime::solver::Solution {
+        x: [c0, c1, c2, c3, c4, c5, c6],
+        row_active,
+        bound_active,
+        status: tfa_runtime::solver::Status {
+            bounds_active,
+            ..tfa_runtime::solver::Status::default()
+        },
+    })
+}
+#[allow(
+    clippy::approx_constant,
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    clippy::too_many_lines,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::nonminimal_bool,
+    unused_variables
+)]
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
+#[inline]
+fn fast_estimator(
+    p: &tfa_runtime::solver::Problem<N_U, M_E>,
+) -> Option<tfa_runtime::solver::Solution<N_U, M_E>> {
+    #[inline(always)]
+    fn max(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
+    }
+    if !(p.row_lower[0] == p.row_upper[0] && p.row_lower[1] == p.row_upper[1]
+        && p.x_lower[0] < p.x_upper[0] && p.x_lower[1] < p.x_upper[1])
+    {
+        return None;
+    }
+    let d0 = 1.0 / p.reg[0];
+    let d1 = 1.0 / p.reg[1];
+    let floor = tfa_runtime::solver::HESSIAN_FLOOR * max(max(0.0, p.reg[0]), p.reg[1]);
+    if !(p.reg[0] >= floor && p.reg[0] < f64::INFINITY && p.reg[1] >= floor
+        && p.reg[1] < f64::INFINITY)
+    {
+        return None;
+    }
+    let b0_0 = p.a[0][0] * d0;
+    let b1_1 = p.a[1][1] * d1;
+    let s0_0 = b0_0 * p.a[0][0];
+    let s1_1 = b1_1 * p.a[1][1];
+    let piv0 = s0_0;
+    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+        return None;
+    }
+    let l0_0 = libm::sqrt(piv0);
+    let il0 = 1.0 / l0_0;
+    let piv1 = s1_1;
+    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+        return None;
+    }
+    let l1_1 = libm::sqrt(piv1);
+    let il1 = 1.0 / l1_1;
+    let ta_0 = (p.row_lower[0]) * il0;
+    let ta_1 = (p.row_lower[1]) * il1;
+    let ya_1 = (ta_1) * il1;
+    let ya_0 = (ta_0) * il0;
+    let xa_0 = d0 * (p.a[0][0] * ya_0);
+    let xa_1 = d1 * (p.a[1][1] * ya_1);
+    let r0 = p.row_lower[0] - (0.0 + p.a[0][0] * xa_0);
+    let r1 = p.row_lower[1] - (0.0 + p.a[1][1] * xa_1);
+    if !(libm::fabs(r0)
+        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
+        && libm::fabs(r1)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1)))
+    {
+        return None;
+    }
+    let tb_0 = (r0) * il0;
+    let tb_1 = (r1) * il1;
+    let yb_1 = (tb_1) * il1;
+    let yb_0 = (tb_0) * il0;
+    let xb_0 = d0 * (p.a[0][0] * (ya_0 + yb_0));
+    let xb_1 = d1 * (p.a[1][1] * (ya_1 + yb_1));
+    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
+    if !xn.is_finite() {
+        return None;
+    }
+    let lo = p.x_lower[0];
+    let hi = p.x_upper[0];
+    if xb_0 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_0))
+        || hi - xb_0 < -tol * (libm::fabs(hi) + libm::fabs(xb_0))
+    {
+        return None;
+    }
+    let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
+    let lo = p.x_lower[1];
+    let hi = p.x_upper[1];
+    if xb_1 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_1))
+        || hi - xb_1 < -tol * (libm::fabs(hi) + libm::fabs(xb_1))
+    {
+        return None;
+    }
+    let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
+    let row_active = [0, 0];
+    let bound_active = [
+        tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
+        tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
+    ];
+    let bounds_active = row_active.iter().any(|&a| a != 0)
+        || bound_active.iter().any(|&a| a != 0);
+    Some(tfa_runtime::solver::Solution {
+        x: [c0, c1],
+        row_active,
+        bound_active,
+        status: tfa_runtime::solver::Status {
+            bounds_active,
+            ..tfa_runtime::solver::Status::default()
+        },
+    })
+}
+#[allow(
+    clippy::approx_constant,
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
     clippy::needless_range_loop,
     clippy::too_many_lines,
     clippy::reversed_empty_ranges,
@@ -829,7 +1468,7 @@ impl Controller {
         self.params.check()
     }
     /// Evaluates the rows of both solves at the current state (no solve, no state change).
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&self, inputs: &Inputs) -> Result<Evaluation, Error> {
         self.check(inputs)?;
         let state = &self.state;
@@ -1755,12 +2394,17 @@ impl Controller {
     }
     /// One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged.
     pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
-        let ev = self.evaluate(inputs)?;
-        let est = tfa_runtime::solver::solve::<
-            N_U,
-            M_E,
-            C_E,
-        >(&ev.estimator, MAX_ITER, &mut self.est_work);
+        let mut ev = self.evaluate(inputs)?;
+        let est = match fast_estimator(&ev.estimator) {
+            Some(sol) => sol,
+            None => {
+                tfa_runtime::solver::solve::<
+                    N_U,
+                    M_E,
+                    C_E,
+                >(&ev.estimator, MAX_ITER, &mut self.est_work)
+            }
+        };
         let relaxed_measurement_rows = [false; M_E];
         if est.status.infeasible {
             let mut relaxed = [false; M_E];
@@ -1779,23 +2423,28 @@ impl Controller {
             if inputs.reject_d1 { xhat_u_dot[0] } else { 0.0 },
             if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
         ];
-        let mut ctl = ev.controller;
+        let ctl = &mut ev.controller;
         let shift = ev.j_u[0][0] * dhat[0];
         ctl.row_lower[0] -= shift;
         ctl.row_upper[0] -= shift;
         let shift = ev.j_u[1][1] * dhat[1];
         ctl.row_lower[1] -= shift;
         ctl.row_upper[1] -= shift;
-        let sol = tfa_runtime::solver::solve::<
-            N_C,
-            M_C,
-            C_C,
-        >(&ctl, MAX_ITER, &mut self.ctl_work);
+        let sol = match fast_controller(ctl) {
+            Some(sol) => sol,
+            None => {
+                tfa_runtime::solver::solve::<
+                    N_C,
+                    M_C,
+                    C_C,
+                >(ctl, MAX_ITER, &mut self.ctl_work)
+            }
+        };
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
             let mut relaxed = [false; M_C];
             let (worst, kept) = tfa_runtime::eval::relaxed_rows(
-                &ctl,
+                &*ctl,
                 &sol.x,
                 &mut relaxed,
             );

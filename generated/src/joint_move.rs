@@ -508,6 +508,412 @@ impl Default for Controller {
     clippy::approx_constant,
     clippy::excessive_precision,
     clippy::unreadable_literal,
+    clippy::too_many_lines,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::nonminimal_bool,
+    unused_variables
+)]
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
+#[inline]
+fn fast_controller(
+    p: &tfa_runtime::solver::Problem<N_C, M_C>,
+) -> Option<tfa_runtime::solver::Solution<N_C, M_C>> {
+    #[inline(always)]
+    fn max(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
+    }
+    if !(p.row_lower[0] == p.row_upper[0] && p.row_lower[1] == p.row_upper[1]
+        && p.row_lower[2] == p.row_upper[2] && p.row_lower[3] == p.row_upper[3]
+        && p.row_lower[4] == p.row_upper[4] && p.row_lower[5] == p.row_upper[5]
+        && p.row_lower[6] < p.row_upper[6] && p.row_lower[7] < p.row_upper[7]
+        && p.row_lower[8] < p.row_upper[8] && p.row_lower[9] < p.row_upper[9]
+        && p.row_lower[10] < p.row_upper[10] && p.row_lower[11] < p.row_upper[11]
+        && p.x_lower[0] < p.x_upper[0] && p.x_lower[1] < p.x_upper[1]
+        && p.x_lower[2] < p.x_upper[2] && p.x_lower[3] < p.x_upper[3]
+        && p.x_lower[4] < p.x_upper[4] && p.x_lower[5] < p.x_upper[5])
+    {
+        return None;
+    }
+    let d0 = 1.0 / p.reg[0];
+    let d1 = 1.0 / p.reg[1];
+    let d2 = 1.0 / p.reg[2];
+    let d3 = 1.0 / p.reg[3];
+    let d4 = 1.0 / p.reg[4];
+    let d5 = 1.0 / p.reg[5];
+    let floor = tfa_runtime::solver::HESSIAN_FLOOR
+        * max(
+            max(
+                max(max(max(max(0.0, p.reg[0]), p.reg[1]), p.reg[2]), p.reg[3]),
+                p.reg[4],
+            ),
+            p.reg[5],
+        );
+    if !(p.reg[0] >= floor && p.reg[0] < f64::INFINITY && p.reg[1] >= floor
+        && p.reg[1] < f64::INFINITY && p.reg[2] >= floor && p.reg[2] < f64::INFINITY
+        && p.reg[3] >= floor && p.reg[3] < f64::INFINITY && p.reg[4] >= floor
+        && p.reg[4] < f64::INFINITY && p.reg[5] >= floor && p.reg[5] < f64::INFINITY)
+    {
+        return None;
+    }
+    let b0_0 = p.a[0][0] * d0;
+    let b1_1 = p.a[1][1] * d1;
+    let b2_2 = p.a[2][2] * d2;
+    let b3_3 = p.a[3][3] * d3;
+    let b4_4 = p.a[4][4] * d4;
+    let b5_5 = p.a[5][5] * d5;
+    let s0_0 = b0_0 * p.a[0][0];
+    let s1_1 = b1_1 * p.a[1][1];
+    let s2_2 = b2_2 * p.a[2][2];
+    let s3_3 = b3_3 * p.a[3][3];
+    let s4_4 = b4_4 * p.a[4][4];
+    let s5_5 = b5_5 * p.a[5][5];
+    let piv0 = s0_0;
+    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+        return None;
+    }
+    let l0_0 = libm::sqrt(piv0);
+    let il0 = 1.0 / l0_0;
+    let piv1 = s1_1;
+    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+        return None;
+    }
+    let l1_1 = libm::sqrt(piv1);
+    let il1 = 1.0 / l1_1;
+    let piv2 = s2_2;
+    if !(piv2 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s2_2) {
+        return None;
+    }
+    let l2_2 = libm::sqrt(piv2);
+    let il2 = 1.0 / l2_2;
+    let piv3 = s3_3;
+    if !(piv3 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s3_3) {
+        return None;
+    }
+    let l3_3 = libm::sqrt(piv3);
+    let il3 = 1.0 / l3_3;
+    let piv4 = s4_4;
+    if !(piv4 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s4_4) {
+        return None;
+    }
+    let l4_4 = libm::sqrt(piv4);
+    let il4 = 1.0 / l4_4;
+    let piv5 = s5_5;
+    if !(piv5 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s5_5) {
+        return None;
+    }
+    let l5_5 = libm::sqrt(piv5);
+    let il5 = 1.0 / l5_5;
+    let ta_0 = (p.row_lower[0]) * il0;
+    let ta_1 = (p.row_lower[1]) * il1;
+    let ta_2 = (p.row_lower[2]) * il2;
+    let ta_3 = (p.row_lower[3]) * il3;
+    let ta_4 = (p.row_lower[4]) * il4;
+    let ta_5 = (p.row_lower[5]) * il5;
+    let ya_5 = (ta_5) * il5;
+    let ya_4 = (ta_4) * il4;
+    let ya_3 = (ta_3) * il3;
+    let ya_2 = (ta_2) * il2;
+    let ya_1 = (ta_1) * il1;
+    let ya_0 = (ta_0) * il0;
+    let xa_0 = d0 * (p.a[0][0] * ya_0);
+    let xa_1 = d1 * (p.a[1][1] * ya_1);
+    let xa_2 = d2 * (p.a[2][2] * ya_2);
+    let xa_3 = d3 * (p.a[3][3] * ya_3);
+    let xa_4 = d4 * (p.a[4][4] * ya_4);
+    let xa_5 = d5 * (p.a[5][5] * ya_5);
+    let r0 = p.row_lower[0] - (0.0 + p.a[0][0] * xa_0);
+    let r1 = p.row_lower[1] - (0.0 + p.a[1][1] * xa_1);
+    let r2 = p.row_lower[2] - (0.0 + p.a[2][2] * xa_2);
+    let r3 = p.row_lower[3] - (0.0 + p.a[3][3] * xa_3);
+    let r4 = p.row_lower[4] - (0.0 + p.a[4][4] * xa_4);
+    let r5 = p.row_lower[5] - (0.0 + p.a[5][5] * xa_5);
+    if !(libm::fabs(r0)
+        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
+        && libm::fabs(r1)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1))
+        && libm::fabs(r2)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2))
+        && libm::fabs(r3)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3))
+        && libm::fabs(r4)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4))
+        && libm::fabs(r5)
+            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+                * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5)))
+    {
+        return None;
+    }
+    let tb_0 = (r0) * il0;
+    let tb_1 = (r1) * il1;
+    let tb_2 = (r2) * il2;
+    let tb_3 = (r3) * il3;
+    let tb_4 = (r4) * il4;
+    let tb_5 = (r5) * il5;
+    let yb_5 = (tb_5) * il5;
+    let yb_4 = (tb_4) * il4;
+    let yb_3 = (tb_3) * il3;
+    let yb_2 = (tb_2) * il2;
+    let yb_1 = (tb_1) * il1;
+    let yb_0 = (tb_0) * il0;
+    let xb_0 = d0 * (p.a[0][0] * (ya_0 + yb_0));
+    let xb_1 = d1 * (p.a[1][1] * (ya_1 + yb_1));
+    let xb_2 = d2 * (p.a[2][2] * (ya_2 + yb_2));
+    let xb_3 = d3 * (p.a[3][3] * (ya_3 + yb_3));
+    let xb_4 = d4 * (p.a[4][4] * (ya_4 + yb_4));
+    let xb_5 = d5 * (p.a[5][5] * (ya_5 + yb_5));
+    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
+        + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);
+    if !xn.is_finite() {
+        return None;
+    }
+    let lo = p.x_lower[0];
+    let hi = p.x_upper[0];
+    if xb_0 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_0))
+        || hi - xb_0 < -tol * (libm::fabs(hi) + libm::fabs(xb_0))
+    {
+        return None;
+    }
+    let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
+    let lo = p.x_lower[1];
+    let hi = p.x_upper[1];
+    if xb_1 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_1))
+        || hi - xb_1 < -tol * (libm::fabs(hi) + libm::fabs(xb_1))
+    {
+        return None;
+    }
+    let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
+    let lo = p.x_lower[2];
+    let hi = p.x_upper[2];
+    if xb_2 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_2))
+        || hi - xb_2 < -tol * (libm::fabs(hi) + libm::fabs(xb_2))
+    {
+        return None;
+    }
+    let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
+    let lo = p.x_lower[3];
+    let hi = p.x_upper[3];
+    if xb_3 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_3))
+        || hi - xb_3 < -tol * (libm::fabs(hi) + libm::fabs(xb_3))
+    {
+        return None;
+    }
+    let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
+    let lo = p.x_lower[4];
+    let hi = p.x_upper[4];
+    if xb_4 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_4))
+        || hi - xb_4 < -tol * (libm::fabs(hi) + libm::fabs(xb_4))
+    {
+        return None;
+    }
+    let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
+    let lo = p.x_lower[5];
+    let hi = p.x_upper[5];
+    if xb_5 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_5))
+        || hi - xb_5 < -tol * (libm::fabs(hi) + libm::fabs(xb_5))
+    {
+        return None;
+    }
+    let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
+    let act6 = {
+        let lo = p.row_lower[6];
+        let up = p.row_upper[6];
+        let norm = max(0.0, libm::fabs(p.a[6][0]));
+        let v = 0.0 + p.a[6][0] * xb_0;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[6][0] * c0;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act7 = {
+        let lo = p.row_lower[7];
+        let up = p.row_upper[7];
+        let norm = max(0.0, libm::fabs(p.a[7][1]));
+        let v = 0.0 + p.a[7][1] * xb_1;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[7][1] * c1;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act8 = {
+        let lo = p.row_lower[8];
+        let up = p.row_upper[8];
+        let norm = max(0.0, libm::fabs(p.a[8][2]));
+        let v = 0.0 + p.a[8][2] * xb_2;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[8][2] * c2;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act9 = {
+        let lo = p.row_lower[9];
+        let up = p.row_upper[9];
+        let norm = max(0.0, libm::fabs(p.a[9][3]));
+        let v = 0.0 + p.a[9][3] * xb_3;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[9][3] * c3;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act10 = {
+        let lo = p.row_lower[10];
+        let up = p.row_upper[10];
+        let norm = max(0.0, libm::fabs(p.a[10][4]));
+        let v = 0.0 + p.a[10][4] * xb_4;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[10][4] * c4;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let act11 = {
+        let lo = p.row_lower[11];
+        let up = p.row_upper[11];
+        let norm = max(0.0, libm::fabs(p.a[11][5]));
+        let v = 0.0 + p.a[11][5] * xb_5;
+        if !v.is_finite() {
+            return None;
+        }
+        let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
+        if v - lo < -tol * (libm::fabs(lo) + mag)
+            || up - v < -tol * (libm::fabs(up) + mag)
+        {
+            return None;
+        }
+        let vc = 0.0 + p.a[11][5] * c5;
+        tfa_runtime::solver::side_activity(
+            vc,
+            lo,
+            up,
+            if norm > 0.0 { norm } else { 1.0 },
+        )
+    };
+    let row_active = [0, 0, 0, 0, 0, 0, act6, act7, act8, act9, act10, act11];
+    let bound_active = [
+        tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
+        tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
+        tfa_runtime::solver::side_activity(c2, p.x_lower[2], p.x_upper[2], 1.0),
+        tfa_runtime::solver::side_activity(c3, p.x_lower[3], p.x_upper[3], 1.0),
+        tfa_runtime::solver::side_activity(c4, p.x_lower[4], p.x_upper[4], 1.0),
+        tfa_runtime::solver::side_activity(c5, p.x_lower[5], p.x_upper[5], 1.0),
+    ];
+    let bounds_active = row_active.iter().any(|&a| a != 0)
+        || bound_active.iter().any(|&a| a != 0);
+    Some(tfa_runtime::solver::Solution {
+        x: [c0, c1, c2, c3, c4, c5],
+        row_active,
+        bound_active,
+        status: tfa_runtime::solver::Status {
+            bounds_active,
+            ..tfa_runtime::solver::Status::default()
+        },
+    })
+}
+#[allow(
+    clippy::approx_constant,
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
+    clippy::too_many_lines,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::nonminimal_bool,
+    unused_variables
+)]
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
+#[inline]
+fn fast_estimator(
+    p: &tfa_runtime::solver::Problem<N_U, M_E>,
+) -> Option<tfa_runtime::solver::Solution<N_U, M_E>> {
+    #[inline(always)]
+    fn max(a: f64, b: f64) -> f64 {
+        if a > b { a } else { b }
+    }
+    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let xn: f64 = 0.0;
+    if !xn.is_finite() {
+        return None;
+    }
+    let row_active = [];
+    let bound_active = [];
+    let bounds_active = row_active.iter().any(|&a| a != 0)
+        || bound_active.iter().any(|&a| a != 0);
+    Some(tfa_runtime::solver::Solution {
+        x: [],
+        row_active,
+        bound_active,
+        status: tfa_runtime::solver::Status {
+            bounds_active,
+            ..tfa_runtime::solver::Status::default()
+        },
+    })
+}
+#[allow(
+    clippy::approx_constant,
+    clippy::excessive_precision,
+    clippy::unreadable_literal,
     clippy::needless_range_loop,
     clippy::too_many_lines,
     clippy::reversed_empty_ranges,
@@ -574,7 +980,7 @@ impl Controller {
         self.params.check()
     }
     /// Evaluates the rows of both solves at the current state (no solve, no state change).
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&self, inputs: &Inputs) -> Result<Evaluation, Error> {
         self.check(inputs)?;
         let state = &self.state;
@@ -839,12 +1245,17 @@ impl Controller {
     }
     /// One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged.
     pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
-        let ev = self.evaluate(inputs)?;
-        let est = tfa_runtime::solver::solve::<
-            N_U,
-            M_E,
-            C_E,
-        >(&ev.estimator, MAX_ITER, &mut self.est_work);
+        let mut ev = self.evaluate(inputs)?;
+        let est = match fast_estimator(&ev.estimator) {
+            Some(sol) => sol,
+            None => {
+                tfa_runtime::solver::solve::<
+                    N_U,
+                    M_E,
+                    C_E,
+                >(&ev.estimator, MAX_ITER, &mut self.est_work)
+            }
+        };
         let relaxed_measurement_rows = [false; M_E];
         if est.status.infeasible {
             let mut relaxed = [false; M_E];
@@ -860,17 +1271,22 @@ impl Controller {
         }
         let xhat_u_dot = est.x;
         let dhat: [f64; N_U] = [];
-        let mut ctl = ev.controller;
-        let sol = tfa_runtime::solver::solve::<
-            N_C,
-            M_C,
-            C_C,
-        >(&ctl, MAX_ITER, &mut self.ctl_work);
+        let ctl = &mut ev.controller;
+        let sol = match fast_controller(ctl) {
+            Some(sol) => sol,
+            None => {
+                tfa_runtime::solver::solve::<
+                    N_C,
+                    M_C,
+                    C_C,
+                >(ctl, MAX_ITER, &mut self.ctl_work)
+            }
+        };
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
             let mut relaxed = [false; M_C];
             let (worst, kept) = tfa_runtime::eval::relaxed_rows(
-                &ctl,
+                &*ctl,
                 &sol.x,
                 &mut relaxed,
             );

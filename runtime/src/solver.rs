@@ -32,22 +32,27 @@ const DEPENDENT_TOL: f64 = 1e-20;
 const CONSISTENT_TOL: f64 = 1e-9;
 /// An inequality side or bound counts as violated (and is added to the
 /// active set) beyond this, relative to `|side| + ‖x‖₁ + |slack|` (rows are
-/// equilibrated, so every coefficient is below 2 in magnitude).
-const FEASIBLE_TOL: f64 = 1e-12;
+/// equilibrated, so every coefficient is below 2 in magnitude). Generated
+/// fast paths accept their equality solution only where every other side
+/// and bound holds by this rule.
+pub const FEASIBLE_TOL: f64 = 1e-12;
 /// Diagonal Hessian entries below this times the largest one are raised to
-/// it (and `rank_deficient` is set).
-const HESSIAN_FLOOR: f64 = 1e-12;
+/// it (and `rank_deficient` is set). Generated fast paths leave a problem
+/// that would be floored to [`solve`].
+pub const HESSIAN_FLOOR: f64 = 1e-12;
 /// In the least-violation compromise for infeasible hard constraints, the
 /// weight of a hard row's violation (on the equilibrated row) relative to
 /// the largest regularization or soft weight.
 pub const RELAX_WEIGHT: f64 = 1e6;
 /// Fast path: a Cholesky pivot of the Schur complement below this times its
 /// diagonal entry (`sin²` of the angle of a row to the previous ones, in the
-/// `H⁻¹` metric) hands the problem to the orthogonal method.
-const SCHUR_PIVOT_TOL: f64 = 1e-8;
+/// `H⁻¹` metric) hands the problem to the orthogonal method (generated fast
+/// paths: to [`solve`]).
+pub const SCHUR_PIVOT_TOL: f64 = 1e-8;
 /// Fast path: the equality residuals after the first solve must be below
-/// this, relative to `|side| + Σ|a_j x_j|` (else the orthogonal method).
-const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
+/// this, relative to `|side| + Σ|a_j x_j|` (else the orthogonal method;
+/// generated fast paths: [`solve`]).
+pub const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
 /// Iterative refinement steps on the final active set.
 const REFINE_STEPS: usize = 2;
 /// Activity reporting: a side is active when the row value divided by
@@ -1228,12 +1233,24 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
     }
 }
 
+/// The activity flag [`solve`] reports for a row value `v` (or a bound's
+/// unknown) with sides `lo < up` and largest coefficient `amax` (1 for a
+/// bound or a zero row): `-1`/`1` within `1e-7 · max(amax, |side|)` of its
+/// lower/upper side, `0` otherwise. Unchanged when `v`, the sides and
+/// `amax` are scaled by one power of two, so it serves rows that are not
+/// equilibrated (generated fast paths).
+#[inline(always)]
+#[must_use]
+pub fn side_activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
+    activity(v, lo, up, amax)
+}
+
 /// The reference's activity rule: `-1`/`1` when `v` is within
 /// `ACTIVE_TOL · max(amax, |side|)` of its lower/upper side, `0` otherwise
 /// or for an equality. With `amax` the largest coefficient of the
 /// (power-of-two) equilibrated row this is `ACTIVE_TOL · max(1, |side|)` on
 /// the row divided by `‖a_i‖∞` exactly.
-#[inline]
+#[inline(always)]
 fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
     if lo == up {
         return 0;

@@ -19,7 +19,11 @@
 //!
 //! then sizes (generated source bytes and `let`s, machine code of the
 //! `step` functions from `nm`) and a summary table with criterion's medians
-//! of this run next to a quick timing of this binary's own.
+//! of this run next to a quick timing of this binary's own; in a full
+//! `cargo bench` run, the CasADi anchor (`benches/casadi/run.sh`: CasADi
+//! 3.8.2 generated C for the same work, needs `pip install casadi numpy`)
+//! is built and run after the timings and the ratios printed beside them
+//! (skipped with the reason when casadi is not installed).
 #![allow(
     clippy::approx_constant,
     clippy::unwrap_used,
@@ -536,7 +540,65 @@ fn machine_code(nm: &str, module: &str) -> String {
     }
 }
 
-fn print_summary(fig: &Figures) {
+/// The CasADi anchor's medians (ns) from `benches/casadi/run.sh`, run by
+/// this binary after its own timings (same run, same machine).
+struct Anchor {
+    version: String,
+    /// tcp position, rotation and 6x6 geometric Jacobian (`ur10_geo`).
+    ur10_geo: f64,
+    /// All rows of contour scenario 2 with their Jacobians.
+    contour_rows: f64,
+    /// `contour_rows` + the 2x2 estimator + an 8x8 normal-equations
+    /// Cholesky least-squares solve (hand-written C).
+    full_tick: f64,
+}
+
+/// Builds and runs the CasADi anchor (needs python3 with casadi and numpy,
+/// and gcc); `Err` says why it was skipped.
+fn run_anchor() -> Result<Anchor, String> {
+    use std::process::Command;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/casadi");
+    let probe = Command::new("python3")
+        .args(["-c", "import casadi, numpy"])
+        .output()
+        .map_err(|e| format!("python3: {e}"))?;
+    if !probe.status.success() {
+        return Err("python3 cannot import casadi and numpy (pip install casadi numpy)".into());
+    }
+    let build = std::env::temp_dir().join("tfa-casadi-anchor");
+    let out = Command::new("bash")
+        .arg(dir.join("run.sh"))
+        .env("ANCHOR_BUILD", &build)
+        .output()
+        .map_err(|e| format!("bash: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "benches/casadi/run.sh failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut version = String::new();
+    let median = |work: &str| -> Result<f64, String> {
+        text.lines()
+            .filter_map(|l| l.strip_prefix("RESULT|"))
+            .map(|l| l.split('|').collect::<Vec<_>>())
+            .find(|f| f.len() >= 3 && f[1].contains(work))
+            .and_then(|f| f[2].trim().parse().ok())
+            .ok_or_else(|| format!("no RESULT line for {work} in the anchor's output"))
+    };
+    if let Some(l) = text.lines().find_map(|l| l.strip_prefix("RESULT|")) {
+        version = l.split('|').next().unwrap_or_default().to_owned();
+    }
+    Ok(Anchor {
+        version,
+        ur10_geo: median("(ur10_geo)")?,
+        contour_rows: median("(contour_rows)")?,
+        full_tick: median("full contour tick")?,
+    })
+}
+
+fn print_summary(fig: &Figures, anchor: Option<&Result<Anchor, String>>) {
     let nm = nm_output();
     let line = "-".repeat(100);
     println!("\n{line}");
@@ -566,6 +628,32 @@ fn print_summary(fig: &Figures) {
         fig.generation.cell()
     );
     println!();
+    match anchor {
+        Some(Ok(a)) => {
+            println!(
+                "Against the CasADi anchor ({}; benches/casadi, run by this binary now, pinned with taskset -c 1 when there are 2 cores):",
+                a.version
+            );
+            println!("| what | tfa generated | anchor | tfa / anchor |");
+            println!("| --- | --- | --- | --- |");
+            println!(
+                "| UR10 pose + 6x6 geometric Jacobian | {} | {} (ur10_geo) | {:.2} |",
+                fmt_ns(fig.ur10_generated.best()),
+                fmt_ns(a.ur10_geo),
+                fig.ur10_generated.best() / a.ur10_geo
+            );
+            println!(
+                "| full contour tick, scenario 2 | {} | {} (rows {} + 2x2 estimator + 8x8 Cholesky) | {:.2} |",
+                fmt_ns(fig.tick_generated.best()),
+                fmt_ns(a.full_tick),
+                fmt_ns(a.contour_rows),
+                fig.tick_generated.best() / a.full_tick
+            );
+            println!();
+        }
+        Some(Err(why)) => println!("CasADi anchor: skipped ({why})\n"),
+        None => {}
+    }
     println!(
         "UR10 generated vs interpreter, 256 configurations: max |difference| {:e}",
         fig.ur10_max_diff
@@ -668,7 +756,9 @@ fn main() {
     bench_contour(&mut c, &mut fig, budget);
     bench_chains(&mut c, &mut fig, budget);
     c.final_summary();
+    // The anchor only in a full `cargo bench` run (it takes about a minute).
+    let anchor = full.then(run_anchor);
     if summary {
-        print_summary(&fig);
+        print_summary(&fig, anchor.as_ref());
     }
 }

@@ -10,6 +10,7 @@
 
 mod body;
 mod deploy;
+mod fast;
 mod ident;
 mod items;
 mod module;

@@ -334,20 +334,29 @@ fn step_body(s: &Shape) -> TokenStream {
     let ctl_check = on_infeasible(
         s,
         quote!(sol),
-        quote!(ctl),
+        quote!(*ctl),
         quote!(Side::Controller),
         quote!(relaxed_task_rows),
         quote!(M_C),
     );
     quote! {
-        let ev = self.evaluate(inputs)?;
-        let est = ::tfa_runtime::solver::solve::<N_U, M_E, C_E>(&ev.estimator, MAX_ITER, &mut self.est_work);
+        let mut ev = self.evaluate(inputs)?;
+        // The build-time specialized equality solve where it is the
+        // solution, else the general solver.
+        let est = match fast_estimator(&ev.estimator) {
+            Some(sol) => sol,
+            None => ::tfa_runtime::solver::solve::<N_U, M_E, C_E>(&ev.estimator, MAX_ITER, &mut self.est_work),
+        };
         #est_check
         let xhat_u_dot = est.x;
         let dhat: [f64; N_U] = [#(#dhat_items),*];
-        let mut ctl = ev.controller;
+        // The rows as evaluated are shifted in place (no copy).
+        let ctl = &mut ev.controller;
         #reject
-        let sol = ::tfa_runtime::solver::solve::<N_C, M_C, C_C>(&ctl, MAX_ITER, &mut self.ctl_work);
+        let sol = match fast_controller(ctl) {
+            Some(sol) => sol,
+            None => ::tfa_runtime::solver::solve::<N_C, M_C, C_C>(ctl, MAX_ITER, &mut self.ctl_work),
+        };
         #ctl_check
         let mut out = Outputs {
             u_q: [0.0; N_Q],
@@ -497,7 +506,28 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {
     let start = start_body(s);
     let evaluate = evaluate_body(ev);
     let step = step_body(s);
+    let fast_ctl = super::fast::fast_solve(
+        &s.g,
+        &s.dual.controller,
+        s.n_c,
+        &format_ident!("fast_controller"),
+        &quote!(N_C),
+        &quote!(M_C),
+    );
+    let fast_est = super::fast::fast_solve(
+        &s.g,
+        &s.dual.estimator,
+        s.n_u,
+        &format_ident!("fast_estimator"),
+        &quote!(N_U),
+        &quote!(M_E),
+    );
     quote! {
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
+        #fast_ctl
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
+        #fast_est
+
         // Generated arithmetic: literals are exact round-trip values (some
         // happen to be close to pi), loops index several arrays at once.
         // Tasks without virtual states, uncertainties or parameters leave
@@ -534,7 +564,9 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {
             }
 
             #[doc = " Evaluates the rows of both solves at the current state (no solve, no state change)."]
-            #[inline]
+            // Inlined into `step`, the evaluation is built in place (not
+            // copied out of a `Result`: 0.66k instructions a tick).
+            #[inline(always)]
             pub fn evaluate(&self, inputs: &Inputs) -> Result<Evaluation, Error> {
                 self.check(inputs)?;
                 #evaluate
