@@ -518,6 +518,7 @@ impl Default for Controller {
 fn fast_controller(
     p: &tfa_runtime::solver::Problem<N_C, M_C>,
 ) -> Option<tfa_runtime::solver::Solution<N_C, M_C>> {
+    #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
         if a > b { a } else { b }
@@ -887,6 +888,7 @@ fn fast_controller(
 fn fast_estimator(
     p: &tfa_runtime::solver::Problem<N_U, M_E>,
 ) -> Option<tfa_runtime::solver::Solution<N_U, M_E>> {
+    #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
         if a > b { a } else { b }

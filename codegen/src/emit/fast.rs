@@ -45,6 +45,9 @@ fn equality_rows(set: &RowSet) -> Vec<usize> {
 /// The function `fn #name(p: &Problem<#n_const, #m_const>) -> Option<[f64;
 /// #n_const]>` solving the equality rows of `set` (`n` unknowns) as
 /// described in the module documentation.
+// Index loops: the factorization's symbolic pattern is read by row and
+// column of several matrices at once.
+#[allow(clippy::needless_range_loop)]
 pub(super) fn fast_solve(
     g: &Graph,
     set: &RowSet,
@@ -66,7 +69,9 @@ pub(super) fn fast_solve(
     }
     // The larger of two values known not to be NaN where it matters (a NaN
     // datum fails a later check), without a call.
+    // (Unused by a task whose rows have no soft equality or inequality.)
     let mut body = quote! {
+        #[allow(dead_code)]
         #[inline(always)]
         fn max(a: f64, b: f64) -> f64 { if a > b { a } else { b } }
     };
