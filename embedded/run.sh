@@ -67,3 +67,14 @@ for line in "contour_scenario2: 100/100 states bitwise equal" \
   grep -q "^${line}" "${log}" || { echo "missing in the output: ${line}" >&2; exit 1; }
 done
 rm -f "${log}"
+
+# No panic path in the machine code of a tick: the call graph of the linked
+# firmware from each generated `step` reaches no panic function (and no
+# indirect call it cannot follow). The checker must see the panic paths the
+# firmware's own main has (formatting, sorting), or it proves nothing.
+echo "no panic path from the generated ticks (call graph of the linked firmware):"
+python3 ../no_panic.py "${elf}" "contour_scenario2::Controller::step" "panda_reach::Controller::step"
+if python3 ../no_panic.py "${elf}" "tfa_m4f::__cortex_m_rt_main" > /dev/null; then
+  echo "no_panic.py found no panic path from the firmware's main, which has some: the check is broken" >&2
+  exit 1
+fi

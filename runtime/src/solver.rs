@@ -634,11 +634,12 @@ fn add_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, c: u
 /// ones (and the pending multiplier at position `q`) down and restoring `R`
 /// to triangular form.
 fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l: usize) {
-    let (nz, q) = (ws.nz.min(C), ws.q);
+    // `q ≤ C` always; the `min` lets the compiler see it (no bound checks).
+    let (nz, q) = (ws.nz.min(C), ws.q.min(C));
     if l >= q {
         return;
     }
-    if let Some(s) = ws.sel.get_mut(ws.act[l]) {
+    if let Some(s) = ws.act.get(l).and_then(|&c| ws.sel.get_mut(c)) {
         *s = 0;
     }
     for i in l..q - 1 {
@@ -1078,7 +1079,11 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
         let mut ok = true;
         for k in 0..q {
             let c = ws.act[k];
-            let b = ws.lo[c];
+            // `c` is a constraint index (below `m + N ≤ C`); `get` keeps
+            // the bound check from being a panic path.
+            let Some(&b) = ws.lo.get(c) else {
+                return false;
+            };
             let r = b - ndot(ws, c, 1.0, &ws.z);
             if step == 1 {
                 ok &= abs(r) <= SCHUR_RESIDUAL_TOL * (abs(b) + nabs(ws, c, &ws.z));
