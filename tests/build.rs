@@ -12,12 +12,6 @@ use tfa_codegen::emit::{EmitOptions, emit_task};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("cargo::rerun-if-changed=build.rs");
     println!("cargo::rerun-if-changed=src/chain.rs");
-    // rustc 1.95 (LLVM 22) overflows its 8 MiB stack writing debug info
-    // (`DwarfCompileUnit::createAndAddScopeChildren` recursing once per
-    // nested `let` scope) for a generated function of a few thousand
-    // `let`s, even at `debug = "line-tables-only"`; the chain controllers
-    // have 4k to 39k. Give the rustc compiling this package a bigger stack.
-    println!("cargo::rustc-env=RUST_MIN_STACK=536870912");
     let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
     for n in chain::COMPILED_CHAIN_SIZES {
         let task = chain::chain_pose_task(n)?;

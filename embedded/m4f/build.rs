@@ -56,6 +56,10 @@ fn build() -> BuildResult<()> {
     println!("cargo:rustc-link-search={}", out.display());
 
     emit_panda(&repo.join("examples/panda-app"), &out)?;
+    let ops = [
+        op_count(&repo.join("examples/tasks/contour_scenario2.tfa"))?,
+        op_count(&repo.join("examples/panda-app/tasks/panda_reach.tfa"))?,
+    ];
 
     let (contour, contour_origin) = contour_cases()?;
     let panda = panda_cases()?;
@@ -74,11 +78,29 @@ fn build() -> BuildResult<()> {
         text,
         "/// Where the contour states come from.\npub const CONTOUR_ORIGIN: &str = {contour_origin:?};\n\
          /// Where the Panda states come from.\npub const PANDA_ORIGIN: &str = {PANDA_ORIGIN:?};\n\
-         /// The statuses and errors the cases refer to.\npub const S: [&str; {}] = {strings:?};",
+         /// The statuses and errors the cases refer to.\npub const S: [&str; {}] = {strings:?};\n\
+         /// The generator's operation count of one tick (contour, Panda).\npub const OPS: [&str; 2] = {ops:?};",
         strings.len()
     );
     std::fs::write(out.join("vectors.rs"), text)
         .map_err(|e| format!("writing {}/vectors.rs: {e}", out.display()))
+}
+
+/// The generator's count of the floating-point operations in one tick's
+/// straight-line code (`tfa_codegen::emit::OpCount`), as one line.
+fn op_count(task: &Path) -> BuildResult<String> {
+    if let Some(dir) = task.parent() {
+        println!("cargo:rerun-if-changed={}", dir.display());
+    }
+    let t = tfa_codegen::lang::load_task(task).map_err(|d| d.to_string())?;
+    let (_, stats) = tfa_codegen::emit::emit_task(&t, &tfa_codegen::emit::EmitOptions::default())
+        .map_err(|e| e.to_string())?;
+    let o = stats.ops;
+    Ok(format!(
+        "{} add/sub, {} mul, {} div, {} sqrt, {} sin/cos/atan/..., {} abs/min/max \
+         (straight-line code where the specialized solve serves; the general solver not included)",
+        o.add, o.mul, o.div, o.sqrt, o.transcendental, o.abs_min_max
+    ))
 }
 
 const PANDA_ORIGIN: &str = "random as in examples/panda-app/tests/panda.rs (ChaCha8, seed 14): \

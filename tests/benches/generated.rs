@@ -13,9 +13,9 @@
 //! - `generate/chain_pose/{n}`, `generated/chain_pose_tick/{n}`,
 //!   `interpreted/chain_pose_tick/{n}`: the pose task on synthetic serial
 //!   chains (`tfa_tests::chain_pose_task`), whose generated controllers
-//!   `build.rs` emits into `OUT_DIR` for `COMPILED_CHAIN_SIZES` (the
-//!   48-joint one takes about 10 min to compile, so it is generated and
-//!   interpreted only);
+//!   `build.rs` emits into `OUT_DIR` for `COMPILED_CHAIN_SIZES` (all four:
+//!   a long evaluation is split into functions of at most 1000 `let`s, so
+//!   the 48-joint one compiles in seconds);
 //!
 //! then sizes (generated source bytes and `let`s, machine code of the
 //! `step` functions from `nm`) and a summary table with criterion's medians
@@ -92,7 +92,7 @@ macro_rules! chain_modules {
     };
 }
 
-chain_modules!(chain6 = 6, chain12 = 12, chain24 = 24);
+chain_modules!(chain6 = 6, chain12 = 12, chain24 = 24, chain48 = 48);
 
 /// One timed figure: the quick timing (ns) and where criterion keeps its
 /// estimates of the same benchmark.
@@ -693,12 +693,12 @@ fn print_summary(fig: &Figures, anchor: Option<&Result<Anchor, String>>) {
     println!();
     println!(
         "Scaling: pose task on the tip of synthetic serial chains (tfa_tests::chain_pose_task: 3 \
-         position\n+ 3 rotation-vector rows, gain 1, URDF joint limits). Generated ticks only for \
-         the chains\ncompiled in, COMPILED_CHAIN_SIZES = {COMPILED_CHAIN_SIZES:?}: 48 joints take \
-         about 10 min to compile in release."
+         position\n+ 3 rotation-vector rows, gain 1, URDF joint limits). Generated ticks for the \
+         chains\ncompiled in, COMPILED_CHAIN_SIZES = {COMPILED_CHAIN_SIZES:?} (compile times: \
+         tests/benches/compile_chains.sh)."
     );
     println!(
-        "| joints | controller rows | generation | source bytes | lets | generated tick | interpreted tick | ratio | machine code |"
+        "| joints | controller rows | generation | source bytes | lets (evaluate functions) | generated tick | interpreted tick | ratio | machine code |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for ch in &fig.chains {
@@ -718,12 +718,13 @@ fn print_summary(fig: &Figures, anchor: Option<&Result<Anchor, String>>) {
             ),
         };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} |",
             ch.n,
             ch.stats.controller_rows,
             ch.generation.cell(),
             ch.bytes,
             ch.stats.lets,
+            ch.stats.evaluate_parts.max(1),
             tick,
             ch.interpreted_tick.cell(),
             r,

@@ -17,7 +17,7 @@ pub const CHAIN_SIZES: [usize; 4] = [6, 12, 24, 48];
 /// The chain lengths whose generated controllers the build script emits
 /// and the scaling benchmark compiles in (the others are generated and
 /// measured at run time only).
-pub const COMPILED_CHAIN_SIZES: [usize; 3] = [6, 12, 24];
+pub const COMPILED_CHAIN_SIZES: [usize; 4] = [6, 12, 24, 48];
 
 /// The URDF seed of the `n`-joint chain of the benchmarks.
 pub fn chain_seed(n: usize) -> u64 {

@@ -270,3 +270,48 @@ mod chain12 {
         assert!(seen.fast >= 500 && seen.declined_active >= 100, "{seen:?}");
     }
 }
+
+/// The evaluation of a long task is split into functions of at most 1000
+/// `let`s (the 12-joint chain: 11671 in 12), values crossing a split
+/// through a scratch array: its rows are bitwise those of the interpreter.
+#[test]
+fn a_split_evaluation_gives_the_interpreters_rows_bitwise() {
+    use chain12::{Controller, Inputs, M_C, N_C};
+    let source = include_str!(concat!(env!("OUT_DIR"), "/chain12.rs"));
+    let parts = source.matches("fn evaluate_part_").count();
+    assert!(parts >= 12, "{parts} evaluate functions");
+    let task = tfa_tests::chain_pose_task(12).unwrap();
+    let mut interp = tfa_codegen::interpreted::Interpreted::new(&task).unwrap();
+    let mut r = ChaCha8Rng::seed_from_u64(24);
+    let home = tfa_tests::chain_configuration(12);
+    for n in 0..200 {
+        let q: [f64; N_C] = core::array::from_fn(|j| home[j] + r.random_range(-1.0..1.0));
+        let ev = Controller::new()
+            .evaluate(&Inputs {
+                q,
+                dt: 0.001,
+                ..Inputs::DEFAULT
+            })
+            .unwrap();
+        let want = interp.evaluate(&q).unwrap().controller;
+        for i in 0..M_C {
+            assert_eq!(
+                ev.controller.row_lower[i].to_bits(),
+                want.row_lower[i].to_bits(),
+                "state {n} row {i}"
+            );
+            assert_eq!(
+                ev.controller.row_upper[i].to_bits(),
+                want.row_upper[i].to_bits(),
+                "state {n} row {i}"
+            );
+            for j in 0..N_C {
+                assert_eq!(
+                    ev.controller.a[i][j].to_bits(),
+                    want.a[i][j].to_bits(),
+                    "state {n} row {i} col {j}"
+                );
+            }
+        }
+    }
+}

@@ -71,11 +71,18 @@ fn generated_crate_is_up_to_date() {
             text,
             "{task_file}: not deterministic"
         );
+        let o = stats.ops;
         println!(
-            "{module}: {} lets, {} bytes, {} Jacobian nonzeros",
+            "{module}: {} lets, {} bytes, {} Jacobian nonzeros; per tick {} add, {} mul, {} div, {} sqrt, {} transcendental, {} abs/min/max",
             stats.lets,
             text.len(),
-            stats.nonzeros
+            stats.nonzeros,
+            o.add,
+            o.mul,
+            o.div,
+            o.sqrt,
+            o.transcendental,
+            o.abs_min_max
         );
         modules.push((*module, text));
     }

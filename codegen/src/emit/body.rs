@@ -36,90 +36,271 @@ fn literal(v: f64) -> Literal {
 
 /// The straight-line body computing `outputs`, and how to name each node.
 pub struct Body {
-    /// The `let` statements, children before parents.
+    /// The `let` statements, children before parents (with chunks: the
+    /// scratch array and the calls of the chunk functions).
     pub lets: TokenStream,
-    /// Per graph node in the cone: its expression (an identifier or a
-    /// literal).
+    /// Module-level items the `lets` call (the chunk functions; empty
+    /// without chunks).
+    pub items: TokenStream,
+    /// Per graph node in the cone: its expression (an identifier, a
+    /// scratch slot or a literal).
     names: Vec<Option<TokenStream>>,
     /// Number of `let`s emitted.
     pub n_lets: usize,
+    /// Number of chunk functions (0: one straight-line block).
+    pub n_chunks: usize,
+}
+
+/// How a long body is split into functions of bounded size: rustc nests
+/// one debug-info scope per `let` (its stack overflows writing them for a
+/// few thousand in one function) and LLVM's time grows faster than
+/// linearly with a function's size, so a body of more than `max_lets`
+/// `let`s becomes `#[inline(never)]` functions of at most `max_lets` each.
+/// Values a later chunk or the caller needs go through one scratch array
+/// `t` (constant indices: no bound checks); inside a chunk every node is
+/// still one immutable `let`.
+pub struct Chunking<'a> {
+    /// The most `let`s in one function.
+    pub max_lets: usize,
+    /// The name stem of the chunk functions (`{prefix}{k}`).
+    pub prefix: &'a str,
+    /// The parameters the symbol reads need (`state: &State, ...`).
+    pub params: TokenStream,
+    /// The matching arguments at the call (`state, ...`).
+    pub args: TokenStream,
+    /// Items each chunk function needs in scope (a `use`).
+    pub prelude: TokenStream,
+}
+
+/// An operation node's expression, its operands named by `name`.
+fn op_expr(
+    node: &Node,
+    name: &dyn Fn(Id) -> TokenStream,
+    symbol: &dyn Fn(SymId) -> TokenStream,
+) -> TokenStream {
+    match *node {
+        Node::Sym(s) => symbol(s),
+        Node::Un(op, a) => {
+            let a = name(a);
+            match op {
+                UnOp::Neg => quote!(-#a),
+                UnOp::Sin => quote!(libm::sin(#a)),
+                UnOp::Cos => quote!(libm::cos(#a)),
+                UnOp::Tan => quote!(libm::tan(#a)),
+                UnOp::Asin => quote!(libm::asin(#a)),
+                UnOp::Acos => quote!(libm::acos(#a)),
+                UnOp::Atan => quote!(libm::atan(#a)),
+                UnOp::Sqrt => quote!(libm::sqrt(#a)),
+                UnOp::Exp => quote!(libm::exp(#a)),
+                UnOp::Log => quote!(libm::log(#a)),
+                UnOp::Abs => quote!(libm::fabs(#a)),
+                UnOp::Sqr => quote!(#a * #a),
+                UnOp::MakeConst => a,
+            }
+        }
+        Node::Bin(op, a, b) => {
+            let a = name(a);
+            let b = name(b);
+            match op {
+                BinOp::Add => quote!(#a + #b),
+                BinOp::Sub => quote!(#a - #b),
+                BinOp::Mul => quote!(#a * #b),
+                BinOp::Div => quote!(#a / #b),
+                BinOp::Atan2 => quote!(libm::atan2(#a, #b)),
+                BinOp::Hypot => quote!(libm::hypot(#a, #b)),
+                BinOp::Min => quote!(libm::fmin(#a, #b)),
+                BinOp::Max => quote!(libm::fmax(#a, #b)),
+                BinOp::AngleDiff => quote!(wrap_angle(#a - #b)),
+            }
+        }
+        Node::Pow(a, c) => {
+            let a = name(a);
+            let c = float(c.get());
+            quote!(libm::pow(#a, #c))
+        }
+        Node::Cond(c, a, b) => {
+            let c = name(c);
+            let a = name(a);
+            let b = name(b);
+            quote!(if #c >= 0.0 { #a } else { #b })
+        }
+        // Constants and `make_constant` are not operations (inlined and
+        // aliased by the callers).
+        Node::Const(c) => float(c.get()),
+    }
+}
+
+/// The operands of an operation node.
+fn operands(node: &Node) -> Vec<Id> {
+    match *node {
+        Node::Sym(_) | Node::Const(_) => Vec::new(),
+        Node::Un(_, a) | Node::Pow(a, _) => vec![a],
+        Node::Bin(_, a, b) => vec![a, b],
+        Node::Cond(c, a, b) => vec![c, a, b],
+    }
 }
 
 impl Body {
     /// Emits the cone of `outputs`; `symbol` gives the expression that reads
     /// a symbol's value (a state, input or parameter field).
     pub fn new(g: &Graph, outputs: &[Id], symbol: &dyn Fn(SymId) -> TokenStream) -> Body {
-        let mut names: Vec<Option<TokenStream>> = vec![None; g.len()];
-        let mut lets = TokenStream::new();
-        let mut n_lets = 0usize;
-        for id in g.cone(outputs) {
-            let name = |x: Id, names: &[Option<TokenStream>]| {
-                names[x.index()].clone().unwrap_or_else(|| quote!(f64::NAN))
-            };
-            let expr = match *g.node(id) {
-                Node::Const(c) => {
-                    names[id.index()] = Some(float(c.get()));
-                    continue;
-                }
+        Body::build(g, outputs, symbol, None)
+    }
+
+    /// As [`Body::new`], split into chunk functions (see [`Chunking`]) when
+    /// it has more than `chunking.max_lets` `let`s.
+    pub fn chunked(
+        g: &Graph,
+        outputs: &[Id],
+        symbol: &dyn Fn(SymId) -> TokenStream,
+        chunking: &Chunking<'_>,
+    ) -> Body {
+        Body::build(g, outputs, symbol, Some(chunking))
+    }
+
+    fn build(
+        g: &Graph,
+        outputs: &[Id],
+        symbol: &dyn Fn(SymId) -> TokenStream,
+        chunking: Option<&Chunking<'_>>,
+    ) -> Body {
+        // Operation nodes in order (children first); constants and
+        // `make_constant` resolve to what they stand for.
+        let cone = g.cone(outputs);
+        let mut alias: Vec<Option<Id>> = vec![None; g.len()];
+        let mut ops: Vec<Id> = Vec::new();
+        for &id in &cone {
+            match *g.node(id) {
+                Node::Const(_) => {}
                 Node::Un(UnOp::MakeConst, a) => {
-                    names[id.index()] = Some(name(a, &names));
-                    continue;
+                    alias[id.index()] = Some(alias[a.index()].unwrap_or(a))
                 }
-                Node::Sym(s) => symbol(s),
-                Node::Un(op, a) => {
-                    let a = name(a, &names);
-                    match op {
-                        UnOp::Neg => quote!(-#a),
-                        UnOp::Sin => quote!(libm::sin(#a)),
-                        UnOp::Cos => quote!(libm::cos(#a)),
-                        UnOp::Tan => quote!(libm::tan(#a)),
-                        UnOp::Asin => quote!(libm::asin(#a)),
-                        UnOp::Acos => quote!(libm::acos(#a)),
-                        UnOp::Atan => quote!(libm::atan(#a)),
-                        UnOp::Sqrt => quote!(libm::sqrt(#a)),
-                        UnOp::Exp => quote!(libm::exp(#a)),
-                        UnOp::Log => quote!(libm::log(#a)),
-                        UnOp::Abs => quote!(libm::fabs(#a)),
-                        UnOp::Sqr => quote!(#a * #a),
-                        UnOp::MakeConst => a,
-                    }
-                }
-                Node::Bin(op, a, b) => {
-                    let a = name(a, &names);
-                    let b = name(b, &names);
-                    match op {
-                        BinOp::Add => quote!(#a + #b),
-                        BinOp::Sub => quote!(#a - #b),
-                        BinOp::Mul => quote!(#a * #b),
-                        BinOp::Div => quote!(#a / #b),
-                        BinOp::Atan2 => quote!(libm::atan2(#a, #b)),
-                        BinOp::Hypot => quote!(libm::hypot(#a, #b)),
-                        BinOp::Min => quote!(libm::fmin(#a, #b)),
-                        BinOp::Max => quote!(libm::fmax(#a, #b)),
-                        BinOp::AngleDiff => quote!(wrap_angle(#a - #b)),
-                    }
-                }
-                Node::Pow(a, c) => {
-                    let a = name(a, &names);
-                    let c = float(c.get());
-                    quote!(libm::pow(#a, #c))
-                }
-                Node::Cond(c, a, b) => {
-                    let c = name(c, &names);
-                    let a = name(a, &names);
-                    let b = name(b, &names);
-                    quote!(if #c >= 0.0 { #a } else { #b })
+                _ => ops.push(id),
+            }
+        }
+        let resolve = |x: Id| alias[x.index()].unwrap_or(x);
+        let max = chunking.map_or(usize::MAX, |c| c.max_lets.max(1));
+        let split_by = chunking.filter(|_| ops.len() > max);
+        let split = split_by.is_some();
+        // Per operation node: its `let` number; with chunks, its scratch
+        // slot if a later chunk or the caller reads it.
+        let mut let_of: Vec<Option<usize>> = vec![None; g.len()];
+        for (i, &id) in ops.iter().enumerate() {
+            let_of[id.index()] = Some(i);
+        }
+        let chunk_of = |i: usize| i / max;
+        let mut slot: Vec<Option<usize>> = vec![None; g.len()];
+        let mut n_slots = 0usize;
+        if split {
+            let mut spill = |x: Id, slot: &mut Vec<Option<usize>>| {
+                if slot[x.index()].is_none() {
+                    slot[x.index()] = Some(n_slots);
+                    n_slots += 1;
                 }
             };
-            let ident: Ident = format_ident!("x{}", n_lets);
-            n_lets += 1;
-            lets.extend(quote!(let #ident = #expr;));
-            names[id.index()] = Some(quote!(#ident));
+            for (i, &id) in ops.iter().enumerate() {
+                for a in operands(g.node(id)) {
+                    let a = resolve(a);
+                    if let Some(j) = let_of[a.index()]
+                        && chunk_of(j) != chunk_of(i)
+                    {
+                        spill(a, &mut slot);
+                    }
+                }
+            }
+            for &o in outputs {
+                let o = resolve(o);
+                if let_of[o.index()].is_some() {
+                    spill(o, &mut slot);
+                }
+            }
         }
+        // How code in chunk `here` (None: the caller) names node `x`.
+        let name_in = |x: Id, here: Option<usize>| -> TokenStream {
+            let x = resolve(x);
+            if let Node::Const(c) = g.node(x) {
+                return float(c.get());
+            }
+            let Some(i) = let_of[x.index()] else {
+                return quote!(f64::NAN);
+            };
+            match (split, slot[x.index()]) {
+                (true, Some(k)) if here != Some(chunk_of(i)) => {
+                    let k = Literal::usize_unsuffixed(k);
+                    quote!(t[#k])
+                }
+                _ => {
+                    let ident: Ident = format_ident!("x{}", i);
+                    quote!(#ident)
+                }
+            }
+        };
+        let mut names: Vec<Option<TokenStream>> = vec![None; g.len()];
+        for &id in &cone {
+            names[id.index()] = Some(name_in(id, None));
+        }
+        let n_lets = ops.len();
+        let Some(ch) = split_by else {
+            let mut lets = TokenStream::new();
+            for (i, &id) in ops.iter().enumerate() {
+                let expr = op_expr(g.node(id), &|a| name_in(a, None), symbol);
+                let ident: Ident = format_ident!("x{}", i);
+                lets.extend(quote!(let #ident = #expr;));
+            }
+            return Body {
+                lets,
+                items: TokenStream::new(),
+                names,
+                n_lets,
+                n_chunks: 0,
+            };
+        };
+        let (params, args, prelude) = (&ch.params, &ch.args, &ch.prelude);
+        let n_slots_lit = Literal::usize_unsuffixed(n_slots);
+        let mut items = TokenStream::new();
+        let mut calls = TokenStream::new();
+        let n_chunks = n_lets.div_ceil(max);
+        for c in 0..n_chunks {
+            let mut body = TokenStream::new();
+            for (i, &id) in ops.iter().enumerate().skip(c * max).take(max) {
+                let expr = op_expr(g.node(id), &|a| name_in(a, Some(c)), symbol);
+                let ident: Ident = format_ident!("x{}", i);
+                body.extend(quote!(let #ident = #expr;));
+                if let Some(k) = slot[id.index()] {
+                    let k = Literal::usize_unsuffixed(k);
+                    body.extend(quote!(t[#k] = #ident;));
+                }
+            }
+            let f = format_ident!("{}{}", ch.prefix, c);
+            let doc = format!(
+                " Part {} of {n_chunks} of the straight-line evaluation (lets {} to {}).",
+                c + 1,
+                c * max,
+                ((c + 1) * max).min(n_lets) - 1
+            );
+            items.extend(quote! {
+                #[doc = #doc]
+                // Generated arithmetic (round-trip literals, some close to
+                // pi); a chunk need not read every parameter it is given.
+                #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, unused_variables)]
+                #[inline(never)]
+                fn #f(#params, t: &mut [f64; #n_slots_lit]) {
+                    #prelude
+                    #body
+                }
+            });
+            calls.extend(quote!(#f(#args, &mut t);));
+        }
+        let lets = quote! {
+            let mut t = [0.0f64; #n_slots_lit];
+            #calls
+        };
         Body {
             lets,
+            items,
             names,
             n_lets,
+            n_chunks,
         }
     }
 

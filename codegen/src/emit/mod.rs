@@ -14,6 +14,7 @@ mod fast;
 mod ident;
 mod items;
 mod module;
+mod ops;
 mod shape;
 mod step;
 
@@ -23,3 +24,4 @@ pub(crate) use shape::Shape;
 pub use module::{
     EmitError, EmitOptions, EmitStats, GeneratedPart, emit_function, emit_task, format_file,
 };
+pub use ops::OpCount;

@@ -5,6 +5,7 @@ use quote::{format_ident, quote};
 
 use super::body::{Body, float};
 use super::ident::Names;
+use super::ops::OpCount;
 use super::shape::Shape;
 use super::step::EvaluationBody;
 use super::{items, step};
@@ -88,6 +89,12 @@ pub struct EmitStats {
     pub estimator_rows: usize,
     /// Structurally nonzero Jacobian entries written.
     pub nonzeros: usize,
+    /// Functions the evaluation is split into (0: one straight-line block,
+    /// up to 1000 `let`s).
+    pub evaluate_parts: usize,
+    /// Floating-point operations of one tick where the specialized solve
+    /// serves (see [`OpCount`]).
+    pub ops: OpCount,
 }
 
 pub(super) fn lit_usize(n: usize) -> TokenStream {
@@ -159,7 +166,7 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
     let outputs_and_evaluation = items::outputs_and_evaluation();
     let controller_struct = items::controller_struct();
     let wrap_angle = &evaluation.wrap_angle;
-    let controller_impl = step::controller_impl(&shape, &evaluation);
+    let (controller_impl, ops) = step::controller_impl(&shape, &evaluation);
     let (deployment, deployment_trait) = super::deploy::deployment(&shape)?;
     let (rotation, rotation_trait) = step::sensor_rotation(&shape);
     let trait_lines = quote!(#deployment_trait #rotation_trait);
@@ -198,6 +205,8 @@ pub fn emit_task(task: &Task, opts: &EmitOptions) -> Result<(String, EmitStats),
             controller_rows: shape.m_c,
             estimator_rows: shape.m_e,
             nonzeros: evaluation.nonzeros,
+            evaluate_parts: evaluation.n_chunks,
+            ops,
         },
     ))
 }

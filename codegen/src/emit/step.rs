@@ -5,8 +5,9 @@
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use super::body::{Body, is_zero};
+use super::body::{Body, Chunking, is_zero};
 use super::module::lit_usize;
+use super::ops::OpCount;
 use super::shape::Shape;
 use crate::dual::RowSet;
 use crate::expr::{Id, SymId};
@@ -28,9 +29,18 @@ pub(super) struct EvaluationBody {
     pub wrap_angle: TokenStream,
     /// `let` statements (operation nodes).
     pub n_lets: usize,
+    /// The chunk functions of a long evaluation (module-level items).
+    pub items: TokenStream,
+    /// How many.
+    pub n_chunks: usize,
     /// Structurally nonzero Jacobian entries written.
     pub nonzeros: usize,
 }
+
+/// The most `let`s of the evaluation in one function: a longer one is split
+/// into `evaluate_part_*` functions (see [`Chunking`]). Above the 943 of
+/// contour scenario 2, so the paper's tasks stay one block.
+const EVALUATE_CHUNK_LETS: usize = 1000;
 
 /// Every node `evaluate` computes, in a fixed order.
 fn evaluated_nodes(s: &Shape) -> Vec<Id> {
@@ -61,7 +71,14 @@ impl EvaluationBody {
         let g = &s.g;
         let outputs = evaluated_nodes(s);
         let read = |sym: SymId| s.read[sym.index()].clone();
-        let body = Body::new(g, &outputs, &read);
+        let chunking = Chunking {
+            max_lets: EVALUATE_CHUNK_LETS,
+            prefix: "evaluate_part_",
+            params: quote!(state: &State, params: &Params, inputs: &Inputs),
+            args: quote!(state, params, inputs),
+            prelude: TokenStream::new(),
+        };
+        let body = Body::chunked(g, &outputs, &read, &chunking);
         // The wrap-around of angle_diff, only where the task uses it (the
         // same formula as the interpreter's).
         let uses_wrap = g.cone(&outputs).iter().any(|&id| {
@@ -111,6 +128,8 @@ impl EvaluationBody {
         let fill_monitors = quote!(#(#fill_monitors)* #(#fill_named)*);
         EvaluationBody {
             lets: body.lets.clone(),
+            items: body.items.clone(),
+            n_chunks: body.n_chunks,
             fill_controller,
             fill_estimator,
             fill_monitors,
@@ -501,7 +520,9 @@ pub(super) fn sensor_rotation(s: &Shape) -> (TokenStream, TokenStream) {
 
 /// The inherent `impl Controller`: `new`, `reset`, `start`, `check`,
 /// `evaluate`, `step`.
-pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {
+/// The `impl Controller` block (with the module-level functions it calls)
+/// and the operation count of one tick's straight-line code.
+pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, OpCount) {
     let checked_exprs = s.checked.iter().map(|(e, _)| e);
     let start = start_body(s);
     let evaluate = evaluate_body(ev);
@@ -522,7 +543,12 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {
         &quote!(N_U),
         &quote!(M_E),
     );
-    quote! {
+    let parts = &ev.items;
+    let ops = [&evaluate, &step, &fast_ctl, &fast_est, parts]
+        .into_iter()
+        .fold(OpCount::default(), |c, t| c.plus(OpCount::of(t)));
+    let tokens = quote! {
+        #parts
         #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
         #fast_ctl
         #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
@@ -577,5 +603,6 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> TokenStream {
                 #step
             }
         }
-    }
+    };
+    (tokens, ops)
 }

@@ -63,6 +63,8 @@ fn main() -> ! {
     let clock_ok = check_clock();
     hprintln!("contour states: {}", vectors::CONTOUR_ORIGIN);
     hprintln!("panda states: {}", vectors::PANDA_ORIGIN);
+    hprintln!("contour_scenario2 operations per tick (generator): {}", vectors::OPS[0]);
+    hprintln!("panda_reach operations per tick (generator): {}", vectors::OPS[1]);
     let tables = [
         &vectors::CONTOUR[..],
         &vectors::CONTOUR_INVALID,
