@@ -387,8 +387,11 @@ fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
     fig.tick_interpreted = Timing::new(quick, "interpreted_contour_scenario2_tick_reset");
 
     // Generation: parse, elaborate, build the dual problem, emit, format.
+    // The options of the checked-in module (generated_up_to_date), so the
+    // staleness check below compares like with like.
     let opts = EmitOptions {
         source: "examples/tasks/contour_scenario2.tfa".to_owned(),
+        regenerate: "Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test generated_up_to_date`.".into(),
         ..EmitOptions::default()
     };
     let generate = || {
