@@ -38,5 +38,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (text, _) = emit_task(&task, &opts)?;
         std::fs::write(out.join(format!("ur10_pose_{policy}.rs")), text)?;
     }
+    // A row that can become NaN (tests/tests/non_finite_rows.rs).
+    println!("cargo::rerun-if-changed=tasks/nan_row.tfa");
+    let task = tfa_codegen::lang::load_task(dir.join("nan_row.tfa")).map_err(|d| d.to_string())?;
+    let opts = EmitOptions {
+        source: "tests/tasks/nan_row.tfa".to_owned(),
+        ..EmitOptions::default()
+    };
+    let (text, _) = emit_task(&task, &opts)?;
+    std::fs::write(out.join("nan_row.rs"), text)?;
     Ok(())
 }

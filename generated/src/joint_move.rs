@@ -1231,18 +1231,39 @@ impl Controller {
         }
         ev.controller.reg = REG_C;
         ev.estimator.reg = REG_E;
-        tfa_runtime::eval::check_rows(
-            Side::Estimator,
-            &ev.estimator,
-            &ev.prediction_errors,
-            &[[]; M_E],
-        )?;
-        tfa_runtime::eval::check_rows(
-            Side::Controller,
-            &ev.controller,
-            &ev.task_errors,
-            &ev.j_u,
-        )?;
+        let fine: bool = f64::is_finite(x101) & ((x121) < f64::INFINITY)
+            & ((x121) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x102)
+            & ((x123) < f64::INFINITY) & ((x123) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x103) & ((x125) < f64::INFINITY)
+            & ((x125) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x104)
+            & ((x127) < f64::INFINITY) & ((x127) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x105) & ((x129) < f64::INFINITY)
+            & ((x129) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x106)
+            & ((x131) < f64::INFINITY) & ((x131) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x0) & ((x133) < f64::INFINITY)
+            & ((x135) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x1)
+            & ((x137) < f64::INFINITY) & ((x139) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x2) & ((x141) < f64::INFINITY)
+            & ((x143) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x3)
+            & ((x145) < f64::INFINITY) & ((x147) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x4) & ((x149) < f64::INFINITY)
+            & ((x151) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x5)
+            & ((x153) < f64::INFINITY) & ((x155) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0);
+        if !fine {
+            tfa_runtime::eval::check_rows(
+                Side::Estimator,
+                &ev.estimator,
+                &ev.prediction_errors,
+                &[[]; M_E],
+            )?;
+            tfa_runtime::eval::check_rows(
+                Side::Controller,
+                &ev.controller,
+                &ev.task_errors,
+                &ev.j_u,
+            )?;
+        }
         Ok(ev)
     }
     /// One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged.

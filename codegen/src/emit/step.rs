@@ -18,6 +18,9 @@ use crate::task::Priority;
 pub(super) struct EvaluationBody {
     /// `let` statements shared by all assignments.
     lets: TokenStream,
+    /// Every value written into the rows, as a check that it is valid
+    /// (finite; a side not the wrong infinity).
+    checks: Vec<TokenStream>,
     /// Assignments of the controller rows into `ev`.
     fill_controller: TokenStream,
     /// Assignments of the estimator rows into `ev`.
@@ -95,10 +98,12 @@ impl EvaluationBody {
             TokenStream::new()
         };
         let mut nonzeros = 0usize;
+        let mut checks = Vec::new();
         let fill_controller = fill_rows(
             s,
             &body,
             &mut nonzeros,
+            &mut checks,
             &s.dual.controller,
             quote!(ev.controller),
             quote!(ev.task_errors),
@@ -109,6 +114,7 @@ impl EvaluationBody {
             s,
             &body,
             &mut nonzeros,
+            &mut checks,
             &s.dual.estimator,
             quote!(ev.estimator),
             quote!(ev.prediction_errors),
@@ -127,6 +133,7 @@ impl EvaluationBody {
         });
         let fill_monitors = quote!(#(#fill_monitors)* #(#fill_named)*);
         EvaluationBody {
+            checks,
             lets: body.lets.clone(),
             items: body.items.clone(),
             n_chunks: body.n_chunks,
@@ -148,6 +155,7 @@ fn fill_rows(
     s: &Shape,
     body: &Body,
     nonzeros: &mut usize,
+    checks: &mut Vec<TokenStream>,
     set: &RowSet,
     p: TokenStream,
     errors: TokenStream,
@@ -161,12 +169,15 @@ fn fill_rows(
         let e = body.expr(set.error[i]);
         let y = body.expr(set.value[i]);
         ts.extend(quote!(#errors[#ii] = #e; #values[#ii] = #y;));
+        checks.push(quote!(f64::is_finite(#e)));
         if let Some(lo) = set.lower[i] {
             let lo = body.expr(lo);
+            checks.push(quote!(((#lo) < f64::INFINITY)));
             ts.extend(quote!(#p.row_lower[#ii] = #lo;));
         }
         if let Some(hi) = set.upper[i] {
             let hi = body.expr(hi);
+            checks.push(quote!(((#hi) > f64::NEG_INFINITY)));
             ts.extend(quote!(#p.row_upper[#ii] = #hi;));
         }
         if let Some(on) = set.enabled[i] {
@@ -182,6 +193,7 @@ fn fill_rows(
         }
         if let Priority::Soft(w) = set.rows[i].priority {
             let w = body.expr(w);
+            checks.push(quote!(f64::is_finite(#w)));
             ts.extend(quote!(#p.hard[#ii] = false; #p.weight[#ii] = #w;));
         }
         if !set.rows[i].relaxable {
@@ -194,6 +206,7 @@ fn fill_rows(
             *nonzeros += 1;
             let jj = lit_usize(j);
             let a = body.expr(a);
+            checks.push(quote!(f64::is_finite(#a)));
             ts.extend(quote!(#p.a[#ii][#jj] = #a;));
         }
         if let Some(ju) = &ju {
@@ -203,6 +216,7 @@ fn fill_rows(
                 }
                 let kk = lit_usize(k);
                 let a = body.expr(a);
+                checks.push(quote!(f64::is_finite(#a)));
                 ts.extend(quote!(#ju[#ii][#kk] = #a;));
             }
         }
@@ -267,12 +281,21 @@ fn dhat_items(s: &Shape) -> Vec<TokenStream> {
 /// refused.
 fn evaluate_body(ev: &EvaluationBody) -> TokenStream {
     let EvaluationBody {
+        checks,
         lets,
         fill_controller,
         fill_estimator,
         fill_monitors,
         ..
     } = ev;
+    // One pass over the values written (the entries not written are the
+    // valid constants of `Problem::new`); only when one is bad does the
+    // runtime search the rows for the first bad one, to name it.
+    let fine = if checks.is_empty() {
+        quote!(true)
+    } else {
+        quote!(#(#checks)&*)
+    };
     quote! {
         let state = &self.state;
         let params = &self.params;
@@ -297,8 +320,11 @@ fn evaluate_body(ev: &EvaluationBody) -> TokenStream {
         }
         ev.controller.reg = REG_C;
         ev.estimator.reg = REG_E;
-        ::tfa_runtime::eval::check_rows(Side::Estimator, &ev.estimator, &ev.prediction_errors, &[[]; M_E])?;
-        ::tfa_runtime::eval::check_rows(Side::Controller, &ev.controller, &ev.task_errors, &ev.j_u)?;
+        let fine: bool = #fine;
+        if !fine {
+            ::tfa_runtime::eval::check_rows(Side::Estimator, &ev.estimator, &ev.prediction_errors, &[[]; M_E])?;
+            ::tfa_runtime::eval::check_rows(Side::Controller, &ev.controller, &ev.task_errors, &ev.j_u)?;
+        }
         Ok(ev)
     }
 }
