@@ -235,6 +235,55 @@ impl Body {
                 }
             }
         };
+        // `sin a` and `cos a` of the same `a` in one chunk: one `sincos`
+        // call at the first of the two (one range reduction; bitwise the
+        // two separate results), the second `let` then omitted.
+        let mut partner: Vec<Option<usize>> = vec![None; ops.len()];
+        {
+            let mut sin_of = std::collections::HashMap::new();
+            let mut cos_of = std::collections::HashMap::new();
+            for (i, &id) in ops.iter().enumerate() {
+                match *g.node(id) {
+                    Node::Un(UnOp::Sin, a) => {
+                        sin_of.insert(resolve(a), i);
+                    }
+                    Node::Un(UnOp::Cos, a) => {
+                        cos_of.insert(resolve(a), i);
+                    }
+                    _ => {}
+                }
+            }
+            for (a, &i) in &sin_of {
+                if let Some(&j) = cos_of.get(a)
+                    && (!split || chunk_of(i) == chunk_of(j))
+                {
+                    partner[i] = Some(j);
+                    partner[j] = Some(i);
+                }
+            }
+        }
+        // The `let` of op `i` (with its partner's, for a sin/cos pair), or
+        // nothing for the second of a pair.
+        let let_of_op = |i: usize, here: Option<usize>| -> TokenStream {
+            let id = ops[i];
+            let ident: Ident = format_ident!("x{}", i);
+            match (partner[i], g.node(id)) {
+                (Some(j), _) if j < i => TokenStream::new(),
+                (Some(j), &Node::Un(op, a)) => {
+                    let a = name_in(a, here);
+                    let other: Ident = format_ident!("x{}", j);
+                    if op == UnOp::Sin {
+                        quote!(let (#ident, #other) = libm::sincos(#a);)
+                    } else {
+                        quote!(let (#other, #ident) = libm::sincos(#a);)
+                    }
+                }
+                _ => {
+                    let expr = op_expr(g.node(id), &|a| name_in(a, here), symbol);
+                    quote!(let #ident = #expr;)
+                }
+            }
+        };
         let mut names: Vec<Option<TokenStream>> = vec![None; g.len()];
         for &id in &cone {
             names[id.index()] = Some(name_in(id, None));
@@ -242,10 +291,8 @@ impl Body {
         let n_lets = ops.len();
         let Some(ch) = split_by else {
             let mut lets = TokenStream::new();
-            for (i, &id) in ops.iter().enumerate() {
-                let expr = op_expr(g.node(id), &|a| name_in(a, None), symbol);
-                let ident: Ident = format_ident!("x{}", i);
-                lets.extend(quote!(let #ident = #expr;));
+            for i in 0..ops.len() {
+                lets.extend(let_of_op(i, None));
             }
             return Body {
                 lets,
@@ -263,11 +310,12 @@ impl Body {
         for c in 0..n_chunks {
             let mut body = TokenStream::new();
             for (i, &id) in ops.iter().enumerate().skip(c * max).take(max) {
-                let expr = op_expr(g.node(id), &|a| name_in(a, Some(c)), symbol);
-                let ident: Ident = format_ident!("x{}", i);
-                body.extend(quote!(let #ident = #expr;));
+                body.extend(let_of_op(i, Some(c)));
+                // A pair's second value exists from the first's `let` on;
+                // its slot is written where its own `let` would have been.
                 if let Some(k) = slot[id.index()] {
                     let k = Literal::usize_unsuffixed(k);
+                    let ident: Ident = format_ident!("x{}", i);
                     body.extend(quote!(t[#k] = #ident;));
                 }
             }
@@ -324,6 +372,36 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::*;
+
+    /// `sin a` and `cos a` become one `sincos` call (bitwise the same
+    /// values: `libm::sincos` shares `sin`'s and `cos`'s range reduction
+    /// and kernels), also across a chunk split when both are in one chunk.
+    #[test]
+    fn a_sin_and_cos_of_one_angle_are_one_sincos() {
+        let mut g = Graph::new();
+        let q = g.symbol("q", crate::expr::SymbolKind::Joint, None).unwrap();
+        let q = g.sym(q);
+        let (s, c) = (g.sin(q), g.cos(q));
+        let y = g.mul(s, c);
+        let read = |_: SymId| quote!(q);
+        let text = Body::new(&g, &[y], &read).lets.to_string();
+        assert_eq!(text.matches("sincos").count(), 1, "{text}");
+        assert!(
+            !text.contains(":: sin (") && !text.contains(":: cos ("),
+            "{text}"
+        );
+        for (v, want) in [
+            (0.3f64, (0.3f64.sin(), 0.3f64.cos())),
+            (1e6, (1e6f64.sin(), 1e6f64.cos())),
+        ] {
+            let (a, b) = libm::sincos(v);
+            assert_eq!(
+                (a.to_bits(), b.to_bits()),
+                (libm::sin(v).to_bits(), libm::cos(v).to_bits())
+            );
+            assert!((a - want.0).abs() < 1e-15 && (b - want.1).abs() < 1e-15);
+        }
+    }
 
     #[test]
     fn float_literals_round_trip() {

@@ -23,7 +23,7 @@ pub struct OpCount {
     pub sqrt: usize,
     /// Trigonometric and other transcendental functions (`sin`, `cos`,
     /// `tan`, `asin`, `acos`, `atan`, `atan2`, `hypot`, `exp`, `log`,
-    /// `pow`).
+    /// `pow`; `sincos`, one range reduction for both, counts once).
     pub transcendental: usize,
     /// `fabs`, `fmin`, `fmax` (cheap: a bit operation or a comparison).
     pub abs_min_max: usize,
@@ -80,8 +80,8 @@ impl OpCount {
                     }
                     match i.to_string().as_str() {
                         "sqrt" => self.sqrt += 1,
-                        "sin" | "cos" | "tan" | "asin" | "acos" | "atan" | "atan2" | "hypot"
-                        | "exp" | "log" | "pow" => self.transcendental += 1,
+                        "sin" | "cos" | "sincos" | "tan" | "asin" | "acos" | "atan" | "atan2"
+                        | "hypot" | "exp" | "log" | "pow" => self.transcendental += 1,
                         "fabs" | "fmin" | "fmax" => self.abs_min_max += 1,
                         _ => {}
                     }
