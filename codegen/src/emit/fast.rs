@@ -21,9 +21,13 @@
 //! that is not finite and positive, a regularization the runtime solver
 //! would floor, a Cholesky pivot below `SCHUR_PIVOT_TOL` of its diagonal,
 //! a residual above `SCHUR_RESIDUAL_TOL` after the first solve, or a
-//! non-finite result. The caller then runs the general solver, and
-//! `tfa_runtime::solver::accept` decides whether the equality solution is
-//! the solution (every other side and bound holds).
+//! non-finite result; and, after the solve, wherever some other side or
+//! bound does not hold by the general solver's rule (`FEASIBLE_TOL`
+//! relative on the equilibrated row: the general solver would make it
+//! active), or a datum of those rows is invalid. The caller then runs the
+//! general solver. Otherwise it returns the `Solution` the general solver
+//! would: `x` clamped to the bounds, its activity flags
+//! (`solver::side_activity`), no status flag but `bounds_active`.
 
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
