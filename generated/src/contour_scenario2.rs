@@ -981,32 +981,31 @@ fn fast_controller(
     let yb_1 = (tb_1 - l6_1 * yb_6) * il1;
     let yb_0 = (tb_0 - l2_0 * yb_2 - l3_0 * yb_3 - l4_0 * yb_4 - l5_0 * yb_5
         - l6_0 * yb_6) * il0;
-    let xb_0 = d0
-        * (p.a[0][0] * (ya_0 + yb_0) + p.a[4][0] * (ya_4 + yb_4)
-            + p.a[5][0] * (ya_5 + yb_5) + p.a[6][0] * (ya_6 + yb_6));
-    let xb_1 = d1
-        * (p.a[0][1] * (ya_0 + yb_0) + p.a[2][1] * (ya_2 + yb_2)
-            + p.a[3][1] * (ya_3 + yb_3) + p.a[4][1] * (ya_4 + yb_4)
-            + p.a[5][1] * (ya_5 + yb_5) + p.a[6][1] * (ya_6 + yb_6));
-    let xb_2 = d2
-        * (p.a[0][2] * (ya_0 + yb_0) + p.a[2][2] * (ya_2 + yb_2)
-            + p.a[3][2] * (ya_3 + yb_3) + p.a[4][2] * (ya_4 + yb_4)
-            + p.a[5][2] * (ya_5 + yb_5) + p.a[6][2] * (ya_6 + yb_6));
-    let xb_3 = d3
-        * (p.a[0][3] * (ya_0 + yb_0) + p.a[2][3] * (ya_2 + yb_2)
-            + p.a[3][3] * (ya_3 + yb_3) + p.a[4][3] * (ya_4 + yb_4)
-            + p.a[5][3] * (ya_5 + yb_5) + p.a[6][3] * (ya_6 + yb_6));
-    let xb_4 = d4
-        * (p.a[0][4] * (ya_0 + yb_0) + p.a[2][4] * (ya_2 + yb_2)
-            + p.a[3][4] * (ya_3 + yb_3) + p.a[4][4] * (ya_4 + yb_4)
-            + p.a[5][4] * (ya_5 + yb_5) + p.a[6][4] * (ya_6 + yb_6));
-    let xb_5 = d5
-        * (p.a[0][5] * (ya_0 + yb_0) + p.a[3][5] * (ya_3 + yb_3)
-            + p.a[4][5] * (ya_4 + yb_4));
-    let xb_6 = d6
-        * (p.a[0][6] * (ya_0 + yb_0) + p.a[3][6] * (ya_3 + yb_3)
-            + p.a[4][6] * (ya_4 + yb_4));
-    let xb_7 = d7 * (p.a[1][7] * (ya_1 + yb_1) + p.a[6][7] * (ya_6 + yb_6));
+    let xc_0 = d0
+        * (p.a[0][0] * yb_0 + p.a[4][0] * yb_4 + p.a[5][0] * yb_5 + p.a[6][0] * yb_6);
+    let xc_1 = d1
+        * (p.a[0][1] * yb_0 + p.a[2][1] * yb_2 + p.a[3][1] * yb_3 + p.a[4][1] * yb_4
+            + p.a[5][1] * yb_5 + p.a[6][1] * yb_6);
+    let xc_2 = d2
+        * (p.a[0][2] * yb_0 + p.a[2][2] * yb_2 + p.a[3][2] * yb_3 + p.a[4][2] * yb_4
+            + p.a[5][2] * yb_5 + p.a[6][2] * yb_6);
+    let xc_3 = d3
+        * (p.a[0][3] * yb_0 + p.a[2][3] * yb_2 + p.a[3][3] * yb_3 + p.a[4][3] * yb_4
+            + p.a[5][3] * yb_5 + p.a[6][3] * yb_6);
+    let xc_4 = d4
+        * (p.a[0][4] * yb_0 + p.a[2][4] * yb_2 + p.a[3][4] * yb_3 + p.a[4][4] * yb_4
+            + p.a[5][4] * yb_5 + p.a[6][4] * yb_6);
+    let xc_5 = d5 * (p.a[0][5] * yb_0 + p.a[3][5] * yb_3 + p.a[4][5] * yb_4);
+    let xc_6 = d6 * (p.a[0][6] * yb_0 + p.a[3][6] * yb_3 + p.a[4][6] * yb_4);
+    let xc_7 = d7 * (p.a[1][7] * yb_1 + p.a[6][7] * yb_6);
+    let xb_0 = xa_0 + xc_0;
+    let xb_1 = xa_1 + xc_1;
+    let xb_2 = xa_2 + xc_2;
+    let xb_3 = xa_3 + xc_3;
+    let xb_4 = xa_4 + xc_4;
+    let xb_5 = xa_5 + xc_5;
+    let xb_6 = xa_6 + xc_6;
+    let xb_7 = xa_7 + xc_7;
     let tol = tfa_runtime::solver::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
         + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5) + libm::fabs(xb_6)
@@ -1302,8 +1301,10 @@ fn fast_estimator(
     let tb_1 = (r1) * il1;
     let yb_1 = (tb_1) * il1;
     let yb_0 = (tb_0) * il0;
-    let xb_0 = d0 * (p.a[0][0] * (ya_0 + yb_0));
-    let xb_1 = d1 * (p.a[1][1] * (ya_1 + yb_1));
+    let xc_0 = d0 * (p.a[0][0] * yb_0);
+    let xc_1 = d1 * (p.a[1][1] * yb_1);
+    let xb_0 = xa_0 + xc_0;
+    let xb_1 = xa_1 + xc_1;
     let tol = tfa_runtime::solver::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
     if !xn.is_finite() {

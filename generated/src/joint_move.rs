@@ -661,12 +661,18 @@ fn fast_controller(
     let yb_2 = (tb_2) * il2;
     let yb_1 = (tb_1) * il1;
     let yb_0 = (tb_0) * il0;
-    let xb_0 = d0 * (p.a[0][0] * (ya_0 + yb_0));
-    let xb_1 = d1 * (p.a[1][1] * (ya_1 + yb_1));
-    let xb_2 = d2 * (p.a[2][2] * (ya_2 + yb_2));
-    let xb_3 = d3 * (p.a[3][3] * (ya_3 + yb_3));
-    let xb_4 = d4 * (p.a[4][4] * (ya_4 + yb_4));
-    let xb_5 = d5 * (p.a[5][5] * (ya_5 + yb_5));
+    let xc_0 = d0 * (p.a[0][0] * yb_0);
+    let xc_1 = d1 * (p.a[1][1] * yb_1);
+    let xc_2 = d2 * (p.a[2][2] * yb_2);
+    let xc_3 = d3 * (p.a[3][3] * yb_3);
+    let xc_4 = d4 * (p.a[4][4] * yb_4);
+    let xc_5 = d5 * (p.a[5][5] * yb_5);
+    let xb_0 = xa_0 + xc_0;
+    let xb_1 = xa_1 + xc_1;
+    let xb_2 = xa_2 + xc_2;
+    let xb_3 = xa_3 + xc_3;
+    let xb_4 = xa_4 + xc_4;
+    let xb_5 = xa_5 + xc_5;
     let tol = tfa_runtime::solver::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
         + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);

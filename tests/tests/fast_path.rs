@@ -315,3 +315,39 @@ fn a_split_evaluation_gives_the_interpreters_rows_bitwise() {
         }
     }
 }
+
+#[allow(dead_code, unused, clippy::all, clippy::pedantic)]
+mod soft_rows {
+    include!(concat!(env!("OUT_DIR"), "/soft_rows.rs"));
+
+    use super::{ChaCha8Rng, Rng, SeedableRng, Seen, compare};
+
+    /// Soft equalities, a soft range, a hard range with a run-time bound
+    /// and a velocity-level row, at random states and bounds: the fast
+    /// path serves where no side is active and equals the general solver.
+    #[test]
+    fn soft_rows_fast_path_equals_the_general_solver() {
+        let mut r = ChaCha8Rng::seed_from_u64(7);
+        let mut seen = Seen::default();
+        for n in 0..2000 {
+            let mut ctl = Controller::new();
+            ctl.state.x_v = core::array::from_fn(|_| r.random_range(-2.0..2.0));
+            let inputs = Inputs {
+                dt: 0.01,
+                v: r.random_range(-1.0..1.0),
+                c: r.random_range(-1.0..3.0),
+                ..Inputs::DEFAULT
+            };
+            let ev = ctl.evaluate(&inputs).unwrap();
+            compare::<N_C, M_C, C_C>(
+                &ev.controller,
+                fast_controller(&ev.controller),
+                &mut seen,
+                &format!("state {n}"),
+            );
+        }
+        println!("soft_rows, 2000 states: {seen:?}");
+        assert_eq!(seen.declined_inactive, 0, "{seen:?}");
+        assert!(seen.fast >= 300 && seen.declined_active >= 300, "{seen:?}");
+    }
+}

@@ -15,7 +15,8 @@
 //! and its loops.
 //!
 //! It answers `None` wherever the runtime solver's own fast path would not
-//! serve or its result could differ beyond rounding: a row that is an
+//! serve or its result could differ beyond rounding: more hard equality
+//! rows than unknowns, a row that is an
 //! equality at generation but not now (disabled by its switch), a row or
 //! bound that is an equality now but was not at generation, a soft weight
 //! that is not finite and positive, a regularization the runtime solver
@@ -67,8 +68,13 @@ pub(super) fn fast_solve(
         #[inline]
         fn #name(p: &::tfa_runtime::solver::Problem<#n_const, #m_const>) -> Option<::tfa_runtime::solver::Solution<#n_const, #m_const>>
     };
-    if m > n {
-        // More equalities than unknowns: the general solver's QR decides.
+    // A soft row brings its own slack, so only more *hard* equalities than
+    // unknowns make `S` singular: then the general solver's QR decides.
+    let hard = eq
+        .iter()
+        .filter(|&&i| !matches!(set.rows[i].priority, Priority::Soft(_)))
+        .count();
+    if hard > n {
         return quote!(#sig { None });
     }
     // The larger of two values known not to be NaN where it matters (a NaN
@@ -297,8 +303,9 @@ pub(super) fn fast_solve(
         },
         "a",
     );
-    // Residual of each row, with a soft row's slack `s = -y/w`, against
-    // the runtime solver's tolerance.
+    // Residual of each row against the runtime solver's tolerance: row `k`
+    // of `S y = b` is `a_k x + y_k / w_k = b_k` (a soft row's slack is
+    // `s = -y_k / w_k` in `a_k x - s = b_k`).
     let mut checks = Vec::new();
     for k in 0..m {
         let r = format_ident!("r{}", k);
@@ -314,7 +321,7 @@ pub(super) fn fast_solve(
         let abs_prods = prods.iter().map(|t| quote!(libm::fabs(#t)));
         let (slack, abs_slack) = if soft[k] {
             let (y, iw) = (format_ident!("ya_{}", k), format_ident!("iw{}", k));
-            (quote!(- #y * #iw), quote!(+ libm::fabs(#y * #iw)))
+            (quote!(+ #y * #iw), quote!(+ libm::fabs(#y * #iw)))
         } else {
             (quote!(), quote!())
         };
@@ -334,14 +341,26 @@ pub(super) fn fast_solve(
         },
         "b",
     );
+    // The correction in x itself, `x = x_a + R⁻¹ Aᵀ y_b`: summed in y
+    // (`y_a + y_b`) it would be lost where `x` is a small difference of
+    // large multipliers (soft rows pulling against each other over a small
+    // regularization), which is what refinement is for.
     x_from(
         &mut body,
         &|k| {
-            let (ya, yb) = (format_ident!("ya_{}", k), format_ident!("yb_{}", k));
-            quote!((#ya + #yb))
+            let yb = format_ident!("yb_{}", k);
+            quote!(#yb)
         },
-        "b",
+        "c",
     );
+    for j in 0..n {
+        let (xa, xc, xb) = (
+            format_ident!("xa_{}", j),
+            format_ident!("xc_{}", j),
+            format_ident!("xb_{}", j),
+        );
+        body.extend(quote!(let #xb = #xa + #xc;));
+    }
     body.extend(acceptance(g, set, n, &eq));
     quote!(#sig { #body })
 }
