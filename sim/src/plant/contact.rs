@@ -21,6 +21,8 @@
 //! stiffness variation the paper blames for the sinusoidal force error of
 //! experiment 1, scenario 2.
 
+use std::f64::consts::PI;
+
 use nalgebra::Vector3;
 use thiserror::Error;
 
@@ -189,6 +191,91 @@ impl ContactModel {
     }
 }
 
+/// How far a roller that rolls without slipping over a [`Contour`] has
+/// turned: the angle (rad, counter-clockwise about the plane normal,
+/// unwrapped) of a line fixed in the roller, relative to the plane's `x`
+/// axis.
+///
+/// **Kinematics.** Without slip, the length of the roller's rim that passes
+/// over the contact equals the contour's arc length `ds` it passes over,
+/// so the rim turns by `ds / r` *relative to the contact normal*; the
+/// normal itself turns by `dθ_n = κ ds` (signed curvature `κ`: `+1/R` on a
+/// convex arc, `−1/R` on a concave one, `0` on a line). Relative to the
+/// plane the roller therefore turns by
+///
+/// `dφ = ds / r + dθ_n`, i.e. `φ' = ṡ (1/r + κ)`:
+///
+/// `s / r` along a line, `s (1/r + 1/R)` around a convex arc (a coin
+/// rolled once around an equal coin, `R = r`, makes two turns: the
+/// coin-rotation paradox) and `s (1/r − 1/R)` inside a concave one.
+/// Anything fixed in the roller (such as an eccentric axle's offset) makes
+/// an angle with the contact normal that changes at `ṡ / r` alone.
+/// Because `dθ_n` is taken from the contact normal itself (wrapped to
+/// `(−π, π]`), the rule holds across segment joints and with the roller
+/// centre anywhere off its nominal path (penetration, eccentricity).
+///
+/// Out of contact the roller keeps its angle relative to the tool (its
+/// bearing holds it): `φ` follows the tool's yaw.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Rolling {
+    angle: f64,
+    last: Option<RollingSample>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RollingSample {
+    s: f64,
+    normal_angle: f64,
+    tool_yaw: f64,
+}
+
+/// `a` wrapped into `(−half, half]` of a period `2 half`.
+fn wrap_half(a: f64, half: f64) -> f64 {
+    let period = 2.0 * half;
+    let w = a - period * (a / period).round();
+    if w <= -half { w + period } else { w }
+}
+
+impl Rolling {
+    /// A roller at angle `angle` (rad) that has not been advanced yet.
+    pub fn new(angle: f64) -> Self {
+        Self { angle, last: None }
+    }
+
+    /// The roller's angle relative to the plane's `x` axis, rad, unwrapped.
+    pub fn angle(&self) -> f64 {
+        self.angle
+    }
+
+    /// Advances the angle to a new contact evaluation: by `ds / r + dθ_n`
+    /// since the previous call if `contact` is in contact, else by the
+    /// change of `tool_yaw` (rad, the tool's heading in the plane). `ds` is
+    /// the change of the closest point's arc length, wrapped to half the
+    /// contour's `length` (m); `roller_radius` in m. The first call only
+    /// records the sample. Non-finite geometry leaves the angle unchanged.
+    pub fn advance(&mut self, contact: &Contact, length: f64, roller_radius: f64, tool_yaw: f64) {
+        let n = contact.closest.outward_normal;
+        let now = RollingSample {
+            s: contact.closest.s,
+            normal_angle: n[1].atan2(n[0]),
+            tool_yaw,
+        };
+        if let Some(last) = self.last {
+            let step = if contact.in_contact {
+                let ds = wrap_half(now.s - last.s, 0.5 * length);
+                let dn = wrap_half(now.normal_angle - last.normal_angle, PI);
+                ds / roller_radius + dn
+            } else {
+                wrap_half(now.tool_yaw - last.tool_yaw, PI)
+            };
+            if step.is_finite() {
+                self.angle += step;
+            }
+        }
+        self.last = Some(now);
+    }
+}
+
 /// Where the contour plane frame sits in the world: its origin, and a
 /// rotation `yaw` about the world `z` axis. The plane is horizontal, at
 /// height `origin.z`; plane `x, y` map to world `x, y` rotated by `yaw`.
@@ -262,9 +349,10 @@ impl Placement {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::plant::contour::Step;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use std::f64::consts::{FRAC_PI_2, PI};
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
     fn close(a: [f64; 2], b: [f64; 2], tol: f64) -> bool {
         (a[0] - b[0]).hypot(a[1] - b[1]) <= tol
@@ -415,6 +503,171 @@ mod tests {
         let k = m.contact(&c, [f64::NAN, 0.0]);
         assert!(!k.in_contact);
         assert_eq!(k.force, [0.0, 0.0]);
+    }
+
+    /// Rolls a roller of radius `r` along the centre positions `centre(k)`,
+    /// `k = 0..=steps`, returning the final angle (from 0) and the last
+    /// contact (every position must be in contact).
+    fn roll(
+        contour: &Contour,
+        r: f64,
+        steps: usize,
+        centre: impl Fn(usize) -> [f64; 2],
+    ) -> (f64, Contact) {
+        let m = ContactModel {
+            roller_radius: r,
+            ..ContactModel::default()
+        };
+        let mut rolling = Rolling::default();
+        let mut last = None;
+        for k in 0..=steps {
+            let c = m.contact(contour, centre(k));
+            assert!(c.in_contact, "step {k}: out of contact");
+            rolling.advance(&c, contour.length(), r, 0.0);
+            last = Some(c);
+        }
+        (rolling.angle(), last.unwrap())
+    }
+
+    /// 4 cm/s at 200 Hz: the roller centre advances about 0.2 mm a tick.
+    const STEP: f64 = 0.0002;
+    /// Penetration of the rolled roller, m (10 N at 2500 N/m).
+    const PEN: f64 = 0.004;
+
+    #[test]
+    fn rolling_along_a_line_turns_by_s_over_r() {
+        // A stadium: a 0.3 m bottom line heading +x, interior above.
+        let (len, big) = (0.3, 0.05);
+        let c = Contour::from_steps(
+            [0.0, 0.0],
+            0.0,
+            &[
+                Step::Line { length: len },
+                Step::Arc {
+                    radius: big,
+                    angle: PI,
+                },
+                Step::Line { length: len },
+                Step::Arc {
+                    radius: big,
+                    angle: PI,
+                },
+            ],
+        )
+        .unwrap();
+        let r = 0.0125;
+        let n = 1000; // 0.2 m
+        let (angle, last) = roll(&c, r, n, |k| [0.01 + STEP * k as f64, -(r - PEN)]);
+        let s = STEP * n as f64;
+        assert!((last.closest.s - (0.01 + s)).abs() < 1e-12);
+        // Counter-clockwise: the roller rolls on the underside of the line
+        // while moving +x (a wheel under a ceiling).
+        let expect = s / r;
+        assert!((angle - expect).abs() < 1e-9, "{angle} vs {expect}");
+    }
+
+    #[test]
+    fn rolling_outside_a_circle_turns_by_s_over_r_plus_s_over_big_r() {
+        let r = 0.0125;
+        for (big, revolutions) in [(0.0525, 1.5), (0.2, 0.3), (r, 1.0)] {
+            let c = Contour::circle(big).unwrap();
+            let rho = big + r - PEN;
+            // About 0.2 mm of arc length per step on the contour.
+            let total = revolutions * TAU;
+            let n = (total * big / STEP).ceil() as usize;
+            let (angle, _) = roll(&c, r, n, |k| {
+                let a = FRAC_PI_2 + total * k as f64 / n as f64;
+                [rho * a.cos(), rho * a.sin()]
+            });
+            let s = total * big;
+            let expect = s * (1.0 / r + 1.0 / big);
+            println!(
+                "R = {big} m, {revolutions} rev: {angle:.12} rad, closed form {expect:.12} rad"
+            );
+            assert!(
+                (angle - expect).abs() < 1e-9,
+                "R = {big}: {angle} vs {expect}"
+            );
+            if big == r {
+                // The coin-rotation paradox: a coin rolled once around an
+                // equal coin makes two turns.
+                assert!((angle - 2.0 * TAU).abs() < 1e-9, "{angle}");
+            }
+        }
+    }
+
+    #[test]
+    fn rolling_inside_a_concave_arc_turns_by_s_over_r_minus_s_over_big_r() {
+        let c = Contour::complex();
+        let r = 0.0125;
+        let (idx, seg) = c
+            .segments()
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.curvature < 0.0)
+            .unwrap();
+        let centre = seg.centre().unwrap();
+        let big = seg.radius().unwrap();
+        // The roller inside the dent's circle, its centre R - r + pen from
+        // the arc's centre, over the middle 40° of the 60° arc.
+        let rho = big - r + PEN;
+        let (a0, a1) = (
+            -FRAC_PI_2 - 20f64.to_radians(),
+            -FRAC_PI_2 + 20f64.to_radians(),
+        );
+        let n = ((a1 - a0) * big / STEP).ceil() as usize;
+        // CCW along the contour is clockwise about the dent's centre.
+        let (angle, last) = roll(&c, r, n, |k| {
+            let a = a1 - (a1 - a0) * k as f64 / n as f64;
+            [centre[0] + rho * a.cos(), centre[1] + rho * a.sin()]
+        });
+        assert_eq!(last.closest.segment, idx);
+        let s = (a1 - a0) * big;
+        let expect = s * (1.0 / r - 1.0 / big);
+        assert!((angle - expect).abs() < 1e-9, "{angle} vs {expect}");
+    }
+
+    #[test]
+    fn one_lap_of_the_complex_contour_turns_by_length_over_r_plus_one_turn() {
+        // Any closed contour: the normal turns once, so the roller turns by
+        // L / r + 2 pi, whatever the segments.
+        let c = Contour::complex();
+        let r = 0.0125;
+        let len = c.length();
+        let n = (len / STEP).ceil() as usize;
+        let (angle, _) = roll(&c, r, n, |k| {
+            let p = c.point_at(len * k as f64 / n as f64);
+            let d = r - PEN;
+            [
+                p.point[0] + d * p.outward_normal[0],
+                p.point[1] + d * p.outward_normal[1],
+            ]
+        });
+        let expect = len / r + TAU;
+        assert!((angle - expect).abs() < 1e-9, "{angle} vs {expect}");
+    }
+
+    #[test]
+    fn out_of_contact_the_roller_turns_with_the_tool() {
+        let c = Contour::circle(0.0525).unwrap();
+        let m = ContactModel::default();
+        let away = m.contact(&c, [0.0, 0.2]);
+        assert!(!away.in_contact);
+        let mut rolling = Rolling::new(0.3);
+        for k in 0..=100 {
+            // The tool turns by 0.7 rad through +-pi.
+            rolling.advance(
+                &away,
+                c.length(),
+                m.roller_radius,
+                PI - 0.2 + 0.007 * f64::from(k),
+            );
+        }
+        assert!((rolling.angle() - 1.0).abs() < 1e-12, "{}", rolling.angle());
+        // A NaN contact leaves the angle as it is.
+        let nan = m.contact(&c, [f64::NAN, 0.0]);
+        rolling.advance(&nan, c.length(), m.roller_radius, f64::NAN);
+        assert!((rolling.angle() - 1.0).abs() < 1e-12);
     }
 
     #[test]

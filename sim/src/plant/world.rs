@@ -15,7 +15,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use super::contact::{Contact, ContactModel, Placement};
+use super::contact::{Contact, ContactModel, Placement, Rolling};
 use super::contour::Contour;
 use super::laser::{LaserReading, LaserSensor};
 use super::robot::RobotSim;
@@ -34,7 +34,8 @@ pub struct ToolGeometry {
     pub eccentricity: [f64; 3],
     /// Rolling eccentricity: the roller's geometric centre sits this far
     /// from its axle and turns with the roller as it rolls along the
-    /// contour, m (0 = a true roller).
+    /// contour ([`Rolling`]: relative to the contact normal at `ṡ / r`),
+    /// m (0 = a true roller).
     pub rolling_eccentricity: f64,
 }
 
@@ -62,6 +63,10 @@ pub struct Reading {
     pub f_sensor: [f64; 3],
     /// The roller centre in `{w}`, m.
     pub roller_centre: Vector3<f64>,
+    /// The roller's rolling angle at which `roller_centre` was taken (rad,
+    /// relative to the contour plane's `x` axis, unwrapped; see
+    /// [`Rolling`]).
+    pub roller_angle: f64,
     /// Height of the roller centre above the contour plane, m.
     pub height: f64,
     /// Arc length of the contact point along the contour, unwrapped (grows
@@ -94,7 +99,7 @@ pub struct World {
     /// The surface below the robot, if the cell has one (seen only by the
     /// lasers; the roller does not touch it).
     pub surface: Option<Surface>,
-    roller_angle: f64,
+    rolling: Rolling,
     s_last: Option<f64>,
     s_unwrapped: f64,
 }
@@ -121,7 +126,7 @@ impl World {
             laser: None,
             laser2: None,
             surface: None,
-            roller_angle: 0.0,
+            rolling: Rolling::default(),
             s_last: None,
             s_unwrapped: 0.0,
         }
@@ -152,8 +157,8 @@ impl World {
             Vector3::zeros()
         } else {
             // In the plane, turning with the roller about its (vertical) axle.
-            let a = self.roller_angle;
-            Vector3::new(r * a.cos(), r * a.sin(), 0.0)
+            let a = self.rolling.angle();
+            self.placement.vector_to_world([r * a.cos(), r * a.sin()])
         };
         axle.coords + roll
     }
@@ -164,6 +169,7 @@ impl World {
     pub fn read(&mut self) -> Reading {
         let tool0 = self.robot.tool_pose();
         let roller_centre = self.roller_centre();
+        let roller_angle = self.rolling.angle();
         let (p2, height) = self.placement.to_plane(&roller_centre);
         let contact = self.contact.contact(&self.contour, p2);
         let f_world = self.placement.vector_to_world(contact.force);
@@ -171,8 +177,19 @@ impl World {
         let fs = r_sensor.inverse() * f_world;
         let f_sensor_true = [fs.x, fs.y, fs.z];
         let f_sensor = self.sensor.read(f_sensor_true);
-        // Arc length of the closest point, unwrapped; the roller turns by
-        // the distance it rolls over the contour divided by its radius.
+        // The roller turns by the distance it rolls over the contour divided
+        // by its radius plus the turn of the contact normal (`Rolling`), or
+        // with the tool out of contact.
+        let x_tcp = Self::tcp_pose_at(&self.tool, &tool0) * Vector3::x();
+        let x_plane = self.placement.vector_to_plane(&x_tcp);
+        let tool_yaw = x_plane[1].atan2(x_plane[0]);
+        self.rolling.advance(
+            &contact,
+            self.contour.length(),
+            self.contact.roller_radius,
+            tool_yaw,
+        );
+        // Arc length of the closest point, unwrapped.
         let s = contact.closest.s;
         let len = self.contour.length();
         if let Some(last) = self.s_last {
@@ -183,9 +200,6 @@ impl World {
                 ds += len;
             }
             self.s_unwrapped += ds;
-            if contact.in_contact && self.contact.roller_radius > 0.0 {
-                self.roller_angle += ds / self.contact.roller_radius;
-            }
         } else {
             self.s_unwrapped = s;
         }
@@ -196,6 +210,7 @@ impl World {
             f_sensor_true,
             f_sensor,
             roller_centre,
+            roller_angle,
             height,
             s_unwrapped: self.s_unwrapped,
         }
