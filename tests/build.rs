@@ -38,24 +38,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (text, _) = emit_task(&task, &opts)?;
         std::fs::write(out.join(format!("ur10_pose_{policy}.rs")), text)?;
     }
-    // Soft and hard, equality and range rows (tests/tests/fast_path.rs).
-    println!("cargo::rerun-if-changed=tasks/soft_rows.tfa");
-    let task =
-        tfa_codegen::lang::load_task(dir.join("soft_rows.tfa")).map_err(|d| d.to_string())?;
-    let opts = EmitOptions {
-        source: "tests/tasks/soft_rows.tfa".to_owned(),
-        ..EmitOptions::default()
-    };
-    let (text, _) = emit_task(&task, &opts)?;
-    std::fs::write(out.join("soft_rows.rs"), text)?;
-    // A row that can become NaN (tests/tests/non_finite_rows.rs).
-    println!("cargo::rerun-if-changed=tasks/nan_row.tfa");
-    let task = tfa_codegen::lang::load_task(dir.join("nan_row.tfa")).map_err(|d| d.to_string())?;
-    let opts = EmitOptions {
-        source: "tests/tasks/nan_row.tfa".to_owned(),
-        ..EmitOptions::default()
-    };
-    let (text, _) = emit_task(&task, &opts)?;
-    std::fs::write(out.join("nan_row.rs"), text)?;
+    // Soft and hard, equality and range rows (tests/tests/fast_path.rs);
+    // a row that can become NaN (tests/tests/non_finite_rows.rs).
+    for name in ["soft_rows", "nan_row"] {
+        println!("cargo::rerun-if-changed=tasks/{name}.tfa");
+        let task = tfa_codegen::lang::load_task(dir.join(format!("{name}.tfa")))
+            .map_err(|d| d.to_string())?;
+        let opts = EmitOptions {
+            source: format!("tests/tasks/{name}.tfa"),
+            ..EmitOptions::default()
+        };
+        let (text, _) = emit_task(&task, &opts)?;
+        std::fs::write(out.join(format!("{name}.rs")), text)?;
+    }
     Ok(())
 }

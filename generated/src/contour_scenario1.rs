@@ -664,6 +664,7 @@ impl Default for Controller {
     }
 }
 use tfa_runtime::eval::wrap_angle;
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[allow(
     clippy::approx_constant,
     clippy::excessive_precision,
@@ -673,7 +674,6 @@ use tfa_runtime::eval::wrap_angle;
     clippy::nonminimal_bool,
     unused_variables
 )]
-/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[inline]
 fn fast_controller(
     p: &tfa_runtime::solver::Problem<N_C, M_C>,
@@ -1196,6 +1196,7 @@ fn fast_controller(
         },
     })
 }
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[allow(
     clippy::approx_constant,
     clippy::excessive_precision,
@@ -1205,7 +1206,6 @@ fn fast_controller(
     clippy::nonminimal_bool,
     unused_variables
 )]
-/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[inline]
 fn fast_estimator(
     p: &tfa_runtime::solver::Problem<N_U, M_E>,

@@ -504,6 +504,7 @@ impl Default for Controller {
         Self::new()
     }
 }
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[allow(
     clippy::approx_constant,
     clippy::excessive_precision,
@@ -513,7 +514,6 @@ impl Default for Controller {
     clippy::nonminimal_bool,
     unused_variables
 )]
-/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[inline]
 fn fast_controller(
     p: &tfa_runtime::solver::Problem<N_C, M_C>,
@@ -880,6 +880,7 @@ fn fast_controller(
         },
     })
 }
+/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[allow(
     clippy::approx_constant,
     clippy::excessive_precision,
@@ -889,7 +890,6 @@ fn fast_controller(
     clippy::nonminimal_bool,
     unused_variables
 )]
-/// The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver).
 #[inline]
 fn fast_estimator(
     p: &tfa_runtime::solver::Problem<N_U, M_E>,

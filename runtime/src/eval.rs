@@ -63,24 +63,6 @@ pub fn check_rows<const N: usize, const M: usize, const K: usize>(
     errors: &[f64; M],
     extra: &[[f64; K]; M],
 ) -> Result<(), Error> {
-    // One pass without branches first (vectorizable); the row is searched
-    // for only when something is bad.
-    let mut ok = true;
-    for i in 0..M {
-        for v in &p.a[i] {
-            ok &= v.is_finite();
-        }
-        for v in &extra[i] {
-            ok &= v.is_finite();
-        }
-        ok &= p.weight[i].is_finite()
-            & errors[i].is_finite()
-            & (p.row_lower[i] < f64::INFINITY)
-            & (p.row_upper[i] > f64::NEG_INFINITY);
-    }
-    if ok {
-        return Ok(());
-    }
     let bad = first_bad_row(p, errors)
         .or_else(|| extra.iter().position(|r| r.iter().any(|v| !v.is_finite())));
     match bad {

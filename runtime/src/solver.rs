@@ -1239,24 +1239,18 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
 }
 
 /// The activity flag [`solve`] reports for a row value `v` (or a bound's
-/// unknown) with sides `lo < up` and largest coefficient `amax` (1 for a
-/// bound or a zero row): `-1`/`1` within `1e-7 · max(amax, |side|)` of its
-/// lower/upper side, `0` otherwise. Unchanged when `v`, the sides and
-/// `amax` are scaled by one power of two, so it serves rows that are not
-/// equilibrated (generated fast paths).
+/// unknown) with sides `lo`, `up` and largest coefficient `amax` (1 for a
+/// bound or a zero row): `-1`/`1` when `v` is within
+/// `ACTIVE_TOL · max(amax, |side|)` of its lower/upper side, `0` otherwise
+/// or for an equality (the reference's rule). With `amax` the largest
+/// coefficient of the (power-of-two) equilibrated row this is
+/// `ACTIVE_TOL · max(1, |side|)` on the row divided by `‖a_i‖∞` exactly;
+/// it is unchanged when `v`, the sides and `amax` are scaled by one power
+/// of two, so it also serves rows that are not equilibrated (generated
+/// fast paths).
 #[inline(always)]
 #[must_use]
 pub fn side_activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
-    activity(v, lo, up, amax)
-}
-
-/// The reference's activity rule: `-1`/`1` when `v` is within
-/// `ACTIVE_TOL · max(amax, |side|)` of its lower/upper side, `0` otherwise
-/// or for an equality. With `amax` the largest coefficient of the
-/// (power-of-two) equilibrated row this is `ACTIVE_TOL · max(1, |side|)` on
-/// the row divided by `‖a_i‖∞` exactly.
-#[inline(always)]
-fn activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
     if lo == up {
         return 0;
     }
@@ -1428,11 +1422,11 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
                 v = up;
             }
         }
-        sol.row_active[i] = activity(v, lo, up, work.amax[i]);
+        sol.row_active[i] = side_activity(v, lo, up, work.amax[i]);
         any |= sol.row_active[i] != 0;
     }
     for j in 0..N {
-        sol.bound_active[j] = activity(sol.x[j], work.lo[M + j], work.up[M + j], 1.0);
+        sol.bound_active[j] = side_activity(sol.x[j], work.lo[M + j], work.up[M + j], 1.0);
         any |= sol.bound_active[j] != 0;
     }
     sol.status.bounds_active = any;

@@ -68,8 +68,6 @@ pub struct Chunking<'a> {
     pub params: TokenStream,
     /// The matching arguments at the call (`state, ...`).
     pub args: TokenStream,
-    /// Items each chunk function needs in scope (a `use`).
-    pub prelude: TokenStream,
 }
 
 /// An operation node's expression, its operands named by `name`.
@@ -127,16 +125,6 @@ fn op_expr(
         // Constants and `make_constant` are not operations (inlined and
         // aliased by the callers).
         Node::Const(c) => float(c.get()),
-    }
-}
-
-/// The operands of an operation node.
-fn operands(node: &Node) -> Vec<Id> {
-    match *node {
-        Node::Sym(_) | Node::Const(_) => Vec::new(),
-        Node::Un(_, a) | Node::Pow(a, _) => vec![a],
-        Node::Bin(_, a, b) => vec![a, b],
-        Node::Cond(c, a, b) => vec![c, a, b],
     }
 }
 
@@ -199,7 +187,7 @@ impl Body {
                 }
             };
             for (i, &id) in ops.iter().enumerate() {
-                for a in operands(g.node(id)) {
+                for a in g.children(id) {
                     let a = resolve(a);
                     if let Some(j) = let_of[a.index()]
                         && chunk_of(j) != chunk_of(i)
@@ -302,7 +290,7 @@ impl Body {
                 n_chunks: 0,
             };
         };
-        let (params, args, prelude) = (&ch.params, &ch.args, &ch.prelude);
+        let (params, args) = (&ch.params, &ch.args);
         let n_slots_lit = Literal::usize_unsuffixed(n_slots);
         let mut items = TokenStream::new();
         let mut calls = TokenStream::new();
@@ -333,7 +321,6 @@ impl Body {
                 #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, unused_variables)]
                 #[inline(never)]
                 fn #f(#params, t: &mut [f64; #n_slots_lit]) {
-                    #prelude
                     #body
                 }
             });

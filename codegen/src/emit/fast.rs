@@ -47,9 +47,30 @@ fn equality_rows(set: &RowSet) -> Vec<usize> {
         .collect()
 }
 
-/// The function `fn #name(p: &Problem<#n_const, #m_const>) -> Option<[f64;
-/// #n_const]>` solving the equality rows of `set` (`n` unknowns) as
-/// described in the module documentation.
+/// The columns `j < n` of row `i`'s structurally nonzero Jacobian
+/// entries.
+fn row_pattern(g: &Graph, set: &RowSet, i: usize, n: usize) -> Vec<usize> {
+    (0..n)
+        .filter(|&j| !is_zero(g, set.jacobian[i][j]))
+        .collect()
+}
+
+fn is_soft(set: &RowSet, i: usize) -> bool {
+    matches!(set.rows[i].priority, Priority::Soft(_))
+}
+
+/// `max_j |p.a[i][j]|` over row `i`'s `pattern`, as an expression.
+fn max_abs(i: usize, pattern: &[usize]) -> TokenStream {
+    let ii = lit_usize(i);
+    pattern.iter().fold(quote!(0.0), |acc, &j| {
+        let jj = lit_usize(j);
+        quote!(max(#acc, libm::fabs(p.a[#ii][#jj])))
+    })
+}
+
+/// The function `fn #name(p: &Problem<#n_const, #m_const>) ->
+/// Option<Solution<#n_const, #m_const>>` solving the equality rows of `set`
+/// (`n` unknowns) as described in the module documentation.
 // Index loops: the factorization's symbolic pattern is read by row and
 // column of several matrices at once.
 #[allow(clippy::needless_range_loop)]
@@ -65,15 +86,14 @@ pub(super) fn fast_solve(
     let m = eq.len();
     let sig = quote! {
         #[doc = " The solve specialized at build time: the equality rows alone, accepted where every other side and bound holds (`None`: leave it to the general solver)."]
+        // Generated arithmetic and NaN-aware negated comparisons.
+        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
         #[inline]
         fn #name(p: &::tfa_runtime::solver::Problem<#n_const, #m_const>) -> Option<::tfa_runtime::solver::Solution<#n_const, #m_const>>
     };
     // A soft row brings its own slack, so only more *hard* equalities than
     // unknowns make `S` singular: then the general solver's QR decides.
-    let hard = eq
-        .iter()
-        .filter(|&&i| !matches!(set.rows[i].priority, Priority::Soft(_)))
-        .count();
+    let hard = eq.iter().filter(|&&i| !is_soft(set, i)).count();
     if hard > n {
         return quote!(#sig { None });
     }
@@ -104,22 +124,12 @@ pub(super) fn fast_solve(
         body.extend(quote!(if !(#(#same_kind)&&*) { return None; }));
     }
     // Structural pattern of each equality row.
-    let pattern: Vec<Vec<usize>> = eq
-        .iter()
-        .map(|&i| {
-            (0..n)
-                .filter(|&j| !is_zero(g, set.jacobian[i][j]))
-                .collect()
-        })
-        .collect();
+    let pattern: Vec<Vec<usize>> = eq.iter().map(|&i| row_pattern(g, set, i, n)).collect();
     let a = |k: usize, j: usize| {
         let (ii, jj) = (lit_usize(eq[k]), lit_usize(j));
         quote!(p.a[#ii][#jj])
     };
-    let soft: Vec<bool> = eq
-        .iter()
-        .map(|&i| matches!(set.rows[i].priority, Priority::Soft(_)))
-        .collect();
+    let soft: Vec<bool> = eq.iter().map(|&i| is_soft(set, i)).collect();
     // Weights: finite and > 0, their inverses; the regularization: no
     // entry the runtime solver would floor (below 1e-12 of the largest
     // diagonal weight; `w ‖a‖∞²` bounds a slack's weight from above).
@@ -133,10 +143,7 @@ pub(super) fn fast_solve(
         let w = format_ident!("w{}", k);
         let iw = format_ident!("iw{}", k);
         let an = format_ident!("an{}", k);
-        let norm = pattern[k].iter().fold(quote!(0.0), |acc, &j| {
-            let a = a(k, j);
-            quote!(max(#acc, libm::fabs(#a)))
-        });
+        let norm = max_abs(eq[k], &pattern[k]);
         body.extend(quote! {
             let #w = p.weight[#ii];
             if !(#w > 0.0 && #w < f64::INFINITY) { return None; }
@@ -407,9 +414,7 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize]) -> TokenStream {
             continue;
         }
         let ii = lit_usize(i);
-        let pattern: Vec<usize> = (0..n)
-            .filter(|&j| !is_zero(g, set.jacobian[i][j]))
-            .collect();
+        let pattern = row_pattern(g, set, i, n);
         let dot = |v: &[Ident]| {
             pattern.iter().fold(quote!(0.0), |acc, &j| {
                 let jj = lit_usize(j);
@@ -417,13 +422,10 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize]) -> TokenStream {
                 quote!(#acc + p.a[#ii][#jj] * #x)
             })
         };
-        let norm = pattern.iter().fold(quote!(0.0), |acc, &j| {
-            let jj = lit_usize(j);
-            quote!(max(#acc, libm::fabs(p.a[#ii][#jj])))
-        });
+        let norm = max_abs(i, &pattern);
         let (v, vc) = (dot(&xs), dot(&cs));
         let act = format_ident!("act{}", i);
-        let soft = matches!(set.rows[i].priority, Priority::Soft(_));
+        let soft = is_soft(set, i);
         let weight = if soft {
             quote! {
                 let w = p.weight[#ii];

@@ -41,7 +41,7 @@ pub(super) struct EvaluationBody {
 }
 
 /// The most `let`s of the evaluation in one function: a longer one is split
-/// into `evaluate_part_*` functions (see [`Chunking`]). Above the 943 of
+/// into `evaluate_part_*` functions (see [`Chunking`]). Above the 949 of
 /// contour scenario 2, so the paper's tasks stay one block.
 const EVALUATE_CHUNK_LETS: usize = 1000;
 
@@ -79,7 +79,6 @@ impl EvaluationBody {
             prefix: "evaluate_part_",
             params: quote!(state: &State, params: &Params, inputs: &Inputs),
             args: quote!(state, params, inputs),
-            prelude: TokenStream::new(),
         };
         let body = Body::chunked(g, &outputs, &read, &chunking);
         // The wrap-around of angle_diff, only where the task uses it (the
@@ -544,10 +543,9 @@ pub(super) fn sensor_rotation(s: &Shape) -> (TokenStream, TokenStream) {
     (inherent, in_trait)
 }
 
-/// The inherent `impl Controller`: `new`, `reset`, `start`, `check`,
-/// `evaluate`, `step`.
-/// The `impl Controller` block (with the module-level functions it calls)
-/// and the operation count of one tick's straight-line code.
+/// The inherent `impl Controller` (`new`, `reset`, `start`, `check`,
+/// `evaluate`, `step`) with the module-level functions it calls, and the
+/// operation count of one tick's straight-line code.
 pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, OpCount) {
     let checked_exprs = s.checked.iter().map(|(e, _)| e);
     let start = start_body(s);
@@ -575,9 +573,7 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, O
         .fold(OpCount::default(), |c, t| c.plus(OpCount::of(t)));
     let tokens = quote! {
         #parts
-        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
         #fast_ctl
-        #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
         #fast_est
 
         // Generated arithmetic: literals are exact round-trip values (some
