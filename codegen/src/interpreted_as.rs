@@ -76,7 +76,7 @@ impl From<TaskError> for ShapeError {
 /// let _out: C::Outputs = reference.step(inputs)?;
 /// # Ok(()) }
 /// ```
-pub struct InterpretedAs<C: Controller> {
+pub struct InterpretedAs<C: Controller<Real = f64>> {
     task: InterpretedTask,
     /// The trait's flat slots of the last inputs (`INPUT_VALUE_NAMES`,
     /// `SWITCH_NAMES`).
@@ -139,7 +139,10 @@ fn check_values(what: &str, task: &[f64], controller: &[f64]) -> Result<(), Shap
 
 /// Checks every name list, size and constant of `C` against those of the
 /// task's interpreter `t`.
-fn check_shape<C: Controller>(task: &Task, t: &InterpretedTask) -> Result<(), ShapeError> {
+fn check_shape<C: Controller<Real = f64>>(
+    task: &Task,
+    t: &InterpretedTask,
+) -> Result<(), ShapeError> {
     let list = |l: NameList| -> Vec<String> {
         (0..t.count(l))
             .map(|k| t.name(l, k).unwrap_or_default().to_owned())
@@ -220,7 +223,7 @@ fn check_shape<C: Controller>(task: &Task, t: &InterpretedTask) -> Result<(), Sh
     Ok(())
 }
 
-impl<C: Controller + Default> InterpretedAs<C> {
+impl<C: Controller<Real = f64> + Default> InterpretedAs<C> {
     /// The interpreter of `task` as a `C`, with `C`'s regularization,
     /// states at their initial values and default parameters.
     ///
@@ -245,7 +248,7 @@ impl<C: Controller + Default> InterpretedAs<C> {
     }
 }
 
-impl<C: Controller> InterpretedAs<C> {
+impl<C: Controller<Real = f64>> InterpretedAs<C> {
     /// The interpreter.
     pub fn interpreted(&self) -> &Interpreted {
         self.task.interpreted()
@@ -259,7 +262,8 @@ impl<C: Controller> InterpretedAs<C> {
     }
 }
 
-impl<C: Controller> Controller for InterpretedAs<C> {
+impl<C: Controller<Real = f64>> Controller for InterpretedAs<C> {
+    type Real = f64;
     const N_Q: usize = C::N_Q;
     const N_V: usize = C::N_V;
     const N_C: usize = C::N_C;

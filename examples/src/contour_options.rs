@@ -70,6 +70,9 @@ pub enum Which {
 pub enum ControllerKind {
     /// The checked-in generated controller (tfa-generated).
     Generated,
+    /// The checked-in generated controller computing in f32 (for
+    /// single-precision FPUs).
+    GeneratedF32,
     /// The task file run by the interpreter.
     Interpreted,
 }
@@ -542,6 +545,7 @@ impl Args {
     pub fn backend(&self) -> Backend {
         match self.controller {
             ControllerKind::Generated => Backend::Generated,
+            ControllerKind::GeneratedF32 => Backend::GeneratedF32,
             ControllerKind::Interpreted => Backend::Interpreted,
         }
     }

@@ -23,8 +23,9 @@ use std::path::Path;
 
 use tfa_codegen::interpreted_task::InterpretedTask;
 use tfa_codegen::task::deploy::{Resolved, ResolvedParts};
-use tfa_runtime::controller::{DynController, Slotted};
+use tfa_runtime::controller::{DynController, Widened};
 use tfa_runtime::deploy::Deployment;
+use tfa_runtime::real::Real;
 
 /// Which `{tf}` definition (paper III-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -359,16 +360,25 @@ impl ContourModule for tfa_generated::contour_scenario2::Controller {
     const SCENARIO: Scenario = Scenario::Two;
 }
 
-/// A generated contour controller (any [`ContourModule`]).
+impl ContourModule for tfa_generated::contour_scenario1_f32::Controller {
+    const SCENARIO: Scenario = Scenario::One;
+}
+
+impl ContourModule for tfa_generated::contour_scenario2_f32::Controller {
+    const SCENARIO: Scenario = Scenario::Two;
+}
+
+/// A generated contour controller (any [`ContourModule`], of either
+/// precision: its slots are seen as `f64` through [`Widened`]).
 pub struct GeneratedContour<C: ContourModule> {
-    ctl: Slotted<C>,
+    ctl: Widened<C>,
 }
 
 impl<C: ContourModule> GeneratedContour<C> {
     /// The controller with the task's default parameters.
     pub fn new() -> Self {
         Self {
-            ctl: Slotted::new(C::default()),
+            ctl: Widened::new(C::default()),
         }
     }
 }
@@ -381,7 +391,10 @@ impl<C: ContourModule> Default for GeneratedContour<C> {
 
 impl<C: ContourModule> ContourController for GeneratedContour<C> {
     fn label(&self) -> String {
-        format!("generated {}", C::SCENARIO)
+        match <C::Real as Real>::NAME {
+            "f64" => format!("generated {}", C::SCENARIO),
+            name => format!("generated {} ({name})", C::SCENARIO),
+        }
     }
 
     fn defaults(&self) -> ContourParams {
@@ -389,7 +402,7 @@ impl<C: ContourModule> ContourController for GeneratedContour<C> {
         for (name, _) in ContourParams::default().named() {
             let value = C::param_index(name).and_then(|k| C::PARAM_DEFAULTS.get(k));
             if let (Some(slot), Some(v)) = (d.slot(name), value) {
-                *slot = *v;
+                *slot = v.to_f64();
             }
         }
         d
@@ -408,6 +421,12 @@ pub type GeneratedScenario1 = GeneratedContour<tfa_generated::contour_scenario1:
 
 /// The generated controller of scenario 2 (`{tf}` free about `z_tcp`).
 pub type GeneratedScenario2 = GeneratedContour<tfa_generated::contour_scenario2::Controller>;
+
+/// The generated controller of scenario 1 computing in `f32`.
+pub type GeneratedScenario1F32 = GeneratedContour<tfa_generated::contour_scenario1_f32::Controller>;
+
+/// The generated controller of scenario 2 computing in `f32`.
+pub type GeneratedScenario2F32 = GeneratedContour<tfa_generated::contour_scenario2_f32::Controller>;
 
 /// The generated controller of `scenario`.
 pub fn generated(scenario: Scenario) -> Box<dyn ContourController> {
@@ -501,6 +520,9 @@ impl ContourController for InterpretedContour {
 pub enum Backend {
     /// The checked-in generated controller (`tfa-generated`).
     Generated,
+    /// The checked-in generated controller computing in `f32`
+    /// (`contour_scenario1_f32`, `contour_scenario2_f32`).
+    GeneratedF32,
     /// The task file run by the interpreter.
     Interpreted,
 }
@@ -515,6 +537,10 @@ pub fn controller(
 ) -> Result<Box<dyn ContourController>, ControlError> {
     Ok(match backend {
         Backend::Generated => generated(scenario),
+        Backend::GeneratedF32 => match scenario {
+            Scenario::One => Box::new(GeneratedScenario1F32::new()),
+            Scenario::Two => Box::new(GeneratedScenario2F32::new()),
+        },
         Backend::Interpreted => Box::new(InterpretedContour::scenario(scenario)?),
     })
 }

@@ -141,6 +141,10 @@ pub fn run(cfg: &LaserConfig) -> Result<LaserResult, LaserError> {
             let mut ctl = Slotted::new(generated::Controller::new());
             run_with(cfg, &mut ctl, &generated::DEPLOYMENT)
         }
+        Backend::GeneratedF32 => Err(LaserError::Task(
+            "the laser task is generated in f64 only: use the generated or the interpreted controller"
+                .into(),
+        )),
         Backend::Interpreted => {
             let dir = crate::bundled::tasks_dir().map_err(|e| LaserError::Task(e.to_string()))?;
             let task = tfa_codegen::lang::load_task(dir.join("laser_tracking.tfa"))

@@ -630,11 +630,11 @@ pub struct Outputs {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
     /// Controller rows before disturbance rejection, with bounds and regularization.
-    pub controller: tfa_runtime::solver::Problem<N_C, M_C>,
+    pub controller: tfa_runtime::solver::Problem<N_C, M_C, f64>,
     /// `J_y,xu` per controller row.
     pub j_u: [[f64; N_U]; M_C],
     /// Estimator rows.
-    pub estimator: tfa_runtime::solver::Problem<N_U, M_E>,
+    pub estimator: tfa_runtime::solver::Problem<N_U, M_E, f64>,
     /// Task errors.
     pub task_errors: [f64; M_C],
     /// Model values `y` of the controller rows (the expressions their Jacobians are of).
@@ -655,8 +655,8 @@ pub struct Controller {
     pub state: State,
     /// Parameters.
     pub params: Params,
-    est_work: tfa_runtime::solver::Workspace<N_U, C_E>,
-    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C>,
+    est_work: tfa_runtime::solver::Workspace<N_U, C_E, f64>,
+    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C, f64>,
 }
 impl Default for Controller {
     fn default() -> Self {
@@ -676,8 +676,8 @@ use tfa_runtime::eval::wrap_angle;
 )]
 #[inline]
 fn fast_controller(
-    p: &tfa_runtime::solver::Problem<N_C, M_C>,
-) -> Option<tfa_runtime::solver::Solution<N_C, M_C>> {
+    p: &tfa_runtime::solver::Problem<N_C, M_C, f64>,
+) -> Option<tfa_runtime::solver::Solution<N_C, M_C, f64>> {
     #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
@@ -703,7 +703,7 @@ fn fast_controller(
     let d4 = 1.0 / p.reg[4];
     let d5 = 1.0 / p.reg[5];
     let d6 = 1.0 / p.reg[6];
-    let floor = tfa_runtime::solver::HESSIAN_FLOOR
+    let floor = <f64 as tfa_runtime::real::Real>::HESSIAN_FLOOR
         * max(
             max(
                 max(
@@ -792,20 +792,20 @@ fn fast_controller(
     let s6_6 = b6_0 * p.a[6][0] + b6_1 * p.a[6][1] + b6_2 * p.a[6][2] + b6_3 * p.a[6][3]
         + b6_4 * p.a[6][4] + b6_6 * p.a[6][6];
     let piv0 = s0_0;
-    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+    if !(piv0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
         return None;
     }
     let l0_0 = libm::sqrt(piv0);
     let il0 = 1.0 / l0_0;
     let piv1 = s1_1;
-    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+    if !(piv1 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s1_1) {
         return None;
     }
     let l1_1 = libm::sqrt(piv1);
     let il1 = 1.0 / l1_1;
     let l2_0 = (s2_0) * il0;
     let piv2 = s2_2 - l2_0 * l2_0;
-    if !(piv2 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s2_2) {
+    if !(piv2 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s2_2) {
         return None;
     }
     let l2_2 = libm::sqrt(piv2);
@@ -813,7 +813,7 @@ fn fast_controller(
     let l3_0 = (s3_0) * il0;
     let l3_2 = (s3_2 - l3_0 * l2_0) * il2;
     let piv3 = s3_3 - l3_0 * l3_0 - l3_2 * l3_2;
-    if !(piv3 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s3_3) {
+    if !(piv3 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s3_3) {
         return None;
     }
     let l3_3 = libm::sqrt(piv3);
@@ -822,7 +822,7 @@ fn fast_controller(
     let l4_2 = (s4_2 - l4_0 * l2_0) * il2;
     let l4_3 = (s4_3 - l4_0 * l3_0 - l4_2 * l3_2) * il3;
     let piv4 = s4_4 - l4_0 * l4_0 - l4_2 * l4_2 - l4_3 * l4_3;
-    if !(piv4 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s4_4) {
+    if !(piv4 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s4_4) {
         return None;
     }
     let l4_4 = libm::sqrt(piv4);
@@ -832,7 +832,7 @@ fn fast_controller(
     let l5_3 = (s5_3 - l5_0 * l3_0 - l5_2 * l3_2) * il3;
     let l5_4 = (s5_4 - l5_0 * l4_0 - l5_2 * l4_2 - l5_3 * l4_3) * il4;
     let piv5 = s5_5 - l5_0 * l5_0 - l5_2 * l5_2 - l5_3 * l5_3 - l5_4 * l5_4;
-    if !(piv5 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s5_5) {
+    if !(piv5 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s5_5) {
         return None;
     }
     let l5_5 = libm::sqrt(piv5);
@@ -845,7 +845,7 @@ fn fast_controller(
     let l6_5 = (s6_5 - l6_0 * l5_0 - l6_2 * l5_2 - l6_3 * l5_3 - l6_4 * l5_4) * il5;
     let piv6 = s6_6 - l6_0 * l6_0 - l6_1 * l6_1 - l6_2 * l6_2 - l6_3 * l6_3 - l6_4 * l6_4
         - l6_5 * l6_5;
-    if !(piv6 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s6_6) {
+    if !(piv6 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s6_6) {
         return None;
     }
     let l6_6 = libm::sqrt(piv6);
@@ -903,37 +903,37 @@ fn fast_controller(
         - (0.0 + p.a[6][0] * xa_0 + p.a[6][1] * xa_1 + p.a[6][2] * xa_2
             + p.a[6][3] * xa_3 + p.a[6][4] * xa_4 + p.a[6][6] * xa_6);
     if !(libm::fabs(r0)
-        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
             * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)
                 + libm::fabs(p.a[0][1] * xa_1) + libm::fabs(p.a[0][2] * xa_2)
                 + libm::fabs(p.a[0][3] * xa_3) + libm::fabs(p.a[0][4] * xa_4)
                 + libm::fabs(p.a[0][5] * xa_5))
         && libm::fabs(r1)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][6] * xa_6))
         && libm::fabs(r2)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][1] * xa_1)
                     + libm::fabs(p.a[2][2] * xa_2) + libm::fabs(p.a[2][3] * xa_3)
                     + libm::fabs(p.a[2][4] * xa_4))
         && libm::fabs(r3)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][1] * xa_1)
                     + libm::fabs(p.a[3][2] * xa_2) + libm::fabs(p.a[3][3] * xa_3)
                     + libm::fabs(p.a[3][4] * xa_4) + libm::fabs(p.a[3][5] * xa_5))
         && libm::fabs(r4)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][0] * xa_0)
                     + libm::fabs(p.a[4][1] * xa_1) + libm::fabs(p.a[4][2] * xa_2)
                     + libm::fabs(p.a[4][3] * xa_3) + libm::fabs(p.a[4][4] * xa_4)
                     + libm::fabs(p.a[4][5] * xa_5))
         && libm::fabs(r5)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][0] * xa_0)
                     + libm::fabs(p.a[5][1] * xa_1) + libm::fabs(p.a[5][2] * xa_2)
                     + libm::fabs(p.a[5][3] * xa_3) + libm::fabs(p.a[5][4] * xa_4))
         && libm::fabs(r6)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[6]) + libm::fabs(p.a[6][0] * xa_0)
                     + libm::fabs(p.a[6][1] * xa_1) + libm::fabs(p.a[6][2] * xa_2)
                     + libm::fabs(p.a[6][3] * xa_3) + libm::fabs(p.a[6][4] * xa_4)
@@ -980,7 +980,7 @@ fn fast_controller(
     let xb_4 = xa_4 + xc_4;
     let xb_5 = xa_5 + xc_5;
     let xb_6 = xa_6 + xc_6;
-    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
         + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5) + libm::fabs(xb_6);
     if !xn.is_finite() {
@@ -1208,8 +1208,8 @@ fn fast_controller(
 )]
 #[inline]
 fn fast_estimator(
-    p: &tfa_runtime::solver::Problem<N_U, M_E>,
-) -> Option<tfa_runtime::solver::Solution<N_U, M_E>> {
+    p: &tfa_runtime::solver::Problem<N_U, M_E, f64>,
+) -> Option<tfa_runtime::solver::Solution<N_U, M_E, f64>> {
     #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
@@ -1222,7 +1222,8 @@ fn fast_estimator(
     }
     let d0 = 1.0 / p.reg[0];
     let d1 = 1.0 / p.reg[1];
-    let floor = tfa_runtime::solver::HESSIAN_FLOOR * max(max(0.0, p.reg[0]), p.reg[1]);
+    let floor = <f64 as tfa_runtime::real::Real>::HESSIAN_FLOOR
+        * max(max(0.0, p.reg[0]), p.reg[1]);
     if !(p.reg[0] >= floor && p.reg[0] < f64::INFINITY && p.reg[1] >= floor
         && p.reg[1] < f64::INFINITY)
     {
@@ -1233,13 +1234,13 @@ fn fast_estimator(
     let s0_0 = b0_0 * p.a[0][0];
     let s1_1 = b1_1 * p.a[1][1];
     let piv0 = s0_0;
-    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+    if !(piv0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
         return None;
     }
     let l0_0 = libm::sqrt(piv0);
     let il0 = 1.0 / l0_0;
     let piv1 = s1_1;
-    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+    if !(piv1 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s1_1) {
         return None;
     }
     let l1_1 = libm::sqrt(piv1);
@@ -1253,10 +1254,10 @@ fn fast_estimator(
     let r0 = p.row_lower[0] - (0.0 + p.a[0][0] * xa_0);
     let r1 = p.row_lower[1] - (0.0 + p.a[1][1] * xa_1);
     if !(libm::fabs(r0)
-        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
             * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
         && libm::fabs(r1)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1)))
     {
         return None;
@@ -1269,7 +1270,7 @@ fn fast_estimator(
     let xc_1 = d1 * (p.a[1][1] * yb_1);
     let xb_0 = xa_0 + xc_0;
     let xb_1 = xa_1 + xc_1;
-    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
     if !xn.is_finite() {
         return None;
@@ -2425,11 +2426,7 @@ impl Controller {
         let est = match fast_estimator(&ev.estimator) {
             Some(sol) => sol,
             None => {
-                tfa_runtime::solver::solve::<
-                    N_U,
-                    M_E,
-                    C_E,
-                >(&ev.estimator, MAX_ITER, &mut self.est_work)
+                tfa_runtime::solver::solve(&ev.estimator, MAX_ITER, &mut self.est_work)
             }
         };
         let relaxed_measurement_rows = [false; M_E];
@@ -2440,9 +2437,12 @@ impl Controller {
                 &est.x,
                 &mut relaxed,
             );
+            let row = kept
+                .or(worst)
+                .or_else(|| tfa_runtime::eval::worst_hard_row(&ev.estimator, &est.x));
             return Err(Error::Infeasible {
                 side: Side::Estimator,
-                row: kept.or(worst).unwrap_or(usize::MAX),
+                row: row.unwrap_or(usize::MAX),
             });
         }
         let xhat_u_dot = est.x;
@@ -2459,13 +2459,7 @@ impl Controller {
         ctl.row_upper[1] -= shift;
         let sol = match fast_controller(ctl) {
             Some(sol) => sol,
-            None => {
-                tfa_runtime::solver::solve::<
-                    N_C,
-                    M_C,
-                    C_C,
-                >(ctl, MAX_ITER, &mut self.ctl_work)
-            }
+            None => tfa_runtime::solver::solve(ctl, MAX_ITER, &mut self.ctl_work),
         };
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
@@ -2475,9 +2469,12 @@ impl Controller {
                 &sol.x,
                 &mut relaxed,
             );
+            let row = kept
+                .or(worst)
+                .or_else(|| tfa_runtime::eval::worst_hard_row(&*ctl, &sol.x));
             return Err(Error::Infeasible {
                 side: Side::Controller,
-                row: kept.or(worst).unwrap_or(usize::MAX),
+                row: row.unwrap_or(usize::MAX),
             });
         }
         let mut out = Outputs {
@@ -2566,6 +2563,7 @@ impl tfa_runtime::Controller for Controller {
             &tfa_runtime::controller::array_from_slots(held, 0.0),
         )
     }
+    type Real = f64;
     type Inputs = Inputs;
     type Outputs = Outputs;
     type Params = Params;
@@ -2643,7 +2641,9 @@ impl tfa_runtime::Controller for Controller {
         inputs.reject_d2 = slot(switches, 2, inputs.reject_d2);
         inputs
     }
-    fn output_slots(outputs: &Outputs) -> tfa_runtime::controller::OutputSlots<'_> {
+    fn output_slots(
+        outputs: &Outputs,
+    ) -> tfa_runtime::controller::OutputSlots<'_, f64> {
         tfa_runtime::controller::OutputSlots {
             u_q: &outputs.u_q,
             u_v: &outputs.u_v,
@@ -2662,7 +2662,9 @@ impl tfa_runtime::Controller for Controller {
             time: outputs.time,
         }
     }
-    fn outputs_from_slots(s: &tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
+    fn outputs_from_slots(
+        s: &tfa_runtime::controller::OutputSlots<'_, f64>,
+    ) -> Outputs {
         use tfa_runtime::controller::array_from_slots as from;
         Outputs {
             u_q: from(s.u_q, 0.0),

@@ -471,11 +471,11 @@ pub struct Outputs {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Evaluation {
     /// Controller rows before disturbance rejection, with bounds and regularization.
-    pub controller: tfa_runtime::solver::Problem<N_C, M_C>,
+    pub controller: tfa_runtime::solver::Problem<N_C, M_C, f64>,
     /// `J_y,xu` per controller row.
     pub j_u: [[f64; N_U]; M_C],
     /// Estimator rows.
-    pub estimator: tfa_runtime::solver::Problem<N_U, M_E>,
+    pub estimator: tfa_runtime::solver::Problem<N_U, M_E, f64>,
     /// Task errors.
     pub task_errors: [f64; M_C],
     /// Model values `y` of the controller rows (the expressions their Jacobians are of).
@@ -496,8 +496,8 @@ pub struct Controller {
     pub state: State,
     /// Parameters.
     pub params: Params,
-    est_work: tfa_runtime::solver::Workspace<N_U, C_E>,
-    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C>,
+    est_work: tfa_runtime::solver::Workspace<N_U, C_E, f64>,
+    ctl_work: tfa_runtime::solver::Workspace<N_C, C_C, f64>,
 }
 impl Default for Controller {
     fn default() -> Self {
@@ -516,8 +516,8 @@ impl Default for Controller {
 )]
 #[inline]
 fn fast_controller(
-    p: &tfa_runtime::solver::Problem<N_C, M_C>,
-) -> Option<tfa_runtime::solver::Solution<N_C, M_C>> {
+    p: &tfa_runtime::solver::Problem<N_C, M_C, f64>,
+) -> Option<tfa_runtime::solver::Solution<N_C, M_C, f64>> {
     #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
@@ -541,7 +541,7 @@ fn fast_controller(
     let d3 = 1.0 / p.reg[3];
     let d4 = 1.0 / p.reg[4];
     let d5 = 1.0 / p.reg[5];
-    let floor = tfa_runtime::solver::HESSIAN_FLOOR
+    let floor = <f64 as tfa_runtime::real::Real>::HESSIAN_FLOOR
         * max(
             max(
                 max(max(max(max(0.0, p.reg[0]), p.reg[1]), p.reg[2]), p.reg[3]),
@@ -569,37 +569,37 @@ fn fast_controller(
     let s4_4 = b4_4 * p.a[4][4];
     let s5_5 = b5_5 * p.a[5][5];
     let piv0 = s0_0;
-    if !(piv0 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s0_0) {
+    if !(piv0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
         return None;
     }
     let l0_0 = libm::sqrt(piv0);
     let il0 = 1.0 / l0_0;
     let piv1 = s1_1;
-    if !(piv1 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s1_1) {
+    if !(piv1 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s1_1) {
         return None;
     }
     let l1_1 = libm::sqrt(piv1);
     let il1 = 1.0 / l1_1;
     let piv2 = s2_2;
-    if !(piv2 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s2_2) {
+    if !(piv2 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s2_2) {
         return None;
     }
     let l2_2 = libm::sqrt(piv2);
     let il2 = 1.0 / l2_2;
     let piv3 = s3_3;
-    if !(piv3 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s3_3) {
+    if !(piv3 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s3_3) {
         return None;
     }
     let l3_3 = libm::sqrt(piv3);
     let il3 = 1.0 / l3_3;
     let piv4 = s4_4;
-    if !(piv4 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s4_4) {
+    if !(piv4 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s4_4) {
         return None;
     }
     let l4_4 = libm::sqrt(piv4);
     let il4 = 1.0 / l4_4;
     let piv5 = s5_5;
-    if !(piv5 > tfa_runtime::solver::SCHUR_PIVOT_TOL * s5_5) {
+    if !(piv5 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s5_5) {
         return None;
     }
     let l5_5 = libm::sqrt(piv5);
@@ -629,22 +629,22 @@ fn fast_controller(
     let r4 = p.row_lower[4] - (0.0 + p.a[4][4] * xa_4);
     let r5 = p.row_lower[5] - (0.0 + p.a[5][5] * xa_5);
     if !(libm::fabs(r0)
-        <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
             * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
         && libm::fabs(r1)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1))
         && libm::fabs(r2)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2))
         && libm::fabs(r3)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3))
         && libm::fabs(r4)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4))
         && libm::fabs(r5)
-            <= tfa_runtime::solver::SCHUR_RESIDUAL_TOL
+            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5)))
     {
         return None;
@@ -673,7 +673,7 @@ fn fast_controller(
     let xb_3 = xa_3 + xc_3;
     let xb_4 = xa_4 + xc_4;
     let xb_5 = xa_5 + xc_5;
-    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
     let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
         + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);
     if !xn.is_finite() {
@@ -892,14 +892,14 @@ fn fast_controller(
 )]
 #[inline]
 fn fast_estimator(
-    p: &tfa_runtime::solver::Problem<N_U, M_E>,
-) -> Option<tfa_runtime::solver::Solution<N_U, M_E>> {
+    p: &tfa_runtime::solver::Problem<N_U, M_E, f64>,
+) -> Option<tfa_runtime::solver::Solution<N_U, M_E, f64>> {
     #[allow(dead_code)]
     #[inline(always)]
     fn max(a: f64, b: f64) -> f64 {
         if a > b { a } else { b }
     }
-    let tol = tfa_runtime::solver::FEASIBLE_TOL;
+    let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
     let xn: f64 = 0.0;
     if !xn.is_finite() {
         return None;
@@ -1273,11 +1273,7 @@ impl Controller {
         let est = match fast_estimator(&ev.estimator) {
             Some(sol) => sol,
             None => {
-                tfa_runtime::solver::solve::<
-                    N_U,
-                    M_E,
-                    C_E,
-                >(&ev.estimator, MAX_ITER, &mut self.est_work)
+                tfa_runtime::solver::solve(&ev.estimator, MAX_ITER, &mut self.est_work)
             }
         };
         let relaxed_measurement_rows = [false; M_E];
@@ -1288,9 +1284,12 @@ impl Controller {
                 &est.x,
                 &mut relaxed,
             );
+            let row = kept
+                .or(worst)
+                .or_else(|| tfa_runtime::eval::worst_hard_row(&ev.estimator, &est.x));
             return Err(Error::Infeasible {
                 side: Side::Estimator,
-                row: kept.or(worst).unwrap_or(usize::MAX),
+                row: row.unwrap_or(usize::MAX),
             });
         }
         let xhat_u_dot = est.x;
@@ -1298,13 +1297,7 @@ impl Controller {
         let ctl = &mut ev.controller;
         let sol = match fast_controller(ctl) {
             Some(sol) => sol,
-            None => {
-                tfa_runtime::solver::solve::<
-                    N_C,
-                    M_C,
-                    C_C,
-                >(ctl, MAX_ITER, &mut self.ctl_work)
-            }
+            None => tfa_runtime::solver::solve(ctl, MAX_ITER, &mut self.ctl_work),
         };
         let relaxed_task_rows = [false; M_C];
         if sol.status.infeasible {
@@ -1314,9 +1307,12 @@ impl Controller {
                 &sol.x,
                 &mut relaxed,
             );
+            let row = kept
+                .or(worst)
+                .or_else(|| tfa_runtime::eval::worst_hard_row(&*ctl, &sol.x));
             return Err(Error::Infeasible {
                 side: Side::Controller,
-                row: kept.or(worst).unwrap_or(usize::MAX),
+                row: row.unwrap_or(usize::MAX),
             });
         }
         let mut out = Outputs {
@@ -1392,6 +1388,7 @@ impl tfa_runtime::Controller for Controller {
     const POSITION_UPPER: &'static [f64] = &POSITION_UPPER;
     const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
     const DEPLOYMENT: tfa_runtime::deploy::Deployment<'static> = DEPLOYMENT;
+    type Real = f64;
     type Inputs = Inputs;
     type Outputs = Outputs;
     type Params = Params;
@@ -1468,7 +1465,9 @@ impl tfa_runtime::Controller for Controller {
         inputs.goal_wrist_3 = slot(values, 12, inputs.goal_wrist_3);
         inputs
     }
-    fn output_slots(outputs: &Outputs) -> tfa_runtime::controller::OutputSlots<'_> {
+    fn output_slots(
+        outputs: &Outputs,
+    ) -> tfa_runtime::controller::OutputSlots<'_, f64> {
         tfa_runtime::controller::OutputSlots {
             u_q: &outputs.u_q,
             u_v: &outputs.u_v,
@@ -1487,7 +1486,9 @@ impl tfa_runtime::Controller for Controller {
             time: outputs.time,
         }
     }
-    fn outputs_from_slots(s: &tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
+    fn outputs_from_slots(
+        s: &tfa_runtime::controller::OutputSlots<'_, f64>,
+    ) -> Outputs {
         use tfa_runtime::controller::array_from_slots as from;
         Outputs {
             u_q: from(s.u_q, 0.0),

@@ -20,6 +20,13 @@ pub mod contour_scenario1;
 /// `{tf}` free about `z_tcp` through `x_v1`.
 #[rustfmt::skip]
 pub mod contour_scenario2;
+/// Scenario 1 computing in `f32` (`Precision::F32`), for single-precision
+/// FPUs: the same code as [`contour_scenario1`] with `f32` throughout.
+#[rustfmt::skip]
+pub mod contour_scenario1_f32;
+/// Scenario 2 computing in `f32` (`Precision::F32`).
+#[rustfmt::skip]
+pub mod contour_scenario2_f32;
 /// A joint-space move of the UR10 to a start configuration, then an
 /// orderly stop (`examples/tasks/joint_move.tfa`).
 #[rustfmt::skip]

@@ -4,6 +4,7 @@
 //! and panic-free.
 
 use crate::error::{Error, Side};
+use crate::real::Real;
 use crate::solver::Problem;
 
 /// `d` wrapped into `[-pi, pi)`: the wrap-around of the task language's
@@ -16,9 +17,8 @@ use crate::solver::Problem;
 /// ```
 #[inline]
 #[must_use]
-pub fn wrap_angle(d: f64) -> f64 {
-    use core::f64::consts::{PI, TAU};
-    d - TAU * libm::floor((d + PI) / TAU)
+pub fn wrap_angle<T: Real>(d: T) -> T {
+    d - T::TAU * ((d + T::PI) / T::TAU).floor()
 }
 
 /// The first row of `p` that cannot be solved as posed: a non-finite
@@ -35,16 +35,16 @@ pub fn wrap_angle(d: f64) -> f64 {
 /// ```
 #[inline]
 #[must_use]
-pub fn first_bad_row<const N: usize, const M: usize>(
-    p: &Problem<N, M>,
-    errors: &[f64; M],
+pub fn first_bad_row<T: Real, const N: usize, const M: usize>(
+    p: &Problem<N, M, T>,
+    errors: &[T; M],
 ) -> Option<usize> {
     (0..M).find(|&i| {
         p.a[i].iter().any(|v| !v.is_finite())
             || p.row_lower[i].is_nan()
-            || p.row_lower[i] == f64::INFINITY
+            || p.row_lower[i] == T::INFINITY
             || p.row_upper[i].is_nan()
-            || p.row_upper[i] == f64::NEG_INFINITY
+            || p.row_upper[i] == T::NEG_INFINITY
             || !p.weight[i].is_finite()
             || !errors[i].is_finite()
     })
@@ -57,11 +57,11 @@ pub fn first_bad_row<const N: usize, const M: usize>(
 /// # Errors
 /// [`Error::NonFiniteRow`] on `side`.
 #[inline]
-pub fn check_rows<const N: usize, const M: usize, const K: usize>(
+pub fn check_rows<T: Real, const N: usize, const M: usize, const K: usize>(
     side: Side,
-    p: &Problem<N, M>,
-    errors: &[f64; M],
-    extra: &[[f64; K]; M],
+    p: &Problem<N, M, T>,
+    errors: &[T; M],
+    extra: &[[T; K]; M],
 ) -> Result<(), Error> {
     let bad = first_bad_row(p, errors)
         .or_else(|| extra.iter().position(|r| r.iter().any(|v| !v.is_finite())));
@@ -86,8 +86,8 @@ pub fn check_rows<const N: usize, const M: usize, const K: usize>(
 /// assert!(positive(f64::NAN, 0, 0).is_err());
 /// ```
 #[inline]
-pub fn positive(value: f64, index: usize, check: usize) -> Result<(), Error> {
-    if value > 0.0 && value.is_finite() {
+pub fn positive<T: Real>(value: T, index: usize, check: usize) -> Result<(), Error> {
+    if value > T::ZERO && value.is_finite() {
         Ok(())
     } else {
         Err(Error::InvalidParam { index, check })
@@ -99,21 +99,21 @@ pub fn positive(value: f64, index: usize, check: usize) -> Result<(), Error> {
 /// hold: 0), what [`relaxed_rows`] flags.
 #[inline]
 #[must_use]
-pub fn hard_violation<const N: usize, const M: usize>(
-    p: &Problem<N, M>,
-    x: &[f64; N],
+pub fn hard_violation<T: Real, const N: usize, const M: usize>(
+    p: &Problem<N, M, T>,
+    x: &[T; N],
     i: usize,
-) -> f64 {
+) -> T {
     let (Some(a), Some(&lo), Some(&up), Some(&hard)) = (
         p.a.get(i),
         p.row_lower.get(i),
         p.row_upper.get(i),
         p.hard.get(i),
     ) else {
-        return 0.0;
+        return T::ZERO;
     };
     if !hard {
-        return 0.0;
+        return T::ZERO;
     }
     row_violation(a, lo, up, x)
 }
@@ -129,41 +129,93 @@ pub fn hard_violation<const N: usize, const M: usize>(
 /// ```
 #[inline]
 #[must_use]
-pub fn row_violation(a: &[f64], lo: f64, up: f64, x: &[f64]) -> f64 {
-    let mut v = 0.0;
-    let mut norm: f64 = 0.0;
+pub fn row_violation<T: Real>(a: &[T], lo: T, up: T, x: &[T]) -> T {
+    let mut v = T::ZERO;
+    let mut norm: T = T::ZERO;
     for (aj, xj) in a.iter().zip(x) {
-        v += aj * xj;
-        norm = norm.max(aj.abs());
+        v += *aj * *xj;
+        let a = aj.abs();
+        if a > norm {
+            norm = a;
+        }
     }
     let over = if v > up {
         v - up
     } else if v < lo {
         lo - v
     } else {
-        0.0
+        T::ZERO
     };
     let side = if v > up { up } else { lo };
-    let scale = if norm > 0.0 { norm } else { 1.0 };
+    let scale = if norm > T::ZERO { norm } else { T::ONE };
     let d = over / scale;
     // The compromise misses every relaxed row by about 1e-6 of its rate
     // (the regularization against the relaxation weight, 1e6 times
     // larger); only a miss well above that is a conflict.
-    let tol = RELAXED_TOL
-        * (1.0
+    let tol = T::RELAXED_TOL
+        * (T::ONE
             + if side.is_finite() {
                 side.abs() / scale
             } else {
-                0.0
+                T::ZERO
             });
-    if d > tol { d } else { 0.0 }
+    if d > tol { d } else { T::ZERO }
+}
+
+/// The hard row of `p` that `x` violates most (its sides' violation
+/// divided by `‖a_i‖∞`, with no tolerance), `None` if every hard row holds
+/// exactly: the row an infeasible tick names when none is violated beyond
+/// [`RELAXED_TOL`] (a conflict at the rounding level, as in `f32`).
+///
+/// ```
+/// use tfa_runtime::eval::worst_hard_row;
+/// use tfa_runtime::solver::Problem;
+/// let mut p = Problem::<1, 2>::new();
+/// p.a = [[1.0], [2.0]];
+/// p.row_lower = [1.0, 3.0];
+/// p.row_upper = [1.0, 3.0];
+/// assert_eq!(worst_hard_row(&p, &[1.0]), Some(1));
+/// assert_eq!(worst_hard_row(&p, &[1.5]), Some(0));
+/// ```
+#[inline]
+#[must_use]
+pub fn worst_hard_row<T: Real, const N: usize, const M: usize>(
+    p: &Problem<N, M, T>,
+    x: &[T; N],
+) -> Option<usize> {
+    let mut worst: Option<(usize, T)> = None;
+    for i in 0..M {
+        if !p.hard[i] {
+            continue;
+        }
+        let (mut v, mut norm) = (T::ZERO, T::ZERO);
+        for (aj, xj) in p.a[i].iter().zip(x) {
+            v += *aj * *xj;
+            let a = aj.abs();
+            if a > norm {
+                norm = a;
+            }
+        }
+        let over = if v > p.row_upper[i] {
+            v - p.row_upper[i]
+        } else if v < p.row_lower[i] {
+            p.row_lower[i] - v
+        } else {
+            T::ZERO
+        };
+        let d = over / if norm > T::ZERO { norm } else { T::ONE };
+        if d > T::ZERO && worst.is_none_or(|(_, w)| d > w) {
+            worst = Some((i, d));
+        }
+    }
+    worst.map(|(i, _)| i)
 }
 
 /// Violation (of a row divided by `‖a_i‖∞`, relative to `1 + |side|`)
 /// below which a hard row counts as holding in [`relaxed_rows`]: ten times
 /// what the least-violation compromise misses on every relaxed row (its
 /// relaxation weight is `RELAX_WEIGHT = 1e6` times the regularization).
-pub const RELAXED_TOL: f64 = 1e-5;
+pub const RELAXED_TOL: f64 = <f64 as Real>::RELAXED_TOL;
 
 /// The hard rows of `p` that the solution `x` of its least-violation
 /// compromise violates: `relaxed[i]` per row, and the row violated most
@@ -184,9 +236,9 @@ pub const RELAXED_TOL: f64 = 1e-5;
 /// assert_eq!((worst, kept), (Some(0), None));
 /// ```
 #[inline]
-pub fn relaxed_rows<const N: usize, const M: usize>(
-    p: &Problem<N, M>,
-    x: &[f64; N],
+pub fn relaxed_rows<T: Real, const N: usize, const M: usize>(
+    p: &Problem<N, M, T>,
+    x: &[T; N],
     relaxed: &mut [bool; M],
 ) -> (Option<usize>, Option<usize>) {
     classify_relaxed(
@@ -201,15 +253,15 @@ pub fn relaxed_rows<const N: usize, const M: usize>(
 /// first violated row that may not be relaxed. For rows of any number (the
 /// interpreter's).
 #[inline]
-pub fn classify_relaxed(
-    rows: impl Iterator<Item = (f64, bool)>,
+pub fn classify_relaxed<T: Real>(
+    rows: impl Iterator<Item = (T, bool)>,
     relaxed: &mut [bool],
 ) -> (Option<usize>, Option<usize>) {
-    let mut worst: Option<(usize, f64)> = None;
+    let mut worst: Option<(usize, T)> = None;
     let mut kept = None;
     for ((i, flag), (d, relaxable)) in relaxed.iter_mut().enumerate().zip(rows) {
-        *flag = d > 0.0;
-        if d > 0.0 {
+        *flag = d > T::ZERO;
+        if d > T::ZERO {
             if relaxable {
                 if worst.is_none_or(|(_, w)| d > w) {
                     worst = Some((i, d));

@@ -36,6 +36,7 @@ pub mod deploy;
 pub mod error;
 pub mod eval;
 pub mod phase;
+pub mod real;
 pub mod signal;
 pub mod solver;
 

@@ -24,41 +24,33 @@
 //! assert!((sol.x[0] - 0.5).abs() < 1e-12 && (sol.x[1] - 0.5).abs() < 1e-12);
 //! ```
 
-/// Two constraint normals are linearly dependent when `sin²` of their angle
-/// (in the metric of the inverse Hessian) is below this.
-const DEPENDENT_TOL: f64 = 1e-20;
-/// A dependent equality row is consistent (and skipped) when its residual is
-/// below this, relative to `|side| + Σ|a_j x_j|` of its equilibrated row.
-const CONSISTENT_TOL: f64 = 1e-9;
 /// An inequality side or bound counts as violated (and is added to the
 /// active set) beyond this, relative to `|side| + ‖x‖₁ + |slack|` (rows are
 /// equilibrated, so every coefficient is below 2 in magnitude). Generated
 /// fast paths accept their equality solution only where every other side
 /// and bound holds by this rule.
-pub const FEASIBLE_TOL: f64 = 1e-12;
+pub const FEASIBLE_TOL: f64 = <f64 as Real>::FEASIBLE_TOL;
 /// Diagonal Hessian entries below this times the largest one are raised to
 /// it (and `rank_deficient` is set). Generated fast paths leave a problem
 /// that would be floored to [`solve`].
-pub const HESSIAN_FLOOR: f64 = 1e-12;
+pub const HESSIAN_FLOOR: f64 = <f64 as Real>::HESSIAN_FLOOR;
 /// In the least-violation compromise for infeasible hard constraints, the
 /// weight of a hard row's violation (on the equilibrated row) relative to
 /// the largest regularization or soft weight.
-pub const RELAX_WEIGHT: f64 = 1e6;
+pub const RELAX_WEIGHT: f64 = <f64 as Real>::RELAX_WEIGHT;
 /// Fast path: a Cholesky pivot of the Schur complement below this times its
 /// diagonal entry (`sin²` of the angle of a row to the previous ones, in the
 /// `H⁻¹` metric) hands the problem to the orthogonal method (generated fast
 /// paths: to [`solve`]).
-pub const SCHUR_PIVOT_TOL: f64 = 1e-8;
+pub const SCHUR_PIVOT_TOL: f64 = <f64 as Real>::SCHUR_PIVOT_TOL;
 /// Fast path: the equality residuals after the first solve must be below
 /// this, relative to `|side| + Σ|a_j x_j|` (else the orthogonal method;
 /// generated fast paths: [`solve`]).
-pub const SCHUR_RESIDUAL_TOL: f64 = 1e-9;
+pub const SCHUR_RESIDUAL_TOL: f64 = <f64 as Real>::SCHUR_RESIDUAL_TOL;
 /// Iterative refinement steps on the final active set.
 const REFINE_STEPS: usize = 2;
-/// Activity reporting: a side is active when the row value divided by
-/// `‖a_i‖∞` is within `ACTIVE_TOL · max(1, |side|)` of its side (also
-/// divided by `‖a_i‖∞`; the reference's rule).
-const ACTIVE_TOL: f64 = 1e-7;
+
+pub use crate::real::Real;
 
 /// The QP data of one tick, for [`solve`]: `N` unknowns, `M` rows.
 ///
@@ -72,13 +64,13 @@ const ACTIVE_TOL: f64 = 1e-7;
 /// Naming: `row_*` are the two sides of the rows `a x` (length `M`),
 /// `x_*` the bounds on the unknowns `x` themselves (length `N`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Problem<const N: usize, const M: usize> {
+pub struct Problem<const N: usize, const M: usize, T = f64> {
     /// The coefficients of the rows.
-    pub a: [[f64; N]; M],
+    pub a: [[T; N]; M],
     /// The lower sides of the rows `a x` (`-∞` for none).
-    pub row_lower: [f64; M],
+    pub row_lower: [T; M],
     /// The upper sides of the rows `a x` (`+∞` for none).
-    pub row_upper: [f64; M],
+    pub row_upper: [T; M],
     /// Whether each row is hard (exact) rather than soft (weighted).
     pub hard: [bool; M],
     /// Whether a hard row may be violated in the least-violation
@@ -86,35 +78,35 @@ pub struct Problem<const N: usize, const M: usize> {
     /// too, like the bounds; the joint position limits).
     pub relaxable: [bool; M],
     /// The weights of the soft rows (finite, `> 0`; ignored for hard rows).
-    pub weight: [f64; M],
+    pub weight: [T; M],
     /// The lower bounds of the unknowns `x` (`-∞` for none).
-    pub x_lower: [f64; N],
+    pub x_lower: [T; N],
     /// The upper bounds of the unknowns `x` (`+∞` for none).
-    pub x_upper: [f64; N],
+    pub x_upper: [T; N],
     /// The regularization `reg_j ≥ 0` of each unknown.
-    pub reg: [f64; N],
+    pub reg: [T; N],
 }
 
-impl<const N: usize, const M: usize> Problem<N, M> {
+impl<const N: usize, const M: usize, T: Real> Problem<N, M, T> {
     /// All coefficients zero, every row hard without sides (inactive), no
     /// bounds, unit weights and zero regularization (which [`solve`] floors
     /// and flags: set `reg` before solving).
     pub const fn new() -> Self {
         Self {
-            a: [[0.0; N]; M],
-            row_lower: [f64::NEG_INFINITY; M],
-            row_upper: [f64::INFINITY; M],
+            a: [[T::ZERO; N]; M],
+            row_lower: [T::NEG_INFINITY; M],
+            row_upper: [T::INFINITY; M],
             hard: [true; M],
             relaxable: [true; M],
-            weight: [1.0; M],
-            x_lower: [f64::NEG_INFINITY; N],
-            x_upper: [f64::INFINITY; N],
-            reg: [0.0; N],
+            weight: [T::ONE; M],
+            x_lower: [T::NEG_INFINITY; N],
+            x_upper: [T::INFINITY; N],
+            reg: [T::ZERO; N],
         }
     }
 }
 
-impl<const N: usize, const M: usize> Default for Problem<N, M> {
+impl<const N: usize, const M: usize, T: Real> Default for Problem<N, M, T> {
     fn default() -> Self {
         Self::new()
     }
@@ -157,9 +149,9 @@ pub struct Status {
 
 /// The result of [`solve`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Solution<const N: usize, const M: usize> {
+pub struct Solution<const N: usize, const M: usize, T = f64> {
     /// The unknowns (always finite).
-    pub x: [f64; N],
+    pub x: [T; N],
     /// Per row: `-1` at (or, for a soft row, below) its lower side, `+1` at
     /// (or above) its upper side, `0` inactive or an equality row.
     pub row_active: [i8; M],
@@ -170,11 +162,11 @@ pub struct Solution<const N: usize, const M: usize> {
     pub status: Status,
 }
 
-impl<const N: usize, const M: usize> Solution<N, M> {
+impl<const N: usize, const M: usize, T: Real> Solution<N, M, T> {
     /// `x = 0`, nothing active, all flags clear.
     pub const fn new() -> Self {
         Self {
-            x: [0.0; N],
+            x: [T::ZERO; N],
             row_active: [0; M],
             bound_active: [0; N],
             status: Status {
@@ -190,7 +182,7 @@ impl<const N: usize, const M: usize> Solution<N, M> {
     }
 }
 
-impl<const N: usize, const M: usize> Default for Solution<N, M> {
+impl<const N: usize, const M: usize, T: Real> Default for Solution<N, M, T> {
     fn default() -> Self {
         Self::new()
     }
@@ -202,44 +194,44 @@ impl<const N: usize, const M: usize> Default for Solution<N, M> {
 /// controller struct (its size is about `3 C² + C (N + 14)` words: 14 KB
 /// for `N = 8, C = 21`, 347 KB for `N = 50, C = 110`).
 #[derive(Clone, Debug)]
-pub struct Workspace<const N: usize, const C: usize> {
+pub struct Workspace<const N: usize, const C: usize, T = f64> {
     /// Equilibrated rows (first `m` used), divided by a power of two.
-    a: [[f64; N]; C],
+    a: [[T; N]; C],
     /// Per row, `max_j |a_ij|` after equilibration (in `[1, 2)`; 1 for a
     /// zero row).
-    amax: [f64; C],
+    amax: [T; C],
     /// Equilibrated lower sides of the rows, then the lower bounds.
-    lo: [f64; C],
+    lo: [T; C],
     /// Equilibrated upper sides of the rows, then the upper bounds.
-    up: [f64; C],
+    up: [T; C],
     /// Per row, the index of its slack in `z`, or `C` for none.
     slack: [usize; C],
     /// Diagonal of the Hessian in `z = [x; slacks]`.
-    h: [f64; C],
+    h: [T; C],
     /// `1 / √h`.
-    dinv: [f64; C],
+    dinv: [T; C],
     /// Householder vectors of the equality QR; rows of the Cholesky factor
     /// in the fast path.
-    hh: [[f64; C]; C],
+    hh: [[T; C]; C],
     /// Householder factors `β` (0: no reflection); `1 / L_kk` in the fast
     /// path.
-    hb: [f64; C],
+    hb: [T; C],
     /// The iterate `z`.
-    z: [f64; C],
+    z: [T; C],
     /// Columns of `J = D⁻¹ Q` (`H = D²`, `D⁻¹ N_activeᵀ = Q [R; 0]`).
-    jt: [[f64; C]; C],
+    jt: [[T; C]; C],
     /// Columns of the upper triangular `R`.
-    rt: [[f64; C]; C],
+    rt: [[T; C]; C],
     /// `Jᵀ n` of the constraint being added.
-    d: [f64; C],
+    d: [T; C],
     /// The primal step direction `J₂ d₂`.
-    dir: [f64; C],
+    dir: [T; C],
     /// Scratch vector of the Householder update.
-    w: [f64; C],
+    w: [T; C],
     /// `R⁻¹ d₁`, the change of the active multipliers per unit step.
-    rv: [f64; C],
+    rv: [T; C],
     /// Multipliers by active position (position `q`: the pending one).
-    u: [f64; C],
+    u: [T; C],
     /// Constraint index by active position.
     act: [usize; C],
     /// Per constraint (rows, then bounds): 0 not active, -1 lower side
@@ -256,27 +248,27 @@ pub struct Workspace<const N: usize, const C: usize> {
     j_ready: bool,
 }
 
-impl<const N: usize, const C: usize> Workspace<N, C> {
+impl<const N: usize, const C: usize, T: Real> Workspace<N, C, T> {
     /// Zeroed storage.
     pub const fn new() -> Self {
         Self {
-            a: [[0.0; N]; C],
-            amax: [0.0; C],
-            lo: [0.0; C],
-            up: [0.0; C],
+            a: [[T::ZERO; N]; C],
+            amax: [T::ZERO; C],
+            lo: [T::ZERO; C],
+            up: [T::ZERO; C],
             slack: [C; C],
-            h: [0.0; C],
-            dinv: [0.0; C],
-            hh: [[0.0; C]; C],
-            hb: [0.0; C],
-            z: [0.0; C],
-            jt: [[0.0; C]; C],
-            rt: [[0.0; C]; C],
-            d: [0.0; C],
-            dir: [0.0; C],
-            w: [0.0; C],
-            rv: [0.0; C],
-            u: [0.0; C],
+            h: [T::ZERO; C],
+            dinv: [T::ZERO; C],
+            hh: [[T::ZERO; C]; C],
+            hb: [T::ZERO; C],
+            z: [T::ZERO; C],
+            jt: [[T::ZERO; C]; C],
+            rt: [[T::ZERO; C]; C],
+            d: [T::ZERO; C],
+            dir: [T::ZERO; C],
+            w: [T::ZERO; C],
+            rv: [T::ZERO; C],
+            u: [T::ZERO; C],
             act: [0; C],
             sel: [0; C],
             m: 0,
@@ -287,7 +279,7 @@ impl<const N: usize, const C: usize> Workspace<N, C> {
     }
 }
 
-impl<const N: usize, const C: usize> Default for Workspace<N, C> {
+impl<const N: usize, const C: usize, T: Real> Default for Workspace<N, C, T> {
     fn default() -> Self {
         Self::new()
     }
@@ -310,21 +302,8 @@ enum Outcome {
 /// slack weights are measured on the row divided by it.
 #[inline]
 #[must_use]
-pub fn equilibration_scale(v: f64) -> f64 {
-    pow2_scale(v).1
-}
-
-/// `(2^-e, 2^e)` for the binary exponent `e` of `v ≥ 0` (`v 2^-e ∈ [1, 2)`),
-/// `(1, 1)` for zero, subnormal or non-finite `v`.
-#[inline]
-fn pow2_scale(v: f64) -> (f64, f64) {
-    let e = (v.to_bits() >> 52) & 0x7ff;
-    match e {
-        0 | 0x7ff => (1.0, 1.0),
-        // 2^-1023 is subnormal (still exact).
-        0x7fe => (f64::from_bits(1 << 51), f64::from_bits(e << 52)),
-        _ => (f64::from_bits((2046 - e) << 52), f64::from_bits(e << 52)),
-    }
+pub fn equilibration_scale<T: Real>(v: T) -> T {
+    v.pow2_scale().1
 }
 
 #[inline]
@@ -336,25 +315,21 @@ fn max_u64(a: u64, b: u64) -> u64 {
 /// allowed infinity `inf` (NaN and the other infinity stay at or above
 /// +∞'s pattern).
 #[inline]
-fn side_bits(v: f64, inf: f64) -> u64 {
-    if v == inf {
-        0
-    } else {
-        v.to_bits() & !(1u64 << 63)
-    }
+fn side_bits<T: Real>(v: T, inf: T) -> u64 {
+    if v == inf { 0 } else { v.abs_bits() }
 }
 
 /// `(max_j |v_j|, Σ_j 0·v_j)`, four lanes at a time; the second is 0 if all
 /// `v_j` are finite and NaN otherwise.
 #[inline]
-fn max_abs(v: &[f64]) -> (f64, f64) {
+fn max_abs<T: Real>(v: &[T]) -> (T, T) {
     let (chunks, rest) = v.as_chunks::<4>();
-    let (mut m, mut z) = ([0.0; 4], [0.0; 4]);
+    let (mut m, mut z) = ([T::ZERO; 4], [T::ZERO; 4]);
     for c in chunks {
         for ((m, z), v) in m.iter_mut().zip(z.iter_mut()).zip(c) {
             let a = abs(*v);
             *m = if a > *m { a } else { *m };
-            *z += 0.0 * v;
+            *z += T::ZERO * *v;
         }
     }
     let [m0, m1, m2, m3] = m;
@@ -365,63 +340,68 @@ fn max_abs(v: &[f64]) -> (f64, f64) {
     for v in rest {
         let a = abs(*v);
         norm = if a > norm { a } else { norm };
-        probe += 0.0 * v;
+        probe += T::ZERO * *v;
     }
     (norm, probe)
 }
 
 /// `|v|` without a branch (random signs would defeat branch prediction).
 #[inline]
-fn abs(v: f64) -> f64 {
-    f64::from_bits(v.to_bits() & !(1u64 << 63))
+fn abs<T: Real>(v: T) -> T {
+    v.abs()
 }
 
 /// `Σ a_t b_t` over the common length, with four partial sums (so that the
 /// compiler can keep them in vector registers; with a length known at
 /// compile time the loop is unrolled).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let (ac, ar) = a.as_chunks::<4>();
     let (bc, br) = b.as_chunks::<4>();
-    let mut acc = [0.0; 4];
+    let mut acc = [T::ZERO; 4];
     for (x, y) in ac.iter().zip(bc) {
         for ((s, x), y) in acc.iter_mut().zip(x).zip(y) {
-            *s += x * y;
+            *s += *x * *y;
         }
     }
     let [a0, a1, a2, a3] = acc;
     let mut s = (a0 + a2) + (a1 + a3);
     for (x, y) in ar.iter().zip(br) {
-        s += x * y;
+        s += *x * *y;
     }
     s
 }
 
 /// `y += alpha x` over the common length.
 #[inline]
-fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+fn axpy<T: Real>(y: &mut [T], alpha: T, x: &[T]) {
     for (y, x) in y.iter_mut().zip(x) {
-        *y += alpha * x;
+        *y += alpha * *x;
     }
 }
 
 /// `Σ a_t b_t` over `t ∈ lo..hi` (0 for an empty or invalid range).
-fn dot_in<const C: usize>(a: &[f64; C], b: &[f64; C], lo: usize, hi: usize) -> f64 {
+fn dot_in<T: Real, const C: usize>(a: &[T; C], b: &[T; C], lo: usize, hi: usize) -> T {
     match (a.get(lo..hi), b.get(lo..hi)) {
         (Some(a), Some(b)) => dot(a, b),
-        _ => 0.0,
+        _ => T::ZERO,
     }
 }
 
 /// `Σ a_t b_t` over `t < nz`: the `N` unknowns with a length known at
 /// compile time, then the slacks.
-fn dot_z<const N: usize, const C: usize>(a: &[f64; C], b: &[f64; C], nz: usize) -> f64 {
+fn dot_z<T: Real, const N: usize, const C: usize>(a: &[T; C], b: &[T; C], nz: usize) -> T {
     let x = dot_in(a, b, 0, N);
     if N < nz { x + dot_in(a, b, N, nz) } else { x }
 }
 
 /// `y_t += alpha x_t` over `t < nz` (split like [`dot_z`]).
-fn axpy_z<const N: usize, const C: usize>(y: &mut [f64; C], alpha: f64, x: &[f64; C], nz: usize) {
+fn axpy_z<T: Real, const N: usize, const C: usize>(
+    y: &mut [T; C],
+    alpha: T,
+    x: &[T; C],
+    nz: usize,
+) {
     if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
         axpy(y, alpha, x);
     }
@@ -431,22 +411,22 @@ fn axpy_z<const N: usize, const C: usize>(y: &mut [f64; C], alpha: f64, x: &[f64
 }
 
 /// `y_t = 0` over `t ∈ lo..hi`.
-fn zero_in<const C: usize>(y: &mut [f64; C], lo: usize, hi: usize) {
+fn zero_in<T: Real, const C: usize>(y: &mut [T; C], lo: usize, hi: usize) {
     if let Some(y) = y.get_mut(lo..hi).filter(|y| !y.is_empty()) {
         for v in y {
-            *v = 0.0;
+            *v = T::ZERO;
         }
     }
 }
 
 /// `y_t = 0` over `t < nz` (split like [`dot_z`]).
-fn zero_z<const N: usize, const C: usize>(y: &mut [f64; C], nz: usize) {
+fn zero_z<T: Real, const N: usize, const C: usize>(y: &mut [T; C], nz: usize) {
     zero_in(y, 0, N);
     zero_in(y, N, nz);
 }
 
 /// `y_t = x_t` over `t < nz` (split like [`dot_z`]).
-fn copy_z<const N: usize, const C: usize>(y: &mut [f64; C], x: &[f64; C], nz: usize) {
+fn copy_z<T: Real, const N: usize, const C: usize>(y: &mut [T; C], x: &[T; C], nz: usize) {
     if let (Some(y), Some(x)) = (y.get_mut(..N), x.get(..N)) {
         y.copy_from_slice(x);
     }
@@ -458,76 +438,84 @@ fn copy_z<const N: usize, const C: usize>(y: &mut [f64; C], x: &[f64; C], nz: us
 /// `sign · n_c · v` where `n_c` is constraint `c` in `z` space: an
 /// equilibrated row with `-1` at its slack (rows `c < m`), or the unit
 /// vector of unknown `c - m` (bounds).
-fn ndot<const N: usize, const C: usize>(
-    ws: &Workspace<N, C>,
+fn ndot<T: Real, const N: usize, const C: usize>(
+    ws: &Workspace<N, C, T>,
     c: usize,
-    sign: f64,
-    v: &[f64; C],
-) -> f64 {
+    sign: T,
+    v: &[T; C],
+) -> T {
     if c < ws.m {
         let (Some(row), Some(x)) = (ws.a.get(c), v.get(..N)) else {
-            return 0.0;
+            return T::ZERO;
         };
         let mut s = dot(row, x);
         if let Some(sv) = ws.slack.get(c).and_then(|&k| v.get(k)) {
-            s -= sv;
+            s -= *sv;
         }
         sign * s
     } else {
-        sign * v.get(c - ws.m).copied().unwrap_or(0.0)
+        sign * v.get(c - ws.m).copied().unwrap_or(T::ZERO)
     }
 }
 
 /// `Σ |n_c,k v_k|` over the unknowns and the slack of constraint `c`.
-fn nabs<const N: usize, const C: usize>(ws: &Workspace<N, C>, c: usize, v: &[f64; C]) -> f64 {
+fn nabs<T: Real, const N: usize, const C: usize>(
+    ws: &Workspace<N, C, T>,
+    c: usize,
+    v: &[T; C],
+) -> T {
     if c < ws.m {
         let Some(row) = ws.a.get(c) else {
-            return 0.0;
+            return T::ZERO;
         };
-        let mut s = 0.0;
+        let mut s = T::ZERO;
         for (a, x) in row.iter().zip(v.iter()) {
-            s += abs(a * x);
+            s += abs(*a * *x);
         }
         if let Some(sv) = ws.slack.get(c).and_then(|&k| v.get(k)) {
             s += abs(*sv);
         }
         s
     } else {
-        abs(v.get(c - ws.m).copied().unwrap_or(0.0))
+        abs(v.get(c - ws.m).copied().unwrap_or(T::ZERO))
     }
 }
 
 /// Orientation of constraint `c` with side `side` as `sign · n_c · z ≥ b`:
 /// `(sign, b)`. Side `1` is the upper side, anything else the lower side
 /// (equalities use the lower side, which equals the upper one).
-fn orient<const N: usize, const C: usize>(ws: &Workspace<N, C>, c: usize, side: i8) -> (f64, f64) {
+fn orient<T: Real, const N: usize, const C: usize>(
+    ws: &Workspace<N, C, T>,
+    c: usize,
+    side: i8,
+) -> (T, T) {
     if side == 1 {
-        (-1.0, -ws.up.get(c).copied().unwrap_or(0.0))
+        (-T::ONE, -ws.up.get(c).copied().unwrap_or(T::ZERO))
     } else {
-        (1.0, ws.lo.get(c).copied().unwrap_or(0.0))
+        (T::ONE, ws.lo.get(c).copied().unwrap_or(T::ZERO))
     }
 }
 
 /// Givens rotation `(c, s, h)` with `c a + s b = h`, `c b - s a = 0`.
 #[inline]
-fn givens(a: f64, b: f64) -> (f64, f64, f64) {
+fn givens<T: Real>(a: T, b: T) -> (T, T, T) {
     let m = if abs(a) > abs(b) { abs(a) } else { abs(b) };
-    if m == 0.0 {
-        return (1.0, 0.0, 0.0);
+    if m == T::ZERO {
+        return (T::ONE, T::ZERO, T::ZERO);
     }
     let (x, y) = (a / m, b / m);
-    let h = m * libm::sqrt(x * x + y * y);
+    let h = m * T::sqrt(x * x + y * y);
     (a / h, b / h, h)
 }
 
 /// Columns `i < k` of `jt`: `(col_i, col_k) ← (c col_i + s col_k, c col_k -
 /// s col_i)` over the first `len` entries.
-fn rotate_columns<const C: usize>(
-    jt: &mut [[f64; C]; C],
+fn rotate_columns<T: Real, const C: usize>(
+    jt: &mut [[T; C]; C],
     i: usize,
     k: usize,
-    c: f64,
-    s: f64,
+    c: T,
+    s: T,
     len: usize,
 ) {
     let Some((left, right)) = jt.split_at_mut_checked(k) else {
@@ -547,13 +535,13 @@ fn rotate_columns<const C: usize>(
 }
 
 /// `d = Jᵀ (sign n_c)`; returns `(‖d‖², ‖d₂‖²)` with `d₂ = d[q..nz]`.
-fn compute_d<const N: usize, const C: usize>(
-    ws: &mut Workspace<N, C>,
+fn compute_d<T: Real, const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C, T>,
     c: usize,
-    sign: f64,
-) -> (f64, f64) {
+    sign: T,
+) -> (T, T) {
     let (nz, q) = (ws.nz, ws.q);
-    let (mut all, mut free) = (0.0, 0.0);
+    let (mut all, mut free) = (T::ZERO, T::ZERO);
     for k in 0..nz.min(C) {
         let v = ndot(ws, c, sign, &ws.jt[k]);
         ws.d[k] = v;
@@ -566,19 +554,19 @@ fn compute_d<const N: usize, const C: usize>(
 }
 
 /// `dir = J₂ d₂` (the step direction in the null space of the active set).
-fn compute_dir<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
+fn compute_dir<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>) {
     let nz = ws.nz.min(C);
-    zero_z::<N, C>(&mut ws.dir, nz);
+    zero_z::<T, N, C>(&mut ws.dir, nz);
     for k in ws.q..nz {
         let dk = ws.d[k];
-        if dk != 0.0 {
-            axpy_z::<N, C>(&mut ws.dir, dk, &ws.jt[k], nz);
+        if dk != T::ZERO {
+            axpy_z::<T, N, C>(&mut ws.dir, dk, &ws.jt[k], nz);
         }
     }
 }
 
 /// `rv = R⁻¹ d₁` (back substitution).
-fn compute_rv<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
+fn compute_rv<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>) {
     let q = ws.q.min(C);
     for i in (0..q).rev() {
         let mut s = ws.d[i];
@@ -595,28 +583,32 @@ fn compute_rv<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
 /// A Householder reflection `P` (one square root, no rotation chain) maps
 /// `d₂` to `∓‖d₂‖ e₁`; `J₂ ← J₂ P` then uses `J₂ v = dir + σ J₂ e₁`, and
 /// skips the columns where `v` is zero (untouched slacks).
-fn add_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, c: usize, side: i8) {
+fn add_constraint<T: Real, const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C, T>,
+    c: usize,
+    side: i8,
+) {
     let (nz, q) = (ws.nz.min(C), ws.q);
     if q >= nz {
         return;
     }
     let tail = dot_in(&ws.d, &ws.d, q + 1, nz);
-    if tail > 0.0 {
+    if tail > T::ZERO {
         let dq = ws.d[q];
-        let norm = libm::sqrt(dq * dq + tail);
-        let sigma = if dq < 0.0 { -norm } else { norm };
+        let norm = T::sqrt(dq * dq + tail);
+        let sigma = if dq < T::ZERO { -norm } else { norm };
         let v0 = dq + sigma;
         // P = I - v vᵀ / (σ v₀) with v = d₂ + σ e₁ (vᵀv = 2 σ v₀).
-        let beta = 1.0 / (sigma * v0);
-        copy_z::<N, C>(&mut ws.w, &ws.dir, nz);
-        axpy_z::<N, C>(&mut ws.w, sigma, &ws.jt[q], nz);
+        let beta = T::ONE / (sigma * v0);
+        copy_z::<T, N, C>(&mut ws.w, &ws.dir, nz);
+        axpy_z::<T, N, C>(&mut ws.w, sigma, &ws.jt[q], nz);
         for k in q..nz {
             let vk = if k == q { v0 } else { ws.d[k] };
-            if vk == 0.0 {
+            if vk == T::ZERO {
                 continue;
             }
-            axpy_z::<N, C>(&mut ws.jt[k], -beta * vk, &ws.w, nz);
-            ws.d[k] = 0.0;
+            axpy_z::<T, N, C>(&mut ws.jt[k], -beta * vk, &ws.w, nz);
+            ws.d[k] = T::ZERO;
         }
         ws.d[q] = -sigma;
     }
@@ -633,7 +625,10 @@ fn add_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, c: u
 /// Removes the active constraint at position `l < q`, shifting the later
 /// ones (and the pending multiplier at position `q`) down and restoring `R`
 /// to triangular form.
-fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l: usize) {
+fn delete_constraint<T: Real, const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C, T>,
+    l: usize,
+) {
     // `q ≤ C` always; the `min` lets the compiler see it (no bound checks).
     let (nz, q) = (ws.nz.min(C), ws.q.min(C));
     if l >= q {
@@ -656,12 +651,12 @@ fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l
     // Columns l..q of R are upper Hessenberg now: rotate rows j, j + 1.
     for j in l..q {
         let (a, b) = (ws.rt[j][j], ws.rt[j][j + 1]);
-        if b == 0.0 {
+        if b == T::ZERO {
             continue;
         }
         let (cs, sn, h) = givens(a, b);
         ws.rt[j][j] = h;
-        ws.rt[j][j + 1] = 0.0;
+        ws.rt[j][j + 1] = T::ZERO;
         for k in j + 1..q {
             let (x, y) = (ws.rt[k][j], ws.rt[k][j + 1]);
             ws.rt[k][j] = cs * x + sn * y;
@@ -676,9 +671,9 @@ fn delete_constraint<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, l
 /// side also gets a slack (the least-violation compromise). Returns
 /// `(valid, floored, conflicting_sides)`; the workspace content is
 /// meaningless (but harmless) when the data is not valid.
-fn setup<const N: usize, const M: usize, const C: usize>(
-    p: &Problem<N, M>,
-    ws: &mut Workspace<N, C>,
+fn setup<T: Real, const N: usize, const M: usize, const C: usize>(
+    p: &Problem<N, M, T>,
+    ws: &mut Workspace<N, C, T>,
     relaxed: bool,
 ) -> (bool, bool, bool) {
     // Validity (the checks of the reference's `validate`) is accumulated
@@ -692,11 +687,11 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     ws.j_ready = false;
     let mut nz = N;
     // Regularization first, then one slack per soft row with a finite side.
-    let mut hmax = 0.0;
+    let mut hmax = T::ZERO;
     for j in 0..N {
         let r = p.reg[j];
         // Finite and ≥ 0 (-0 included): the bit pattern is below +∞'s.
-        bad = max_u64(bad, if r == 0.0 { 0 } else { r.to_bits() });
+        bad = max_u64(bad, if r == T::ZERO { 0 } else { r.bits() });
         ws.h[j] = r;
         if r > hmax {
             hmax = r;
@@ -705,17 +700,17 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     for i in 0..M {
         let (norm, probe) = max_abs(&p.a[i]);
         // `probe` is NaN iff some coefficient is not finite.
-        bad = max_u64(bad, if probe == 0.0 { 0 } else { u64::MAX });
+        bad = max_u64(bad, if probe == T::ZERO { 0 } else { u64::MAX });
         // Equilibrate by the power of two nearest below ‖a_i‖∞: exact, and
         // no division.
-        let (inv, scale) = pow2_scale(norm);
-        ws.amax[i] = if norm > 0.0 { norm * inv } else { 1.0 };
+        let (inv, scale) = norm.pow2_scale();
+        ws.amax[i] = if norm > T::ZERO { norm * inv } else { T::ONE };
         let (l, u, w) = (p.row_lower[i], p.row_upper[i], p.weight[i]);
-        bad = max_u64(bad, side_bits(l, f64::NEG_INFINITY));
-        bad = max_u64(bad, side_bits(u, f64::INFINITY));
+        bad = max_u64(bad, side_bits(l, T::NEG_INFINITY));
+        bad = max_u64(bad, side_bits(u, T::INFINITY));
         // Soft weights finite and > 0 (+0 is mapped above +∞, negative
         // values have the sign bit).
-        let wbits = if p.hard[i] { 1 } else { w.to_bits() };
+        let wbits = if p.hard[i] { 1 } else { w.bits() };
         bad = max_u64(bad, if wbits == 0 { u64::MAX } else { wbits });
         for (dst, &v) in ws.a[i].iter_mut().zip(p.a[i].iter()) {
             *dst = v * inv;
@@ -723,7 +718,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         let (mut lo, mut up) = (p.row_lower[i] * inv, p.row_upper[i] * inv);
         if lo > up {
             conflict = true;
-            lo = 0.5 * lo + 0.5 * up;
+            lo = T::HALF * lo + T::HALF * up;
             up = lo;
         }
         ws.lo[i] = lo;
@@ -741,7 +736,7 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         }
     }
     if relaxed {
-        let weight = RELAX_WEIGHT * if hmax > 0.0 { hmax } else { 1.0 };
+        let weight = T::RELAX_WEIGHT * if hmax > T::ZERO { hmax } else { T::ONE };
         for i in 0..M {
             let has_side = ws.lo[i].is_finite() || ws.up[i].is_finite();
             if p.hard[i] && p.relaxable[i] && has_side && nz < C {
@@ -754,11 +749,11 @@ fn setup<const N: usize, const M: usize, const C: usize>(
     }
     for j in 0..N {
         let (mut lo, mut hi) = (p.x_lower[j], p.x_upper[j]);
-        bad = max_u64(bad, side_bits(lo, f64::NEG_INFINITY));
-        bad = max_u64(bad, side_bits(hi, f64::INFINITY));
+        bad = max_u64(bad, side_bits(lo, T::NEG_INFINITY));
+        bad = max_u64(bad, side_bits(hi, T::INFINITY));
         if lo > hi {
             conflict = true;
-            lo = 0.5 * lo + 0.5 * hi;
+            lo = T::HALF * lo + T::HALF * hi;
             hi = lo;
         }
         if let (Some(l), Some(u)) = (ws.lo.get_mut(M + j), ws.up.get_mut(M + j)) {
@@ -766,11 +761,11 @@ fn setup<const N: usize, const M: usize, const C: usize>(
             *u = hi;
         }
     }
-    let floor = HESSIAN_FLOOR
-        * if hmax > 0.0 && hmax.is_finite() {
+    let floor = T::HESSIAN_FLOOR
+        * if hmax > T::ZERO && hmax.is_finite() {
             hmax
         } else {
-            1.0
+            T::ONE
         };
     let mut floored = false;
     let nz = nz.min(C);
@@ -784,30 +779,30 @@ fn setup<const N: usize, const M: usize, const C: usize>(
         if low {
             *h = floor;
         }
-        *di = 1.0 / libm::sqrt(*h);
+        *di = T::ONE / T::sqrt(*h);
     }
-    zero_z::<N, C>(&mut ws.z, nz);
+    zero_z::<T, N, C>(&mut ws.z, nz);
     for s in ws.sel.iter_mut() {
         *s = 0;
     }
-    (bad < f64::INFINITY.to_bits(), floored, conflict)
+    (bad < T::INFINITY.bits(), floored, conflict)
 }
 
 /// Applies reflection `k` of the equality QR, `I - β_k v_k v_kᵀ` (`v_k` is
 /// zero before entry `k`), to `x`.
-fn reflect<const N: usize, const C: usize>(
-    hh: &[[f64; C]; C],
-    hb: &[f64; C],
+fn reflect<T: Real, const N: usize, const C: usize>(
+    hh: &[[T; C]; C],
+    hb: &[T; C],
     k: usize,
     nz: usize,
-    x: &mut [f64; C],
+    x: &mut [T; C],
 ) {
     let (Some(v), Some(&beta)) = (hh.get(k), hb.get(k)) else {
         return;
     };
-    if beta != 0.0 {
-        let f = beta * dot_z::<N, C>(v, x, nz);
-        axpy_z::<N, C>(x, -f, v, nz);
+    if beta != T::ZERO {
+        let f = beta * dot_z::<T, N, C>(v, x, nz);
+        axpy_z::<T, N, C>(x, -f, v, nz);
     }
 }
 
@@ -815,8 +810,8 @@ fn reflect<const N: usize, const C: usize>(
 /// QR of their scaled normals `D⁻¹ n` (`D = diag(√h)`), skipping dependent
 /// ones, and sets `z` to the minimizer on them: `z = D⁻¹ Q [R⁻ᵀ b; 0]`.
 /// Returns `false` if a skipped dependent row is inconsistent.
-fn equality_phase<const N: usize, const C: usize>(
-    ws: &mut Workspace<N, C>,
+fn equality_phase<T: Real, const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C, T>,
     rank_deficient: &mut bool,
 ) -> bool {
     let (m, nz) = (ws.m, ws.nz.min(C));
@@ -832,59 +827,59 @@ fn equality_phase<const N: usize, const C: usize>(
             skipped = true;
             continue;
         };
-        zero_z::<N, C>(col, nz);
+        zero_z::<T, N, C>(col, nz);
         if c < m {
             for ((v, a), di) in col.iter_mut().zip(ws.a[c].iter()).zip(ws.dinv.iter()) {
-                *v = a * di;
+                *v = *a * *di;
             }
             let slack = ws.slack[c];
             if let (Some(v), Some(di)) = (col.get_mut(slack), ws.dinv.get(slack)) {
-                *v = -di;
+                *v = -*di;
             }
         } else if let (Some(v), Some(di)) = (col.get_mut(c - m), ws.dinv.get(c - m)) {
             *v = *di;
         }
-        let all = dot_z::<N, C>(col, col, nz);
+        let all = dot_z::<T, N, C>(col, col, nz);
         for i in 0..k {
-            reflect::<N, C>(&ws.hh, &ws.hb, i, nz, col);
+            reflect::<T, N, C>(&ws.hh, &ws.hb, i, nz, col);
         }
         let tail = dot_in(col, col, k + 1, nz);
         let head = col[k];
         let free = head * head + tail;
         // Dependent (also when NaN).
-        let independent = free > DEPENDENT_TOL * all;
+        let independent = free > T::DEPENDENT_TOL * all;
         if !independent {
             ws.sel[c] = 3;
             skipped = true;
             continue;
         }
-        ws.hb[k] = 0.0;
-        if tail > 0.0 {
+        ws.hb[k] = T::ZERO;
+        if tail > T::ZERO {
             // v = (0, …, 0, head + σ, tail), R_kk = -σ.
-            let norm = libm::sqrt(free);
-            let sigma = if head < 0.0 { -norm } else { norm };
+            let norm = T::sqrt(free);
+            let sigma = if head < T::ZERO { -norm } else { norm };
             let v0 = head + sigma;
             let v = &mut ws.hh[k];
-            copy_z::<N, C>(v, col, nz);
+            copy_z::<T, N, C>(v, col, nz);
             zero_in(v, 0, k);
             v[k] = v0;
-            ws.hb[k] = 1.0 / (sigma * v0);
+            ws.hb[k] = T::ONE / (sigma * v0);
             zero_in(col, k + 1, nz);
             col[k] = -sigma;
         }
         ws.act[k] = c;
         ws.sel[c] = 2;
-        ws.u[k] = 0.0;
+        ws.u[k] = T::ZERO;
         k += 1;
     }
     ws.q = k;
     // w = [R⁻ᵀ b; 0] (forward substitution), then z = D⁻¹ Q w.
     for i in 0..nz {
         if i >= k {
-            ws.w[i] = 0.0;
+            ws.w[i] = T::ZERO;
             continue;
         }
-        let b = ws.lo.get(ws.act[i]).copied().unwrap_or(0.0);
+        let b = ws.lo.get(ws.act[i]).copied().unwrap_or(T::ZERO);
         let mut s = b;
         for l in 0..i {
             s -= ws.rt[i][l] * ws.w[l];
@@ -892,7 +887,7 @@ fn equality_phase<const N: usize, const C: usize>(
         ws.w[i] = s / ws.rt[i][i];
     }
     for i in (0..k).rev() {
-        reflect::<N, C>(&ws.hh, &ws.hb, i, nz, &mut ws.w);
+        reflect::<T, N, C>(&ws.hh, &ws.hb, i, nz, &mut ws.w);
     }
     for ((z, w), di) in
         ws.z.iter_mut()
@@ -900,7 +895,7 @@ fn equality_phase<const N: usize, const C: usize>(
             .zip(ws.dinv.iter())
             .take(nz)
     {
-        *z = w * di;
+        *z = *w * *di;
     }
     if skipped {
         *rank_deficient = true;
@@ -913,7 +908,7 @@ fn equality_phase<const N: usize, const C: usize>(
             let (sign, b) = orient(ws, c, 0);
             let s = ndot(ws, c, sign, &ws.z) - b;
             let mag = abs(b) + nabs(ws, c, &ws.z);
-            let consistent = abs(s) <= CONSISTENT_TOL * mag;
+            let consistent = abs(s) <= T::CONSISTENT_TOL * mag;
             if !consistent {
                 return false;
             }
@@ -924,18 +919,18 @@ fn equality_phase<const N: usize, const C: usize>(
 
 /// Forms `J = D⁻¹ Q` from the equality QR (`Q = H₀ ⋯ H_{q-1}`; column `k`
 /// only needs `H_i` with `i ≤ k`).
-fn build_j<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
+fn build_j<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>) {
     let (nz, q) = (ws.nz.min(C), ws.q.min(C));
     for k in 0..nz {
         let col = &mut ws.jt[k];
-        zero_z::<N, C>(col, nz);
-        col[k] = 1.0;
+        zero_z::<T, N, C>(col, nz);
+        col[k] = T::ONE;
         let top = if k + 1 < q { k + 1 } else { q };
         for i in (0..top).rev() {
-            reflect::<N, C>(&ws.hh, &ws.hb, i, nz, col);
+            reflect::<T, N, C>(&ws.hh, &ws.hb, i, nz, col);
         }
         for (v, di) in col.iter_mut().zip(ws.dinv.iter()).take(nz) {
-            *v *= di;
+            *v *= *di;
         }
     }
     ws.j_ready = true;
@@ -943,34 +938,36 @@ fn build_j<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
 
 /// The most violated inequality side or bound not in the active set (beyond
 /// `FEASIBLE_TOL`), as `(constraint, side)`.
-fn most_violated<const N: usize, const C: usize>(ws: &Workspace<N, C>) -> Option<(usize, i8)> {
+fn most_violated<T: Real, const N: usize, const C: usize>(
+    ws: &Workspace<N, C, T>,
+) -> Option<(usize, i8)> {
     let m = ws.m;
     let ncon = (m + N).min(C);
-    let mut xnorm = 0.0;
+    let mut xnorm = T::ZERO;
     for v in ws.z.iter().take(N) {
         xnorm += abs(*v);
     }
     let mut best: Option<(usize, i8)> = None;
-    let mut worst = 0.0;
+    let mut worst = T::ZERO;
     for c in 0..ncon {
         let (lo, up) = (ws.lo[c], ws.up[c]);
         if ws.sel[c] != 0 || lo == up {
             continue;
         }
         let (v, mag) = if c < m {
-            let sv = ws.z.get(ws.slack[c]).copied().unwrap_or(0.0);
-            (ndot(ws, c, 1.0, &ws.z), xnorm + abs(sv))
+            let sv = ws.z.get(ws.slack[c]).copied().unwrap_or(T::ZERO);
+            (ndot(ws, c, T::ONE, &ws.z), xnorm + abs(sv))
         } else {
-            let x = ws.z.get(c - m).copied().unwrap_or(0.0);
+            let x = ws.z.get(c - m).copied().unwrap_or(T::ZERO);
             (x, abs(x))
         };
         let s_lo = v - lo;
-        if s_lo < -FEASIBLE_TOL * (abs(lo) + mag) && s_lo < worst {
+        if s_lo < -T::FEASIBLE_TOL * (abs(lo) + mag) && s_lo < worst {
             worst = s_lo;
             best = Some((c, -1));
         }
         let s_up = up - v;
-        if s_up < -FEASIBLE_TOL * (abs(up) + mag) && s_up < worst {
+        if s_up < -T::FEASIBLE_TOL * (abs(up) + mag) && s_up < worst {
             worst = s_up;
             best = Some((c, 1));
         }
@@ -980,28 +977,28 @@ fn most_violated<const N: usize, const C: usize>(ws: &Workspace<N, C>) -> Option
 
 /// Writes `D⁻¹ n_c` (constraint `c` in `z` space, scaled by `1/√h`) to
 /// `col[..nz]`.
-fn scaled_normal<const N: usize, const C: usize>(
-    a: &[[f64; N]; C],
+fn scaled_normal<T: Real, const N: usize, const C: usize>(
+    a: &[[T; N]; C],
     slack: &[usize; C],
-    dinv: &[f64; C],
+    dinv: &[T; C],
     m: usize,
     nz: usize,
     c: usize,
-    col: &mut [f64; C],
+    col: &mut [T; C],
 ) {
     if c < m {
         if let (Some(dst), Some(row), Some(di)) = (col.get_mut(..N), a.get(c), dinv.get(..N)) {
             for ((v, a), di) in dst.iter_mut().zip(row).zip(di) {
-                *v = a * di;
+                *v = *a * *di;
             }
         }
         zero_in(col, N, nz);
         let s = slack.get(c).copied().unwrap_or(C);
         if let (Some(v), Some(di)) = (col.get_mut(s), dinv.get(s)) {
-            *v = -di;
+            *v = -*di;
         }
     } else {
-        zero_z::<N, C>(col, nz);
+        zero_z::<T, N, C>(col, nz);
         if let (Some(v), Some(di)) = (col.get_mut(c - m), dinv.get(c - m)) {
             *v = *di;
         }
@@ -1011,7 +1008,7 @@ fn scaled_normal<const N: usize, const C: usize>(
 /// Solves `S y = r` in place (`y` in `rv`, overwritten from `r`) with the
 /// Cholesky factor `S = L Lᵀ` of [`schur_path`] (`L` in the rows of `hh`,
 /// `1/L_kk` in `hb`).
-fn schur_solve<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, q: usize) {
+fn schur_solve<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>, q: usize) {
     let q = q.min(C);
     for k in 0..q {
         let (Some(l), Some(y)) = (ws.hh[k].get(..k), ws.rv.get(..k)) else {
@@ -1036,7 +1033,7 @@ fn schur_solve<const N: usize, const C: usize>(ws: &mut Workspace<N, C>, q: usiz
 /// `SCHUR_PIVOT_TOL` times its diagonal entry (nearly dependent rows, where
 /// `S` squares a bad conditioning), or the residual before refinement
 /// exceeds `SCHUR_RESIDUAL_TOL`.
-fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool {
+fn schur_path<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>) -> bool {
     let (m, nz) = (ws.m, ws.nz.min(C));
     let ncon = (m + N).min(C);
     let mut q = 0;
@@ -1053,9 +1050,9 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
     }
     // Row k of L: L_kl = (S_kl - Σ_{p<l} L_kp L_lp) / L_ll.
     for k in 0..q {
-        let skk = dot_z::<N, C>(&ws.rt[k], &ws.rt[k], nz);
+        let skk = dot_z::<T, N, C>(&ws.rt[k], &ws.rt[k], nz);
         for l in 0..k {
-            let s = dot_z::<N, C>(&ws.rt[k], &ws.rt[l], nz);
+            let s = dot_z::<T, N, C>(&ws.rt[k], &ws.rt[l], nz);
             let (Some(lk), Some(ll)) = (ws.hh[k].get(..l), ws.hh[l].get(..l)) else {
                 return false;
             };
@@ -1065,16 +1062,16 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
             return false;
         };
         let pivot = skk - dot(lk, lk);
-        let regular = pivot > SCHUR_PIVOT_TOL * skk;
+        let regular = pivot > T::SCHUR_PIVOT_TOL * skk;
         if !regular {
             return false;
         }
-        let lkk = libm::sqrt(pivot);
+        let lkk = T::sqrt(pivot);
         ws.hh[k][k] = lkk;
-        ws.hb[k] = 1.0 / lkk;
+        ws.hb[k] = T::ONE / lkk;
     }
     // z = D⁻¹ B S⁻¹ b with the columns B = D⁻¹ Nᵀ in rt, then refine once.
-    zero_z::<N, C>(&mut ws.z, nz);
+    zero_z::<T, N, C>(&mut ws.z, nz);
     for step in 0..2 {
         let mut ok = true;
         for k in 0..q {
@@ -1084,9 +1081,9 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
             let Some(&b) = ws.lo.get(c) else {
                 return false;
             };
-            let r = b - ndot(ws, c, 1.0, &ws.z);
+            let r = b - ndot(ws, c, T::ONE, &ws.z);
             if step == 1 {
-                ok &= abs(r) <= SCHUR_RESIDUAL_TOL * (abs(b) + nabs(ws, c, &ws.z));
+                ok &= abs(r) <= T::SCHUR_RESIDUAL_TOL * (abs(b) + nabs(ws, c, &ws.z));
             }
             ws.rv[k] = r;
         }
@@ -1094,9 +1091,9 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
             return false;
         }
         schur_solve(ws, q);
-        zero_z::<N, C>(&mut ws.w, nz);
+        zero_z::<T, N, C>(&mut ws.w, nz);
         for k in 0..q {
-            axpy_z::<N, C>(&mut ws.w, ws.rv[k], &ws.rt[k], nz);
+            axpy_z::<T, N, C>(&mut ws.w, ws.rv[k], &ws.rt[k], nz);
         }
         for ((z, w), di) in
             ws.z.iter_mut()
@@ -1104,7 +1101,7 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
                 .zip(ws.dinv.iter())
                 .take(nz)
         {
-            *z += w * di;
+            *z += *w * *di;
         }
     }
     true
@@ -1112,8 +1109,8 @@ fn schur_path<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) -> bool 
 
 /// The dual active-set method on the data in `ws` (see [`solve`]). Adds to
 /// `iterations`; sets `rank_deficient` when a dependent equality is skipped.
-fn run<const N: usize, const C: usize>(
-    ws: &mut Workspace<N, C>,
+fn run<T: Real, const N: usize, const C: usize>(
+    ws: &mut Workspace<N, C, T>,
     max_iter: u32,
     iterations: &mut u32,
     rank_deficient: &mut bool,
@@ -1137,7 +1134,7 @@ fn run<const N: usize, const C: usize>(
                     return Outcome::Optimal;
                 };
                 if let Some(u) = ws.u.get_mut(ws.q) {
-                    *u = 0.0;
+                    *u = T::ZERO;
                 }
                 pending = Some(ps);
                 ps
@@ -1153,23 +1150,23 @@ fn run<const N: usize, const C: usize>(
         let (sign, b) = orient(ws, p, side);
         let (all, free) = compute_d(ws, p, sign);
         let q = ws.q;
-        let independent = free > DEPENDENT_TOL * all;
+        let independent = free > T::DEPENDENT_TOL * all;
         let mut dependent = q >= ws.nz || !independent;
-        let mut ndir = 0.0;
+        let mut ndir = T::ZERO;
         if !dependent {
             compute_dir(ws);
             ndir = ndot(ws, p, sign, &ws.dir);
-            let positive = ndir > 0.0;
+            let positive = ndir > T::ZERO;
             dependent = !positive;
         }
         compute_rv(ws);
         // Partial (dual) step: the first active inequality whose multiplier
         // would reach zero.
-        let mut t1 = f64::INFINITY;
+        let mut t1 = T::INFINITY;
         let mut drop = None;
         for k in 0..q.min(C) {
             let sk = ws.sel.get(ws.act[k]).copied().unwrap_or(0);
-            if (sk == 1 || sk == -1) && ws.rv[k] > 0.0 {
+            if (sk == 1 || sk == -1) && ws.rv[k] > T::ZERO {
                 let ratio = ws.u[k] / ws.rv[k];
                 if ratio < t1 {
                     t1 = ratio;
@@ -1178,7 +1175,7 @@ fn run<const N: usize, const C: usize>(
             }
         }
         let s = ndot(ws, p, sign, &ws.z) - b;
-        let t2 = if dependent { f64::INFINITY } else { -s / ndir };
+        let t2 = if dependent { T::INFINITY } else { -s / ndir };
         count += 1;
         let Some(l) = drop.filter(|_| t1 < t2) else {
             if !t2.is_finite() {
@@ -1186,7 +1183,7 @@ fn run<const N: usize, const C: usize>(
                 return Outcome::Infeasible;
             }
             // Full step: constraint p becomes active.
-            axpy_z::<N, C>(&mut ws.z, t2, &ws.dir, ws.nz);
+            axpy_z::<T, N, C>(&mut ws.z, t2, &ws.dir, ws.nz);
             for k in 0..q.min(C) {
                 ws.u[k] -= t2 * ws.rv[k];
             }
@@ -1199,7 +1196,7 @@ fn run<const N: usize, const C: usize>(
         };
         // Partial step, then drop constraint l and retry p.
         if !dependent {
-            axpy_z::<N, C>(&mut ws.z, t1, &ws.dir, ws.nz);
+            axpy_z::<T, N, C>(&mut ws.z, t1, &ws.dir, ws.nz);
         }
         for k in 0..q.min(C) {
             ws.u[k] -= t1 * ws.rv[k];
@@ -1214,7 +1211,7 @@ fn run<const N: usize, const C: usize>(
 /// Iterative refinement on the active set: `z += J₁ R⁻ᵀ (b_A - N_Aᵀ z)`
 /// (keeps `z` in the range of `H⁻¹ N_A`, i.e. optimal, and makes the active
 /// constraints hold to rounding).
-fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
+fn refine<T: Real, const N: usize, const C: usize>(ws: &mut Workspace<N, C, T>) {
     let (nz, q) = (ws.nz.min(C), ws.q.min(C));
     for _ in 0..REFINE_STEPS {
         // rv = R⁻ᵀ residual (forward substitution).
@@ -1233,7 +1230,7 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
             if !y.is_finite() {
                 return;
             }
-            axpy_z::<N, C>(&mut ws.z, y, &ws.jt[k], nz);
+            axpy_z::<T, N, C>(&mut ws.z, y, &ws.jt[k], nz);
         }
     }
 }
@@ -1250,12 +1247,12 @@ fn refine<const N: usize, const C: usize>(ws: &mut Workspace<N, C>) {
 /// fast paths).
 #[inline(always)]
 #[must_use]
-pub fn side_activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
+pub fn side_activity<T: Real>(v: T, lo: T, up: T, amax: T) -> i8 {
     if lo == up {
         return 0;
     }
-    let near = |side: f64, dist: f64| {
-        side.is_finite() && dist <= ACTIVE_TOL * if abs(side) > amax { abs(side) } else { amax }
+    let near = |side: T, dist: T| {
+        side.is_finite() && dist <= T::ACTIVE_TOL * if abs(side) > amax { abs(side) } else { amax }
     };
     let (d_up, d_lo) = (up - v, v - lo);
     match (near(up, d_up), near(lo, d_lo)) {
@@ -1358,11 +1355,11 @@ pub fn side_activity(v: f64, lo: f64, up: f64, amax: f64) -> i8 {
 /// succeeded. The activity flags follow the reference's rule: a side is
 /// active when the row value divided by `‖a_i‖∞` (for a soft row: clamped
 /// into `[lower, upper]`) is within `1e-7 · max(1, |side|)` of its side.
-pub fn solve<const N: usize, const M: usize, const C: usize>(
-    p: &Problem<N, M>,
+pub fn solve<T: Real, const N: usize, const M: usize, const C: usize>(
+    p: &Problem<N, M, T>,
     max_iter: u32,
-    work: &mut Workspace<N, C>,
-) -> Solution<N, M> {
+    work: &mut Workspace<N, C, T>,
+) -> Solution<N, M, T> {
     let mut sol = Solution::new();
     if C < M.saturating_add(N) {
         sol.status.size_error = true;
@@ -1406,7 +1403,7 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
         sol.x[j] = v;
     }
     if !finite {
-        sol.x = [0.0; N];
+        sol.x = [T::ZERO; N];
         sol.status.infeasible = true;
     }
     let mut any = false;
@@ -1426,7 +1423,7 @@ pub fn solve<const N: usize, const M: usize, const C: usize>(
         any |= sol.row_active[i] != 0;
     }
     for j in 0..N {
-        sol.bound_active[j] = side_activity(sol.x[j], work.lo[M + j], work.up[M + j], 1.0);
+        sol.bound_active[j] = side_activity(sol.x[j], work.lo[M + j], work.up[M + j], T::ONE);
         any |= sol.bound_active[j] != 0;
     }
     sol.status.bounds_active = any;

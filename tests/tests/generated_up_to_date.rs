@@ -4,15 +4,34 @@
 //! rewrites them.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use tfa_codegen::emit::{EmitOptions, emit_function, emit_task, format_file};
+use tfa_codegen::emit::{EmitOptions, Precision, emit_function, emit_task, format_file};
 use tfa_codegen::lang::load_task;
 use tfa_tests::examples_path;
 
-/// (task file under examples/, generated module file under generated/src/)
-pub const GENERATED: &[(&str, &str)] = &[
-    ("tasks/contour_scenario1.tfa", "contour_scenario1.rs"),
-    ("tasks/contour_scenario2.tfa", "contour_scenario2.rs"),
-    ("tasks/joint_move.tfa", "joint_move.rs"),
+/// (task file under examples/, generated module file under generated/src/,
+/// the module's floating-point type)
+pub const GENERATED: &[(&str, &str, Precision)] = &[
+    (
+        "tasks/contour_scenario1.tfa",
+        "contour_scenario1.rs",
+        Precision::F64,
+    ),
+    (
+        "tasks/contour_scenario2.tfa",
+        "contour_scenario2.rs",
+        Precision::F64,
+    ),
+    ("tasks/joint_move.tfa", "joint_move.rs", Precision::F64),
+    (
+        "tasks/contour_scenario1.tfa",
+        "contour_scenario1_f32.rs",
+        Precision::F32,
+    ),
+    (
+        "tasks/contour_scenario2.tfa",
+        "contour_scenario2_f32.rs",
+        Precision::F32,
+    ),
 ];
 
 /// Makes the text of one generated module.
@@ -57,11 +76,12 @@ fn generated_crate_is_up_to_date() {
     let update = std::env::var_os("UPDATE_GENERATED").is_some_and(|v| v == "1");
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/src");
     let mut modules = Vec::new();
-    for (task_file, module) in GENERATED {
+    for (task_file, module, precision) in GENERATED {
         let task = load_task(examples_path(task_file)).unwrap();
         let opts = EmitOptions {
             source: format!("examples/{task_file}"),
             regenerate: "Regenerate with `UPDATE_GENERATED=1 cargo test -p tfa-tests --test generated_up_to_date`.".into(),
+            precision: *precision,
             ..EmitOptions::default()
         };
         let (text, stats) = emit_task(&task, &opts).unwrap();

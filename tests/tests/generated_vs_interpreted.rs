@@ -190,7 +190,7 @@ struct Solution {
 /// sets the state if given (`x_v`, `xhat_u`, `t`), the `f64` inputs and
 /// switches by name (the rest at their defaults), evaluates the rows and
 /// runs one tick.
-fn run<C: Controller>(
+fn run<C: Controller<Real = f64>>(
     ctl: &mut C,
     state: Option<(&[f64], &[f64], f64)>,
     values: &[(&str, f64)],
@@ -265,7 +265,7 @@ fn max_rel(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).fold(0.0f64, |d, (x, y)| d.max(rel(*x, *y)))
 }
 
-fn interpreted<C: Controller + Default>(file: &str) -> (Task, InterpretedAs<C>) {
+fn interpreted<C: Controller<Real = f64> + Default>(file: &str) -> (Task, InterpretedAs<C>) {
     let task = load_task(examples_path(file)).unwrap();
     let ctl = InterpretedAs::<C>::new(&task).unwrap();
     (task, ctl)
@@ -282,7 +282,7 @@ struct Agreement {
     disagree: usize,
 }
 
-fn random_states<C: Controller + Default>(file: &str, seed: u64) -> Agreement
+fn random_states<C: Controller<Real = f64> + Default>(file: &str, seed: u64) -> Agreement
 where
     C::Evaluation: Rows,
 {
@@ -380,7 +380,7 @@ fn contact_force(p_tcp: &Vector3<f64>, c: &Vector3<f64>, r_eff: f64, k: f64) -> 
 /// Both controllers along one closed-loop run at 200 Hz against a
 /// circular contour, the robot following the generated command; returns
 /// when and why both stopped (the interpreter's message), if they did.
-fn closed_loop<C: Controller + Default>(file: &str) -> Option<(f64, String)>
+fn closed_loop<C: Controller<Real = f64> + Default>(file: &str) -> Option<(f64, String)>
 where
     C::Evaluation: Rows,
 {
@@ -474,7 +474,7 @@ trait SetUp {
     fn set_up(&mut self, p_z_c: f64, x_v: &[f64], xhat_u: &[f64]);
 }
 
-impl<C: Controller> SetUp for C {
+impl<C: Controller<Real = f64>> SetUp for C {
     fn set_up(&mut self, p_z_c: f64, x_v: &[f64], xhat_u: &[f64]) {
         self.set_param_by_name("p_z_c", p_z_c).unwrap();
         self.set_state(x_v, xhat_u, 0.0).unwrap();
@@ -514,7 +514,7 @@ fn a_task_of_another_shape_is_refused_naming_the_first_mismatch() {
 /// The deployment the emitter wrote into each module (bindings, phase
 /// table, causes) equals the one the task language resolves from the same
 /// file, and every slot index names the input, switch or monitor it says.
-fn deployment_matches<C: Controller>(file: &str) {
+fn deployment_matches<C: Controller<Real = f64>>(file: &str) {
     let task = load_task(examples_path(file)).unwrap();
     let resolved = task.deployment.resolve(&task).unwrap();
     resolved.view(|d| assert_eq!(*d, C::DEPLOYMENT, "{file}"));

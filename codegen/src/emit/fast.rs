@@ -89,7 +89,7 @@ pub(super) fn fast_solve(
         // Generated arithmetic and NaN-aware negated comparisons.
         #[allow(clippy::approx_constant, clippy::excessive_precision, clippy::unreadable_literal, clippy::too_many_lines, clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, unused_variables)]
         #[inline]
-        fn #name(p: &::tfa_runtime::solver::Problem<#n_const, #m_const>) -> Option<::tfa_runtime::solver::Solution<#n_const, #m_const>>
+        fn #name(p: &::tfa_runtime::solver::Problem<#n_const, #m_const, f64>) -> Option<::tfa_runtime::solver::Solution<#n_const, #m_const, f64>>
     };
     // A soft row brings its own slack, so only more *hard* equalities than
     // unknowns make `S` singular: then the general solver's QR decides.
@@ -165,7 +165,7 @@ pub(super) fn fast_solve(
         .fold(hmax[0].clone(), |acc, h| quote!(max(#acc, #h)));
     if !regs.is_empty() {
         body.extend(quote! {
-            let floor = ::tfa_runtime::solver::HESSIAN_FLOOR * #hmax_expr;
+            let floor = <f64 as ::tfa_runtime::real::Real>::HESSIAN_FLOOR * #hmax_expr;
             if !(#(#regs)&&*) { return None; }
         });
     }
@@ -244,7 +244,7 @@ pub(super) fn fast_solve(
         let ik = format_ident!("il{}", k);
         body.extend(quote! {
             let #piv = #skk #(#sub)*;
-            if !(#piv > ::tfa_runtime::solver::SCHUR_PIVOT_TOL * #skk) { return None; }
+            if !(#piv > <f64 as ::tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * #skk) { return None; }
             let #lkk = libm::sqrt(#piv);
             let #ik = 1.0 / #lkk;
         });
@@ -334,7 +334,7 @@ pub(super) fn fast_solve(
         };
         body.extend(quote!(let #r = #bk - (0.0 #(+ #prods)* #slack);));
         checks.push(quote! {
-            libm::fabs(#r) <= ::tfa_runtime::solver::SCHUR_RESIDUAL_TOL * (libm::fabs(#bk) #(+ #abs_prods)* #abs_slack)
+            libm::fabs(#r) <= <f64 as ::tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL * (libm::fabs(#bk) #(+ #abs_prods)* #abs_slack)
         });
     }
     if !checks.is_empty() {
@@ -384,7 +384,7 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize]) -> TokenStream {
         .iter()
         .fold(quote!(0.0), |acc, x| quote!(#acc + libm::fabs(#x)));
     body.extend(quote! {
-        let tol = ::tfa_runtime::solver::FEASIBLE_TOL;
+        let tol = <f64 as ::tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f64 = #norm1;
         if !xn.is_finite() { return None; }
     });

@@ -500,11 +500,11 @@ pub(super) fn outputs_and_evaluation() -> TokenStream {
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct Evaluation {
             #[doc = " Controller rows before disturbance rejection, with bounds and regularization."]
-            pub controller: ::tfa_runtime::solver::Problem<N_C, M_C>,
+            pub controller: ::tfa_runtime::solver::Problem<N_C, M_C, f64>,
             #[doc = " `J_y,xu` per controller row."]
             pub j_u: [[f64; N_U]; M_C],
             #[doc = " Estimator rows."]
-            pub estimator: ::tfa_runtime::solver::Problem<N_U, M_E>,
+            pub estimator: ::tfa_runtime::solver::Problem<N_U, M_E, f64>,
             #[doc = " Task errors."]
             pub task_errors: [f64; M_C],
             #[doc = " Model values `y` of the controller rows (the expressions their Jacobians are of)."]
@@ -531,8 +531,8 @@ pub(super) fn controller_struct() -> TokenStream {
             pub state: State,
             #[doc = " Parameters."]
             pub params: Params,
-            est_work: ::tfa_runtime::solver::Workspace<N_U, C_E>,
-            ctl_work: ::tfa_runtime::solver::Workspace<N_C, C_C>,
+            est_work: ::tfa_runtime::solver::Workspace<N_U, C_E, f64>,
+            ctl_work: ::tfa_runtime::solver::Workspace<N_C, C_C, f64>,
         }
         impl Default for Controller {
             fn default() -> Self { Self::new() }
@@ -588,6 +588,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
             const POSITION_UPPER: &'static [f64] = &POSITION_UPPER;
             const NAMED_OUTPUT_NAMES: &'static [&'static str] = &NAMED_OUTPUT_NAMES;
             #deployment
+            type Real = f64;
             type Inputs = Inputs;
             type Outputs = Outputs;
             type Params = Params;
@@ -634,7 +635,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                 #(inputs.#switch_places = slot(switches, #switch_index, inputs.#switch_places);)*
                 inputs
             }
-            fn output_slots(outputs: &Outputs) -> ::tfa_runtime::controller::OutputSlots<'_> {
+            fn output_slots(outputs: &Outputs) -> ::tfa_runtime::controller::OutputSlots<'_, f64> {
                 ::tfa_runtime::controller::OutputSlots {
                     u_q: &outputs.u_q,
                     u_v: &outputs.u_v,
@@ -653,7 +654,7 @@ pub(super) fn trait_impl(s: &Shape, deployment: &TokenStream) -> TokenStream {
                     time: outputs.time,
                 }
             }
-            fn outputs_from_slots(s: &::tfa_runtime::controller::OutputSlots<'_>) -> Outputs {
+            fn outputs_from_slots(s: &::tfa_runtime::controller::OutputSlots<'_, f64>) -> Outputs {
                 use ::tfa_runtime::controller::array_from_slots as from;
                 Outputs {
                     u_q: from(s.u_q, 0.0),

@@ -15,6 +15,7 @@ mod ident;
 mod items;
 mod module;
 mod ops;
+mod precision;
 mod shape;
 mod step;
 
@@ -25,3 +26,4 @@ pub use module::{
     EmitError, EmitOptions, EmitStats, GeneratedPart, emit_function, emit_task, format_file,
 };
 pub use ops::OpCount;
+pub use precision::Precision;

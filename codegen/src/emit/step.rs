@@ -345,7 +345,8 @@ fn on_infeasible(
             if #sol.status.infeasible {
                 let mut relaxed = [false; #m];
                 let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(&#problem, &#sol.x, &mut relaxed);
-                return Err(Error::Infeasible { side: #side, row: kept.or(worst).unwrap_or(usize::MAX) });
+                let row = kept.or(worst).or_else(|| ::tfa_runtime::eval::worst_hard_row(&#problem, &#sol.x));
+                return Err(Error::Infeasible { side: #side, row: row.unwrap_or(usize::MAX) });
             }
         },
         // The least-violation compromise, unless even the rows that may
@@ -355,7 +356,8 @@ fn on_infeasible(
             if #sol.status.infeasible {
                 let (worst, kept) = ::tfa_runtime::eval::relaxed_rows(&#problem, &#sol.x, &mut #flags);
                 if kept.is_some() || worst.is_none() || #sol.status.invalid_input || #sol.status.size_error {
-                    return Err(Error::Infeasible { side: #side, row: kept.or(worst).unwrap_or(usize::MAX) });
+                    let row = kept.or(worst).or_else(|| ::tfa_runtime::eval::worst_hard_row(&#problem, &#sol.x));
+                    return Err(Error::Infeasible { side: #side, row: row.unwrap_or(usize::MAX) });
                 }
             }
         },
@@ -389,7 +391,7 @@ fn step_body(s: &Shape) -> TokenStream {
         // solution, else the general solver.
         let est = match fast_estimator(&ev.estimator) {
             Some(sol) => sol,
-            None => ::tfa_runtime::solver::solve::<N_U, M_E, C_E>(&ev.estimator, MAX_ITER, &mut self.est_work),
+            None => ::tfa_runtime::solver::solve(&ev.estimator, MAX_ITER, &mut self.est_work),
         };
         #est_check
         let xhat_u_dot = est.x;
@@ -399,7 +401,7 @@ fn step_body(s: &Shape) -> TokenStream {
         #reject
         let sol = match fast_controller(ctl) {
             Some(sol) => sol,
-            None => ::tfa_runtime::solver::solve::<N_C, M_C, C_C>(ctl, MAX_ITER, &mut self.ctl_work),
+            None => ::tfa_runtime::solver::solve(ctl, MAX_ITER, &mut self.ctl_work),
         };
         #ctl_check
         let mut out = Outputs {

@@ -864,6 +864,7 @@ fn run(args: &Args) -> Result<(), Error> {
         "tfa contour following on the simulator ({} controller)",
         match backend {
             Backend::Generated => "generated",
+            Backend::GeneratedF32 => "generated, f32",
             Backend::Interpreted => "interpreted",
         }
     );

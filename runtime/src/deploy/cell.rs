@@ -1308,7 +1308,8 @@ impl CellTask for TaskCell<'_, '_> {
 
 /// Runs a generated controller `C` under its own deployment
 /// (`C::DEPLOYMENT`) on the cell of `cfg`, with the set-point overrides
-/// `sets`; see [`run_cell`].
+/// `sets`; see [`run_cell`]. A module of either precision: its slots are
+/// seen as `f64` ([`Widened`](crate::controller::Widened)).
 ///
 /// # Errors
 /// Set-up failures before the robot moved.
@@ -1320,7 +1321,7 @@ pub fn run<C>(
 where
     C: crate::Controller + Default,
 {
-    let mut ctl = crate::controller::Slotted::new(C::default());
+    let mut ctl = crate::controller::Widened::new(C::default());
     let dep: &'static Deployment<'static> = const { &C::DEPLOYMENT };
     run_dyn(cfg, &mut ctl, dep, sets, stop)
 }

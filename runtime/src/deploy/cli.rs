@@ -359,7 +359,7 @@ pub const STOP_GRACE: Duration = Duration::from_secs(5);
 /// (see the module documentation).
 pub fn main<C: crate::Controller + Default>(name: &str) -> ExitCode {
     let args = MainArgs::parse_from(std::env::args_os());
-    let mut ctl = crate::controller::Slotted::new(C::default());
+    let mut ctl = crate::controller::Widened::new(C::default());
     let dep: &'static Deployment<'static> = const { &C::DEPLOYMENT };
     run_task(name, &args.cell, &mut ctl, dep)
 }
