@@ -86,7 +86,10 @@ pub trait Real:
     /// declines (`1e-8`, `1e-4`).
     const SCHUR_PIVOT_TOL: Self;
     /// Fast path: the equality residuals after the first solve must be
-    /// below this, relative (`1e-9`, `1e-4`).
+    /// below this, relative (`1e-9`, `1e-3`: the generated solve works on
+    /// rows that are not equilibrated, whose Schur complement squares a
+    /// conditioning of about 1e2 in the contour task; one refinement step
+    /// follows).
     const SCHUR_RESIDUAL_TOL: Self;
     /// Activity reporting: a side is active within this, relative (`1e-7`,
     /// `1e-4`).
@@ -216,7 +219,7 @@ impl Real for f32 {
     const HESSIAN_FLOOR: Self = 1e-6;
     const RELAX_WEIGHT: Self = 1e4;
     const SCHUR_PIVOT_TOL: Self = 1e-4;
-    const SCHUR_RESIDUAL_TOL: Self = 1e-4;
+    const SCHUR_RESIDUAL_TOL: Self = 1e-3;
     const ACTIVE_TOL: Self = 1e-4;
     const RELAXED_TOL: Self = 1e-3;
 
