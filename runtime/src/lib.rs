@@ -4,7 +4,9 @@
 //! only, no `alloc`) and holds what generated controllers and an embedded
 //! target need:
 //!
-//! - [`solver`]: the fixed-size dense QP solver of both solves;
+//! - [`solver`]: the fixed-size dense QP solver of both solves, generic
+//!   over [`real::Real`] (`f64`, or `f32` for single-precision FPUs);
+//! - [`real`]: the floating-point types and the solver's tolerances per type;
 //! - [`Controller`]: the trait every generated controller implements;
 //! - [`eval`]: the small helpers generated `evaluate` bodies call (angle
 //!   wrap, refusal of non-finite rows, parameter checks);

@@ -47,7 +47,7 @@ impl RowError {
 /// both see the same (representable) inputs and only the arithmetic
 /// differs.
 pub(crate) fn state(r: &mut ChaCha8Rng) -> (d::Controller, d::Inputs, s::Controller, s::Inputs) {
-    let q0 = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
+    let q0 = tfa_examples::simulated_run::Q0;
     let q: [f32; 6] = core::array::from_fn(|j| (q0[j] + r.random_range(-0.3..0.3)) as f32);
     let x_v: [f32; 2] = core::array::from_fn(|_| r.random_range(-0.5f64..0.5) as f32);
     let xhat: [f32; 2] = core::array::from_fn(|_| r.random_range(-0.02f64..0.02) as f32);
