@@ -20,6 +20,7 @@
 //! | `--prefilter-order` | 0..=8 | 0 = no prefilter; the filter's highest order |
 //! | `--prefilter-cutoff` | (0, 0.45 / dt) Hz | below Nyquist |
 //! | `--duration` | (0, 3600] s and `duration / dt <= 1 000 000` ticks | the run log keeps one row (about 300 bytes) per tick: at most about 300 MB |
+//! | `--rest` | [0, 600] s | a stand-still noise recording before the run |
 //! | `--dt` | [1e-4, 0.05] s | 10 kHz down to 20 Hz |
 //! | `--reject-at` | [0, 3600] s, before `--duration` | when rejection switches on |
 //! | `--robot-lag` | [0, 1] s | a first-order lag's time constant |
@@ -178,6 +179,11 @@ pub struct Args {
     /// Control period, s, [1e-4, 0.05].
     #[arg(long)]
     pub dt: Option<f64>,
+    /// Stand-still recording before each run, s, [0, 600]: the robot held
+    /// at rest while the sensor is logged (phase 0 at negative times), for
+    /// a noise log that `tfa-tune` reads.
+    #[arg(long)]
+    pub rest: Option<f64>,
     /// Time at which rejection is switched on, s, [0, 3600].
     #[arg(long)]
     pub reject_at: Option<f64>,
@@ -223,6 +229,9 @@ pub struct OptionError {
 
 /// Longest run accepted, s.
 pub const MAX_DURATION: f64 = 3600.0;
+
+/// Longest stand-still recording before a run (`--rest`), s.
+pub const MAX_REST: f64 = 600.0;
 /// Shortest control period accepted, s.
 pub const MIN_DT: f64 = 1e-4;
 /// Longest control period accepted, s.
@@ -300,8 +309,9 @@ pub fn validate(args: &Args) -> Result<(), OptionError> {
     let dt = args.dt.unwrap_or(defaults.dt);
     in_range("dt", args.dt, MIN_DT, false, MAX_DT, "s")?;
     in_range("duration", args.duration, 0.0, true, MAX_DURATION, "s")?;
+    in_range("rest", args.rest, 0.0, false, MAX_REST, "s")?;
     if let Some(d) = args.duration {
-        let ticks = d / dt;
+        let ticks = (d + args.rest.unwrap_or(0.0)) / dt;
         if ticks > MAX_TICKS as f64 {
             return Err(err(
                 "duration",
@@ -514,6 +524,7 @@ impl Args {
             c.cell.seed = s;
         }
         set(&mut c.duration, self.duration);
+        set(&mut c.rest, self.rest);
         set(&mut c.dt, self.dt);
         set(&mut c.sequence.reject_at, self.reject_at);
         set(&mut c.cell.robot.time_constant, self.robot_lag);

@@ -13,7 +13,9 @@
 //! - [`robot_model`]: the controller side's robot and tool model (from the
 //!   URDF, not the simulator's plant);
 //! - [`run_log`]: the per-tick CSV of a run;
-//! - [`contour_options`], [`figures`]: `tfa-contour`'s options and plots.
+//! - [`contour_options`], [`figures`]: `tfa-contour`'s options and plots;
+//! - [`tuning`], [`tuning_check`]: `tfa-tune`, the prefilter and estimator
+//!   gains from a noise log, and their check on the simulator.
 //!
 //! Task files and robot descriptions live beside this crate (`tasks/`,
 //! `robots/`); the binaries embed what they need ([`bundled`]).
@@ -31,3 +33,5 @@ pub mod run_log;
 pub mod run_options;
 pub mod sequence;
 pub mod simulated_run;
+pub mod tuning;
+pub mod tuning_check;

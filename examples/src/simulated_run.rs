@@ -50,6 +50,12 @@ pub struct RunConfig {
     /// Fault injection: from this time on the sensor reads NaN (a broken
     /// cable or a corrupted packet), s.
     pub sensor_nan_at: Option<f64>,
+    /// A stand-still recording before the run, s (0: none): the robot held
+    /// at its start pose with zero command while the sensor is read and
+    /// logged, as rows of phase 0 at the negative times `-rest .. 0`, for
+    /// a noise log (`tfa-tune`). The run itself starts at `t = 0` as
+    /// without it (its windows unchanged; the noise sequence differs).
+    pub rest: f64,
     /// The simulated cell (the initial estimate of `x_u1` is the tool's x
     /// axis, whatever the cell's start misalignment).
     pub cell: CellConfig,
@@ -68,6 +74,7 @@ impl Default for RunConfig {
             prefilter_cutoff: 1.0,
             monitors: SafetyChecks::default(),
             sensor_nan_at: None,
+            rest: 0.0,
             cell: CellConfig::default(),
         }
     }
@@ -167,7 +174,13 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
             cfg.dt, cfg.duration
         )));
     }
-    let ticks = cfg.duration / cfg.dt;
+    if !(cfg.rest >= 0.0 && cfg.rest.is_finite()) {
+        return Err(RunError::Setting(format!(
+            "rest = {} s must be non-negative and finite",
+            cfg.rest
+        )));
+    }
+    let ticks = (cfg.duration + cfg.rest) / cfg.dt;
     if ticks > MAX_TICKS as f64 {
         return Err(RunError::Setting(format!(
             "duration = {} s at dt = {} s is {ticks:.0} ticks, more than {MAX_TICKS} \
@@ -194,6 +207,23 @@ pub fn run(cfg: &RunConfig, controller: &mut dyn ContourController) -> Result<Ru
         let mut s_contact: Option<f64> = None;
         let mut prev_normal: Option<f64> = None;
         let mut revolutions = 0.0;
+        let n_rest = (cfg.rest / cfg.dt).round() as usize;
+        for k in 0..n_rest {
+            let reading = world.read();
+            let mut q = [0.0; 6];
+            q.copy_from_slice(world.robot.q());
+            rows.push(LogRow {
+                t: -((n_rest - k) as f64) * cfg.dt,
+                phase: Phase::Bias.index(),
+                q,
+                f_sensor: reading.f_sensor,
+                true_force: reading.f_world.norm(),
+                true_force_error: cfg.sequence.f_d - reading.f_world.norm(),
+                penetration: reading.contact.penetration,
+                s: reading.s_unwrapped,
+                ..LogRow::default()
+            });
+        }
         for k in 0..=n_ticks {
             let t = k as f64 * cfg.dt;
             let reading = world.read();
