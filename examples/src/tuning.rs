@@ -453,20 +453,21 @@ pub fn estimate_noise(log: &NoiseLog) -> NoiseEstimate {
 /// The cut-off of the rule: the lowest frequency from which on the force
 /// magnitude's spectrum while moving stays below `2 density` for three
 /// bins (interpolated between the last bin above and the first below, on
-/// the logarithm of the density); `None` if it never does.
+/// the logarithm of the density; the first bin's frequency if the spectrum
+/// is below from there on); `None` if it never does.
 pub fn signal_cutoff(noise: &NoiseEstimate) -> Option<f64> {
     let thr = 2.0 * noise.density;
     let p = &noise.magnitude_spectrum;
-    (1..p.len().saturating_sub(3)).find_map(|k| {
-        if p[k..k + 3].iter().all(|v| v.1 < thr) && p[k - 1].1 >= thr {
-            let (f0, p0) = p[k - 1];
-            let (f1, p1) = p[k];
-            let a = (p0.ln() - thr.ln()) / (p0.ln() - p1.ln());
-            Some(f0 + a * (f1 - f0))
-        } else {
-            None
-        }
-    })
+    let k = (1..p.len().saturating_sub(3)).find(|&k| p[k..k + 3].iter().all(|v| v.1 < thr))?;
+    let (f0, p0) = p[k - 1];
+    let (f1, p1) = p[k];
+    if k == 1 || p0 < thr {
+        // Below the noise from the first bin on: no signal the spectrum
+        // resolves; the lowest resolved frequency.
+        return Some(f1);
+    }
+    let a = (p0.ln() - thr.ln()) / (p0.ln() - p1.ln());
+    Some(f0 + a * (f1 - f0))
 }
 
 /// The analog Butterworth low-pass of `order` (0: none) and cut-off `wc`
@@ -637,8 +638,8 @@ mod tests {
     use super::*;
 
     /// A first-order prefilter alone has noise bandwidth `pi/2 f_c`; the
-    /// cascade with the estimator's first-order loop `wc L / (4 (wc + L))`
-    /// (rad/s, two-sided halves), the rate `wc L^2 / (4 (wc + L))`: the
+    /// cascade with the estimator's first-order loop passes
+    /// `G wc L / (4 (wc + L))`, the rate `G wc^2 L^2 / (4 (wc + L))`: the
     /// numerical integral matches the closed forms to 0.5 %.
     #[test]
     fn predictions_match_the_closed_forms_without_feedback() {
@@ -659,7 +660,7 @@ mod tests {
         let wc = 2.0 * std::f64::consts::PI;
         let want_m = (g * std::f64::consts::FRAC_PI_2 * 1.0).sqrt();
         let want_e = (g * wc * 3.0 / (4.0 * (wc + 3.0))).sqrt();
-        let want_r = (g * wc * 9.0 / (4.0 * (wc + 3.0))).sqrt();
+        let want_r = (g * wc * wc * 9.0 / (4.0 * (wc + 3.0))).sqrt();
         for (got, want) in [(p.measured, want_m), (p.estimate, want_e), (p.rate, want_r)] {
             assert!((got / want - 1.0).abs() < 5e-3, "{got} vs {want}");
         }

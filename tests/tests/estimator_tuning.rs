@@ -267,9 +267,10 @@ fn a_corrupted_log_names_file_line_and_column() {
     lines[100] = fields.join(",");
     let bad = c.dir.path().join("bad.csv");
     std::fs::write(&bad, lines.join("\n")).unwrap_or_else(|e| panic!("{e}"));
-    let e = read_noise_log(&bad, &LogSpec::default())
-        .unwrap_err()
-        .to_string();
+    let e = match read_noise_log(&bad, &LogSpec::default()) {
+        Ok(_) => panic!("a corrupted log was read"),
+        Err(e) => e.to_string(),
+    };
     println!("{e}");
     assert!(
         e.contains("bad.csv:101:16: column `fs_y`: `0.1x` is not a number"),
