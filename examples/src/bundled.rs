@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 
 /// The bundled files: path relative to the folder that holds `tasks/` and
 /// `robots/`, and content.
-pub const FILES: [(&str, &str); 7] = [
+pub const FILES: [(&str, &str); 8] = [
     (
         "tasks/contour_common.tfa",
         include_str!("../tasks/contour_common.tfa"),
@@ -25,6 +25,10 @@ pub const FILES: [(&str, &str); 7] = [
     (
         "tasks/contour_scenario2.tfa",
         include_str!("../tasks/contour_scenario2.tfa"),
+    ),
+    (
+        "tasks/contour_coupled.tfa",
+        include_str!("../tasks/contour_coupled.tfa"),
     ),
     (
         "tasks/ur10_roller.tfa",

@@ -24,6 +24,7 @@ pub mod bundled;
 pub mod contour_loop;
 pub mod contour_options;
 pub mod control;
+pub mod coupled;
 pub mod deploy;
 pub mod figures;
 pub mod laser_experiment;
