@@ -51,24 +51,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (text, _) = emit_task(&task, &opts)?;
         std::fs::write(out.join(format!("{name}.rs")), text)?;
     }
-    // The contour task with coupled measurement rows (issue 16 item 2,
-    // tests/tests/coupled_uncertainties.rs), generated beside its
-    // interpreted run.
+    // The contour tasks with coupled measurement rows and with a constraint
+    // between uncertainties (issue 16 item 2,
+    // tests/tests/coupled_uncertainties.rs), generated beside their
+    // interpreted runs.
     let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/tasks");
-    for f in [
-        "contour_coupled.tfa",
-        "contour_common.tfa",
-        "ur10_roller.tfa",
-    ] {
+    for f in ["contour_common.tfa", "ur10_roller.tfa"] {
         println!("cargo::rerun-if-changed=../examples/tasks/{f}");
     }
-    let task = tfa_codegen::lang::load_task(examples.join("contour_coupled.tfa"))
-        .map_err(|d| d.to_string())?;
-    let opts = EmitOptions {
-        source: "examples/tasks/contour_coupled.tfa".into(),
-        ..EmitOptions::default()
-    };
-    let (text, _) = emit_task(&task, &opts)?;
-    std::fs::write(out.join("contour_coupled.rs"), text)?;
+    for name in ["contour_coupled", "contour_unit_normal"] {
+        println!("cargo::rerun-if-changed=../examples/tasks/{name}.tfa");
+        let task = tfa_codegen::lang::load_task(examples.join(format!("{name}.tfa")))
+            .map_err(|d| d.to_string())?;
+        let opts = EmitOptions {
+            source: format!("examples/tasks/{name}.tfa"),
+            ..EmitOptions::default()
+        };
+        let (text, _) = emit_task(&task, &opts)?;
+        std::fs::write(out.join(format!("{name}.rs")), text)?;
+    }
     Ok(())
 }

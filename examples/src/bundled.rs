@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 
 /// The bundled files: path relative to the folder that holds `tasks/` and
 /// `robots/`, and content.
-pub const FILES: [(&str, &str); 8] = [
+pub const FILES: [(&str, &str); 9] = [
     (
         "tasks/contour_common.tfa",
         include_str!("../tasks/contour_common.tfa"),
@@ -29,6 +29,10 @@ pub const FILES: [(&str, &str); 8] = [
     (
         "tasks/contour_coupled.tfa",
         include_str!("../tasks/contour_coupled.tfa"),
+    ),
+    (
+        "tasks/contour_unit_normal.tfa",
+        include_str!("../tasks/contour_unit_normal.tfa"),
     ),
     (
         "tasks/ur10_roller.tfa",
