@@ -51,5 +51,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (text, _) = emit_task(&task, &opts)?;
         std::fs::write(out.join(format!("{name}.rs")), text)?;
     }
+    // The contour tasks with coupled measurement rows and with a constraint
+    // between uncertainties (issue 16 item 2,
+    // tests/tests/coupled_uncertainties.rs), generated beside their
+    // interpreted runs.
+    let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/tasks");
+    for f in ["contour_common.tfa", "ur10_roller.tfa"] {
+        println!("cargo::rerun-if-changed=../examples/tasks/{f}");
+    }
+    for name in ["contour_coupled", "contour_unit_normal"] {
+        println!("cargo::rerun-if-changed=../examples/tasks/{name}.tfa");
+        let task = tfa_codegen::lang::load_task(examples.join(format!("{name}.tfa")))
+            .map_err(|d| d.to_string())?;
+        let opts = EmitOptions {
+            source: format!("examples/tasks/{name}.tfa"),
+            ..EmitOptions::default()
+        };
+        let (text, _) = emit_task(&task, &opts)?;
+        std::fs::write(out.join(format!("{name}.rs")), text)?;
+    }
     Ok(())
 }
