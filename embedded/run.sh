@@ -63,6 +63,7 @@ if [ "${status}" != 0 ]; then
 fi
 # Belt and braces: exit status 0 must come with the firmware's own verdict.
 for line in "contour_scenario2: 100/100 states bitwise equal" \
+            "contour_scenario2_f32: 100/100 states bitwise equal" \
             "panda_reach: 100/100 states bitwise equal" "embedded: OK"; do
   grep -q "^${line}" "${log}" || { echo "missing in the output: ${line}" >&2; exit 1; }
 done
@@ -73,7 +74,8 @@ rm -f "${log}"
 # indirect call it cannot follow). The checker must see the panic paths the
 # firmware's own main has (formatting, sorting), or it proves nothing.
 echo "no panic path from the generated ticks (call graph of the linked firmware):"
-python3 ../no_panic.py "${elf}" "contour_scenario2::Controller::step" "panda_reach::Controller::step"
+python3 ../no_panic.py "${elf}" "contour_scenario2::Controller::step" \
+  "contour_scenario2_f32::Controller::step" "panda_reach::Controller::step"
 if python3 ../no_panic.py "${elf}" "tfa_m4f::__cortex_m_rt_main" > /dev/null; then
   echo "no_panic.py found no panic path from the firmware's main, which has some: the check is broken" >&2
   exit 1

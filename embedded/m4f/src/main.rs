@@ -1,8 +1,10 @@
 //! Test firmware for an emulated Cortex-M4F (QEMU `mps2-an386`): runs the
-//! generated contour controller (`tfa_generated::contour_scenario2`) and
-//! the Panda controller (`panda_reach`, emitted by `build.rs`) on 100 states
-//! each, compares every output bit for bit with what the host computed for
-//! the same states (`build.rs`), and times each tick with SysTick.
+//! generated contour controller (`tfa_generated::contour_scenario2`), the
+//! same controller computing in f32 (`contour_scenario2_f32`, on the same
+//! states rounded to f32) and the Panda controller (`panda_reach`, emitted
+//! by `build.rs`) on 100 states each, compares every output bit for bit
+//! with what the host computed for the same states (`build.rs`), and times
+//! each tick with SysTick.
 //!
 //! Prints one line per controller over semihosting and exits QEMU with
 //! success only if every output of every state matched. Under
@@ -24,6 +26,7 @@ use cortex_m_rt::{ExceptionFrame, entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use panic_semihosting as _;
 use tfa_runtime::controller::Controller;
+use tfa_runtime::real::Real;
 
 /// The Panda controller, emitted by `build.rs` from
 /// `examples/panda-app/tasks/panda_reach.tfa`.
@@ -62,19 +65,29 @@ fn main() -> ! {
 
     let clock_ok = check_clock();
     hprintln!("contour states: {}", vectors::CONTOUR_ORIGIN);
+    hprintln!("contour f32 states: {}", vectors::CONTOUR_F32_ORIGIN);
     hprintln!("panda states: {}", vectors::PANDA_ORIGIN);
-    hprintln!("contour_scenario2 operations per tick (generator): {}", vectors::OPS[0]);
-    hprintln!("panda_reach operations per tick (generator): {}", vectors::OPS[1]);
+    hprintln!(
+        "contour_scenario2 operations per tick (generator): {}",
+        vectors::OPS[0]
+    );
+    hprintln!("contour_scenario2_f32 operations per tick (generator): the same, in f32");
+    hprintln!(
+        "panda_reach operations per tick (generator): {}",
+        vectors::OPS[1]
+    );
+    // The f32 tables refer to the contour tables' states.
     let tables = [
-        &vectors::CONTOUR[..],
-        &vectors::CONTOUR_INVALID,
-        &vectors::PANDA,
-        &vectors::PANDA_INVALID,
+        (&vectors::CONTOUR[..], true),
+        (&vectors::CONTOUR_INVALID, true),
+        (&vectors::CONTOUR_F32, false),
+        (&vectors::CONTOUR_F32_INVALID, false),
+        (&vectors::PANDA, true),
+        (&vectors::PANDA_INVALID, true),
     ];
     let data: usize = tables
         .iter()
-        .flat_map(|t| t.iter())
-        .map(Case::bytes)
+        .flat_map(|&(t, with_state)| t.iter().map(move |c| c.bytes(with_state)))
         .sum::<usize>()
         + vectors::S.iter().map(|s| s.len()).sum::<usize>();
     hprintln!(
@@ -86,8 +99,14 @@ fn main() -> ! {
         &vectors::CONTOUR,
         &vectors::CONTOUR_INVALID,
     );
+    let contour_f32 = run::<tfa_generated::contour_scenario2_f32::Controller>(
+        "contour_scenario2_f32",
+        &vectors::CONTOUR_F32,
+        &vectors::CONTOUR_F32_INVALID,
+    );
     let panda =
         run::<panda_reach::Controller>("panda_reach", &vectors::PANDA, &vectors::PANDA_INVALID);
+    libm_costs(&vectors::CONTOUR);
     // Stack: a second pass with the SysTick interrupt on (after the timed
     // one, which it would disturb).
     syst.set_reload(SAMPLE_PERIOD);
@@ -95,16 +114,19 @@ fn main() -> ! {
     syst.enable_interrupt();
     let contour_stack =
         stack_use::<tfa_generated::contour_scenario2::Controller>(&vectors::CONTOUR);
+    let contour_f32_stack =
+        stack_use::<tfa_generated::contour_scenario2_f32::Controller>(&vectors::CONTOUR_F32);
     let panda_stack = stack_use::<panda_reach::Controller>(&vectors::PANDA);
     syst.disable_interrupt();
     hprintln!(
         "stack of a tick (the controller held elsewhere), sampled every {} instructions: \
-         contour_scenario2 {} bytes, panda_reach {} bytes",
+         contour_scenario2 {} bytes, contour_scenario2_f32 {} bytes, panda_reach {} bytes",
         SAMPLE_PERIOD * INSTRUCTIONS_PER_COUNT,
         contour_stack,
+        contour_f32_stack,
         panda_stack
     );
-    let ok = clock_ok && contour && panda;
+    let ok = clock_ok && contour && contour_f32 && panda;
     hprintln!("embedded: {}", if ok { "OK" } else { "FAILED" });
     exit(ok)
 }
@@ -222,10 +244,7 @@ fn run<C: Controller + Default>(name: &str, cases: &[Case<'_>], invalid: &[Case<
         let (mut c, inputs) = match case::prepare::<C>(&case.state) {
             Ok(p) => p,
             Err(e) => {
-                hprintln!(
-                    "  {name} case {k}: the controller refuses the state: {:?}",
-                    e
-                );
+                hprintln!("  {name} case {k}: the controller refuses the state: {}", e);
                 continue;
             }
         };
@@ -272,6 +291,51 @@ fn run<C: Controller + Default>(name: &str, cases: &[Case<'_>], invalid: &[Case<
     !cases.is_empty() && equal == cases.len() && refused == invalid.len()
 }
 
+/// Times the f32 functions of libm that the f32 contour tick calls, on the
+/// joint angles of `cases` rounded to f32 (the first input slots), and
+/// prints the mean instructions per call. `sincosf` and `hypotf` compute
+/// in f64 inside (musl's kernels), which is software on this FPU;
+/// `atan2f` and `sqrtf` stay in f32.
+fn libm_costs(cases: &[Case<'_>]) {
+    let angles = || {
+        cases
+            .iter()
+            .flat_map(|c| {
+                let joints = tfa_generated::contour_scenario2::N_Q;
+                c.state.values.get(..joints).unwrap_or(&[])
+            })
+            .map(|&v| f32::from_f64(v))
+    };
+    let time = |f: &dyn Fn(f32, f32) -> f32| {
+        let (mut calls, mut counts) = (0u32, 0u32);
+        let mut prev = 1.0f32;
+        for x in angles() {
+            let t0 = SYST::get_current();
+            compiler_fence(Ordering::SeqCst);
+            black_box(f(black_box(x), black_box(prev)));
+            compiler_fence(Ordering::SeqCst);
+            counts += elapsed(t0, SYST::get_current());
+            calls += 1;
+            prev = x;
+        }
+        (counts * INSTRUCTIONS_PER_COUNT)
+            .checked_div(calls)
+            .unwrap_or(0)
+    };
+    let sincosf = time(&|x, _| {
+        let (s, c) = libm::sincosf(x);
+        s + c
+    });
+    let hypotf = time(&|x, y| libm::hypotf(x, y));
+    let atan2f = time(&|x, y| libm::atan2f(x, y));
+    let sqrtf = time(&|x, _| libm::sqrtf(libm::fabsf(x)));
+    hprintln!(
+        "libm f32 functions, mean instructions per call on the contour joint angles \
+         (call and timer reading included): sincosf {sincosf}, hypotf {hypotf} (both compute \
+         in f64 inside: software here), atan2f {atan2f}, sqrtf {sqrtf}"
+    );
+}
+
 /// Which case: `state k` of the timed ones, `invalid state k` after them.
 struct Label<'a> {
     name: &'a str,
@@ -288,8 +352,9 @@ impl core::fmt::Display for Label<'_> {
     }
 }
 
-/// Counts the outputs of `r` that differ from the host's (f64s bit for
-/// bit; flags, status and errors exactly) and prints the first few.
+/// Counts the outputs of `r` that differ from the host's (real outputs bit
+/// for bit, widened to f64; flags, status and errors exactly) and prints
+/// the first few.
 fn compare<C: Controller>(
     label: &Label<'_>,
     host: &Host<'_>,
@@ -318,8 +383,8 @@ fn compare<C: Controller>(
             for (group, values) in case::f64_outputs(&o) {
                 for (i, &ours) in values.iter().enumerate() {
                     let host = host_f64s.next();
-                    if host.map(f64::to_bits) != Some(ours.to_bits()) {
-                        report(&F64Diff {
+                    if host.map(f64::to_bits) != Some(ours.to_f64().to_bits()) {
+                        report(&RealDiff {
                             group,
                             i,
                             host,
@@ -355,36 +420,44 @@ fn compare<C: Controller>(
     diffs
 }
 
-/// One differing f64 output.
-struct F64Diff {
+/// One differing real output (of the controller's type `T`; the host's
+/// value is of that type too, widened to f64).
+struct RealDiff<T> {
     group: &'static str,
     i: usize,
     host: Option<f64>,
-    ours: f64,
+    ours: T,
 }
 
-impl core::fmt::Display for F64Diff {
+impl<T: Real> core::fmt::Display for RealDiff<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        let (group, i, ours) = (self.group, self.i, self.ours);
+        let (group, i, ours) = (self.group, self.i, self.ours.to_f64());
         let Some(host) = self.host else {
             return write!(f, "{group}[{i}] = {ours:e} has no host value");
         };
         write!(
             f,
-            "{group}[{i}] = {ours:e} (0x{:016x}), host {host:e} (0x{:016x}): differ by {:e}, {} ulp",
-            ours.to_bits(),
-            host.to_bits(),
+            "{group}[{i}] = {ours:e} (0x{:0w$x}), host {host:e} (0x{:0w$x}): differ by {:e}, \
+             {} ulp of {}",
+            self.ours.bits(),
+            T::from_f64(host).bits(),
             ours - host,
-            ordered(ours) - ordered(host)
+            ordered(self.ours) - ordered(T::from_f64(host)),
+            T::NAME,
+            w = 2 * size_of::<T>(),
         )
     }
 }
 
-/// `x` as an integer that orders as the f64s do (`-0` and `0` alike), for
-/// distances in ulp.
-fn ordered(x: f64) -> i128 {
-    let b = x.to_bits() as i64;
-    i128::from(if b < 0 { i64::MIN - b } else { b })
+/// `x` as an integer that orders as the values of `T` do (`-0` and `0`
+/// alike), for distances in ulp of `T`.
+fn ordered<T: Real>(x: T) -> i128 {
+    let magnitude = i128::from(x.abs_bits());
+    if x.bits() == x.abs_bits() {
+        magnitude
+    } else {
+        -magnitude
+    }
 }
 
 /// Whether `{:?}` of `value` is `expected` (written into a fixed buffer;
