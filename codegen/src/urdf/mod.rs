@@ -49,6 +49,7 @@
 //! ```
 
 mod bundled;
+mod dh;
 mod error;
 mod load;
 mod model;
@@ -60,6 +61,7 @@ mod validate;
 mod tests;
 
 pub use bundled::{TEST_MIXED_URDF, UR10_URDF};
+pub use dh::{DhParams, dh_urdf};
 pub use error::UrdfError;
 pub use load::{MAX_FILE_BYTES, MAX_NESTING_DEPTH, ReadError, read_file_limited};
 pub use model::{Joint, JointIdx, JointKind, Limits, Link, LinkIdx, Mimic, Origin};

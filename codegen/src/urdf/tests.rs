@@ -391,3 +391,55 @@ fn urdf_try_from_and_defaults() {
     assert!(robot.path_to_root(LinkIdx(7)).is_empty());
     assert!(robot.child_joints(LinkIdx(7)).is_empty());
 }
+
+fn dh_fk_of(p: &DhParams, q: &[f64; 6]) -> M4 {
+    let z = [0.0, 0.0, 1.0];
+    let x = [1.0, 0.0, 0.0];
+    let mut t = identity();
+    for i in 0..6 {
+        let row = mul(
+            &mul(&rot(z, q[i] + p.theta[i]), &trans(0.0, 0.0, p.d[i])),
+            &mul(&trans(p.a[i], 0.0, 0.0), &rot(x, p.alpha[i])),
+        );
+        t = mul(&t, &row);
+    }
+    t
+}
+
+/// The URDF written from DH rows (the calibrated URDF of `tfa-calibrate`
+/// and the simulator's perturbed arm) reproduces the DH product, with
+/// every row perturbed (theta offsets included, which `ur10.urdf` has
+/// none of), within 1e-12; and the nominal rows give the bundled UR10.
+#[test]
+fn dh_urdf_matches_the_dh_product_with_offsets() {
+    let nominal = DhParams {
+        theta: [0.0; 6],
+        a: UR10_A,
+        d: UR10_D,
+        alpha: UR10_ALPHA,
+    };
+    let mut rng = Rng(0x1234_5678_9ABC_DEF1);
+    let mut perturbed = nominal;
+    for j in 0..6 {
+        perturbed.theta[j] += 0.01 * rng.next();
+        perturbed.a[j] += 0.005 * rng.next();
+        perturbed.d[j] += 0.005 * rng.next();
+        perturbed.alpha[j] += 0.01 * rng.next();
+    }
+    for (params, label) in [(nominal, "nominal"), (perturbed, "perturbed")] {
+        let text = dh_urdf("ur10_calibrated", &params, &["a comment".to_owned()]);
+        let robot = Robot::from_urdf_str(&text, "dh.urdf").unwrap();
+        let tool0 = robot.link("tool0").unwrap();
+        for case in 0..500 {
+            let q: [f64; 6] = std::array::from_fn(|_| std::f64::consts::TAU * rng.next());
+            let diff = max_abs_diff(&fk(&robot, tool0, &q), &dh_fk_of(&params, &q));
+            assert!(diff < 1e-12, "{label} case {case}: {diff}");
+            if label == "nominal" {
+                let bundled = ur10();
+                let b0 = bundled.link("tool0").unwrap();
+                assert!(max_abs_diff(&fk(&bundled, b0, &q), &fk(&robot, tool0, &q)) < 1e-12);
+            }
+        }
+        assert!(text.contains("<!-- a comment -->"));
+    }
+}

@@ -9,6 +9,8 @@ use thiserror::Error;
 use crate::proto::dashboard::{DashboardError, RobotMode, SafetyStatus};
 use crate::proto::rtde::{ControllerVersion, MessageLevel, RtdeError, RtdeType};
 
+use super::primary::PrimaryError;
+
 /// Which UR server a network error is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Service {
@@ -18,6 +20,8 @@ pub enum Service {
     Rtde,
     /// The interface the control script is sent to (TCP 30003).
     Script,
+    /// The primary / secondary client interface (TCP 30001 / 30002).
+    Primary,
 }
 
 impl std::fmt::Display for Service {
@@ -26,6 +30,7 @@ impl std::fmt::Display for Service {
             Service::Dashboard => "dashboard",
             Service::Rtde => "RTDE",
             Service::Script => "script interface",
+            Service::Primary => "primary/secondary interface",
         })
     }
 }
@@ -393,6 +398,25 @@ pub enum UrError {
         host: IpAddr,
         /// The fault.
         fault: Fault,
+    },
+    /// A primary-interface package could not be read.
+    #[error("primary/secondary interface {addr}: {source}")]
+    Primary {
+        /// Address.
+        addr: SocketAddr,
+        /// What is wrong with the package.
+        source: PrimaryError,
+    },
+    /// The robot's factory calibration is not the one the controller was
+    /// generated for.
+    #[error("robot {host}: its calibration is {robot} but the controller was generated for {expected}; regenerate the controller from the robot's calibrated URDF (tfa-calibrate), or override with --allow-calibration-mismatch")]
+    CalibrationMismatch {
+        /// Robot.
+        host: IpAddr,
+        /// The robot's kinematics hash.
+        robot: String,
+        /// The hash the controller was generated for.
+        expected: String,
     },
     /// The robot client was stopped.
     #[error("robot {host}: the client is stopped")]

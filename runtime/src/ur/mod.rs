@@ -44,6 +44,7 @@ pub mod dashboard;
 pub mod error;
 pub mod io;
 pub mod rtde;
+pub mod primary;
 pub mod script;
 pub mod stream_health;
 
@@ -62,8 +63,10 @@ pub use dashboard::{DashboardClient, ProgramStatus, SoftwareVersion};
 pub use error::{Fault, Result, Service, UrError};
 pub use io::{IoOutput, IoOutputs, SignalReadError};
 pub use rtde::RtdeClient;
+pub use primary::{Calibration, KinematicsInfo, PrimaryError, SECONDARY_PORT, read_kinematics};
 pub use script::{
-    ECHO_STALLED, ECHO_STOPPED, SCRIPT_PORT, SEQ_STOP, ScriptConfig, control_script, upload_script,
+    ECHO_STALLED, ECHO_STOPPED, Payload, PayloadCall, RobotSetup, SCRIPT_PORT, SEQ_STOP,
+    ScriptConfig, control_script, control_script_with, upload_script,
 };
 pub use stream_health::{PacketCheck, StreamHealth};
 
@@ -124,13 +127,42 @@ pub struct UrConfig {
     pub watchdog_hz: f64,
     /// Cycles with an unchanged sequence number before the script stops.
     pub stall_cycles: u32,
+    /// Port of the secondary client interface, where the factory
+    /// calibration is read (30002).
+    pub secondary_port: u16,
+    /// Whether the robot's calibration is checked before the program is
+    /// uploaded (default: not checked).
+    pub calibration: CalibrationCheck,
+    /// Payload, TCP and F/T zeroing the control program sets (its
+    /// `payload_call` is chosen from the controller version at connect).
+    pub setup: RobotSetup,
+}
+
+/// The factory-calibration check of [`UrRobot::connect`].
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum CalibrationCheck {
+    /// Not read, not checked.
+    #[default]
+    Off,
+    /// Read the kinematics info from the secondary interface and compare
+    /// its [`KinematicsInfo::hash`] with `expected` (the hash the
+    /// controller was generated for): a mismatch is
+    /// [`UrError::CalibrationMismatch`] unless `allow_mismatch`, when it
+    /// is only reported ([`UrRobot::calibration_mismatch`]).
+    Expect {
+        /// The hash the controller was generated for.
+        expected: String,
+        /// Run anyway on a mismatch.
+        allow_mismatch: bool,
+    },
 }
 
 impl UrConfig {
     /// Defaults for `host`: ports 29999/30004/30003, 1 s timeout, 30 s
     /// startup timeout, no power on or brake release, no F/T, controller
     /// rate, 1.0 rad/s per joint, 4.0 rad/s², registers from 24,
-    /// watchdog 10 Hz, stall after 3 cycles.
+    /// watchdog 10 Hz, stall after 3 cycles, secondary port 30002, no
+    /// calibration check, no robot set-up.
     pub fn new(host: IpAddr) -> Self {
         UrConfig {
             host,
@@ -148,6 +180,9 @@ impl UrConfig {
             register_offset: REGISTER_OFFSET,
             watchdog_hz: 10.0,
             stall_cycles: 3,
+            secondary_port: SECONDARY_PORT,
+            calibration: CalibrationCheck::Off,
+            setup: RobotSetup::default(),
         }
     }
 
@@ -178,6 +213,7 @@ impl UrConfig {
             });
         }
         // The rate is at least 125 Hz unless set explicitly.
+        self.setup.validate()?;
         self.script_config(self.frequency_hz.unwrap_or(125))
             .validate()
     }
@@ -503,7 +539,13 @@ pub struct UrRobot {
     fault: Option<Fault>,
     stopped: bool,
     script: String,
+    calibration: Option<Calibration>,
+    calibration_mismatch: bool,
 }
+
+/// Shortest wait for the kinematics info (the secondary interface sends a
+/// robot state every 100 ms).
+pub const CALIBRATION_TIMEOUT: Duration = Duration::from_secs(2);
 
 impl UrRobot {
     /// Connects and starts the control program:
@@ -513,7 +555,10 @@ impl UrRobot {
     ///    must be RUNNING, or is brought there with `power on` /
     ///    `brake release` when [`UrConfig::power_on`] /
     ///    [`UrConfig::brake_release`] ask for it (waiting up to
-    ///    `startup_timeout`);
+    ///    `startup_timeout`); with [`CalibrationCheck::Expect`], before
+    ///    that, the kinematics info is read from the secondary interface
+    ///    (within the longer of `timeout` and [`CALIBRATION_TIMEOUT`]) and
+    ///    its hash compared ([`UrError::CalibrationMismatch`]);
     /// 2. RTDE: negotiate v2, outputs ([`output_names_with_io`]: the
     ///    required ones and the I/O outputs [`IoOutputs::supported_by`]
     ///    the controller) at the stream rate, inputs ([`input_names`]),
@@ -522,7 +567,8 @@ impl UrRobot {
     ///    [`io_outputs`](Self::io_outputs)); a missing required output
     ///    is [`UrError::VariableNotFound`];
     /// 3. first command (sequence 1, qd = 0), upload of the control
-    ///    script, then zero-velocity commands every cycle until
+    ///    script (with [`UrConfig::setup`], its payload call chosen by
+    ///    [`PayloadCall::for_version`]), then zero-velocity commands every cycle until
     ///    `runtime_state` is PLAYING and the script echoes a sequence
     ///    number sent (within `startup_timeout`).
     ///
@@ -551,6 +597,27 @@ impl UrRobot {
         if status != SafetyStatus::Normal {
             return Err(UrError::SafetyNotNormal { host, status });
         }
+        let (calibration, calibration_mismatch) = match &config.calibration {
+            CalibrationCheck::Off => (None, false),
+            CalibrationCheck::Expect {
+                expected,
+                allow_mismatch,
+            } => {
+                let addr = SocketAddr::new(host, config.secondary_port);
+                let limit = config.timeout.max(CALIBRATION_TIMEOUT);
+                let c = read_kinematics(addr, limit)?;
+                let robot = c.kinematics.hash();
+                let mismatch = robot != *expected;
+                if mismatch && !allow_mismatch {
+                    return Err(UrError::CalibrationMismatch {
+                        host,
+                        robot,
+                        expected: expected.clone(),
+                    });
+                }
+                (Some(c), mismatch)
+            }
+        };
         bring_to_running(&mut dash, &config)?;
 
         let rtde_addr = SocketAddr::new(host, config.rtde_port);
@@ -572,7 +639,11 @@ impl UrRobot {
                 });
             }
         };
-        let script = control_script(&config.script_config(rate_hz))?;
+        let setup = RobotSetup {
+            payload_call: PayloadCall::for_version(&version),
+            ..config.setup
+        };
+        let script = control_script_with(&config.script_config(rate_hz), &setup)?;
         let offset = config.register_offset;
         let wanted = OutputLayout {
             ft_raw,
@@ -610,6 +681,8 @@ impl UrRobot {
             fault: None,
             stopped: false,
             script,
+            calibration,
+            calibration_mismatch,
         };
         // From here on, dropping `robot` on an error runs `stop`.
         robot.send_command([0.0; 6])?;
@@ -874,6 +947,18 @@ impl UrRobot {
     /// Last sequence number sent.
     pub fn seq(&self) -> i32 {
         self.seq
+    }
+
+    /// The calibration read at connect (with
+    /// [`CalibrationCheck::Expect`]).
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
+    /// The robot's calibration differed from the expected one and the
+    /// mismatch was allowed.
+    pub fn calibration_mismatch(&self) -> bool {
+        self.calibration_mismatch
     }
 
     /// The control program that was uploaded.

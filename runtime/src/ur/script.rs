@@ -105,7 +105,7 @@ fn invalid(what: String) -> UrError {
 
 /// `x` as URScript / parameter text: Rust's shortest round-trip decimal
 /// (never an exponent), with `.0` for whole numbers.
-fn float_text(x: f64) -> String {
+pub fn float_text(x: f64) -> String {
     let s = format!("{x}");
     if s.contains('.') { s } else { s + ".0" }
 }
@@ -216,10 +216,144 @@ impl ScriptConfig {
     }
 }
 
-/// The control program for `cfg` (see the module docs for its semantics).
-/// Fails when `cfg` is out of range ([`ScriptConfig::validate`]).
+/// The tool's payload as the controller is told it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Payload {
+    /// Mass beyond the flange, kg.
+    pub mass: f64,
+    /// Centre of gravity in the flange (tool0) frame, m.
+    pub cog: [f64; 3],
+}
+
+/// How the program sets the payload: `set_target_payload(m, cog)`
+/// (PolyScope 5.10 and later; `set_payload` is deprecated there) or
+/// `set_payload(m, cog)` (CB3 and older e-series).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PayloadCall {
+    /// `set_target_payload(m, cog)`.
+    #[default]
+    SetTargetPayload,
+    /// `set_payload(m, cog)`.
+    SetPayload,
+}
+
+impl PayloadCall {
+    /// The call a controller of this version knows.
+    pub fn for_version(v: &crate::proto::rtde::ControllerVersion) -> Self {
+        if v.major > 5 || (v.major == 5 && v.minor >= 10) {
+            PayloadCall::SetTargetPayload
+        } else {
+            PayloadCall::SetPayload
+        }
+    }
+}
+
+/// Largest payload mass accepted, kg (the UR30's rated payload).
+pub const MAX_PAYLOAD_KG: f64 = 35.0;
+/// Largest centre-of-gravity or TCP offset from the flange accepted, m.
+pub const MAX_TOOL_OFFSET_M: f64 = 1.0;
+
+/// What the control program sets on the controller before its loop (the
+/// robot set-up): the payload (so that the robot's own safety functions
+/// and its built-in F/T sensor see the real tool), the TCP, and a zeroing
+/// of the built-in force/torque sensor. Each is emitted only when set.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotSetup {
+    /// `set_target_payload` / `set_payload`.
+    pub payload: Option<Payload>,
+    /// Which payload call.
+    pub payload_call: PayloadCall,
+    /// `set_tcp(p[x, y, z, rx, ry, rz])`: the TCP in the flange frame (m,
+    /// rotation vector in rad).
+    pub tcp: Option<[f64; 6]>,
+    /// `zero_ftsensor()` (after the payload and TCP are set; the arm must
+    /// be still, which it is when the program starts).
+    pub zero_ftsensor: bool,
+}
+
+impl RobotSetup {
+    /// Checks the ranges: mass finite in 0..=[`MAX_PAYLOAD_KG`]; centre of
+    /// gravity and TCP translation finite, each at most
+    /// [`MAX_TOOL_OFFSET_M`] from the flange; TCP rotation vector finite,
+    /// at most 2 pi.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(p) = &self.payload {
+            if !(p.mass.is_finite() && (0.0..=MAX_PAYLOAD_KG).contains(&p.mass)) {
+                return Err(invalid(format!(
+                    "payload mass {} kg must be finite and in [0, {MAX_PAYLOAD_KG}]",
+                    p.mass
+                )));
+            }
+            let n = p.cog.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if !(n.is_finite() && n <= MAX_TOOL_OFFSET_M) {
+                return Err(invalid(format!(
+                    "payload centre of gravity {:?} m must be finite and within {MAX_TOOL_OFFSET_M} m of the flange",
+                    p.cog
+                )));
+            }
+        }
+        if let Some(t) = &self.tcp {
+            let n = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+            let r = (t[3] * t[3] + t[4] * t[4] + t[5] * t[5]).sqrt();
+            if !(n.is_finite() && n <= MAX_TOOL_OFFSET_M) {
+                return Err(invalid(format!(
+                    "TCP translation {:?} m must be finite and within {MAX_TOOL_OFFSET_M} m of the flange",
+                    [t[0], t[1], t[2]]
+                )));
+            }
+            if !(r.is_finite() && r <= 2.0 * core::f64::consts::PI) {
+                return Err(invalid(format!(
+                    "TCP rotation vector {:?} rad must be finite and at most 2 pi long",
+                    [t[3], t[4], t[5]]
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The URScript lines (two-space indented, without newlines).
+    pub fn lines(&self) -> Vec<String> {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| float_text(*x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut out = Vec::new();
+        if let Some(t) = &self.tcp {
+            out.push(format!("  set_tcp(p[{}])", list(t)));
+        }
+        if let Some(p) = &self.payload {
+            let call = match self.payload_call {
+                PayloadCall::SetTargetPayload => "set_target_payload",
+                PayloadCall::SetPayload => "set_payload",
+            };
+            out.push(format!(
+                "  {call}({}, [{}])",
+                float_text(p.mass),
+                list(&p.cog)
+            ));
+        }
+        if self.zero_ftsensor {
+            out.push("  zero_ftsensor()".to_owned());
+        }
+        out
+    }
+}
+
+/// The control program for `cfg` (see the module docs for its semantics)
+/// without robot set-up. Fails when `cfg` is out of range
+/// ([`ScriptConfig::validate`]).
 pub fn control_script(cfg: &ScriptConfig) -> Result<String> {
+    control_script_with(cfg, &RobotSetup::default())
+}
+
+/// The control program for `cfg`, setting up the robot as `setup` says
+/// before the RTDE watchdog and the loop. Fails when either is out of
+/// range.
+pub fn control_script_with(cfg: &ScriptConfig, setup: &RobotSetup) -> Result<String> {
     cfg.validate()?;
+    setup.validate()?;
     let o = u16::from(cfg.register_offset);
     let a = float_text(cfg.acceleration);
     let t = float_text(1.0 / f64::from(cfg.rate_hz));
@@ -246,6 +380,9 @@ pub fn control_script(cfg: &ScriptConfig) -> Result<String> {
         "# out: output_int_register_{o} = last sequence acted on (-1 after STOP, -2 when stalled)"
     ));
     line("def tfa_control():");
+    for l in setup.lines() {
+        line(&l);
+    }
     line(&format!(
         "  rtde_set_watchdog(\"input_int_register_{o}\", {}, \"stop\")",
         cfg.watchdog_hz
