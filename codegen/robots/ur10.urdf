@@ -1,4 +1,5 @@
 <?xml version="1.0"?>
+<!-- tfa-kinematics-hash: calib_874283864dfce025 -->
 <!--
   Universal Robots UR10, kinematics only (no visual, collision or inertial
   data), derived from the published UR10 DH parameters:
@@ -30,6 +31,11 @@
   coordinates. `base` is kept for compatibility with ROS-Industrial's
   ur_description; there base_link is rotated by pi about z with respect to
   the controller's base frame, here it is not, so base = base_link.
+
+  The first comment records the kinematics hash of these nominal DH rows
+  (tfa_runtime::ur::KinematicsInfo::UR10_NOMINAL.hash(), see the README's
+  "Calibration"): tfa-run refuses a robot whose factory calibration
+  differs unless the mismatch is allowed (allow-calibration-mismatch).
 
   Limits as UR publishes them for the UR10: +-2 pi for every joint;
   120 deg/s (2.0944 rad/s) for shoulder_pan and shoulder_lift, 180 deg/s

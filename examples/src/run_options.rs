@@ -19,8 +19,10 @@ use crate::deploy::{DeployConfig, Pacing, ToolLoad};
 use crate::robot_model::RobotModel;
 use crate::sequence::{Rejection, SequenceConfig};
 pub use tfa_runtime::deploy::cli::{
-    CellArgs, OptionError, bad, in_range, parse_force, parse_rate, parse_set,
+    CellArgs, OptionError, bad, check_hash, in_range, parse_force, parse_rate, parse_set,
 };
+use tfa_runtime::ur::CalibrationCheck;
+use tfa_runtime::ur::primary::hash_in_urdf;
 
 /// Runs a task on a UR robot with a force/torque sensor (or on `tfa-sim`,
 /// which speaks the same protocols): the contour-following application
@@ -115,6 +117,8 @@ pub struct Prepared {
     pub params: ContourParams,
     /// The parameters changed from the task's own values.
     pub overrides: Vec<Override>,
+    /// Which calibration is expected, for the banner.
+    pub calibration_note: String,
 }
 
 impl std::fmt::Debug for Prepared {
@@ -169,9 +173,60 @@ impl RunArgs {
     }
 }
 
+/// The calibration check of a run: `--kinematics-hash` when given, else
+/// the hash the robot description records (`--urdf FILE`, or the bundled
+/// UR10's nominal one; see the README's "Calibration"), with
+/// `--allow-calibration-mismatch`; and a line saying which, for the
+/// banner. A description without a hash is not checked.
+///
+/// # Errors
+/// `--urdf` unreadable; a malformed `--kinematics-hash`.
+pub fn calibration_of(args: &RunArgs) -> Result<(CalibrationCheck, String), OptionError> {
+    if args.cell.kinematics_hash.is_some() {
+        let check = args.cell.calibration_check()?;
+        let note = match &check {
+            CalibrationCheck::Off => "calibration: not checked (--kinematics-hash off)".to_owned(),
+            CalibrationCheck::Expect { expected, .. } => {
+                format!("calibration: expecting {expected} (--kinematics-hash)")
+            }
+        };
+        return Ok((check, note));
+    }
+    let (text, source) = match &args.urdf {
+        Some(path) => (
+            tfa_codegen::urdf::read_file_limited(path)
+                .map_err(|e| bad("--urdf", e.to_string()))?,
+            path.display().to_string(),
+        ),
+        None => (
+            tfa_codegen::urdf::UR10_URDF.to_owned(),
+            "the bundled UR10".to_owned(),
+        ),
+    };
+    Ok(match hash_in_urdf(&text) {
+        Some(h) => {
+            check_hash("--urdf", &h)?;
+            let note = format!("calibration: expecting {h} (recorded in {source})");
+            (
+                CalibrationCheck::Expect {
+                    expected: h,
+                    allow_mismatch: args.cell.allow_calibration_mismatch,
+                },
+                note,
+            )
+        }
+        None => (
+            CalibrationCheck::Off,
+            format!("calibration: not checked ({source} records no kinematics hash)"),
+        ),
+    })
+}
+
 /// A validated generic run (`--task` or `--controller`).
 #[derive(Debug)]
 pub struct PreparedTask {
+    /// Which calibration is expected, for the banner.
+    pub calibration_note: String,
     /// The cell's settings (joint names and limits from the robot
     /// description).
     pub config: tfa_runtime::deploy::cell::CellConfig,
@@ -195,7 +250,10 @@ pub fn prepare_task(args: &RunArgs) -> Result<PreparedTask, OptionError> {
     let model =
         RobotModel::tool0_of(args.urdf.as_deref()).map_err(|e| bad("--urdf", e.to_string()))?;
     config.joints = model.joints_and_speeds();
+    let (check, calibration_note) = calibration_of(args)?;
+    config.robot.calibration = check;
     Ok(PreparedTask {
+        calibration_note,
         config,
         sets: args.cell.set.clone(),
     })
@@ -266,7 +324,9 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared, OptionError> {
     if let Some(f) = args.f_max {
         apply("f_max", f, "--f-max")?;
     }
-    let cell = args.cell.config()?;
+    let mut cell = args.cell.config()?;
+    let (check, calibration_note) = calibration_of(args)?;
+    cell.robot.calibration = check;
     let tool_mass = in_range(
         "--tool-mass",
         args.tool_mass.unwrap_or(0.0),
@@ -353,6 +413,7 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared, OptionError> {
         controller,
         params,
         overrides,
+        calibration_note,
     })
 }
 

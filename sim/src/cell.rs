@@ -164,6 +164,11 @@ pub struct CellConfig {
     pub start_s: f64,
     /// The robot description (`None`: the bundled UR10, [`UR10_URDF`]).
     pub urdf: Option<PathBuf>,
+    /// The arm's true DH rows (a factory-calibrated UR10, see
+    /// [`crate::calibration`]): its kinematics are
+    /// [`tfa_codegen::urdf::dh_urdf`] of these. `None`: the nominal
+    /// model. Exclusive with [`urdf`](Self::urdf).
+    pub kinematics: Option<tfa_codegen::urdf::DhParams>,
     /// A laser distance sensor on the tool (default none). Without a
     /// [`surface`](Self::surface) it has nothing in front of it and reads
     /// out of range.
@@ -225,6 +230,7 @@ impl Default for CellConfig {
             start_misalignment: 0.0,
             start_s: 0.0,
             urdf: None,
+            kinematics: None,
             laser: None,
             surface: None,
             laser2: None,
@@ -236,6 +242,9 @@ impl Default for CellConfig {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum CellError {
+    /// Both a robot description and DH rows were given.
+    #[error("the cell has both a robot description (urdf) and DH rows (kinematics); give one")]
+    UrdfAndKinematics,
     /// The robot description.
     #[error(transparent)]
     Kinematics(#[from] crate::plant::kinematics::KinematicsError),
@@ -287,9 +296,15 @@ pub fn signed_effective_radius(contour: &Contour, segment: usize, r: f64) -> f64
 /// # Errors
 /// An invalid setting.
 pub fn build_world(cfg: &CellConfig) -> Result<(World, ChainModel), CellError> {
-    let model = match &cfg.urdf {
-        Some(path) => ChainModel::from_urdf_file(path, "base_link", "tool0")?,
-        None => ChainModel::from_urdf_str(UR10_URDF, "base_link", "tool0")?,
+    let model = match (&cfg.urdf, &cfg.kinematics) {
+        (Some(_), Some(_)) => return Err(CellError::UrdfAndKinematics),
+        (Some(path), None) => ChainModel::from_urdf_file(path, "base_link", "tool0")?,
+        (None, Some(dh)) => ChainModel::from_urdf_str(
+            &tfa_codegen::urdf::dh_urdf("ur10_calibrated", dh, &[]),
+            "base_link",
+            "tool0",
+        )?,
+        (None, None) => ChainModel::from_urdf_str(UR10_URDF, "base_link", "tool0")?,
     };
     let robot = RobotSim::new(model.clone(), cfg.robot.clone(), &cfg.q0)?;
     let contour = match cfg.contour {

@@ -13,6 +13,7 @@
 //! The plant is truth the controller does not see: nothing in
 //! `tfa-runtime` depends on this crate.
 
+pub mod calibration;
 pub mod cell;
 pub mod netft_server;
 pub mod plant;

@@ -79,7 +79,10 @@ fn generic(
     run: impl FnOnce(&tfa_runtime::deploy::cell::CellConfig, &[(String, f64)]) -> ExitCode,
 ) -> ExitCode {
     match prepare_task(args) {
-        Ok(p) => run(&p.config, &p.sets),
+        Ok(p) => {
+            println!("{}", p.calibration_note);
+            run(&p.config, &p.sets)
+        }
         Err(e) => fail(&e.to_string()),
     }
 }
@@ -121,6 +124,7 @@ fn contour(args: &RunArgs) -> ExitCode {
         "parameters: K1..K5 = {:?} 1/s, L1, L2 = {:?} 1/s, K_stiff = {} N/m, force_gate = {} N, f_max = {} N, sensor_offset = {} m, tool_length = {} m (p_z_c from the start pose)",
         p.k, p.l, p.k_stiff, p.force_gate, p.f_max, p.sensor_offset, p.tool_length
     );
+    println!("{}", run.calibration_note);
     for o in &run.overrides {
         println!(
             "override: {} = {} (the task has {}; {})",

@@ -413,7 +413,20 @@ fn connect_robot(cfg: &CellConfig) -> Result<UrRobot, CellError> {
         robot_cfg.ft = FtChoice::RawWrench;
     }
     robot_cfg.max_joint_speed = cfg.max_joint_speed;
-    Ok(UrRobot::connect(robot_cfg)?)
+    let robot = UrRobot::connect(robot_cfg)?;
+    if let (Some(c), crate::ur::CalibrationCheck::Expect { expected, .. }) =
+        (robot.calibration(), &cfg.robot.calibration)
+    {
+        let hash = c.kinematics.hash();
+        if robot.calibration_mismatch() {
+            eprintln!(
+                "warning: the robot's calibration is {hash} but the controller was generated for {expected}; running anyway (--allow-calibration-mismatch): the TCP is off by the calibration's effect"
+            );
+        } else {
+            println!("calibration: the robot's {hash} is the controller's");
+        }
+    }
+    Ok(robot)
 }
 
 /// What a deployed run's task does each tick: an application's controller

@@ -40,7 +40,8 @@ use crate::controller::{DynController, NameList};
 use crate::feedback::FeedbackLimits;
 use crate::rt::setup::RtSettings;
 use crate::rt::signal::Termination;
-use crate::ur::{DashboardClient, UrConfig};
+use crate::ur::script::MAX_PAYLOAD_KG;
+use crate::ur::{CalibrationCheck, DashboardClient, Payload, RobotSetup, UrConfig};
 
 /// The options of a deployed run that are not the task's.
 #[derive(clap::Args, Debug, Clone)]
@@ -61,6 +62,36 @@ pub struct CellArgs {
     /// Secondary (script) port.
     #[arg(long, default_value_t = 30003, value_parser = clap::value_parser!(u16).range(1..))]
     pub script_port: u16,
+    /// Secondary client interface port (the robot's factory calibration
+    /// is read there).
+    #[arg(long, default_value_t = 30002, value_parser = clap::value_parser!(u16).range(1..))]
+    pub secondary_port: u16,
+    /// The kinematics hash the controller was generated for
+    /// (`calib_` + 16 hex digits, recorded in the calibrated URDF by
+    /// tfa-calibrate): the run refuses a robot whose factory calibration
+    /// differs. `off`: not checked (default for a binary that does not
+    /// set it).
+    #[arg(long, value_name = "HASH")]
+    pub kinematics_hash: Option<String>,
+    /// Run even when the robot's calibration is not the one the
+    /// controller was generated for (the TCP is then off by the
+    /// calibration's effect, millimetres to centimetres).
+    #[arg(long)]
+    pub allow_calibration_mismatch: bool,
+    /// The payload set on the controller (everything beyond the flange:
+    /// sensor and tool), kg (0 to 35); with --payload-cog. The control
+    /// program calls set_target_payload (PolyScope >= 5.10) or
+    /// set_payload.
+    #[arg(long, value_name = "KG")]
+    pub payload: Option<f64>,
+    /// The payload's centre of gravity in the flange frame, m (each
+    /// coordinate -1 to 1; default 0,0,0; needs --payload).
+    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
+    pub payload_cog: Option<Vec<f64>>,
+    /// The TCP set on the controller (set_tcp), in the flange frame: m
+    /// (each -1 to 1) and a rotation vector, rad (length at most 2 pi).
+    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", value_delimiter = ',', num_args = 6, allow_hyphen_values = true)]
+    pub tcp: Option<Vec<f64>>,
     /// Power the robot on and release the brakes before starting.
     #[arg(long)]
     pub power_on: bool,
@@ -255,7 +286,94 @@ pub fn parse_rate(s: &str) -> Result<Pacing, String> {
     Ok(Pacing::Fixed(hz))
 }
 
+/// Checks the form of a kinematics hash: `calib_` and 16 lower-case hex
+/// digits ([`crate::ur::KinematicsInfo::hash`]).
+///
+/// # Errors
+/// Naming `option` and the expected form.
+pub fn check_hash(option: &str, hash: &str) -> Result<(), OptionError> {
+    let ok = hash.strip_prefix("calib_").is_some_and(|h| {
+        h.len() == 16 && h.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(bad(
+            option,
+            format!("`{hash}`: expected calib_ and 16 hex digits (or off)"),
+        ))
+    }
+}
+
 impl CellArgs {
+    /// The calibration check of `--kinematics-hash` and
+    /// `--allow-calibration-mismatch`.
+    ///
+    /// # Errors
+    /// A hash not of the form `calib_` + 16 hex digits.
+    pub fn calibration_check(&self) -> Result<CalibrationCheck, OptionError> {
+        match self.kinematics_hash.as_deref() {
+            None | Some("off") => Ok(CalibrationCheck::Off),
+            Some(h) => {
+                check_hash("--kinematics-hash", h)?;
+                Ok(CalibrationCheck::Expect {
+                    expected: h.to_owned(),
+                    allow_mismatch: self.allow_calibration_mismatch,
+                })
+            }
+        }
+    }
+
+    /// The robot set-up of `--payload`, `--payload-cog` and `--tcp`, and
+    /// `zero_ftsensor` when the force source is the robot's built-in
+    /// sensor (`--force ur-builtin`).
+    ///
+    /// # Errors
+    /// A value out of its range, or `--payload-cog` without `--payload`.
+    pub fn robot_setup(&self) -> Result<RobotSetup, OptionError> {
+        let payload = match (self.payload, &self.payload_cog) {
+            (None, Some(_)) => return Err(bad("--payload-cog", "needs --payload")),
+            (None, None) => None,
+            (Some(m), cog) => {
+                let mass = in_range("--payload", m, 0.0, false, MAX_PAYLOAD_KG, "kg")?;
+                let mut c = [0.0; 3];
+                if let Some(v) = cog {
+                    for (o, x) in c.iter_mut().zip(v) {
+                        *o = in_range("--payload-cog", *x, -1.0, false, 1.0, "m")?;
+                    }
+                }
+                Some(Payload { mass, cog: c })
+            }
+        };
+        let tcp = match &self.tcp {
+            None => None,
+            Some(v) => {
+                let mut t = [0.0; 6];
+                for (i, (o, x)) in t.iter_mut().zip(v).enumerate() {
+                    *o = if i < 3 {
+                        in_range("--tcp", *x, -1.0, false, 1.0, "m")?
+                    } else {
+                        in_range("--tcp", *x, -7.0, false, 7.0, "rad")?
+                    };
+                }
+                let r = (t[3] * t[3] + t[4] * t[4] + t[5] * t[5]).sqrt();
+                if r > 2.0 * core::f64::consts::PI {
+                    return Err(bad(
+                        "--tcp",
+                        format!("rotation vector of length {r} rad: at most 2 pi"),
+                    ));
+                }
+                Some(t)
+            }
+        };
+        Ok(RobotSetup {
+            payload,
+            tcp,
+            zero_ftsensor: self.force.0 == Some(ForceSource::UrBuiltin),
+            ..RobotSetup::default()
+        })
+    }
+
     /// The validated settings of the run (every number finite and in its
     /// stated range), before anything connects.
     ///
@@ -310,6 +428,9 @@ impl CellArgs {
             return Err(bad("--log", format!("{}: not a file name", log.display())));
         }
         let mut robot = UrConfig::new(self.robot);
+        robot.secondary_port = self.secondary_port;
+        robot.calibration = self.calibration_check()?;
+        robot.setup = self.robot_setup()?;
         robot.dashboard_port = self.dashboard_port;
         robot.rtde_port = self.rtde_port;
         robot.script_port = self.script_port;

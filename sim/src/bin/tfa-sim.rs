@@ -5,7 +5,8 @@
 //!
 //! Prints one line when listening:
 //! `tfa-sim listening rtde=IP:PORT dashboard=... script=... secondary=...
-//! netft=... netft-http=...`, then the simulator's events on stderr. Runs
+//! netft=... netft-http=... calibration=calib_...` (the kinematics hash
+//! of the published calibration, `--calibration-seed`), then the simulator's events on stderr. Runs
 //! until `--duration` seconds have passed, stdin reaches end of file (with
 //! `--until-stdin-closes`), or the process is killed. The CSV log
 //! (`--log FILE`) is written to a temporary file beside FILE and renamed
@@ -174,6 +175,12 @@ struct Args {
     /// `actual_digital_input_bits` (decimal or 0x hex; bits 0-17).
     #[arg(long, value_name = "BITS", default_value = "0")]
     digital_inputs: String,
+    /// A factory-calibrated arm: DH deltas drawn from this seed (1 mm / 1
+    /// mrad standard deviation, `tfa_sim::calibration`), published on the
+    /// secondary port and used by the arm's physics. Without it the arm
+    /// is the nominal UR10 and publishes the nominal DH rows.
+    #[arg(long, value_name = "N")]
+    calibration_seed: Option<u64>,
 }
 
 /// Largest `--surface-height` magnitude, m (the UR10 reaches 1.3 m).
@@ -458,19 +465,23 @@ fn run(args: Args) -> Result<(), String> {
         log_path: args.log.clone(),
         log_overwrite: args.force,
         netft,
+        calibration: args
+            .calibration_seed
+            .map_or_else(tfa_sim::calibration::nominal, tfa_sim::calibration::perturbed),
         ..SimServerConfig::default()
     };
     let mut sim = SimServer::start(config).map_err(|e| e.to_string())?;
     let show =
         |a: Option<std::net::SocketAddr>| a.map_or_else(|| "off".to_owned(), |a| a.to_string());
     println!(
-        "tfa-sim listening rtde={} dashboard={} script={} secondary={} netft={} netft-http={}",
+        "tfa-sim listening rtde={} dashboard={} script={} secondary={} netft={} netft-http={} calibration={}",
         sim.rtde_addr(),
         sim.dashboard_addr(),
         sim.script_addr(),
         sim.secondary_addr(),
         show(sim.netft_rdt_addr()),
         show(sim.netft_http_addr()),
+        sim.calibration().hash(),
     );
     let _ = std::io::stdout().flush();
     if let Some((l, l2, s)) = &laser

@@ -159,6 +159,7 @@ use crate::plant::laser::LaserReading;
 use tfa_runtime::ft::{FtError, Wrench};
 use tfa_runtime::proto::dashboard::{RobotMode, SafetyStatus};
 use tfa_runtime::proto::rtde::{ControllerVersion, RuntimeState, safety_bits};
+use tfa_runtime::ur::KinematicsInfo;
 
 pub use faults::{UrFault, UrFaults, parse_switch, split_fault_spec};
 pub use program::{ProgramKind, TfaParams};
@@ -318,6 +319,13 @@ pub struct SimServerConfig {
     /// A simulated Net F/T box fed by the cell's sensor, if set (default
     /// none).
     pub netft: Option<NetFtServerConfig>,
+    /// The robot's factory calibration: published in the kinematics-info
+    /// sub-package of the robot states on the secondary port, and (when
+    /// not the nominal model) the DH rows the arm moves by
+    /// (`CellConfig::kinematics`). Default: the nominal UR10
+    /// ([`crate::calibration::nominal`]); see
+    /// [`crate::calibration::perturbed`].
+    pub calibration: KinematicsInfo,
 }
 
 impl Default for SimServerConfig {
@@ -338,6 +346,7 @@ impl Default for SimServerConfig {
             log_overwrite: false,
             faults: Arc::new(UrFaults::new()),
             netft: None,
+            calibration: crate::calibration::nominal(),
         }
     }
 }
@@ -465,6 +474,7 @@ pub(crate) struct Settings {
     pub accel_limit: f64,
     pub unlock_delay: Duration,
     pub io: IoConfig,
+    pub calibration: KinematicsInfo,
 }
 
 /// Addresses the servers listen on.
@@ -556,6 +566,23 @@ impl SimServer {
         config.io.validate()?;
         let mut cell = config.cell.clone();
         cell.robot.acceleration_limit = config.acceleration_limit;
+        config
+            .calibration
+            .validate()
+            .map_err(|e| SimError::Config(format!("calibration: {e}")))?;
+        let nominal = crate::calibration::nominal();
+        let same_rows = |a: &KinematicsInfo, b: &KinematicsInfo| {
+            a.theta == b.theta && a.a == b.a && a.d == b.d && a.alpha == b.alpha
+        };
+        if !same_rows(&config.calibration, &nominal) {
+            if cell.urdf.is_some() || cell.kinematics.is_some() {
+                return Err(SimError::Config(
+                    "a perturbed calibration needs the bundled UR10 (no cell urdf or kinematics)"
+                        .into(),
+                ));
+            }
+            cell.kinematics = Some(crate::calibration::dh_of(&config.calibration));
+        }
         let (world, model) = build_world(&cell)?;
         if model.dof() != 6 {
             return Err(SimError::Config(format!(
@@ -626,6 +653,7 @@ impl SimServer {
                 accel_limit: config.acceleration_limit,
                 unlock_delay: config.unlock_delay,
                 io: config.io,
+                calibration: config.calibration,
             },
             sensor: Mutex::new(([0.0; 3], [0.0; 3])),
             digital_inputs: config.io.digital_input_bits.into(),
@@ -695,6 +723,11 @@ impl SimServer {
     /// Address of the dashboard server.
     pub fn dashboard_addr(&self) -> SocketAddr {
         self.addrs.dashboard
+    }
+
+    /// The factory calibration the secondary port publishes.
+    pub fn calibration(&self) -> KinematicsInfo {
+        self.hub.settings.calibration
     }
 
     /// Address of the realtime script port.

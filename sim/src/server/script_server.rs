@@ -236,9 +236,58 @@ pub(crate) fn serve_realtime(hub: Arc<Hub>, stream: TcpStream) {
     serve(hub, stream, "realtime port");
 }
 
-/// Serves a secondary-port connection.
+/// Serves a secondary-port connection: URScript in, and out the version
+/// message then a robot state with the kinematics info every
+/// [`STATE_PERIOD`] (see [`publish_states`]).
 pub(crate) fn serve_secondary(hub: Arc<Hub>, stream: TcpStream) {
+    if let Ok(out) = stream.try_clone() {
+        let h = Arc::clone(&hub);
+        let spawned = std::thread::Builder::new()
+            .name("tfa-sim-secondary-out".into())
+            .spawn(move || publish_states(&h, out));
+        if let Ok(handle) = spawned {
+            hub.net.keep(handle);
+        }
+    }
     serve(hub, stream, "secondary port");
+}
+
+/// Period of the robot-state packages on the secondary port (10 Hz, as a
+/// real controller).
+pub(crate) const STATE_PERIOD: Duration = Duration::from_millis(100);
+
+/// What the secondary port sends, as a real controller's does (see
+/// `tfa_runtime::ur::primary`): the version message (project
+/// `URControl`, the simulated controller version), then every
+/// [`STATE_PERIOD`] a robot-state package of two sub-packages: type 1
+/// (joint data, here a placeholder body of zeros, 6 x 41 bytes, which a
+/// reader skips) and type 5, the kinematics info of
+/// `SimServerConfig::calibration`. Ends when a write fails (the peer or a
+/// dropped link closed the connection) or the simulator stops.
+fn publish_states(hub: &Hub, mut out: TcpStream) {
+    use std::io::Write as _;
+    use tfa_runtime::ur::primary::{KINEMATICS_INFO, VersionMessage, robot_state};
+    let v = hub.settings.version;
+    let version = VersionMessage {
+        project: "URControl".into(),
+        major: u8::try_from(v.major).unwrap_or(u8::MAX),
+        minor: u8::try_from(v.minor).unwrap_or(u8::MAX),
+        bugfix: i32::try_from(v.bugfix).unwrap_or(i32::MAX),
+        build: i32::try_from(v.build).unwrap_or(i32::MAX),
+        build_date: "tfa-sim".into(),
+    };
+    let kin = hub.settings.calibration.encode_body();
+    let joints = vec![0u8; 6 * 41];
+    let state = robot_state(&[(1, &joints), (KINEMATICS_INFO, &kin)]);
+    if out.set_write_timeout(Some(POLL)).is_err() || out.write_all(&version.encode(0)).is_err() {
+        return;
+    }
+    while !hub.stopping() {
+        if out.write_all(&state).is_err() {
+            break;
+        }
+        std::thread::sleep(STATE_PERIOD);
+    }
 }
 
 fn serve(hub: Arc<Hub>, stream: TcpStream, port_name: &'static str) {
