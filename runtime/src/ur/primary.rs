@@ -558,3 +558,234 @@ pub fn hash_in_urdf(text: &str) -> Option<String> {
         (!hash.is_empty() && !hash.contains(char::is_whitespace)).then(|| hash.to_owned())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use std::io::Write as _;
+    use std::net::TcpListener;
+
+    fn perturbed() -> KinematicsInfo {
+        let mut k = KinematicsInfo::UR10_NOMINAL;
+        k.checksums = [1, 2, 3, 0xdead_beef, 5, u32::MAX];
+        k.theta[1] = 1.5e-3;
+        k.a[2] -= 7e-4;
+        k.d[3] += 2e-4;
+        k.alpha[4] += -3e-4;
+        k.calibration_status = 2;
+        k
+    }
+
+    fn version() -> VersionMessage {
+        VersionMessage {
+            project: "URControl".into(),
+            major: 5,
+            minor: 11,
+            bugfix: 0,
+            build: 108_249,
+            build_date: "01-01-2023, 12:00:00".into(),
+        }
+    }
+
+    fn state_of(k: &KinematicsInfo) -> Vec<u8> {
+        let body = k.encode_body();
+        robot_state(&[(0, &[7u8; 42]), (KINEMATICS_INFO, &body), (99, &[])])
+    }
+
+    #[test]
+    fn layout_is_the_client_librarys() {
+        let k = perturbed();
+        let body = k.encode_body();
+        assert_eq!(body.len(), 220);
+        // checksums first, big-endian; then theta, a, d, alpha; status last.
+        assert_eq!(&body[12..16], &0xdead_beef_u32.to_be_bytes());
+        assert_eq!(&body[24 + 8..24 + 16], &1.5e-3_f64.to_be_bytes());
+        assert_eq!(&body[24 + 48 + 16..24 + 48 + 24], &k.a[2].to_be_bytes());
+        assert_eq!(&body[216..220], &2u32.to_be_bytes());
+        let pkg = state_of(&k);
+        assert_eq!(&pkg[..4], &(pkg.len() as i32).to_be_bytes());
+        assert_eq!(pkg[4], ROBOT_STATE);
+        // The kinematics sub-package: length 225 (header included), type 5.
+        let at = 5 + 5 + 42;
+        assert_eq!(&pkg[at..at + 4], &225u32.to_be_bytes());
+        assert_eq!(pkg[at + 4], KINEMATICS_INFO);
+    }
+
+    #[test]
+    fn round_trips_and_skips_other_sub_packages() {
+        let k = perturbed();
+        assert_eq!(
+            parse_package(&state_of(&k)).unwrap(),
+            Package::RobotState {
+                kinematics: Some(k),
+                skipped: 2
+            }
+        );
+        assert_eq!(
+            parse_package(&version().encode(17)).unwrap(),
+            Package::Version(version())
+        );
+        // A longer kinematics sub-package (fields a newer software added)
+        // reads its known fields.
+        let mut long = k.encode_body();
+        long.extend_from_slice(&[1, 2, 3]);
+        let pkg = robot_state(&[(KINEMATICS_INFO, &long)]);
+        assert!(matches!(
+            parse_package(&pkg).unwrap(),
+            Package::RobotState { kinematics: Some(x), skipped: 0 } if x == k
+        ));
+        // Another robot message and another package type are reported as such.
+        let mut text = version().encode(0);
+        text[5 + 9] = 0;
+        assert_eq!(
+            parse_package(&text).unwrap(),
+            Package::Other {
+                ptype: ROBOT_MESSAGE,
+                message_type: Some(0)
+            }
+        );
+        assert_eq!(
+            parse_package(&package(25, &[1, 2])).unwrap(),
+            Package::Other {
+                ptype: 25,
+                message_type: None
+            }
+        );
+    }
+
+    #[test]
+    fn every_truncation_and_corruption_is_an_error() {
+        let k = perturbed();
+        let pkg = state_of(&k);
+        // Cut anywhere and with the length field fixed to the cut: never a
+        // panic, never a kinematics info before its sub-package is whole
+        // (it ends at byte 5 + 47 + 225).
+        let whole = 5 + 47 + 225;
+        for cut in 0..pkg.len() {
+            assert!(parse_package(&pkg[..cut]).is_err(), "cut {cut}");
+            let mut fixed = pkg[..cut].to_vec();
+            if cut >= 5 {
+                fixed[..4].copy_from_slice(&(cut as i32).to_be_bytes());
+                match parse_package(&fixed) {
+                    Err(_) => {}
+                    Ok(Package::RobotState { kinematics, .. }) => {
+                        let want = (cut >= whole).then_some(k);
+                        assert_eq!(kinematics, want, "cut {cut}");
+                    }
+                    Ok(p) => panic!("cut {cut}: {p:?}"),
+                }
+            }
+        }
+        // A short kinematics sub-package.
+        let short = robot_state(&[(KINEMATICS_INFO, &k.encode_body()[..200])]);
+        assert_eq!(
+            parse_package(&short),
+            Err(PrimaryError::KinematicsLength { got: 200 })
+        );
+        // A sub-package length running past the package, or below its header.
+        for bad_len in [226u32, 4, 0, u32::MAX] {
+            let mut p = robot_state(&[(KINEMATICS_INFO, &k.encode_body())]);
+            p[5..9].copy_from_slice(&bad_len.to_be_bytes());
+            assert!(
+                matches!(
+                    parse_package(&p),
+                    Err(PrimaryError::SubPackageLength { sub_type: 5, .. })
+                ),
+                "length {bad_len}"
+            );
+        }
+        // Package length fields that are negative, tiny or huge.
+        for len in [-1i32, 0, 4, (MAX_PACKAGE + 1) as i32] {
+            assert!(package_length(len.to_be_bytes()).is_err(), "{len}");
+        }
+        // A NaN DH value is named.
+        let mut nan = k;
+        nan.d[3] = f64::NAN;
+        let p = robot_state(&[(KINEMATICS_INFO, &nan.encode_body())]);
+        assert!(matches!(
+            parse_package(&p),
+            Err(PrimaryError::NonFinite {
+                field: "d",
+                joint: 4,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn the_hash_tells_calibrations_apart() {
+        let k = perturbed();
+        let h = k.hash();
+        assert!(h.starts_with("calib_") && h.len() == 22, "{h}");
+        assert_eq!(h, perturbed().hash());
+        assert_ne!(h, KinematicsInfo::UR10_NOMINAL.hash());
+        // One ulp of one value changes it; checksums and status do not.
+        let mut k2 = k;
+        k2.alpha[5] = f64::from_bits(k2.alpha[5].to_bits() + 1);
+        assert_ne!(k2.hash(), h);
+        let mut k3 = k;
+        k3.checksums = [0; 6];
+        k3.calibration_status = 0;
+        assert_eq!(k3.hash(), h);
+        // The comment a calibrated URDF carries.
+        let urdf = format!("<?xml version=\"1.0\"?>\n<!-- {HASH_COMMENT} {h} -->\n<robot/>");
+        assert_eq!(hash_in_urdf(&urdf), Some(h));
+        assert_eq!(hash_in_urdf("<robot/>"), None);
+        // The bundled UR10 records the nominal model's hash.
+        assert_eq!(
+            hash_in_urdf(include_str!("../../../codegen/robots/ur10.urdf")),
+            Some(KinematicsInfo::UR10_NOMINAL.hash())
+        );
+    }
+
+    fn serve(bytes: Vec<u8>, then_close: bool) -> SocketAddr {
+        let l = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = l.local_addr().unwrap();
+        std::thread::spawn(move || {
+            let (mut s, _) = l.accept().unwrap();
+            let _ = s.write_all(&bytes);
+            if !then_close {
+                std::thread::sleep(Duration::from_secs(2));
+            }
+        });
+        addr
+    }
+
+    #[test]
+    fn the_client_reads_and_reports_clear_errors() {
+        let k = perturbed();
+        // Version, an unrelated state, then one with the kinematics info,
+        // delivered in one stream.
+        let mut bytes = version().encode(0);
+        bytes.extend(robot_state(&[(0, &[0u8; 10])]));
+        bytes.extend(state_of(&k));
+        let c = read_kinematics(serve(bytes, false), Duration::from_secs(1)).unwrap();
+        assert_eq!(c.kinematics, k);
+        assert_eq!(c.version, Some(version()));
+        assert_eq!(c.packages, 3);
+        // Only a version message: a timeout naming what was awaited.
+        let e = read_kinematics(serve(version().encode(0), false), Duration::from_millis(300))
+            .unwrap_err();
+        assert!(matches!(e, UrError::Timeout { service: Service::Primary, .. }), "{e}");
+        assert!(e.to_string().contains("kinematics info"), "{e}");
+        // The peer closes mid-package.
+        let mut cut = state_of(&k);
+        cut.truncate(100);
+        let e = read_kinematics(serve(cut, true), Duration::from_secs(1)).unwrap_err();
+        assert!(matches!(e, UrError::ConnectionClosed { .. }), "{e}");
+        // A corrupt length field.
+        let e = read_kinematics(serve(vec![0xff; 16], false), Duration::from_secs(1)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                UrError::Primary {
+                    source: PrimaryError::PackageLength { length: -1 },
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+}

@@ -9,6 +9,7 @@ use tfa_runtime::proto::rtde::{MessageLevel, RuntimeState};
 
 use super::CellSnapshot;
 use super::program::{Motion, Program, ProgramKind, Recognized};
+use super::robot_setup::SetupCall;
 use super::shared::{Controller, Hub, Registers, Safety, lock};
 
 /// `robot_status_bits`: bit 0 power on, bit 1 program running.
@@ -35,6 +36,9 @@ impl Controller {
             claims: Default::default(),
             release_requested: false,
             snapshot,
+            setup: super::RobotSetupState::default(),
+            zero_pending: false,
+            ft_offset: [0.0; 3],
         }
     }
 
@@ -52,6 +56,20 @@ impl Controller {
             self.motion.stopj(accel);
         }
         stopped
+    }
+
+    /// Applies a starting program's set-up calls, in order.
+    pub(crate) fn apply_setup(&mut self, calls: &[SetupCall]) {
+        for call in calls {
+            match call {
+                SetupCall::Tcp(t) => self.setup.tcp = Some(*t),
+                SetupCall::Payload(p) => self.setup.payload = Some(*p),
+                SetupCall::ZeroFtSensor => {
+                    self.setup.ft_zeroed += 1;
+                    self.zero_pending = true;
+                }
+            }
+        }
     }
 
     /// Starts `program` (the caller stopped the previous one).
@@ -131,6 +149,20 @@ pub(crate) fn submit_script(hub: &Hub, text: &str, port_name: &str) {
         Some(k) => format!("{port_name}: new script preempts {}; ", k.name()),
         None => format!("{port_name}: "),
     };
+    let mut setup = Vec::new();
+    let recognized = match recognized {
+        Recognized::Tfa(p) => match super::robot_setup::parse(text) {
+            Ok(calls) => {
+                setup = calls;
+                Recognized::Tfa(p)
+            }
+            Err(why) => Recognized::Invalid {
+                kind: ProgramKind::Tfa,
+                why,
+            },
+        },
+        other => other,
+    };
     let program = match recognized {
         Recognized::Tfa(p) => Some((Program::tfa(p), format!("tfa control program {p:?}"))),
         Recognized::UrRtde { offset } => Some((
@@ -156,6 +188,10 @@ pub(crate) fn submit_script(hub: &Hub, text: &str, port_name: &str) {
     if let Some((program, what)) = program {
         if c.can_move() {
             event.push_str(&format!("started {what}"));
+            if !setup.is_empty() {
+                event.push_str(&format!("; set-up {setup:?}"));
+            }
+            c.apply_setup(&setup);
             c.start_program(program);
         } else {
             let text = format!(

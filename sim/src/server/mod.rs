@@ -137,6 +137,7 @@ pub mod faults;
 mod physics;
 pub mod program;
 mod rtde_server;
+mod robot_setup;
 mod script_server;
 mod shared;
 
@@ -160,6 +161,7 @@ use tfa_runtime::ft::{FtError, Wrench};
 use tfa_runtime::proto::dashboard::{RobotMode, SafetyStatus};
 use tfa_runtime::proto::rtde::{ControllerVersion, RuntimeState, safety_bits};
 use tfa_runtime::ur::KinematicsInfo;
+pub use robot_setup::{PayloadSet, RobotSetupState};
 
 pub use faults::{UrFault, UrFaults, parse_switch, split_fault_spec};
 pub use program::{ProgramKind, TfaParams};
@@ -326,6 +328,12 @@ pub struct SimServerConfig {
     /// ([`crate::calibration::nominal`]); see
     /// [`crate::calibration::perturbed`].
     pub calibration: KinematicsInfo,
+    /// The tool's true mass beyond the flange, kg, if modelled: then
+    /// `actual_TCP_force` carries the weight the set payload misses,
+    /// `(m_true - m_set) g` downwards (`m_set` = 0 until a program sets a
+    /// payload), until a `zero_ftsensor()` takes it as offset. `None`
+    /// (default): the payload model is exact.
+    pub true_payload: Option<f64>,
 }
 
 impl Default for SimServerConfig {
@@ -347,6 +355,7 @@ impl Default for SimServerConfig {
             faults: Arc::new(UrFaults::new()),
             netft: None,
             calibration: crate::calibration::nominal(),
+            true_payload: None,
         }
     }
 }
@@ -439,6 +448,12 @@ pub struct CellSnapshot {
     /// The second laser's sample of this tick (its voltage is the streamed
     /// `standard_analog_input1`); `None` without a second laser.
     pub laser2: Option<LaserReading>,
+    /// The payload, TCP and F/T zeroing the programs set.
+    pub setup: RobotSetupState,
+    /// The true pose of `tool0` in the base frame (the arm's own, possibly
+    /// perturbed, kinematics; `actual_TCP_pose`): x, y, z m, rotation
+    /// vector rad.
+    pub tool0_pose: [f64; 6],
 }
 
 /// Something that happened in the simulator (program start and end,
@@ -475,6 +490,7 @@ pub(crate) struct Settings {
     pub unlock_delay: Duration,
     pub io: IoConfig,
     pub calibration: KinematicsInfo,
+    pub true_payload: Option<f64>,
 }
 
 /// Addresses the servers listen on.
@@ -564,6 +580,13 @@ impl SimServer {
             )));
         }
         config.io.validate()?;
+        if let Some(m) = config.true_payload
+            && !(m.is_finite() && (0.0..=100.0).contains(&m))
+        {
+            return Err(SimError::Config(format!(
+                "true payload {m} kg must be finite and in [0, 100]"
+            )));
+        }
         let mut cell = config.cell.clone();
         cell.robot.acceleration_limit = config.acceleration_limit;
         config
@@ -639,6 +662,8 @@ impl SimServer {
             program: None,
             laser: None,
             laser2: None,
+            setup: RobotSetupState::default(),
+            tool0_pose: [f64::NAN; 6],
         };
         let hub = Arc::new(Hub {
             controller: Mutex::new(Controller::new(config.initial_robot_mode, snapshot)),
@@ -654,6 +679,7 @@ impl SimServer {
                 unlock_delay: config.unlock_delay,
                 io: config.io,
                 calibration: config.calibration,
+                true_payload: config.true_payload,
             },
             sensor: Mutex::new(([0.0; 3], [0.0; 3])),
             digital_inputs: config.io.digital_input_bits.into(),

@@ -255,6 +255,23 @@ impl Physics {
             standard_analog_in[1] = l.voltage;
             analog_io_types |= 2;
         }
+        // actual_TCP_force: the contact, plus the weight the payload model
+        // misses when the tool's true mass is known and differs from the
+        // payload set, minus the offset of the last zero_ftsensor().
+        let set_mass = c.setup.payload.map_or(0.0, |p| p.mass);
+        let missing = settings
+            .true_payload
+            .map_or(0.0, |m| (m - set_mass) * tfa_runtime::deploy::STANDARD_GRAVITY);
+        let measured = [f_world[0], f_world[1], f_world[2] - missing];
+        if c.zero_pending {
+            c.zero_pending = false;
+            c.ft_offset = measured;
+        }
+        let tcp_force = [
+            measured[0] - c.ft_offset[0],
+            measured[1] - c.ft_offset[1],
+            measured[2] - c.ft_offset[2],
+        ];
         let safety_mode = c.safety.mode();
         let joint_mode = c.joint_mode();
         let outputs = Outputs {
@@ -266,7 +283,7 @@ impl Physics {
             target_qdd,
             tcp_pose: pose6(&pose),
             tcp_speed: [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z],
-            tcp_force: [f_world[0], f_world[1], f_world[2], 0.0, 0.0, 0.0],
+            tcp_force: [tcp_force[0], tcp_force[1], tcp_force[2], 0.0, 0.0, 0.0],
             ft_raw: [
                 reading.f_sensor[0],
                 reading.f_sensor[1],
@@ -307,6 +324,8 @@ impl Physics {
             program: c.program_kind(),
             laser,
             laser2,
+            setup: c.setup,
+            tool0_pose: pose6(&pose),
         };
         let runtime_code = c.runtime.code();
         drop(c);

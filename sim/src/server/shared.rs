@@ -118,6 +118,14 @@ pub(crate) struct Controller {
     pub release_requested: bool,
     /// Latest true state (not frozen by faults).
     pub snapshot: super::CellSnapshot,
+    /// What the programs set up (payload, TCP, F/T zeroing).
+    pub setup: super::RobotSetupState,
+    /// A `zero_ftsensor()` ran: the physics takes the offset at its next
+    /// tick.
+    pub zero_pending: bool,
+    /// Offset subtracted from `actual_TCP_force` since the last
+    /// `zero_ftsensor()`, N.
+    pub ft_offset: [f64; 3],
 }
 
 /// One published output sample (what `U` packets are made of).
