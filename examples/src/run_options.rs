@@ -465,6 +465,16 @@ mod tests {
             (&["--set", "K9=1"], "unknown parameter `K9`"),
             (&["--set", "p_z_c=0.2"], "start pose"),
             (&["--f-max", "nan"], "--f-max"),
+            (&["--payload=-1"], "--payload"),
+            (&["--payload", "36"], "--payload"),
+            (&["--payload", "nan"], "--payload"),
+            (&["--payload-cog", "0,0,0.1"], "needs --payload"),
+            (&["--payload", "1", "--payload-cog", "0,0,1.5"], "--payload-cog"),
+            (&["--tcp", "0,0,1.2,0,0,0"], "--tcp"),
+            (&["--tcp", "0,0,0.1,5,5,0"], "at most 2 pi"),
+            (&["--tcp", "0,0,0.1,0,0,nan"], "--tcp"),
+            (&["--kinematics-hash", "calib_12"], "--kinematics-hash"),
+            (&["--kinematics-hash", "calib_0123456789ABCDEF"], "--kinematics-hash"),
         ];
         for (argv, want) in cases {
             let e = error_of(argv);
@@ -472,6 +482,48 @@ mod tests {
         }
         // `--tool-com` was accepted and never used: it is gone.
         assert!(args(&["--tool-com", "0", "0", "0.1"]).is_err());
+    }
+
+    /// Issue 17: the robot set-up options reach the control program's
+    /// set-up; the bundled UR10's nominal hash is expected unless
+    /// `--kinematics-hash` says otherwise.
+    #[test]
+    fn robot_setup_and_calibration_options() {
+        let p = prepare(
+            &args(&[
+                "--payload",
+                "2.5",
+                "--payload-cog",
+                "0,-0.01,0.07",
+                "--tcp",
+                "0,0,0.146,0,0,-1.5",
+                "--allow-calibration-mismatch",
+            ])
+            .unwrap(),
+        )
+        .unwrap();
+        let setup = p.config.cell.robot.setup;
+        assert_eq!(
+            setup.payload,
+            Some(tfa_runtime::ur::Payload {
+                mass: 2.5,
+                cog: [0.0, -0.01, 0.07]
+            })
+        );
+        assert_eq!(setup.tcp, Some([0.0, 0.0, 0.146, 0.0, 0.0, -1.5]));
+        assert!(!setup.zero_ftsensor);
+        assert_eq!(
+            p.config.cell.robot.calibration,
+            CalibrationCheck::Expect {
+                expected: tfa_runtime::ur::KinematicsInfo::UR10_NOMINAL.hash(),
+                allow_mismatch: true
+            }
+        );
+        let p = prepare(&args(&["--force", "ur-builtin", "--kinematics-hash", "off"]).unwrap())
+            .unwrap();
+        assert!(p.config.cell.robot.setup.zero_ftsensor);
+        assert_eq!(p.config.cell.robot.setup.payload, None);
+        assert_eq!(p.config.cell.robot.calibration, CalibrationCheck::Off);
     }
 
     #[test]

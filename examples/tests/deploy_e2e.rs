@@ -21,6 +21,8 @@ struct Sim {
     rtde: u16,
     dashboard: u16,
     script: u16,
+    secondary: u16,
+    calibration: String,
     netft: u16,
     http: u16,
     dir: PathBuf,
@@ -127,6 +129,12 @@ fn start_sim(name: &str, extra: &[&str]) -> Sim {
         rtde: port_of(&line, "rtde"),
         dashboard: port_of(&line, "dashboard"),
         script: port_of(&line, "script"),
+        secondary: port_of(&line, "secondary"),
+        calibration: line
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix("calibration="))
+            .unwrap_or_else(|| panic!("no calibration= in `{line}`"))
+            .to_owned(),
         netft: port_of(&line, "netft"),
         http: port_of(&line, "netft-http"),
         child,
@@ -142,6 +150,8 @@ fn run_args(sim: &Sim, extra: &[&str]) -> Vec<String> {
         sim.dashboard.to_string(),
         "--script-port".into(),
         sim.script.to_string(),
+        "--secondary-port".into(),
+        sim.secondary.to_string(),
         "--force".into(),
         format!("netft:127.0.0.1:{}:{}", sim.netft, sim.http),
         "--log".into(),
@@ -1225,4 +1235,90 @@ fn laser_surface_tracking_runs_over_rtde_analog_inputs() {
         assert!(stderr.contains("SAFE-STOP: surface lost"), "{stderr}");
         None
     });
+}
+
+/// Issue 17 item 2 as processes: against `tfa-sim --calibration-seed 4`,
+/// `tfa-run` with the bundled (nominal) UR10 refuses to start, exit 2,
+/// naming both kinematics hashes and the override; with
+/// `--allow-calibration-mismatch` it runs, warning; `tfa-calibrate`
+/// writes a URDF that records the simulator's hash and whose flange is
+/// the perturbed arm's (within 1e-9 m at four configurations, through
+/// the examples' own forward kinematics); `tfa-run --urdf` that file runs
+/// and reports the calibrations equal.
+#[test]
+fn a_calibration_mismatch_refuses_to_start_and_the_calibrated_urdf_runs() {
+    let _one = serial();
+    let sim = start_sim("calibration", &["--calibration-seed", "4"]);
+    let published = tfa_sim::calibration::perturbed(4);
+    assert_eq!(sim.calibration, published.hash());
+    let nominal = tfa_runtime::ur::KinematicsInfo::UR10_NOMINAL.hash();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "--controller",
+            "joint_move",
+            "--dry-run",
+            "--duration",
+            "0.5",
+            "--overwrite-log",
+        ];
+        args.extend(extra);
+        let out = run_tfa(&sim, &relaxed(&args), Duration::from_secs(60));
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, stdout, stderr) = run(&[]);
+    assert_eq!(code, Some(2), "{stdout}{stderr}");
+    assert!(
+        stderr.contains(&nominal) && stderr.contains(&sim.calibration),
+        "{stderr}"
+    );
+    assert!(stderr.contains("--allow-calibration-mismatch"), "{stderr}");
+    assert!(stdout.contains(&format!("calibration: expecting {nominal} (recorded in the bundled UR10)")), "{stdout}");
+
+    let (code, stdout, stderr) = run(&["--allow-calibration-mismatch"]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    assert!(stderr.contains("running anyway"), "{stderr}");
+
+    let urdf = sim.dir.join("calibrated.urdf");
+    let out = Command::new(env!("CARGO_BIN_EXE_tfa-calibrate"))
+        .args(["--port", &sim.secondary.to_string(), "--out"])
+        .arg(&urdf)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains(&format!("kinematics hash: {}", sim.calibration)), "{stdout}");
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    assert_eq!(
+        tfa_runtime::ur::primary::hash_in_urdf(&text),
+        Some(sim.calibration.clone())
+    );
+    let file_model = tfa_examples::robot_model::RobotModel::from_urdf_file(&urdf, "base_link", "tool0").unwrap();
+    let truth = tfa_sim::plant::kinematics::ChainModel::from_urdf_str(
+        &tfa_codegen::urdf::dh_urdf("truth", &tfa_sim::calibration::dh_of(&published), &[]),
+        "base_link",
+        "tool0",
+    )
+    .unwrap();
+    for q in [
+        [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+        [0.3, -1.2, 1.1, -1.4, -1.5, 0.2],
+        [0.0; 6],
+        [-2.0, -0.5, 2.5, 1.0, 0.5, -3.0],
+    ] {
+        let a = file_model.fk(&q).unwrap();
+        let b = truth.fk(&q).unwrap();
+        let d = (a.translation.vector - b.translation.vector).norm();
+        assert!(d < 1e-9 && a.rotation.angle_to(&b.rotation) < 1e-9, "{q:?}: {d} m");
+    }
+    let urdf_arg = urdf.display().to_string();
+    let (code, stdout, stderr) = run(&["--urdf", &urdf_arg]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    assert!(
+        stdout.contains(&format!("calibration: the robot's {} is the controller's", sim.calibration)),
+        "{stdout}"
+    );
 }

@@ -86,12 +86,12 @@ pub struct CellArgs {
     pub payload: Option<f64>,
     /// The payload's centre of gravity in the flange frame, m (each
     /// coordinate -1 to 1; default 0,0,0; needs --payload).
-    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, allow_hyphen_values = true)]
-    pub payload_cog: Option<Vec<f64>>,
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_list::<3>, allow_hyphen_values = true)]
+    pub payload_cog: Option<[f64; 3]>,
     /// The TCP set on the controller (set_tcp), in the flange frame: m
     /// (each -1 to 1) and a rotation vector, rad (length at most 2 pi).
-    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", value_delimiter = ',', num_args = 6, allow_hyphen_values = true)]
-    pub tcp: Option<Vec<f64>>,
+    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", value_parser = parse_list::<6>, allow_hyphen_values = true)]
+    pub tcp: Option<[f64; 6]>,
     /// Power the robot on and release the brakes before starting.
     #[arg(long)]
     pub power_on: bool,
@@ -205,6 +205,25 @@ pub fn in_range(
             format!("{value} {unit} must be finite and in {low}{min}, {max}]"),
         ))
     }
+}
+
+/// Parses `N` comma-separated numbers (`0,-0.01,0.07`); the ranges are
+/// checked by [`CellArgs::robot_setup`].
+///
+/// # Errors
+/// Not `N` numbers.
+pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("`{s}`: `{}`: {e}", x.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    let n = v.len();
+    v.try_into()
+        .map_err(|_| format!("`{s}`: expected {N} comma-separated numbers, got {n}"))
 }
 
 /// Parses `NAME=VALUE` (`on`/`off` for a switch are 1/0).
