@@ -194,8 +194,7 @@ pub fn calibration_of(args: &RunArgs) -> Result<(CalibrationCheck, String), Opti
     }
     let (text, source) = match &args.urdf {
         Some(path) => (
-            tfa_codegen::urdf::read_file_limited(path)
-                .map_err(|e| bad("--urdf", e.to_string()))?,
+            tfa_codegen::urdf::read_file_limited(path).map_err(|e| bad("--urdf", e.to_string()))?,
             path.display().to_string(),
         ),
         None => (
@@ -469,12 +468,18 @@ mod tests {
             (&["--payload", "36"], "--payload"),
             (&["--payload", "nan"], "--payload"),
             (&["--payload-cog", "0,0,0.1"], "needs --payload"),
-            (&["--payload", "1", "--payload-cog", "0,0,1.5"], "--payload-cog"),
+            (
+                &["--payload", "1", "--payload-cog", "0,0,1.5"],
+                "--payload-cog",
+            ),
             (&["--tcp", "0,0,1.2,0,0,0"], "--tcp"),
             (&["--tcp", "0,0,0.1,5,5,0"], "at most 2 pi"),
             (&["--tcp", "0,0,0.1,0,0,nan"], "--tcp"),
             (&["--kinematics-hash", "calib_12"], "--kinematics-hash"),
-            (&["--kinematics-hash", "calib_0123456789ABCDEF"], "--kinematics-hash"),
+            (
+                &["--kinematics-hash", "calib_0123456789ABCDEF"],
+                "--kinematics-hash",
+            ),
         ];
         for (argv, want) in cases {
             let e = error_of(argv);

@@ -1276,7 +1276,12 @@ fn a_calibration_mismatch_refuses_to_start_and_the_calibrated_urdf_runs() {
         "{stderr}"
     );
     assert!(stderr.contains("--allow-calibration-mismatch"), "{stderr}");
-    assert!(stdout.contains(&format!("calibration: expecting {nominal} (recorded in the bundled UR10)")), "{stdout}");
+    assert!(
+        stdout.contains(&format!(
+            "calibration: expecting {nominal} (recorded in the bundled UR10)"
+        )),
+        "{stdout}"
+    );
 
     let (code, stdout, stderr) = run(&["--allow-calibration-mismatch"]);
     assert_eq!(code, Some(0), "{stdout}{stderr}");
@@ -1289,14 +1294,23 @@ fn a_calibration_mismatch_refuses_to_start_and_the_calibrated_urdf_runs() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains(&format!("kinematics hash: {}", sim.calibration)), "{stdout}");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains(&format!("kinematics hash: {}", sim.calibration)),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&urdf).unwrap();
     assert_eq!(
         tfa_runtime::ur::primary::hash_in_urdf(&text),
         Some(sim.calibration.clone())
     );
-    let file_model = tfa_examples::robot_model::RobotModel::from_urdf_file(&urdf, "base_link", "tool0").unwrap();
+    let file_model =
+        tfa_examples::robot_model::RobotModel::from_urdf_file(&urdf, "base_link", "tool0").unwrap();
     let truth = tfa_sim::plant::kinematics::ChainModel::from_urdf_str(
         &tfa_codegen::urdf::dh_urdf("truth", &tfa_sim::calibration::dh_of(&published), &[]),
         "base_link",
@@ -1304,7 +1318,7 @@ fn a_calibration_mismatch_refuses_to_start_and_the_calibrated_urdf_runs() {
     )
     .unwrap();
     for q in [
-        [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+        [0.0, -1.6, 1.6, -1.6, -1.6, 0.0],
         [0.3, -1.2, 1.1, -1.4, -1.5, 0.2],
         [0.0; 6],
         [-2.0, -0.5, 2.5, 1.0, 0.5, -3.0],
@@ -1312,13 +1326,19 @@ fn a_calibration_mismatch_refuses_to_start_and_the_calibrated_urdf_runs() {
         let a = file_model.fk(&q).unwrap();
         let b = truth.fk(&q).unwrap();
         let d = (a.translation.vector - b.translation.vector).norm();
-        assert!(d < 1e-9 && a.rotation.angle_to(&b.rotation) < 1e-9, "{q:?}: {d} m");
+        assert!(
+            d < 1e-9 && a.rotation.angle_to(&b.rotation) < 1e-9,
+            "{q:?}: {d} m"
+        );
     }
     let urdf_arg = urdf.display().to_string();
     let (code, stdout, stderr) = run(&["--urdf", &urdf_arg]);
     assert_eq!(code, Some(0), "{stdout}{stderr}");
     assert!(
-        stdout.contains(&format!("calibration: the robot's {} is the controller's", sim.calibration)),
+        stdout.contains(&format!(
+            "calibration: the robot's {} is the controller's",
+            sim.calibration
+        )),
         "{stdout}"
     );
 }

@@ -19,7 +19,11 @@ use tfa_runtime::ur::{
 use tfa_sim::plant::kinematics::ChainModel;
 use tfa_sim::server::{PayloadSet, SimServer, SimServerConfig};
 
-fn start(calibration: KinematicsInfo, true_payload: Option<f64>, version: ControllerVersion) -> SimServer {
+fn start(
+    calibration: KinematicsInfo,
+    true_payload: Option<f64>,
+    version: ControllerVersion,
+) -> SimServer {
     SimServer::start(SimServerConfig {
         calibration,
         true_payload,
@@ -68,7 +72,10 @@ fn the_published_calibration_is_the_arms_and_the_nominal_model_is_off() {
         let sim = start(published, None, E_SERIES);
         let read = read_kinematics(sim.secondary_addr(), Duration::from_secs(2)).unwrap();
         assert_eq!(read.kinematics, published, "seed {seed}");
-        assert_eq!(read.version.as_ref().map(|v| (v.major, v.minor)), Some((5, 11)));
+        assert_eq!(
+            read.version.as_ref().map(|v| (v.major, v.minor)),
+            Some((5, 11))
+        );
         let k = read.kinematics;
         let calibrated = ChainModel::from_urdf_str(
             &dh_urdf(
@@ -130,7 +137,10 @@ fn connect_refuses_another_calibration_unless_allowed() {
     match UrRobot::connect(c.clone()) {
         Err(e @ UrError::CalibrationMismatch { .. }) => {
             let text = e.to_string();
-            assert!(text.contains(&nominal) && text.contains(&published.hash()), "{text}");
+            assert!(
+                text.contains(&nominal) && text.contains(&published.hash()),
+                "{text}"
+            );
         }
         other => panic!("expected a calibration mismatch, got {other:?}"),
     }
@@ -199,7 +209,10 @@ fn payload_tcp_and_zeroing_reach_the_controller_and_its_force() {
         };
         let mut r = UrRobot::connect(c).unwrap();
         let fz = mean_fz(&mut r, 20);
-        assert!((fz - want).abs() < 1e-6, "{payload:?}: fz {fz} N, want {want}");
+        assert!(
+            (fz - want).abs() < 1e-6,
+            "{payload:?}: fz {fz} N, want {want}"
+        );
         let setup = sim.state().setup;
         assert_eq!(
             setup.payload,
@@ -231,7 +244,10 @@ fn payload_tcp_and_zeroing_reach_the_controller_and_its_force() {
         ..RobotSetup::default()
     };
     let mut r = UrRobot::connect(c).unwrap();
-    assert!(r.script().contains("  set_payload(1.0, [0.0, 0.0, 0.0])\n  zero_ftsensor()\n"));
+    assert!(
+        r.script()
+            .contains("  set_payload(1.0, [0.0, 0.0, 0.0])\n  zero_ftsensor()\n")
+    );
     let fz = mean_fz(&mut r, 20);
     assert!(fz.abs() < 1e-6, "after zero_ftsensor: {fz} N");
     let setup = sim.state().setup;

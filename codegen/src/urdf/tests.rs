@@ -392,6 +392,7 @@ fn urdf_try_from_and_defaults() {
     assert!(robot.child_joints(LinkIdx(7)).is_empty());
 }
 
+#[allow(clippy::needless_range_loop)]
 fn dh_fk_of(p: &DhParams, q: &[f64; 6]) -> M4 {
     let z = [0.0, 0.0, 1.0];
     let x = [1.0, 0.0, 0.0];

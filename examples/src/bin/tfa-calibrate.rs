@@ -20,6 +20,7 @@
 //! the cause: connection, timeout, a malformed package); 2 a bad option or
 //! the file could not be written.
 
+use std::f64::consts::FRAC_PI_2;
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -58,9 +59,9 @@ struct Args {
 /// Configurations at which the calibrated flange is compared with the
 /// nominal one (the simulator's start pose among them).
 const PROBES: [[f64; 6]; 4] = [
-    [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+    [0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
     [0.0; 6],
-    [0.5, -1.0, 1.2, -1.8, -1.5708, 0.3],
+    [0.5, -1.0, 1.2, -1.8, -1.5, 0.3],
     [-1.0, -2.0, -1.0, -0.5, 1.0, 2.0],
 ];
 
@@ -102,10 +103,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     }
-    let written =
-        tfa_runtime::atomic_file::write_file_atomically(&args.out, args.overwrite, |w| {
-            w.write_all(text.as_bytes())
-        });
+    let written = tfa_runtime::atomic_file::write_file_atomically(&args.out, args.overwrite, |w| {
+        w.write_all(text.as_bytes())
+    });
     match written {
         Ok(()) => {
             println!("wrote {}", args.out.display());

@@ -312,7 +312,9 @@ pub fn parse_rate(s: &str) -> Result<Pacing, String> {
 /// Naming `option` and the expected form.
 pub fn check_hash(option: &str, hash: &str) -> Result<(), OptionError> {
     let ok = hash.strip_prefix("calib_").is_some_and(|h| {
-        h.len() == 16 && h.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+        h.len() == 16
+            && h.bytes()
+                .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
     });
     if ok {
         Ok(())

@@ -409,7 +409,9 @@ pub enum UrError {
     },
     /// The robot's factory calibration is not the one the controller was
     /// generated for.
-    #[error("robot {host}: its calibration is {robot} but the controller was generated for {expected}; regenerate the controller from the robot's calibrated URDF (tfa-calibrate), or override with --allow-calibration-mismatch")]
+    #[error(
+        "robot {host}: its calibration is {robot} but the controller was generated for {expected}; regenerate the controller from the robot's calibrated URDF (tfa-calibrate), or override with --allow-calibration-mismatch"
+    )]
     CalibrationMismatch {
         /// Robot.
         host: IpAddr,

@@ -43,8 +43,8 @@
 pub mod dashboard;
 pub mod error;
 pub mod io;
-pub mod rtde;
 pub mod primary;
+pub mod rtde;
 pub mod script;
 pub mod stream_health;
 
@@ -62,8 +62,8 @@ use crate::proto::rtde::{
 pub use dashboard::{DashboardClient, ProgramStatus, SoftwareVersion};
 pub use error::{Fault, Result, Service, UrError};
 pub use io::{IoOutput, IoOutputs, SignalReadError};
-pub use rtde::RtdeClient;
 pub use primary::{Calibration, KinematicsInfo, PrimaryError, SECONDARY_PORT, read_kinematics};
+pub use rtde::RtdeClient;
 pub use script::{
     ECHO_STALLED, ECHO_STOPPED, Payload, PayloadCall, RobotSetup, SCRIPT_PORT, SEQ_STOP,
     ScriptConfig, control_script, control_script_with, upload_script,

@@ -88,7 +88,9 @@ pub enum PrimaryError {
     },
     /// A robot-state sub-package's length is below its header or runs
     /// past the package.
-    #[error("robot-state sub-package type {sub_type} at byte {offset}: length {length}, {available} bytes left in the package")]
+    #[error(
+        "robot-state sub-package type {sub_type} at byte {offset}: length {length}, {available} bytes left in the package"
+    )]
     SubPackageLength {
         /// The sub-package type (`None` when even that is missing).
         sub_type: u8,
@@ -327,14 +329,14 @@ struct Reader<'a> {
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], PrimaryError> {
         let available = self.buf.len().saturating_sub(self.pos);
-        let s = self
-            .buf
-            .get(self.pos..self.pos.saturating_add(n))
-            .ok_or(PrimaryError::Truncated {
-                what,
-                needed: n,
-                available,
-            })?;
+        let s =
+            self.buf
+                .get(self.pos..self.pos.saturating_add(n))
+                .ok_or(PrimaryError::Truncated {
+                    what,
+                    needed: n,
+                    available,
+                })?;
         self.pos += n;
         Ok(s)
     }
@@ -523,12 +525,9 @@ pub fn read_kinematics(addr: SocketAddr, timeout: Duration) -> Result<Calibratio
     loop {
         let mut head = [0u8; 4];
         read_exact(&mut head)?;
-        let len =
-            package_length(head).map_err(|source| UrError::Primary { addr, source })?;
+        let len = package_length(head).map_err(|source| UrError::Primary { addr, source })?;
         let mut buf = vec![0u8; len];
-        buf.get_mut(..4)
-            .unwrap_or(&mut [])
-            .copy_from_slice(&head);
+        buf.get_mut(..4).unwrap_or(&mut []).copy_from_slice(&head);
         read_exact(buf.get_mut(4..).unwrap_or(&mut []))?;
         packages += 1;
         match parse_package(&buf).map_err(|source| UrError::Primary { addr, source })? {
@@ -766,9 +765,21 @@ mod tests {
         assert_eq!(c.version, Some(version()));
         assert_eq!(c.packages, 3);
         // Only a version message: a timeout naming what was awaited.
-        let e = read_kinematics(serve(version().encode(0), false), Duration::from_millis(300))
-            .unwrap_err();
-        assert!(matches!(e, UrError::Timeout { service: Service::Primary, .. }), "{e}");
+        let e = read_kinematics(
+            serve(version().encode(0), false),
+            Duration::from_millis(300),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                UrError::Timeout {
+                    service: Service::Primary,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("kinematics info"), "{e}");
         // The peer closes mid-package.
         let mut cut = state_of(&k);

@@ -465,9 +465,10 @@ fn run(args: Args) -> Result<(), String> {
         log_path: args.log.clone(),
         log_overwrite: args.force,
         netft,
-        calibration: args
-            .calibration_seed
-            .map_or_else(tfa_sim::calibration::nominal, tfa_sim::calibration::perturbed),
+        calibration: args.calibration_seed.map_or_else(
+            tfa_sim::calibration::nominal,
+            tfa_sim::calibration::perturbed,
+        ),
         ..SimServerConfig::default()
     };
     let mut sim = SimServer::start(config).map_err(|e| e.to_string())?;

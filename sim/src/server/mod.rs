@@ -136,8 +136,8 @@ mod dashboard_server;
 pub mod faults;
 mod physics;
 pub mod program;
-mod rtde_server;
 mod robot_setup;
+mod rtde_server;
 mod script_server;
 mod shared;
 
@@ -157,11 +157,11 @@ use thiserror::Error;
 use crate::cell::{CellConfig, CellError, build_world};
 use crate::netft_server::{NetFtFaults, NetFtServer, NetFtServerConfig, WrenchSource};
 use crate::plant::laser::LaserReading;
+pub use robot_setup::{PayloadSet, RobotSetupState};
 use tfa_runtime::ft::{FtError, Wrench};
 use tfa_runtime::proto::dashboard::{RobotMode, SafetyStatus};
 use tfa_runtime::proto::rtde::{ControllerVersion, RuntimeState, safety_bits};
 use tfa_runtime::ur::KinematicsInfo;
-pub use robot_setup::{PayloadSet, RobotSetupState};
 
 pub use faults::{UrFault, UrFaults, parse_switch, split_fault_spec};
 pub use program::{ProgramKind, TfaParams};

@@ -259,9 +259,9 @@ impl Physics {
         // misses when the tool's true mass is known and differs from the
         // payload set, minus the offset of the last zero_ftsensor().
         let set_mass = c.setup.payload.map_or(0.0, |p| p.mass);
-        let missing = settings
-            .true_payload
-            .map_or(0.0, |m| (m - set_mass) * tfa_runtime::deploy::STANDARD_GRAVITY);
+        let missing = settings.true_payload.map_or(0.0, |m| {
+            (m - set_mass) * tfa_runtime::deploy::STANDARD_GRAVITY
+        });
         let measured = [f_world[0], f_world[1], f_world[2] - missing];
         if c.zero_pending {
             c.zero_pending = false;

@@ -95,7 +95,11 @@ fn payload(args: &str, line: &str, target: bool) -> Result<PayloadSet, String> {
     };
     let cog = match parts.get(1) {
         None if !target => [0.0; 3],
-        None => return Err(format!("`{line}`: set_target_payload needs a centre of gravity")),
+        None => {
+            return Err(format!(
+                "`{line}`: set_target_payload needs a centre of gravity"
+            ));
+        }
         Some(c) => match numbers(bracketed(c, line, "[")?, line)?.as_slice() {
             [x, y, z] => [*x, *y, *z],
             _ => return Err(format!("`{line}`: the centre of gravity needs 3 numbers")),
