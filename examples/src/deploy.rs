@@ -208,7 +208,19 @@ pub fn run(
             .map_err(|e| DeployError::Setting(format!("tool mass {} kg: {e:?}", cfg.tool.mass)))?;
     }
     let mut holder = crate::control::DeploymentHolder::default();
-    let dep = source.lend(&mut holder);
+    let lent = source.lend(&mut holder);
+    let patched;
+    let dep = match cfg.cell.tool_com {
+        Some(com) => {
+            patched = tfa_runtime::deploy::with_tool_com(lent.bindings, com)
+                .map_err(|e| DeployError::Setting(format!("--tool-com: {e}")))?;
+            Deployment {
+                bindings: &patched,
+                ..lent
+            }
+        }
+        None => lent,
+    };
     let mut task = ContourCell {
         settings: cfg.loop_settings,
         model,

@@ -485,8 +485,12 @@ mod tests {
             let e = error_of(argv);
             assert!(e.contains(want), "{argv:?}: `{e}` does not name {want}");
         }
-        // `--tool-com` was accepted and never used: it is gone.
+        // `--tool-com` is back, used (the gravity compensation's moment),
+        // and checked.
+        assert!(error_of(&["--tool-com", "0,0,1.5"]).contains("--tool-com"));
         assert!(args(&["--tool-com", "0", "0", "0.1"]).is_err());
+        let p = prepare(&args(&["--tool-com", "0,0,0.1"]).unwrap()).unwrap();
+        assert_eq!(p.config.cell.tool_com, Some([0.0, 0.0, 0.1]));
     }
 
     /// Issue 17: the robot set-up options reach the control program's

@@ -137,6 +137,10 @@ pub struct CellConfig {
     /// Joint names (for messages) and velocity limits (rad/s, for the
     /// feedback check) of the robot's six joints, from its description.
     pub joints: Vec<(String, f64)>,
+    /// The tool's centre of mass in the sensor frame, m, replacing the
+    /// task's in every gravity-compensated input (`--tool-com`;
+    /// [`super::with_tool_com`]); `None`: the task's.
+    pub tool_com: Option<[f64; 3]>,
 }
 
 impl CellConfig {
@@ -172,6 +176,7 @@ impl CellConfig {
             log: None,
             overwrite_log: false,
             feedback: FeedbackLimits::default(),
+            tool_com: None,
             joints: names
                 .iter()
                 .zip(limits)
@@ -1350,6 +1355,18 @@ pub fn run_dyn(
     sets: &[(String, f64)],
     stop: &StopFlag,
 ) -> Result<CellReport, CellError> {
+    let patched;
+    let dep = match cfg.tool_com {
+        Some(com) => {
+            patched = super::with_tool_com(dep.bindings, com)
+                .map_err(|e| CellError::Setting(format!("--tool-com: {e}")))?;
+            &Deployment {
+                bindings: &patched,
+                ..*dep
+            }
+        }
+        None => dep,
+    };
     let mut task = TaskCell::new(cfg, ctl, dep, sets)?;
     run_cell(cfg, &mut task, stop)
 }

@@ -92,6 +92,12 @@ pub struct CellArgs {
     /// (each -1 to 1) and a rotation vector, rad (length at most 2 pi).
     #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", value_parser = parse_list::<6>, allow_hyphen_values = true)]
     pub tcp: Option<[f64; 6]>,
+    /// The tool's centre of mass in the sensor frame, m (each -1 to 1),
+    /// replacing the task's in its gravity compensation (`gravity = ..` on
+    /// a force/torque input): the moment of the tool's weight on the
+    /// torque uses it. A task without gravity compensation refuses it.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_list::<3>, allow_hyphen_values = true)]
+    pub tool_com: Option<[f64; 3]>,
     /// Power the robot on and release the brakes before starting.
     #[arg(long)]
     pub power_on: bool,
@@ -459,6 +465,13 @@ impl CellArgs {
         robot.brake_release = self.power_on;
         robot.stall_cycles = self.stall_cycles;
         let mut cfg = CellConfig::new(robot, self.force.0);
+        if let Some(com) = self.tool_com {
+            let mut c = [0.0; 3];
+            for (o, x) in c.iter_mut().zip(com) {
+                *o = in_range("--tool-com", x, -1.0, false, 1.0, "m")?;
+            }
+            cfg.tool_com = Some(c);
+        }
         cfg.force_sign = if self.flip_force { -1.0 } else { 1.0 };
         cfg.pacing = self.rate;
         cfg.max_joint_speed = [max_speed; 6];

@@ -161,6 +161,43 @@ pub struct SignalSource {
     pub gravity: Option<GravitySpec>,
 }
 
+/// `bindings` with the tool's centre of mass `com` (m, in the sensor
+/// frame) in every gravity-compensated binding, replacing the task's (the
+/// `--tool-com` option): the moment of the tool's weight, `com × w`, then
+/// uses it.
+///
+/// # Errors
+/// No binding is gravity-compensated (the option would do nothing), or
+/// `com` is not finite.
+#[cfg(feature = "std")]
+pub fn with_tool_com<'a>(
+    bindings: &[Binding<'a>],
+    com: [f64; 3],
+) -> Result<std::vec::Vec<Binding<'a>>, std::string::String> {
+    if !com.iter().all(|c| c.is_finite()) {
+        return Err(std::format!("tool centre of mass {com:?} m is not finite"));
+    }
+    let mut any = false;
+    let out = bindings
+        .iter()
+        .map(|b| {
+            let mut b = *b;
+            if let Source::Signal(s) = &mut b.source
+                && let Some(g) = s.gravity.as_mut()
+            {
+                g.com = com;
+                any = true;
+            }
+            b
+        })
+        .collect();
+    if any {
+        Ok(out)
+    } else {
+        Err("the task compensates no input for the tool's gravity (`gravity = ..` on a force/torque input)".into())
+    }
+}
+
 /// Standard gravity, m/s²: the tool's weight is `mass * STANDARD_GRAVITY`
 /// along `-z` of the robot's base frame (an arm mounted upright).
 pub const STANDARD_GRAVITY: f64 = 9.80665;

@@ -752,3 +752,54 @@ fn a_negative_tool_mass_ends_the_run() {
         "{end}"
     );
 }
+
+/// `--tool-com` (issue 17 item 4): every gravity-compensated binding
+/// takes the given centre of mass, so the moment of the tool's weight on
+/// the torque is `com x w` with it; a task without gravity compensation,
+/// or a non-finite com, is refused.
+#[test]
+fn tool_com_replaces_the_tasks_centre_of_mass() {
+    let com = [0.0, 0.03, 0.12];
+    let patched = crate::deploy::with_tool_com(TILT_BINDINGS, com).unwrap();
+    let side = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+    for b in &patched {
+        let Source::Signal(s) = b.source else {
+            panic!("{b:?}")
+        };
+        let g = s.gravity.unwrap();
+        assert_eq!(g.com, com);
+        let before = match TILT_BINDINGS
+            .iter()
+            .find(|x| x.input == b.input)
+            .unwrap()
+            .source
+        {
+            Source::Signal(s) => s.gravity.unwrap(),
+            Source::SetPoint { .. } => unreachable!(),
+        };
+        let m = 2.0;
+        let torque = g.load(m, &side, crate::signal::SensorMember::Torque);
+        // Weight along -y of the sensor (tilted 90 degrees about x):
+        // w = (0, -m g, 0); com x w = (com_z m g, 0, -com_x m g).
+        let w = m * crate::deploy::STANDARD_GRAVITY;
+        assert!((torque[0] - com[2] * w).abs() < 1e-12, "{torque:?}");
+        assert!((torque[2] + com[0] * w).abs() < 1e-12, "{torque:?}");
+        assert_ne!(
+            torque,
+            before.load(m, &side, crate::signal::SensorMember::Torque)
+        );
+    }
+    let none = [Binding {
+        input: "x",
+        slot: 0,
+        width: 1,
+        unit: "",
+        source: Source::SetPoint { range: None },
+    }];
+    assert!(
+        crate::deploy::with_tool_com(&none, com)
+            .unwrap_err()
+            .contains("gravity")
+    );
+    assert!(crate::deploy::with_tool_com(TILT_BINDINGS, [f64::NAN, 0.0, 0.0]).is_err());
+}
