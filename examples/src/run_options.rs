@@ -19,8 +19,10 @@ use crate::deploy::{DeployConfig, Pacing, ToolLoad};
 use crate::robot_model::RobotModel;
 use crate::sequence::{Rejection, SequenceConfig};
 pub use tfa_runtime::deploy::cli::{
-    CellArgs, OptionError, bad, in_range, parse_force, parse_rate, parse_set,
+    CellArgs, OptionError, bad, check_hash, in_range, parse_force, parse_rate, parse_set,
 };
+use tfa_runtime::ur::CalibrationCheck;
+use tfa_runtime::ur::primary::hash_in_urdf;
 
 /// Runs a task on a UR robot with a force/torque sensor (or on `tfa-sim`,
 /// which speaks the same protocols): the contour-following application
@@ -115,6 +117,8 @@ pub struct Prepared {
     pub params: ContourParams,
     /// The parameters changed from the task's own values.
     pub overrides: Vec<Override>,
+    /// Which calibration is expected, for the banner.
+    pub calibration_note: String,
 }
 
 impl std::fmt::Debug for Prepared {
@@ -169,9 +173,59 @@ impl RunArgs {
     }
 }
 
+/// The calibration check of a run: `--kinematics-hash` when given, else
+/// the hash the robot description records (`--urdf FILE`, or the bundled
+/// UR10's nominal one; see the README's "Calibration"), with
+/// `--allow-calibration-mismatch`; and a line saying which, for the
+/// banner. A description without a hash is not checked.
+///
+/// # Errors
+/// `--urdf` unreadable; a malformed `--kinematics-hash`.
+pub fn calibration_of(args: &RunArgs) -> Result<(CalibrationCheck, String), OptionError> {
+    if args.cell.kinematics_hash.is_some() {
+        let check = args.cell.calibration_check()?;
+        let note = match &check {
+            CalibrationCheck::Off => "calibration: not checked (--kinematics-hash off)".to_owned(),
+            CalibrationCheck::Expect { expected, .. } => {
+                format!("calibration: expecting {expected} (--kinematics-hash)")
+            }
+        };
+        return Ok((check, note));
+    }
+    let (text, source) = match &args.urdf {
+        Some(path) => (
+            tfa_codegen::urdf::read_file_limited(path).map_err(|e| bad("--urdf", e.to_string()))?,
+            path.display().to_string(),
+        ),
+        None => (
+            tfa_codegen::urdf::UR10_URDF.to_owned(),
+            "the bundled UR10".to_owned(),
+        ),
+    };
+    Ok(match hash_in_urdf(&text) {
+        Some(h) => {
+            check_hash("--urdf", &h)?;
+            let note = format!("calibration: expecting {h} (recorded in {source})");
+            (
+                CalibrationCheck::Expect {
+                    expected: h,
+                    allow_mismatch: args.cell.allow_calibration_mismatch,
+                },
+                note,
+            )
+        }
+        None => (
+            CalibrationCheck::Off,
+            format!("calibration: not checked ({source} records no kinematics hash)"),
+        ),
+    })
+}
+
 /// A validated generic run (`--task` or `--controller`).
 #[derive(Debug)]
 pub struct PreparedTask {
+    /// Which calibration is expected, for the banner.
+    pub calibration_note: String,
     /// The cell's settings (joint names and limits from the robot
     /// description).
     pub config: tfa_runtime::deploy::cell::CellConfig,
@@ -195,7 +249,10 @@ pub fn prepare_task(args: &RunArgs) -> Result<PreparedTask, OptionError> {
     let model =
         RobotModel::tool0_of(args.urdf.as_deref()).map_err(|e| bad("--urdf", e.to_string()))?;
     config.joints = model.joints_and_speeds();
+    let (check, calibration_note) = calibration_of(args)?;
+    config.robot.calibration = check;
     Ok(PreparedTask {
+        calibration_note,
         config,
         sets: args.cell.set.clone(),
     })
@@ -266,7 +323,9 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared, OptionError> {
     if let Some(f) = args.f_max {
         apply("f_max", f, "--f-max")?;
     }
-    let cell = args.cell.config()?;
+    let mut cell = args.cell.config()?;
+    let (check, calibration_note) = calibration_of(args)?;
+    cell.robot.calibration = check;
     let tool_mass = in_range(
         "--tool-mass",
         args.tool_mass.unwrap_or(0.0),
@@ -353,6 +412,7 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared, OptionError> {
         controller,
         params,
         overrides,
+        calibration_note,
     })
 }
 
@@ -404,13 +464,75 @@ mod tests {
             (&["--set", "K9=1"], "unknown parameter `K9`"),
             (&["--set", "p_z_c=0.2"], "start pose"),
             (&["--f-max", "nan"], "--f-max"),
+            (&["--payload=-1"], "--payload"),
+            (&["--payload", "36"], "--payload"),
+            (&["--payload", "nan"], "--payload"),
+            (&["--payload-cog", "0,0,0.1"], "needs --payload"),
+            (
+                &["--payload", "1", "--payload-cog", "0,0,1.5"],
+                "--payload-cog",
+            ),
+            (&["--tcp", "0,0,1.2,0,0,0"], "--tcp"),
+            (&["--tcp", "0,0,0.1,5,5,0"], "at most 2 pi"),
+            (&["--tcp", "0,0,0.1,0,0,nan"], "--tcp"),
+            (&["--kinematics-hash", "calib_12"], "--kinematics-hash"),
+            (
+                &["--kinematics-hash", "calib_0123456789ABCDEF"],
+                "--kinematics-hash",
+            ),
         ];
         for (argv, want) in cases {
             let e = error_of(argv);
             assert!(e.contains(want), "{argv:?}: `{e}` does not name {want}");
         }
-        // `--tool-com` was accepted and never used: it is gone.
+        // `--tool-com` is back, used (the gravity compensation's moment),
+        // and checked.
+        assert!(error_of(&["--tool-com", "0,0,1.5"]).contains("--tool-com"));
         assert!(args(&["--tool-com", "0", "0", "0.1"]).is_err());
+        let p = prepare(&args(&["--tool-com", "0,0,0.1"]).unwrap()).unwrap();
+        assert_eq!(p.config.cell.tool_com, Some([0.0, 0.0, 0.1]));
+    }
+
+    /// Issue 17: the robot set-up options reach the control program's
+    /// set-up; the bundled UR10's nominal hash is expected unless
+    /// `--kinematics-hash` says otherwise.
+    #[test]
+    fn robot_setup_and_calibration_options() {
+        let p = prepare(
+            &args(&[
+                "--payload",
+                "2.5",
+                "--payload-cog",
+                "0,-0.01,0.07",
+                "--tcp",
+                "0,0,0.146,0,0,-1.5",
+                "--allow-calibration-mismatch",
+            ])
+            .unwrap(),
+        )
+        .unwrap();
+        let setup = p.config.cell.robot.setup;
+        assert_eq!(
+            setup.payload,
+            Some(tfa_runtime::ur::Payload {
+                mass: 2.5,
+                cog: [0.0, -0.01, 0.07]
+            })
+        );
+        assert_eq!(setup.tcp, Some([0.0, 0.0, 0.146, 0.0, 0.0, -1.5]));
+        assert!(!setup.zero_ftsensor);
+        assert_eq!(
+            p.config.cell.robot.calibration,
+            CalibrationCheck::Expect {
+                expected: tfa_runtime::ur::KinematicsInfo::UR10_NOMINAL.hash(),
+                allow_mismatch: true
+            }
+        );
+        let p = prepare(&args(&["--force", "ur-builtin", "--kinematics-hash", "off"]).unwrap())
+            .unwrap();
+        assert!(p.config.cell.robot.setup.zero_ftsensor);
+        assert_eq!(p.config.cell.robot.setup.payload, None);
+        assert_eq!(p.config.cell.robot.calibration, CalibrationCheck::Off);
     }
 
     #[test]

@@ -137,6 +137,10 @@ pub struct CellConfig {
     /// Joint names (for messages) and velocity limits (rad/s, for the
     /// feedback check) of the robot's six joints, from its description.
     pub joints: Vec<(String, f64)>,
+    /// The tool's centre of mass in the sensor frame, m, replacing the
+    /// task's in every gravity-compensated input (`--tool-com`;
+    /// [`super::with_tool_com`]); `None`: the task's.
+    pub tool_com: Option<[f64; 3]>,
 }
 
 impl CellConfig {
@@ -172,6 +176,7 @@ impl CellConfig {
             log: None,
             overwrite_log: false,
             feedback: FeedbackLimits::default(),
+            tool_com: None,
             joints: names
                 .iter()
                 .zip(limits)
@@ -413,7 +418,20 @@ fn connect_robot(cfg: &CellConfig) -> Result<UrRobot, CellError> {
         robot_cfg.ft = FtChoice::RawWrench;
     }
     robot_cfg.max_joint_speed = cfg.max_joint_speed;
-    Ok(UrRobot::connect(robot_cfg)?)
+    let robot = UrRobot::connect(robot_cfg)?;
+    if let (Some(c), crate::ur::CalibrationCheck::Expect { expected, .. }) =
+        (robot.calibration(), &cfg.robot.calibration)
+    {
+        let hash = c.kinematics.hash();
+        if robot.calibration_mismatch() {
+            eprintln!(
+                "warning: the robot's calibration is {hash} but the controller was generated for {expected}; running anyway (--allow-calibration-mismatch): the TCP is off by the calibration's effect"
+            );
+        } else {
+            println!("calibration: the robot's {hash} is the controller's");
+        }
+    }
+    Ok(robot)
 }
 
 /// What a deployed run's task does each tick: an application's controller
@@ -1338,6 +1356,18 @@ pub fn run_dyn(
     sets: &[(String, f64)],
     stop: &StopFlag,
 ) -> Result<CellReport, CellError> {
+    let patched;
+    let dep = match cfg.tool_com {
+        Some(com) => {
+            patched = super::with_tool_com(dep.bindings, com)
+                .map_err(|e| CellError::Setting(format!("--tool-com: {e}")))?;
+            &Deployment {
+                bindings: &patched,
+                ..*dep
+            }
+        }
+        None => dep,
+    };
     let mut task = TaskCell::new(cfg, ctl, dep, sets)?;
     run_cell(cfg, &mut task, stop)
 }

@@ -136,6 +136,7 @@ mod dashboard_server;
 pub mod faults;
 mod physics;
 pub mod program;
+mod robot_setup;
 mod rtde_server;
 mod script_server;
 mod shared;
@@ -156,9 +157,11 @@ use thiserror::Error;
 use crate::cell::{CellConfig, CellError, build_world};
 use crate::netft_server::{NetFtFaults, NetFtServer, NetFtServerConfig, WrenchSource};
 use crate::plant::laser::LaserReading;
+pub use robot_setup::{PayloadSet, RobotSetupState};
 use tfa_runtime::ft::{FtError, Wrench};
 use tfa_runtime::proto::dashboard::{RobotMode, SafetyStatus};
 use tfa_runtime::proto::rtde::{ControllerVersion, RuntimeState, safety_bits};
+use tfa_runtime::ur::KinematicsInfo;
 
 pub use faults::{UrFault, UrFaults, parse_switch, split_fault_spec};
 pub use program::{ProgramKind, TfaParams};
@@ -318,6 +321,19 @@ pub struct SimServerConfig {
     /// A simulated Net F/T box fed by the cell's sensor, if set (default
     /// none).
     pub netft: Option<NetFtServerConfig>,
+    /// The robot's factory calibration: published in the kinematics-info
+    /// sub-package of the robot states on the secondary port, and (when
+    /// not the nominal model) the DH rows the arm moves by
+    /// (`CellConfig::kinematics`). Default: the nominal UR10
+    /// ([`crate::calibration::nominal`]); see
+    /// [`crate::calibration::perturbed`].
+    pub calibration: KinematicsInfo,
+    /// The tool's true mass beyond the flange, kg, if modelled: then
+    /// `actual_TCP_force` carries the weight the set payload misses,
+    /// `(m_true - m_set) g` downwards (`m_set` = 0 until a program sets a
+    /// payload), until a `zero_ftsensor()` takes it as offset. `None`
+    /// (default): the payload model is exact.
+    pub true_payload: Option<f64>,
 }
 
 impl Default for SimServerConfig {
@@ -338,6 +354,8 @@ impl Default for SimServerConfig {
             log_overwrite: false,
             faults: Arc::new(UrFaults::new()),
             netft: None,
+            calibration: crate::calibration::nominal(),
+            true_payload: None,
         }
     }
 }
@@ -430,6 +448,12 @@ pub struct CellSnapshot {
     /// The second laser's sample of this tick (its voltage is the streamed
     /// `standard_analog_input1`); `None` without a second laser.
     pub laser2: Option<LaserReading>,
+    /// The payload, TCP and F/T zeroing the programs set.
+    pub setup: RobotSetupState,
+    /// The true pose of `tool0` in the base frame (the arm's own, possibly
+    /// perturbed, kinematics; `actual_TCP_pose`): x, y, z m, rotation
+    /// vector rad.
+    pub tool0_pose: [f64; 6],
 }
 
 /// Something that happened in the simulator (program start and end,
@@ -465,6 +489,8 @@ pub(crate) struct Settings {
     pub accel_limit: f64,
     pub unlock_delay: Duration,
     pub io: IoConfig,
+    pub calibration: KinematicsInfo,
+    pub true_payload: Option<f64>,
 }
 
 /// Addresses the servers listen on.
@@ -554,8 +580,32 @@ impl SimServer {
             )));
         }
         config.io.validate()?;
+        if let Some(m) = config.true_payload
+            && !(m.is_finite() && (0.0..=100.0).contains(&m))
+        {
+            return Err(SimError::Config(format!(
+                "true payload {m} kg must be finite and in [0, 100]"
+            )));
+        }
         let mut cell = config.cell.clone();
         cell.robot.acceleration_limit = config.acceleration_limit;
+        config
+            .calibration
+            .validate()
+            .map_err(|e| SimError::Config(format!("calibration: {e}")))?;
+        let nominal = crate::calibration::nominal();
+        let same_rows = |a: &KinematicsInfo, b: &KinematicsInfo| {
+            a.theta == b.theta && a.a == b.a && a.d == b.d && a.alpha == b.alpha
+        };
+        if !same_rows(&config.calibration, &nominal) {
+            if cell.urdf.is_some() || cell.kinematics.is_some() {
+                return Err(SimError::Config(
+                    "a perturbed calibration needs the bundled UR10 (no cell urdf or kinematics)"
+                        .into(),
+                ));
+            }
+            cell.kinematics = Some(crate::calibration::dh_of(&config.calibration));
+        }
         let (world, model) = build_world(&cell)?;
         if model.dof() != 6 {
             return Err(SimError::Config(format!(
@@ -612,6 +662,8 @@ impl SimServer {
             program: None,
             laser: None,
             laser2: None,
+            setup: RobotSetupState::default(),
+            tool0_pose: [f64::NAN; 6],
         };
         let hub = Arc::new(Hub {
             controller: Mutex::new(Controller::new(config.initial_robot_mode, snapshot)),
@@ -626,6 +678,8 @@ impl SimServer {
                 accel_limit: config.acceleration_limit,
                 unlock_delay: config.unlock_delay,
                 io: config.io,
+                calibration: config.calibration,
+                true_payload: config.true_payload,
             },
             sensor: Mutex::new(([0.0; 3], [0.0; 3])),
             digital_inputs: config.io.digital_input_bits.into(),
@@ -695,6 +749,11 @@ impl SimServer {
     /// Address of the dashboard server.
     pub fn dashboard_addr(&self) -> SocketAddr {
         self.addrs.dashboard
+    }
+
+    /// The factory calibration the secondary port publishes.
+    pub fn calibration(&self) -> KinematicsInfo {
+        self.hub.settings.calibration
     }
 
     /// Address of the realtime script port.
