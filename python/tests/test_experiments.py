@@ -129,3 +129,32 @@ def test_options_are_checked():
         tfa.exp1(no_such=1.0)
     with pytest.raises(ValueError, match="backend"):
         tfa.run(backend="fast")
+
+
+def test_exp3_rms_arcs_and_top_speeds():
+    e = tfa.exp3(seeds=[1])
+    (r,) = e["rms"]
+    check_log(e["both"]["log"])
+    # README: RMS 1.21 (1.21 .. 1.22) N -> 0.20 (0.20 .. 0.21) N, -83.3 %.
+    assert r["none"]["stats"]["rms"] == pytest.approx(1.21, abs=0.02)
+    assert r["both"]["stats"]["rms"] == pytest.approx(0.20, abs=0.015)
+    assert r["reduction"] == pytest.approx(0.833, abs=0.005)
+    # dhat1 within 7.7 % of v_d / R_eff on all 7 arcs (README).
+    assert len(e["arcs"]) == 7
+    for a in e["arcs"]:
+        assert abs(a["estimate"] - a["truth"]) <= 0.077 * abs(a["truth"]), a
+    # Top speeds, bisection to 1 mm/s: 3.74 .. 3.81 -> 6.34 .. 6.41 cm/s.
+    top = {t["rejection"]: t for t in e["top"]}
+    assert 0.0373 <= top["none"]["kept"] <= 0.0382
+    assert 0.0633 <= top["d1+d2"]["kept"] <= 0.0642
+    for t in top.values():
+        assert 0 < t["lost"] - t["kept"] <= 0.001
+
+
+def test_steady_sweep_within_the_exact_relation():
+    points = tfa.steady_sweep()
+    assert len(points) == 5
+    for p in points:
+        # README: within 0.66 %.
+        assert abs(p["relative_error"]) < 0.007, p
+        assert p["simulated"] == pytest.approx(p["exact"] * (1 + p["relative_error"]), rel=1e-12)
