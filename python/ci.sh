@@ -2,14 +2,17 @@
 # The Python package's CI (issue 17 item 1): fmt and clippy of the python/
 # crates, then into a fresh virtual environment `pip install ./python`
 # (maturin from PyPI builds the extension module, release profile), pytest,
-# numpy and matplotlib; the Rust test vectors (python/vectors), the pytest
-# suite against them, and the experiment-1 figure example.
+# numpy and matplotlib; the Rust test vectors
+# (tests/examples/python_vectors.rs), the pytest suite against them, and
+# the experiment-1 figure example.
 # Fails loudly on the first error. Usage: bash python/ci.sh [VENV_DIR]
 #
 # Shares the main build's target dir (CARGO_TARGET_DIR, default the
 # repository's target/): the python/ workspace starts from the main lock
-# file and release profile, so the dependencies the main build compiled are
-# reused.
+# file and release profile, so the dependencies the main build compiled
+# with the same features are reused (pyo3's proc macros turn on features of
+# syn, and with them serde's and thiserror's derives, so the crates above
+# those are compiled again once for python/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repo="$(pwd)"
@@ -34,8 +37,11 @@ echo "== pip install ./python (the README's command)"
 "${py}" -c 'import tfa, numpy; print("tfa", tfa.__file__)'
 
 echo "== Rust test vectors (tfa-generated and the Rust interpreter)"
+# The example binary of the main workspace's test build (a no-op after
+# `cargo test --workspace --release`; the same features, nothing rebuilt).
+cargo test --workspace --release --no-run -q
 vectors="$(mktemp -d)/vectors.json"
-cargo run --manifest-path python/Cargo.toml --release -q -p tfa-python-vectors -- "${vectors}"
+"${CARGO_TARGET_DIR}/release/examples/python_vectors" "${vectors}"
 
 echo "== pytest python/tests"
 # Run from outside python/ so that the installed package is imported, not

@@ -1,10 +1,11 @@
 """Shared fixtures: the repository root and the Rust test vectors.
 
 The vectors are written at test time by the Rust program
-``python/vectors`` (``tfa-python-vectors``): seeded random states stepped
-by the generated controllers of ``tfa-generated`` and by the Rust
-interpreter. Set ``TFA_VECTORS`` to a file it wrote to skip the build
-(CI does, after building it once).
+``tests/examples/python_vectors.rs`` (``cargo run --release -p tfa-tests
+--example python_vectors``): seeded random states stepped by the generated
+controllers of ``tfa-generated`` and by the Rust interpreter. Set
+``TFA_VECTORS`` to a file it wrote to skip the cargo call (CI does: it runs
+the binary its test step built).
 """
 
 import json
@@ -30,8 +31,8 @@ def vectors(tmp_path_factory):
         subprocess.run(
             [
                 "cargo", "run", "--release", "-q",
-                "--manifest-path", str(REPO / "python" / "Cargo.toml"),
-                "-p", "tfa-python-vectors", "--", str(path),
+                "--manifest-path", str(REPO / "Cargo.toml"),
+                "-p", "tfa-tests", "--example", "python_vectors", "--", str(path),
             ],
             check=True,
         )

@@ -1,5 +1,5 @@
 """A Python step against Rust test vectors (written at test time by
-``python/vectors``, see conftest.py).
+``tests/examples/python_vectors.rs``, see conftest.py).
 
 Two Rust sides step the same states: the generated controllers of
 ``tfa-generated`` and the Rust interpreter. Tolerances, relative to

@@ -1,5 +1,5 @@
 //! Writes the Rust test vectors of the Python package's tests
-//! (`python/tests/test_controller.py`): for each checked-in generated
+//! (`python/tests/test_controller.py`, issue 17): for each checked-in generated
 //! controller (`tfa_generated::CONTROLLERS`), seeded random states stepped
 //! one tick each, and a trajectory of consecutive ticks from the initial
 //! state, by two Rust controllers of the same task: the generated module
@@ -8,7 +8,9 @@
 //! The Python side steps its own controller with the same slots and
 //! compares the outputs.
 //!
-//! Usage: `tfa-python-vectors OUT.json`. The file holds, per task, its
+//! `cargo run --release -p tfa-tests --example python_vectors -- OUT.json`
+//! (`python/ci.sh` runs the binary `cargo test --workspace --release`
+//! built). The file holds, per task, its
 //! task file, the slot names and, per Rust side, the samples (`x_v`,
 //! `xhat_u`, `t` set before the tick, the value and switch slots, the
 //! outputs) and the trajectory (ticks from the initial state).
@@ -289,10 +291,10 @@ fn task_vectors(module: &str, repo: &Path) -> Result<TaskVectors, String> {
 
 fn main() -> ExitCode {
     let Some(out) = std::env::args_os().nth(1).map(PathBuf::from) else {
-        eprintln!("usage: tfa-python-vectors OUT.json");
+        eprintln!("usage: python_vectors OUT.json");
         return ExitCode::from(2);
     };
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let repo = std::fs::canonicalize(&repo).unwrap_or(repo);
     let mut all = Vec::new();
     for module in tfa_generated::CONTROLLERS {
@@ -309,7 +311,7 @@ fn main() -> ExitCode {
                 all.push(v);
             }
             Err(e) => {
-                eprintln!("tfa-python-vectors: {e}");
+                eprintln!("python_vectors: {e}");
                 return ExitCode::FAILURE;
             }
         }
@@ -317,12 +319,12 @@ fn main() -> ExitCode {
     let text = match serde_json::to_string(&all) {
         Ok(t) => t,
         Err(e) => {
-            eprintln!("tfa-python-vectors: {e}");
+            eprintln!("python_vectors: {e}");
             return ExitCode::FAILURE;
         }
     };
     if let Err(e) = std::fs::write(&out, text) {
-        eprintln!("tfa-python-vectors: cannot write {}: {e}", out.display());
+        eprintln!("python_vectors: cannot write {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
