@@ -25,7 +25,7 @@ if [ ! -x "${venv}/bin/python" ]; then
 fi
 py="$(cd "$(dirname "${venv}/bin/python")" && pwd)/python"
 # pyo3's build script finds Python through PYO3_PYTHON: the same
-# interpreter for maturin, clippy and the vectors keeps one pyo3 build.
+# interpreter for maturin and clippy keeps one pyo3 configuration.
 export PYO3_PYTHON="${py}"
 
 echo "== fmt and clippy (python/ crates)"
