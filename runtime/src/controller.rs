@@ -525,7 +525,9 @@ impl<C: Controller<Real = f64>> DynController for Slotted<C> {
 /// slots are `f64`: values are rounded to the controller's type on the way
 /// in and widened (exactly) on the way out, into buffers allocated once.
 /// What runs an `f32` module in the deploy loop and the simulator on a
-/// host; a `f64` module is better served by [`Slotted`] (no copies).
+/// host; a `f64` module is better served by [`Slotted`] (no copies). A
+/// tick ([`step_slots`](DynController::step_slots)) allocates nothing:
+/// the buffers get their sizes at [`new`](Widened::new).
 #[cfg(feature = "std")]
 pub struct Widened<C: Controller> {
     /// The controller.
@@ -538,7 +540,6 @@ pub struct Widened<C: Controller> {
 
 /// The `f64` copies of one tick's output slots, for [`Widened`].
 #[cfg(feature = "std")]
-#[derive(Default)]
 struct WideOutputs {
     u_q: Vec<f64>,
     u_v: Vec<f64>,
@@ -578,7 +579,24 @@ impl<C: Controller> Widened<C> {
             last: None,
             values: Vec::with_capacity(C::INPUT_VALUE_NAMES.len()),
             scratch: Vec::with_capacity(C::JOINT_NAMES.len() + C::HELD_JOINT_NAMES.len()),
-            wide: WideOutputs::default(),
+            // Every buffer at its final size now: a tick allocates nothing.
+            wide: WideOutputs {
+                u_q: Vec::with_capacity(C::N_Q),
+                u_v: Vec::with_capacity(C::N_V),
+                xhat_u_dot: Vec::with_capacity(C::N_U),
+                dhat: Vec::with_capacity(C::N_U),
+                xhat_u: Vec::with_capacity(C::N_U),
+                x_v: Vec::with_capacity(C::N_V),
+                task_errors: Vec::with_capacity(C::M_C),
+                prediction_errors: Vec::with_capacity(C::M_E),
+                events: Vec::with_capacity(C::N_MONITORS),
+                named: Vec::with_capacity(C::NAMED_OUTPUT_NAMES.len()),
+                relaxed_task_rows: Vec::with_capacity(C::M_C),
+                relaxed_measurement_rows: Vec::with_capacity(C::M_E),
+                saturated: Vec::with_capacity(C::N_C),
+                status: Status::default(),
+                time: 0.0,
+            },
         }
     }
 }
