@@ -9,6 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tfa_examples::control::Backend;
 use tfa_examples::paper_experiments::{self as experiments, Exp1Run, no_tweak};
+use tfa_examples::simulated_run::StopCause;
 use tfa_generated::{contour_scenario2 as d, contour_scenario2_f32 as s};
 
 /// Worst difference per row over the states.
@@ -231,6 +232,22 @@ fn experiment_1_force_errors_are_within_one_percent_of_the_f64_controller() {
         println!("exp 1 {label}: stop {t32:?} vs {t64:?}");
         if let (Some(x), Some(y)) = (t32, t64) {
             assert!((x - y).abs() <= 0.05, "{label} stops at {x} vs {y}");
+        }
+    }
+    // Scenario 1 stops at the wrist's limit, where no hard row is violated
+    // beyond f32's relaxed tolerance: the stop still names the row the
+    // limit conflicts with (it said `?` before eval::worst_hard_row).
+    for (label, e) in [("f32", &e32), ("f64", &e64)] {
+        match &e.s1.result.stop {
+            Some(StopCause::JointLimit { joint, detail, .. }) => {
+                println!("exp 1 s1 ({label}): {joint}: {detail}");
+                assert_eq!(joint, "wrist_3_joint");
+                assert!(
+                    detail.contains("violated most: x_v2_integral"),
+                    "{label}: {detail}"
+                );
+            }
+            other => panic!("{label}: expected the wrist limit, got {other:?}"),
         }
     }
 }
