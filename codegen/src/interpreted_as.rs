@@ -68,7 +68,7 @@ impl From<TaskError> for ShapeError {
 /// account of iterations and active rows is not the dense solver's.
 ///
 /// ```no_run
-/// # fn demo<C: tfa_runtime::Controller + Default>(task: &tfa_codegen::task::Task, inputs: &C::Inputs)
+/// # fn demo<C: tfa_runtime::Controller<Real = f64> + Default>(task: &tfa_codegen::task::Task, inputs: &C::Inputs)
 /// # -> Result<(), Box<dyn std::error::Error>> {
 /// use tfa_codegen::interpreted_as::InterpretedAs;
 /// use tfa_runtime::Controller;
