@@ -8,7 +8,7 @@ use std::sync::Arc;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use tfa_codegen::emit::{EmitOptions, emit_task};
+use tfa_codegen::emit::{EmitOptions, Precision, emit_task};
 use tfa_codegen::interpreted_task::InterpretedTask;
 use tfa_codegen::lang::{Overrides, load_task_with, parse_task_with};
 use tfa_codegen::task::deploy::{SettingValue, Then, When};
@@ -108,7 +108,17 @@ impl PyTask {
         regularization: f64,
         max_iter: u32,
         regenerate: Option<String>,
+        precision: &str,
     ) -> PyResult<String> {
+        let precision = match precision {
+            "f64" => Precision::F64,
+            "f32" => Precision::F32,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "precision must be \"f64\" or \"f32\", got {other:?}"
+                )));
+            }
+        };
         let opts = EmitOptions {
             source: source.unwrap_or_else(|| {
                 self.task.sources.first().map_or_else(
@@ -119,6 +129,7 @@ impl PyTask {
             regularization,
             max_iter,
             regenerate: regenerate.unwrap_or_default(),
+            precision,
         };
         emit_task(&self.task, &opts)
             .map(|(code, _)| code)
@@ -372,8 +383,9 @@ impl PyTask {
     /// how the task file is named in the header (default: the file it was
     /// loaded from), `regularization` the solves' `mu`, `max_iter` the cap
     /// on active-set changes per solve, `regenerate` the header's line on
-    /// how to regenerate it.
-    #[pyo3(signature = (source = None, regularization = 1e-5, max_iter = 32, regenerate = None))]
+    /// how to regenerate it, `precision` the module's float type (`"f64"`,
+    /// or `"f32"` for single-precision FPUs).
+    #[pyo3(signature = (source = None, regularization = 1e-5, max_iter = 32, regenerate = None, precision = "f64"))]
     fn emit(
         &self,
         py: Python<'_>,
@@ -381,12 +393,13 @@ impl PyTask {
         regularization: f64,
         max_iter: u32,
         regenerate: Option<String>,
+        precision: &str,
     ) -> PyResult<String> {
-        py.detach(|| self.emit_text(source, regularization, max_iter, regenerate))
+        py.detach(|| self.emit_text(source, regularization, max_iter, regenerate, precision))
     }
 
     /// As `emit`, written to the file `path` (created or replaced).
-    #[pyo3(signature = (path, source = None, regularization = 1e-5, max_iter = 32, regenerate = None))]
+    #[pyo3(signature = (path, source = None, regularization = 1e-5, max_iter = 32, regenerate = None, precision = "f64"))]
     fn write_rust(
         &self,
         py: Python<'_>,
@@ -395,8 +408,10 @@ impl PyTask {
         regularization: f64,
         max_iter: u32,
         regenerate: Option<String>,
+        precision: &str,
     ) -> PyResult<()> {
-        let code = py.detach(|| self.emit_text(source, regularization, max_iter, regenerate))?;
+        let code =
+            py.detach(|| self.emit_text(source, regularization, max_iter, regenerate, precision))?;
         write(&path, &code)
     }
 

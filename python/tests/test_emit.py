@@ -17,6 +17,18 @@ def test_emit_reproduces_the_checked_in_module(repo, module):
     assert code == (repo / "generated" / "src" / f"{module}.rs").read_text()
 
 
+@pytest.mark.parametrize("module", ["contour_scenario1", "contour_scenario2"])
+def test_emit_f32_reproduces_the_checked_in_f32_module(repo, module):
+    task = tfa.load_task(repo / "examples" / "tasks" / f"{module}.tfa")
+    code = task.emit(
+        source=f"examples/tasks/{module}.tfa", regenerate=REGENERATE, precision="f32"
+    )
+    assert code == (repo / "generated" / "src" / f"{module}_f32.rs").read_text()
+    assert "f64" not in code
+    with pytest.raises(ValueError, match="precision"):
+        task.emit(precision="f16")
+
+
 def test_write_rust_and_options(repo, tmp_path):
     task = tfa.load_task(repo / "examples" / "tasks" / "joint_move.tfa")
     out = tmp_path / "joint_move.rs"

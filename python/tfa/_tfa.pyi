@@ -88,8 +88,10 @@ class Task:
         regularization: float = 1e-5,
         max_iter: int = 32,
         regenerate: Optional[str] = None,
+        precision: str = "f64",
     ) -> str:
-        """The generated Rust module (the text codegen's emit makes)."""
+        """The generated Rust module (the text codegen's emit makes);
+        ``precision`` is ``"f64"`` or ``"f32"``."""
     def write_rust(
         self,
         path: _Path,
@@ -97,6 +99,7 @@ class Task:
         regularization: float = 1e-5,
         max_iter: int = 32,
         regenerate: Optional[str] = None,
+        precision: str = "f64",
     ) -> None:
         """``emit()`` written to ``path``."""
     def controller(self, regularization: float = 1e-5) -> Controller:
