@@ -400,6 +400,8 @@ impl PyTask {
 
     /// As `emit`, written to the file `path` (created or replaced).
     #[pyo3(signature = (path, source = None, regularization = 1e-5, max_iter = 32, regenerate = None, precision = "f64"))]
+    // One argument per Python keyword argument of `emit`, plus the path.
+    #[allow(clippy::too_many_arguments)]
     fn write_rust(
         &self,
         py: Python<'_>,
