@@ -696,10 +696,11 @@ impl<C: Controller> DynController for Widened<C> {
     }
 
     fn set_state(&mut self, x_v: &[f64], xhat_u: &[f64], t: f64) -> Result<(), Error> {
-        let x_v: Vec<C::Real> = x_v.iter().map(|&v| C::Real::from_f64(v)).collect();
-        let xhat_u: Vec<C::Real> = xhat_u.iter().map(|&v| C::Real::from_f64(v)).collect();
+        // The input buffers are free between ticks.
+        narrow_into(&mut self.values, x_v);
+        narrow_into(&mut self.scratch, xhat_u);
         self.controller
-            .set_state(&x_v, &xhat_u, C::Real::from_f64(t))
+            .set_state(&self.values, &self.scratch, C::Real::from_f64(t))
     }
 
     fn describe_error(&self, error: Error, f: &mut dyn core::fmt::Write) -> core::fmt::Result {

@@ -130,6 +130,25 @@ pub fn hard_violation<T: Real, const N: usize, const M: usize>(
 #[inline]
 #[must_use]
 pub fn row_violation<T: Real>(a: &[T], lo: T, up: T, x: &[T]) -> T {
+    let (d, side, scale) = scaled_violation(a, lo, up, x);
+    // The compromise misses every relaxed row by about 1e-6 of its rate
+    // (the regularization against the relaxation weight, 1e6 times
+    // larger); only a miss well above that is a conflict.
+    let tol = T::RELAXED_TOL
+        * (T::ONE
+            + if side.is_finite() {
+                side.abs() / scale
+            } else {
+                T::ZERO
+            });
+    if d > tol { d } else { T::ZERO }
+}
+
+/// How far `lo <= a · x <= up` is from holding, divided by `‖a‖∞` (1 for
+/// a zero row), with no tolerance; with the side it is measured from and
+/// that divisor: `(violation, side, scale)`.
+#[inline]
+fn scaled_violation<T: Real>(a: &[T], lo: T, up: T, x: &[T]) -> (T, T, T) {
     let mut v = T::ZERO;
     let mut norm: T = T::ZERO;
     for (aj, xj) in a.iter().zip(x) {
@@ -148,18 +167,7 @@ pub fn row_violation<T: Real>(a: &[T], lo: T, up: T, x: &[T]) -> T {
     };
     let side = if v > up { up } else { lo };
     let scale = if norm > T::ZERO { norm } else { T::ONE };
-    let d = over / scale;
-    // The compromise misses every relaxed row by about 1e-6 of its rate
-    // (the regularization against the relaxation weight, 1e6 times
-    // larger); only a miss well above that is a conflict.
-    let tol = T::RELAXED_TOL
-        * (T::ONE
-            + if side.is_finite() {
-                side.abs() / scale
-            } else {
-                T::ZERO
-            });
-    if d > tol { d } else { T::ZERO }
+    (over / scale, side, scale)
 }
 
 /// The hard row of `p` that `x` violates most (its sides' violation
@@ -188,22 +196,7 @@ pub fn worst_hard_row<T: Real, const N: usize, const M: usize>(
         if !p.hard[i] {
             continue;
         }
-        let (mut v, mut norm) = (T::ZERO, T::ZERO);
-        for (aj, xj) in p.a[i].iter().zip(x) {
-            v += *aj * *xj;
-            let a = aj.abs();
-            if a > norm {
-                norm = a;
-            }
-        }
-        let over = if v > p.row_upper[i] {
-            v - p.row_upper[i]
-        } else if v < p.row_lower[i] {
-            p.row_lower[i] - v
-        } else {
-            T::ZERO
-        };
-        let d = over / if norm > T::ZERO { norm } else { T::ONE };
+        let (d, _, _) = scaled_violation(&p.a[i], p.row_lower[i], p.row_upper[i], x);
         if d > T::ZERO && worst.is_none_or(|(_, w)| d > w) {
             worst = Some((i, d));
         }

@@ -87,81 +87,33 @@ pub(super) fn to_f32(tokens: TokenStream) -> Result<TokenStream, OutOfRange> {
 
 /// A float literal as the shortest literal of its nearest `f32`; a string
 /// literal with `f64` in it (a doc line) says `f32`; others unchanged.
+/// The literal is read by syn (`syn::Lit`), which knows Rust's literal
+/// grammar: suffixes, escapes, integers that look like floats.
 fn literal_to_f32(l: Literal) -> Result<Literal, OutOfRange> {
-    let text = l.to_string();
-    if text.starts_with('"') {
-        if text.contains("f64") {
-            let mut nl = Literal::string(&unquote(&text).replace("f64", "f32"));
-            nl.set_span(l.span());
-            return Ok(nl);
+    let span = l.span();
+    let mut nl = match syn::Lit::new(l.clone()) {
+        syn::Lit::Str(s) if s.value().contains("f64") => {
+            Literal::string(&s.value().replace("f64", "f32"))
         }
-        return Ok(l);
-    }
-    let is_float = text.starts_with(|c: char| c.is_ascii_digit())
-        && !text.starts_with("0x")
-        && !text.starts_with("0b")
-        && !text.starts_with("0o")
-        && (text.contains('.') || text.contains('e') || text.contains('E'))
-        && !text.ends_with("usize")
-        && !text.ends_with("u32")
-        && !text.ends_with("u64")
-        && !text.ends_with("i32")
-        && !text.ends_with("i64");
-    if !is_float {
-        return Ok(l);
-    }
-    let digits = text.trim_end_matches("f64").trim_end_matches('_');
-    let Ok(v) = digits.replace('_', "").parse::<f64>() else {
-        return Ok(l);
-    };
-    #[allow(clippy::cast_possible_truncation)]
-    let w = v as f32;
-    if !w.is_finite() {
-        return Err(OutOfRange(v));
-    }
-    // `Debug` of a finite non-negative f32: shortest round trip, with a
-    // `.` or an exponent (`1e-5`, `0.1`, `1.0`).
-    let mut nl = format!("{w:?}")
-        .parse::<Literal>()
-        .unwrap_or_else(|_| Literal::f32_unsuffixed(w));
-    nl.set_span(l.span());
-    Ok(nl)
-}
-
-/// The content of a string literal as `proc_macro2` prints it (`"..."`
-/// with Rust escapes): only the escapes `Literal::string` produces.
-fn unquote(text: &str) -> String {
-    let inner = text
-        .strip_prefix('"')
-        .and_then(|t| t.strip_suffix('"'))
-        .unwrap_or(text);
-    let mut out = String::with_capacity(inner.len());
-    let mut chars = inner.chars();
-    while let Some(c) = chars.next() {
-        if c != '\\' {
-            out.push(c);
-            continue;
-        }
-        match chars.next() {
-            Some('n') => out.push('\n'),
-            Some('t') => out.push('\t'),
-            Some('r') => out.push('\r'),
-            Some('0') => out.push('\0'),
-            Some('u') => {
-                let hex: String = chars
-                    .by_ref()
-                    .skip_while(|&c| c == '{')
-                    .take_while(|&c| c != '}')
-                    .collect();
-                if let Some(ch) = u32::from_str_radix(&hex, 16).ok().and_then(char::from_u32) {
-                    out.push(ch);
-                }
+        syn::Lit::Float(f) if matches!(f.suffix(), "" | "f64") => {
+            let Ok(v) = f.base10_parse::<f64>() else {
+                return Ok(l);
+            };
+            #[allow(clippy::cast_possible_truncation)]
+            let w = v as f32;
+            if !w.is_finite() {
+                return Err(OutOfRange(v));
             }
-            Some(other) => out.push(other),
-            None => out.push('\\'),
+            // `Debug` of a finite non-negative f32: shortest round trip,
+            // with a `.` or an exponent (`1e-5`, `0.1`, `1.0`).
+            format!("{w:?}")
+                .parse::<Literal>()
+                .unwrap_or_else(|_| Literal::f32_unsuffixed(w))
         }
-    }
-    out
+        _ => return Ok(l),
+    };
+    nl.set_span(span);
+    Ok(nl)
 }
 
 /// Whether `tokens` still hold an `f64` (a test of the rewrite).
