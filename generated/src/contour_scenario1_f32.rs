@@ -958,51 +958,51 @@ fn fast_controller(
         let r6 = p.row_lower[6]
             - (((p.a[6][0] * xa_0 + p.a[6][1] * xa_1) + p.a[6][2] * xa_2)
                 + ((p.a[6][3] * xa_3 + p.a[6][4] * xa_4) + p.a[6][6] * xa_6));
-        if !(libm::fabsf(r0)
+        if !((libm::fabsf(r0)
             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                 * (((libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0))
                     + (libm::fabsf(p.a[0][1] * xa_1) + libm::fabsf(p.a[0][2] * xa_2)))
                     + ((libm::fabsf(p.a[0][3] * xa_3) + libm::fabsf(p.a[0][4] * xa_4))
-                        + libm::fabsf(p.a[0][5] * xa_5)))
-            && libm::fabsf(r1)
+                        + libm::fabsf(p.a[0][5] * xa_5))))
+            & (libm::fabsf(r1)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][6] * xa_6))
-            && libm::fabsf(r2)
+                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][6] * xa_6)))
+            & (libm::fabsf(r2)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                     * (((libm::fabsf(p.row_lower[2]) + libm::fabsf(p.a[2][1] * xa_1))
                         + libm::fabsf(p.a[2][2] * xa_2))
                         + (libm::fabsf(p.a[2][3] * xa_3)
-                            + libm::fabsf(p.a[2][4] * xa_4)))
-            && libm::fabsf(r3)
+                            + libm::fabsf(p.a[2][4] * xa_4))))
+            & (libm::fabsf(r3)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                     * (((libm::fabsf(p.row_lower[3]) + libm::fabsf(p.a[3][1] * xa_1))
                         + libm::fabsf(p.a[3][2] * xa_2))
                         + ((libm::fabsf(p.a[3][3] * xa_3)
                             + libm::fabsf(p.a[3][4] * xa_4))
-                            + libm::fabsf(p.a[3][5] * xa_5)))
-            && libm::fabsf(r4)
+                            + libm::fabsf(p.a[3][5] * xa_5))))
+            & (libm::fabsf(r4)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                     * (((libm::fabsf(p.row_lower[4]) + libm::fabsf(p.a[4][0] * xa_0))
                         + (libm::fabsf(p.a[4][1] * xa_1)
                             + libm::fabsf(p.a[4][2] * xa_2)))
                         + ((libm::fabsf(p.a[4][3] * xa_3)
                             + libm::fabsf(p.a[4][4] * xa_4))
-                            + libm::fabsf(p.a[4][5] * xa_5)))
-            && libm::fabsf(r5)
+                            + libm::fabsf(p.a[4][5] * xa_5))))
+            & (libm::fabsf(r5)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                     * (((libm::fabsf(p.row_lower[5]) + libm::fabsf(p.a[5][0] * xa_0))
                         + libm::fabsf(p.a[5][1] * xa_1))
                         + ((libm::fabsf(p.a[5][2] * xa_2)
                             + libm::fabsf(p.a[5][3] * xa_3))
-                            + libm::fabsf(p.a[5][4] * xa_4)))
-            && libm::fabsf(r6)
+                            + libm::fabsf(p.a[5][4] * xa_4))))
+            & (libm::fabsf(r6)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                     * (((libm::fabsf(p.row_lower[6]) + libm::fabsf(p.a[6][0] * xa_0))
                         + (libm::fabsf(p.a[6][1] * xa_1)
                             + libm::fabsf(p.a[6][2] * xa_2)))
                         + ((libm::fabsf(p.a[6][3] * xa_3)
                             + libm::fabsf(p.a[6][4] * xa_4))
-                            + libm::fabsf(p.a[6][6] * xa_6))))
+                            + libm::fabsf(p.a[6][6] * xa_6)))))
         {
             return None;
         }
@@ -1054,214 +1054,274 @@ fn fast_controller(
         let xb_5 = xa_5 + xc_5;
         let xb_6 = xa_6 + xc_6;
         let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-        let xn: f32 = 0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1) + libm::fabsf(xb_2)
+        let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1) + libm::fabsf(xb_2)
             + libm::fabsf(xb_3) + libm::fabsf(xb_4) + libm::fabsf(xb_5)
             + libm::fabsf(xb_6);
-        if !xn.is_finite() {
-            return None;
-        }
-        let lo = p.x_lower[0];
-        let hi = p.x_upper[0];
-        if xb_0 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_0))
-            || hi - xb_0 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_0))
+        let xl0 = p.x_lower[0];
+        let xu0 = p.x_upper[0];
+        let xl1 = p.x_lower[1];
+        let xu1 = p.x_upper[1];
+        let xl2 = p.x_lower[2];
+        let xu2 = p.x_upper[2];
+        let xl3 = p.x_lower[3];
+        let xu3 = p.x_upper[3];
+        let xl4 = p.x_lower[4];
+        let xu4 = p.x_upper[4];
+        let xl5 = p.x_lower[5];
+        let xu5 = p.x_upper[5];
+        let xl6 = p.x_lower[6];
+        let xu6 = p.x_upper[6];
+        let rl7 = p.row_lower[7];
+        let ru7 = p.row_upper[7];
+        let rn7 = max(0.0, libm::fabsf(p.a[7][0]));
+        let rv7 = -0.0 + p.a[7][0] * xb_0;
+        let rl8 = p.row_lower[8];
+        let ru8 = p.row_upper[8];
+        let rn8 = max(0.0, libm::fabsf(p.a[8][1]));
+        let rv8 = -0.0 + p.a[8][1] * xb_1;
+        let rl9 = p.row_lower[9];
+        let ru9 = p.row_upper[9];
+        let rn9 = max(0.0, libm::fabsf(p.a[9][2]));
+        let rv9 = -0.0 + p.a[9][2] * xb_2;
+        let rl10 = p.row_lower[10];
+        let ru10 = p.row_upper[10];
+        let rn10 = max(0.0, libm::fabsf(p.a[10][3]));
+        let rv10 = -0.0 + p.a[10][3] * xb_3;
+        let rl11 = p.row_lower[11];
+        let ru11 = p.row_upper[11];
+        let rn11 = max(0.0, libm::fabsf(p.a[11][4]));
+        let rv11 = -0.0 + p.a[11][4] * xb_4;
+        let rl12 = p.row_lower[12];
+        let ru12 = p.row_upper[12];
+        let rn12 = max(0.0, libm::fabsf(p.a[12][5]));
+        let rv12 = -0.0 + p.a[12][5] * xb_5;
+        let (x_sol, row_active, bound_active) = if xn.is_finite()
+            & (!xu0.is_finite()
+                | ((xu0 - xb_0)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu0), 1.0)))
+            & (!xl0.is_finite()
+                | ((xb_0 - xl0)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl0), 1.0)))
+            & (!xu1.is_finite()
+                | ((xu1 - xb_1)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu1), 1.0)))
+            & (!xl1.is_finite()
+                | ((xb_1 - xl1)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl1), 1.0)))
+            & (!xu2.is_finite()
+                | ((xu2 - xb_2)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu2), 1.0)))
+            & (!xl2.is_finite()
+                | ((xb_2 - xl2)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl2), 1.0)))
+            & (!xu3.is_finite()
+                | ((xu3 - xb_3)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu3), 1.0)))
+            & (!xl3.is_finite()
+                | ((xb_3 - xl3)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl3), 1.0)))
+            & (!xu4.is_finite()
+                | ((xu4 - xb_4)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu4), 1.0)))
+            & (!xl4.is_finite()
+                | ((xb_4 - xl4)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl4), 1.0)))
+            & (!xu5.is_finite()
+                | ((xu5 - xb_5)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu5), 1.0)))
+            & (!xl5.is_finite()
+                | ((xb_5 - xl5)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl5), 1.0)))
+            & (!xu6.is_finite()
+                | ((xu6 - xb_6)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu6), 1.0)))
+            & (!xl6.is_finite()
+                | ((xb_6 - xl6)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl6), 1.0)))
+            & (!ru7.is_finite()
+                | ((ru7 - rv7)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+            & (!rl7.is_finite()
+                | ((rv7 - rl7)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+            & (!ru8.is_finite()
+                | ((ru8 - rv8)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+            & (!rl8.is_finite()
+                | ((rv8 - rl8)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+            & (!ru9.is_finite()
+                | ((ru9 - rv9)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+            & (!rl9.is_finite()
+                | ((rv9 - rl9)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+            & (!ru10.is_finite()
+                | ((ru10 - rv10)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru10), if rn10 > 0.0 { rn10 } else { 1.0 })))
+            & (!rl10.is_finite()
+                | ((rv10 - rl10)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl10), if rn10 > 0.0 { rn10 } else { 1.0 })))
+            & (!ru11.is_finite()
+                | ((ru11 - rv11)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru11), if rn11 > 0.0 { rn11 } else { 1.0 })))
+            & (!rl11.is_finite()
+                | ((rv11 - rl11)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl11), if rn11 > 0.0 { rn11 } else { 1.0 })))
+            & (!ru12.is_finite()
+                | ((ru12 - rv12)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(ru12), if rn12 > 0.0 { rn12 } else { 1.0 })))
+            & (!rl12.is_finite()
+                | ((rv12 - rl12)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(rl12), if rn12 > 0.0 { rn12 } else { 1.0 })))
         {
-            return None;
-        }
-        let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-        let lo = p.x_lower[1];
-        let hi = p.x_upper[1];
-        if xb_1 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_1))
-            || hi - xb_1 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_1))
-        {
-            return None;
-        }
-        let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-        let lo = p.x_lower[2];
-        let hi = p.x_upper[2];
-        if xb_2 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_2))
-            || hi - xb_2 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_2))
-        {
-            return None;
-        }
-        let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
-        let lo = p.x_lower[3];
-        let hi = p.x_upper[3];
-        if xb_3 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_3))
-            || hi - xb_3 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_3))
-        {
-            return None;
-        }
-        let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
-        let lo = p.x_lower[4];
-        let hi = p.x_upper[4];
-        if xb_4 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_4))
-            || hi - xb_4 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_4))
-        {
-            return None;
-        }
-        let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
-        let lo = p.x_lower[5];
-        let hi = p.x_upper[5];
-        if xb_5 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_5))
-            || hi - xb_5 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_5))
-        {
-            return None;
-        }
-        let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
-        let lo = p.x_lower[6];
-        let hi = p.x_upper[6];
-        if xb_6 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_6))
-            || hi - xb_6 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_6))
-        {
-            return None;
-        }
-        let c6 = if xb_6 < lo { lo } else if xb_6 > hi { hi } else { xb_6 };
-        let act7 = {
-            let lo = p.row_lower[7];
-            let up = p.row_upper[7];
-            let norm = max(0.0, libm::fabsf(p.a[7][0]));
-            let v = 0.0 + p.a[7][0] * xb_0;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
+            (
+                [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6],
+                [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+                [0, 0, 0, 0, 0, 0, 0],
+            )
+        } else {
+            let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
+            let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
+            let c2 = if xb_2 < xl2 { xl2 } else if xb_2 > xu2 { xu2 } else { xb_2 };
+            let c3 = if xb_3 < xl3 { xl3 } else if xb_3 > xu3 { xu3 } else { xb_3 };
+            let c4 = if xb_4 < xl4 { xl4 } else if xb_4 > xu4 { xu4 } else { xb_4 };
+            let c5 = if xb_5 < xl5 { xl5 } else if xb_5 > xu5 { xu5 } else { xb_5 };
+            let c6 = if xb_6 < xl6 { xl6 } else if xb_6 > xu6 { xu6 } else { xb_6 };
+            let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
+            let act7 = {
+                let vc = -0.0 + p.a[7][0] * c0;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl7,
+                    ru7,
+                    if rn7 > 0.0 { rn7 } else { 1.0 },
+                )
+            };
+            let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
+            let act8 = {
+                let vc = -0.0 + p.a[8][1] * c1;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl8,
+                    ru8,
+                    if rn8 > 0.0 { rn8 } else { 1.0 },
+                )
+            };
+            let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
+            let act9 = {
+                let vc = -0.0 + p.a[9][2] * c2;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl9,
+                    ru9,
+                    if rn9 > 0.0 { rn9 } else { 1.0 },
+                )
+            };
+            let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
+            let act10 = {
+                let vc = -0.0 + p.a[10][3] * c3;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl10,
+                    ru10,
+                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                )
+            };
+            let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
+            let act11 = {
+                let vc = -0.0 + p.a[11][4] * c4;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl11,
+                    ru11,
+                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                )
+            };
+            let rm12 = xn * tfa_runtime::solver::equilibration_scale(rn12);
+            let act12 = {
+                let vc = -0.0 + p.a[12][5] * c5;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl12,
+                    ru12,
+                    if rn12 > 0.0 { rn12 } else { 1.0 },
+                )
+            };
+            if !(xn.is_finite()
+                & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
+                & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
+                & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
+                & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1)))
+                & !(xb_2 - xl2 < -tol * (libm::fabsf(xl2) + libm::fabsf(xb_2)))
+                & !(xu2 - xb_2 < -tol * (libm::fabsf(xu2) + libm::fabsf(xb_2)))
+                & !(xb_3 - xl3 < -tol * (libm::fabsf(xl3) + libm::fabsf(xb_3)))
+                & !(xu3 - xb_3 < -tol * (libm::fabsf(xu3) + libm::fabsf(xb_3)))
+                & !(xb_4 - xl4 < -tol * (libm::fabsf(xl4) + libm::fabsf(xb_4)))
+                & !(xu4 - xb_4 < -tol * (libm::fabsf(xu4) + libm::fabsf(xb_4)))
+                & !(xb_5 - xl5 < -tol * (libm::fabsf(xl5) + libm::fabsf(xb_5)))
+                & !(xu5 - xb_5 < -tol * (libm::fabsf(xu5) + libm::fabsf(xb_5)))
+                & !(xb_6 - xl6 < -tol * (libm::fabsf(xl6) + libm::fabsf(xb_6)))
+                & !(xu6 - xb_6 < -tol * (libm::fabsf(xu6) + libm::fabsf(xb_6)))
+                & rv7.is_finite() & !(rv7 - rl7 < -tol * (libm::fabsf(rl7) + rm7))
+                & !(ru7 - rv7 < -tol * (libm::fabsf(ru7) + rm7)) & rv8.is_finite()
+                & !(rv8 - rl8 < -tol * (libm::fabsf(rl8) + rm8))
+                & !(ru8 - rv8 < -tol * (libm::fabsf(ru8) + rm8)) & rv9.is_finite()
+                & !(rv9 - rl9 < -tol * (libm::fabsf(rl9) + rm9))
+                & !(ru9 - rv9 < -tol * (libm::fabsf(ru9) + rm9)) & rv10.is_finite()
+                & !(rv10 - rl10 < -tol * (libm::fabsf(rl10) + rm10))
+                & !(ru10 - rv10 < -tol * (libm::fabsf(ru10) + rm10)) & rv11.is_finite()
+                & !(rv11 - rl11 < -tol * (libm::fabsf(rl11) + rm11))
+                & !(ru11 - rv11 < -tol * (libm::fabsf(ru11) + rm11)) & rv12.is_finite()
+                & !(rv12 - rl12 < -tol * (libm::fabsf(rl12) + rm12))
+                & !(ru12 - rv12 < -tol * (libm::fabsf(ru12) + rm12)))
             {
                 return None;
             }
-            let vc = 0.0 + p.a[7][0] * c0;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
+            (
+                [c0, c1, c2, c3, c4, c5, c6],
+                [0, 0, 0, 0, 0, 0, 0, act7, act8, act9, act10, act11, act12],
+                [
+                    tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                    tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                    tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
+                    tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
+                    tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
+                    tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
+                    tfa_runtime::solver::side_activity(c6, xl6, xu6, 1.0),
+                ],
             )
         };
-        let act8 = {
-            let lo = p.row_lower[8];
-            let up = p.row_upper[8];
-            let norm = max(0.0, libm::fabsf(p.a[8][1]));
-            let v = 0.0 + p.a[8][1] * xb_1;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[8][1] * c1;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act9 = {
-            let lo = p.row_lower[9];
-            let up = p.row_upper[9];
-            let norm = max(0.0, libm::fabsf(p.a[9][2]));
-            let v = 0.0 + p.a[9][2] * xb_2;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[9][2] * c2;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act10 = {
-            let lo = p.row_lower[10];
-            let up = p.row_upper[10];
-            let norm = max(0.0, libm::fabsf(p.a[10][3]));
-            let v = 0.0 + p.a[10][3] * xb_3;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[10][3] * c3;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act11 = {
-            let lo = p.row_lower[11];
-            let up = p.row_upper[11];
-            let norm = max(0.0, libm::fabsf(p.a[11][4]));
-            let v = 0.0 + p.a[11][4] * xb_4;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[11][4] * c4;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act12 = {
-            let lo = p.row_lower[12];
-            let up = p.row_upper[12];
-            let norm = max(0.0, libm::fabsf(p.a[12][5]));
-            let v = 0.0 + p.a[12][5] * xb_5;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabsf(lo) + mag)
-                || up - v < -tol * (libm::fabsf(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[12][5] * c5;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let row_active = [0, 0, 0, 0, 0, 0, 0, act7, act8, act9, act10, act11, act12];
-        let bound_active = [
-            tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
-            tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
-            tfa_runtime::solver::side_activity(c2, p.x_lower[2], p.x_upper[2], 1.0),
-            tfa_runtime::solver::side_activity(c3, p.x_lower[3], p.x_upper[3], 1.0),
-            tfa_runtime::solver::side_activity(c4, p.x_lower[4], p.x_upper[4], 1.0),
-            tfa_runtime::solver::side_activity(c5, p.x_lower[5], p.x_upper[5], 1.0),
-            tfa_runtime::solver::side_activity(c6, p.x_lower[6], p.x_upper[6], 1.0),
-        ];
         let bounds_active = row_active.iter().any(|&a| a != 0)
             || bound_active.iter().any(|&a| a != 0);
         tfa_runtime::solver::Solution {
-            x: [c0, c1, c2, c3, c4, c5, c6],
+            x: x_sol,
             row_active,
             bound_active,
             status: tfa_runtime::solver::Status {
@@ -1330,12 +1390,12 @@ fn fast_estimator(
         let xa_1 = d1 * (p.a[1][1] * ya_1);
         let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
         let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
-        if !(libm::fabsf(r0)
+        if !((libm::fabsf(r0)
             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0))
-            && libm::fabsf(r1)
+                * (libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0)))
+            & (libm::fabsf(r1)
                 <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][1] * xa_1)))
+                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][1] * xa_1))))
         {
             return None;
         }
@@ -1350,35 +1410,54 @@ fn fast_estimator(
         let xb_0 = xa_0 + xc_0;
         let xb_1 = xa_1 + xc_1;
         let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-        let xn: f32 = 0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
-        if !xn.is_finite() {
-            return None;
-        }
-        let lo = p.x_lower[0];
-        let hi = p.x_upper[0];
-        if xb_0 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_0))
-            || hi - xb_0 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_0))
+        let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
+        let xl0 = p.x_lower[0];
+        let xu0 = p.x_upper[0];
+        let xl1 = p.x_lower[1];
+        let xu1 = p.x_upper[1];
+        let (x_sol, row_active, bound_active) = if xn.is_finite()
+            & (!xu0.is_finite()
+                | ((xu0 - xb_0)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu0), 1.0)))
+            & (!xl0.is_finite()
+                | ((xb_0 - xl0)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl0), 1.0)))
+            & (!xu1.is_finite()
+                | ((xu1 - xb_1)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xu1), 1.0)))
+            & (!xl1.is_finite()
+                | ((xb_1 - xl1)
+                    > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabsf(xl1), 1.0)))
         {
-            return None;
-        }
-        let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-        let lo = p.x_lower[1];
-        let hi = p.x_upper[1];
-        if xb_1 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_1))
-            || hi - xb_1 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_1))
-        {
-            return None;
-        }
-        let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-        let row_active = [0, 0];
-        let bound_active = [
-            tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
-            tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
-        ];
+            ([xb_0, xb_1], [0, 0], [0, 0])
+        } else {
+            let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
+            let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
+            if !(xn.is_finite()
+                & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
+                & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
+                & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
+                & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1))))
+            {
+                return None;
+            }
+            (
+                [c0, c1],
+                [0, 0],
+                [
+                    tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                    tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                ],
+            )
+        };
         let bounds_active = row_active.iter().any(|&a| a != 0)
             || bound_active.iter().any(|&a| a != 0);
         tfa_runtime::solver::Solution {
-            x: [c0, c1],
+            x: x_sol,
             row_active,
             bound_active,
             status: tfa_runtime::solver::Status {
@@ -3545,12 +3624,12 @@ impl Controller {
                 let xa_1 = d1 * (x132 * ya_1);
                 let r0 = lo_e0 - (x452 * xa_0);
                 let r1 = lo_e1 - (x132 * xa_1);
-                if !(libm::fabsf(r0)
+                if !((libm::fabsf(r0)
                     <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (libm::fabsf(lo_e0) + libm::fabsf(x452 * xa_0))
-                    && libm::fabsf(r1)
+                        * (libm::fabsf(lo_e0) + libm::fabsf(x452 * xa_0)))
+                    & (libm::fabsf(r1)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabsf(lo_e1) + libm::fabsf(x132 * xa_1)))
+                            * (libm::fabsf(lo_e1) + libm::fabsf(x132 * xa_1))))
                 {
                     break 'fast None;
                 }
@@ -3565,45 +3644,66 @@ impl Controller {
                 let xb_0 = xa_0 + xc_0;
                 let xb_1 = xa_1 + xc_1;
                 let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-                let xn: f32 = 0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
-                if !xn.is_finite() {
-                    break 'fast None;
-                }
-                let lo = f32::NEG_INFINITY;
-                let hi = f32::INFINITY;
-                if xb_0 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_0))
-                    || hi - xb_0 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_0))
+                let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
+                let xl0 = f32::NEG_INFINITY;
+                let xu0 = f32::INFINITY;
+                let xl1 = f32::NEG_INFINITY;
+                let xu1 = f32::INFINITY;
+                let (x_sol, row_active, bound_active) = if xn.is_finite()
+                    & (!xu0.is_finite()
+                        | ((xu0 - xb_0)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu0), 1.0)))
+                    & (!xl0.is_finite()
+                        | ((xb_0 - xl0)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl0), 1.0)))
+                    & (!xu1.is_finite()
+                        | ((xu1 - xb_1)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu1), 1.0)))
+                    & (!xl1.is_finite()
+                        | ((xb_1 - xl1)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl1), 1.0)))
                 {
-                    break 'fast None;
-                }
-                let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-                let lo = f32::NEG_INFINITY;
-                let hi = f32::INFINITY;
-                if xb_1 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_1))
-                    || hi - xb_1 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_1))
-                {
-                    break 'fast None;
-                }
-                let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-                let row_active = [0, 0];
-                let bound_active = [
-                    tfa_runtime::solver::side_activity(
-                        c0,
-                        f32::NEG_INFINITY,
-                        f32::INFINITY,
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c1,
-                        f32::NEG_INFINITY,
-                        f32::INFINITY,
-                        1.0,
-                    ),
-                ];
+                    ([xb_0, xb_1], [0, 0], [0, 0])
+                } else {
+                    let c0 = if xb_0 < xl0 {
+                        xl0
+                    } else if xb_0 > xu0 {
+                        xu0
+                    } else {
+                        xb_0
+                    };
+                    let c1 = if xb_1 < xl1 {
+                        xl1
+                    } else if xb_1 > xu1 {
+                        xu1
+                    } else {
+                        xb_1
+                    };
+                    if !(xn.is_finite()
+                        & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
+                        & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
+                        & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
+                        & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1))))
+                    {
+                        break 'fast None;
+                    }
+                    (
+                        [c0, c1],
+                        [0, 0],
+                        [
+                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                        ],
+                    )
+                };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
                 tfa_runtime::solver::Solution {
-                    x: [c0, c1],
+                    x: x_sol,
                     row_active,
                     bound_active,
                     status: tfa_runtime::solver::Status {
@@ -3723,44 +3823,44 @@ impl Controller {
                 let r6 = lo_c6
                     - (((x731 * xa_0 + x736 * xa_1) + x741 * xa_2)
                         + ((x746 * xa_3 + x751 * xa_4) + -1.0 * xa_6));
-                if !(libm::fabsf(r0)
+                if !((libm::fabsf(r0)
                     <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                         * (((libm::fabsf(lo_c0) + libm::fabsf(x277 * xa_0))
                             + (libm::fabsf(x331 * xa_1) + libm::fabsf(x375 * xa_2)))
                             + ((libm::fabsf(x409 * xa_3) + libm::fabsf(x428 * xa_4))
-                                + libm::fabsf(x447 * xa_5)))
-                    && libm::fabsf(r1)
+                                + libm::fabsf(x447 * xa_5))))
+                    & (libm::fabsf(r1)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabsf(lo_c1) + libm::fabsf(x456 * xa_6))
-                    && libm::fabsf(r2)
+                            * (libm::fabsf(lo_c1) + libm::fabsf(x456 * xa_6)))
+                    & (libm::fabsf(r2)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabsf(lo_c2) + libm::fabsf(x485 * xa_1))
                                 + libm::fabsf(x502 * xa_2))
-                                + (libm::fabsf(x512 * xa_3) + libm::fabsf(x519 * xa_4)))
-                    && libm::fabsf(r3)
+                                + (libm::fabsf(x512 * xa_3) + libm::fabsf(x519 * xa_4))))
+                    & (libm::fabsf(r3)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabsf(lo_c3) + libm::fabsf(x535 * xa_1))
                                 + libm::fabsf(x546 * xa_2))
                                 + ((libm::fabsf(x557 * xa_3) + libm::fabsf(x565 * xa_4))
-                                    + libm::fabsf(x572 * xa_5)))
-                    && libm::fabsf(r4)
+                                    + libm::fabsf(x572 * xa_5))))
+                    & (libm::fabsf(r4)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabsf(lo_c4) + libm::fabsf(x579 * xa_0))
                                 + (libm::fabsf(x587 * xa_1) + libm::fabsf(x595 * xa_2)))
                                 + ((libm::fabsf(x603 * xa_3) + libm::fabsf(x609 * xa_4))
-                                    + libm::fabsf(x613 * xa_5)))
-                    && libm::fabsf(r5)
+                                    + libm::fabsf(x613 * xa_5))))
+                    & (libm::fabsf(r5)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabsf(lo_c5) + libm::fabsf(x632 * xa_0))
                                 + libm::fabsf(x661 * xa_1))
                                 + ((libm::fabsf(x686 * xa_2) + libm::fabsf(x707 * xa_3))
-                                    + libm::fabsf(x728 * xa_4)))
-                    && libm::fabsf(r6)
+                                    + libm::fabsf(x728 * xa_4))))
+                    & (libm::fabsf(r6)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabsf(lo_c6) + libm::fabsf(x731 * xa_0))
                                 + (libm::fabsf(x736 * xa_1) + libm::fabsf(x741 * xa_2)))
                                 + ((libm::fabsf(x746 * xa_3) + libm::fabsf(x751 * xa_4))
-                                    + libm::fabsf(-1.0 * xa_6))))
+                                    + libm::fabsf(-1.0 * xa_6)))))
                 {
                     break 'fast None;
                 }
@@ -3812,263 +3912,340 @@ impl Controller {
                 let xb_5 = xa_5 + xc_5;
                 let xb_6 = xa_6 + xc_6;
                 let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-                let xn: f32 = 0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1)
+                let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1)
                     + libm::fabsf(xb_2) + libm::fabsf(xb_3) + libm::fabsf(xb_4)
                     + libm::fabsf(xb_5) + libm::fabsf(xb_6);
-                if !xn.is_finite() {
-                    break 'fast None;
-                }
-                let lo = -VELOCITY_LIMIT[0];
-                let hi = VELOCITY_LIMIT[0];
-                if xb_0 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_0))
-                    || hi - xb_0 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_0))
+                let xl0 = -VELOCITY_LIMIT[0];
+                let xu0 = VELOCITY_LIMIT[0];
+                let xl1 = -VELOCITY_LIMIT[1];
+                let xu1 = VELOCITY_LIMIT[1];
+                let xl2 = -VELOCITY_LIMIT[2];
+                let xu2 = VELOCITY_LIMIT[2];
+                let xl3 = -VELOCITY_LIMIT[3];
+                let xu3 = VELOCITY_LIMIT[3];
+                let xl4 = -VELOCITY_LIMIT[4];
+                let xu4 = VELOCITY_LIMIT[4];
+                let xl5 = -VELOCITY_LIMIT[5];
+                let xu5 = VELOCITY_LIMIT[5];
+                let xl6 = -VELOCITY_LIMIT[6];
+                let xu6 = VELOCITY_LIMIT[6];
+                let rl7 = lo_c7;
+                let ru7 = up_c7;
+                let rn7 = max(0.0, libm::fabsf(1.0));
+                let rv7 = -0.0 + 1.0 * xb_0;
+                let rl8 = lo_c8;
+                let ru8 = up_c8;
+                let rn8 = max(0.0, libm::fabsf(1.0));
+                let rv8 = -0.0 + 1.0 * xb_1;
+                let rl9 = lo_c9;
+                let ru9 = up_c9;
+                let rn9 = max(0.0, libm::fabsf(1.0));
+                let rv9 = -0.0 + 1.0 * xb_2;
+                let rl10 = lo_c10;
+                let ru10 = up_c10;
+                let rn10 = max(0.0, libm::fabsf(1.0));
+                let rv10 = -0.0 + 1.0 * xb_3;
+                let rl11 = lo_c11;
+                let ru11 = up_c11;
+                let rn11 = max(0.0, libm::fabsf(1.0));
+                let rv11 = -0.0 + 1.0 * xb_4;
+                let rl12 = lo_c12;
+                let ru12 = up_c12;
+                let rn12 = max(0.0, libm::fabsf(1.0));
+                let rv12 = -0.0 + 1.0 * xb_5;
+                let (x_sol, row_active, bound_active) = if xn.is_finite()
+                    & (!xu0.is_finite()
+                        | ((xu0 - xb_0)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu0), 1.0)))
+                    & (!xl0.is_finite()
+                        | ((xb_0 - xl0)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl0), 1.0)))
+                    & (!xu1.is_finite()
+                        | ((xu1 - xb_1)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu1), 1.0)))
+                    & (!xl1.is_finite()
+                        | ((xb_1 - xl1)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl1), 1.0)))
+                    & (!xu2.is_finite()
+                        | ((xu2 - xb_2)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu2), 1.0)))
+                    & (!xl2.is_finite()
+                        | ((xb_2 - xl2)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl2), 1.0)))
+                    & (!xu3.is_finite()
+                        | ((xu3 - xb_3)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu3), 1.0)))
+                    & (!xl3.is_finite()
+                        | ((xb_3 - xl3)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl3), 1.0)))
+                    & (!xu4.is_finite()
+                        | ((xu4 - xb_4)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu4), 1.0)))
+                    & (!xl4.is_finite()
+                        | ((xb_4 - xl4)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl4), 1.0)))
+                    & (!xu5.is_finite()
+                        | ((xu5 - xb_5)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu5), 1.0)))
+                    & (!xl5.is_finite()
+                        | ((xb_5 - xl5)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl5), 1.0)))
+                    & (!xu6.is_finite()
+                        | ((xu6 - xb_6)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xu6), 1.0)))
+                    & (!xl6.is_finite()
+                        | ((xb_6 - xl6)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(xl6), 1.0)))
+                    & (!ru7.is_finite()
+                        | ((ru7 - rv7)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(ru7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+                    & (!rl7.is_finite()
+                        | ((rv7 - rl7)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(rl7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+                    & (!ru8.is_finite()
+                        | ((ru8 - rv8)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(ru8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+                    & (!rl8.is_finite()
+                        | ((rv8 - rl8)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(rl8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+                    & (!ru9.is_finite()
+                        | ((ru9 - rv9)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(ru9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+                    & (!rl9.is_finite()
+                        | ((rv9 - rl9)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabsf(rl9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+                    & (!ru10.is_finite()
+                        | ((ru10 - rv10)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(ru10),
+                                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                                )))
+                    & (!rl10.is_finite()
+                        | ((rv10 - rl10)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(rl10),
+                                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                                )))
+                    & (!ru11.is_finite()
+                        | ((ru11 - rv11)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(ru11),
+                                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                                )))
+                    & (!rl11.is_finite()
+                        | ((rv11 - rl11)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(rl11),
+                                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                                )))
+                    & (!ru12.is_finite()
+                        | ((ru12 - rv12)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(ru12),
+                                    if rn12 > 0.0 { rn12 } else { 1.0 },
+                                )))
+                    & (!rl12.is_finite()
+                        | ((rv12 - rl12)
+                            > <f32 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabsf(rl12),
+                                    if rn12 > 0.0 { rn12 } else { 1.0 },
+                                )))
                 {
-                    break 'fast None;
-                }
-                let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-                let lo = -VELOCITY_LIMIT[1];
-                let hi = VELOCITY_LIMIT[1];
-                if xb_1 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_1))
-                    || hi - xb_1 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_1))
-                {
-                    break 'fast None;
-                }
-                let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-                let lo = -VELOCITY_LIMIT[2];
-                let hi = VELOCITY_LIMIT[2];
-                if xb_2 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_2))
-                    || hi - xb_2 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_2))
-                {
-                    break 'fast None;
-                }
-                let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
-                let lo = -VELOCITY_LIMIT[3];
-                let hi = VELOCITY_LIMIT[3];
-                if xb_3 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_3))
-                    || hi - xb_3 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_3))
-                {
-                    break 'fast None;
-                }
-                let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
-                let lo = -VELOCITY_LIMIT[4];
-                let hi = VELOCITY_LIMIT[4];
-                if xb_4 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_4))
-                    || hi - xb_4 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_4))
-                {
-                    break 'fast None;
-                }
-                let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
-                let lo = -VELOCITY_LIMIT[5];
-                let hi = VELOCITY_LIMIT[5];
-                if xb_5 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_5))
-                    || hi - xb_5 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_5))
-                {
-                    break 'fast None;
-                }
-                let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
-                let lo = -VELOCITY_LIMIT[6];
-                let hi = VELOCITY_LIMIT[6];
-                if xb_6 - lo < -tol * (libm::fabsf(lo) + libm::fabsf(xb_6))
-                    || hi - xb_6 < -tol * (libm::fabsf(hi) + libm::fabsf(xb_6))
-                {
-                    break 'fast None;
-                }
-                let c6 = if xb_6 < lo { lo } else if xb_6 > hi { hi } else { xb_6 };
-                let act7 = {
-                    let lo = lo_c7;
-                    let up = up_c7;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_0;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
+                    (
+                        [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6],
+                        [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+                        [0, 0, 0, 0, 0, 0, 0],
+                    )
+                } else {
+                    let c0 = if xb_0 < xl0 {
+                        xl0
+                    } else if xb_0 > xu0 {
+                        xu0
+                    } else {
+                        xb_0
+                    };
+                    let c1 = if xb_1 < xl1 {
+                        xl1
+                    } else if xb_1 > xu1 {
+                        xu1
+                    } else {
+                        xb_1
+                    };
+                    let c2 = if xb_2 < xl2 {
+                        xl2
+                    } else if xb_2 > xu2 {
+                        xu2
+                    } else {
+                        xb_2
+                    };
+                    let c3 = if xb_3 < xl3 {
+                        xl3
+                    } else if xb_3 > xu3 {
+                        xu3
+                    } else {
+                        xb_3
+                    };
+                    let c4 = if xb_4 < xl4 {
+                        xl4
+                    } else if xb_4 > xu4 {
+                        xu4
+                    } else {
+                        xb_4
+                    };
+                    let c5 = if xb_5 < xl5 {
+                        xl5
+                    } else if xb_5 > xu5 {
+                        xu5
+                    } else {
+                        xb_5
+                    };
+                    let c6 = if xb_6 < xl6 {
+                        xl6
+                    } else if xb_6 > xu6 {
+                        xu6
+                    } else {
+                        xb_6
+                    };
+                    let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
+                    let act7 = {
+                        let vc = -0.0 + 1.0 * c0;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl7,
+                            ru7,
+                            if rn7 > 0.0 { rn7 } else { 1.0 },
+                        )
+                    };
+                    let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
+                    let act8 = {
+                        let vc = -0.0 + 1.0 * c1;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl8,
+                            ru8,
+                            if rn8 > 0.0 { rn8 } else { 1.0 },
+                        )
+                    };
+                    let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
+                    let act9 = {
+                        let vc = -0.0 + 1.0 * c2;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl9,
+                            ru9,
+                            if rn9 > 0.0 { rn9 } else { 1.0 },
+                        )
+                    };
+                    let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
+                    let act10 = {
+                        let vc = -0.0 + 1.0 * c3;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl10,
+                            ru10,
+                            if rn10 > 0.0 { rn10 } else { 1.0 },
+                        )
+                    };
+                    let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
+                    let act11 = {
+                        let vc = -0.0 + 1.0 * c4;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl11,
+                            ru11,
+                            if rn11 > 0.0 { rn11 } else { 1.0 },
+                        )
+                    };
+                    let rm12 = xn * tfa_runtime::solver::equilibration_scale(rn12);
+                    let act12 = {
+                        let vc = -0.0 + 1.0 * c5;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl12,
+                            ru12,
+                            if rn12 > 0.0 { rn12 } else { 1.0 },
+                        )
+                    };
+                    if !(xn.is_finite()
+                        & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
+                        & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
+                        & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
+                        & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1)))
+                        & !(xb_2 - xl2 < -tol * (libm::fabsf(xl2) + libm::fabsf(xb_2)))
+                        & !(xu2 - xb_2 < -tol * (libm::fabsf(xu2) + libm::fabsf(xb_2)))
+                        & !(xb_3 - xl3 < -tol * (libm::fabsf(xl3) + libm::fabsf(xb_3)))
+                        & !(xu3 - xb_3 < -tol * (libm::fabsf(xu3) + libm::fabsf(xb_3)))
+                        & !(xb_4 - xl4 < -tol * (libm::fabsf(xl4) + libm::fabsf(xb_4)))
+                        & !(xu4 - xb_4 < -tol * (libm::fabsf(xu4) + libm::fabsf(xb_4)))
+                        & !(xb_5 - xl5 < -tol * (libm::fabsf(xl5) + libm::fabsf(xb_5)))
+                        & !(xu5 - xb_5 < -tol * (libm::fabsf(xu5) + libm::fabsf(xb_5)))
+                        & !(xb_6 - xl6 < -tol * (libm::fabsf(xl6) + libm::fabsf(xb_6)))
+                        & !(xu6 - xb_6 < -tol * (libm::fabsf(xu6) + libm::fabsf(xb_6)))
+                        & rv7.is_finite()
+                        & !(rv7 - rl7 < -tol * (libm::fabsf(rl7) + rm7))
+                        & !(ru7 - rv7 < -tol * (libm::fabsf(ru7) + rm7))
+                        & rv8.is_finite()
+                        & !(rv8 - rl8 < -tol * (libm::fabsf(rl8) + rm8))
+                        & !(ru8 - rv8 < -tol * (libm::fabsf(ru8) + rm8))
+                        & rv9.is_finite()
+                        & !(rv9 - rl9 < -tol * (libm::fabsf(rl9) + rm9))
+                        & !(ru9 - rv9 < -tol * (libm::fabsf(ru9) + rm9))
+                        & rv10.is_finite()
+                        & !(rv10 - rl10 < -tol * (libm::fabsf(rl10) + rm10))
+                        & !(ru10 - rv10 < -tol * (libm::fabsf(ru10) + rm10))
+                        & rv11.is_finite()
+                        & !(rv11 - rl11 < -tol * (libm::fabsf(rl11) + rm11))
+                        & !(ru11 - rv11 < -tol * (libm::fabsf(ru11) + rm11))
+                        & rv12.is_finite()
+                        & !(rv12 - rl12 < -tol * (libm::fabsf(rl12) + rm12))
+                        & !(ru12 - rv12 < -tol * (libm::fabsf(ru12) + rm12)))
                     {
                         break 'fast None;
                     }
-                    let vc = 0.0 + 1.0 * c0;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
+                    (
+                        [c0, c1, c2, c3, c4, c5, c6],
+                        [0, 0, 0, 0, 0, 0, 0, act7, act8, act9, act10, act11, act12],
+                        [
+                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                            tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
+                            tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
+                            tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
+                            tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
+                            tfa_runtime::solver::side_activity(c6, xl6, xu6, 1.0),
+                        ],
                     )
                 };
-                let act8 = {
-                    let lo = lo_c8;
-                    let up = up_c8;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_1;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c1;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act9 = {
-                    let lo = lo_c9;
-                    let up = up_c9;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_2;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c2;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act10 = {
-                    let lo = lo_c10;
-                    let up = up_c10;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_3;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c3;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act11 = {
-                    let lo = lo_c11;
-                    let up = up_c11;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_4;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c4;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act12 = {
-                    let lo = lo_c12;
-                    let up = up_c12;
-                    let norm = max(0.0, libm::fabsf(1.0));
-                    let v = 0.0 + 1.0 * xb_5;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabsf(lo) + mag)
-                        || up - v < -tol * (libm::fabsf(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c5;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let row_active = [
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                    act7,
-                    act8,
-                    act9,
-                    act10,
-                    act11,
-                    act12,
-                ];
-                let bound_active = [
-                    tfa_runtime::solver::side_activity(
-                        c0,
-                        -VELOCITY_LIMIT[0],
-                        VELOCITY_LIMIT[0],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c1,
-                        -VELOCITY_LIMIT[1],
-                        VELOCITY_LIMIT[1],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c2,
-                        -VELOCITY_LIMIT[2],
-                        VELOCITY_LIMIT[2],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c3,
-                        -VELOCITY_LIMIT[3],
-                        VELOCITY_LIMIT[3],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c4,
-                        -VELOCITY_LIMIT[4],
-                        VELOCITY_LIMIT[4],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c5,
-                        -VELOCITY_LIMIT[5],
-                        VELOCITY_LIMIT[5],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c6,
-                        -VELOCITY_LIMIT[6],
-                        VELOCITY_LIMIT[6],
-                        1.0,
-                    ),
-                ];
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
                 tfa_runtime::solver::Solution {
-                    x: [c0, c1, c2, c3, c4, c5, c6],
+                    x: x_sol,
                     row_active,
                     bound_active,
                     status: tfa_runtime::solver::Status {

@@ -646,24 +646,24 @@ fn fast_controller(
         let r3 = p.row_lower[3] - (p.a[3][3] * xa_3);
         let r4 = p.row_lower[4] - (p.a[4][4] * xa_4);
         let r5 = p.row_lower[5] - (p.a[5][5] * xa_5);
-        if !(libm::fabs(r0)
+        if !((libm::fabs(r0)
             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
-            && libm::fabs(r1)
+                * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)))
+            & (libm::fabs(r1)
                 <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1))
-            && libm::fabs(r2)
+                    * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1)))
+            & (libm::fabs(r2)
                 <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2))
-            && libm::fabs(r3)
+                    * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2)))
+            & (libm::fabs(r3)
                 <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3))
-            && libm::fabs(r4)
+                    * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3)))
+            & (libm::fabs(r4)
                 <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4))
-            && libm::fabs(r5)
+                    * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4)))
+            & (libm::fabs(r5)
                 <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5)))
+                    * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5))))
         {
             return None;
         }
@@ -698,204 +698,259 @@ fn fast_controller(
         let xb_4 = xa_4 + xc_4;
         let xb_5 = xa_5 + xc_5;
         let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-        let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
+        let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
             + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);
-        if !xn.is_finite() {
-            return None;
-        }
-        let lo = p.x_lower[0];
-        let hi = p.x_upper[0];
-        if xb_0 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_0))
-            || hi - xb_0 < -tol * (libm::fabs(hi) + libm::fabs(xb_0))
+        let xl0 = p.x_lower[0];
+        let xu0 = p.x_upper[0];
+        let xl1 = p.x_lower[1];
+        let xu1 = p.x_upper[1];
+        let xl2 = p.x_lower[2];
+        let xu2 = p.x_upper[2];
+        let xl3 = p.x_lower[3];
+        let xu3 = p.x_upper[3];
+        let xl4 = p.x_lower[4];
+        let xu4 = p.x_upper[4];
+        let xl5 = p.x_lower[5];
+        let xu5 = p.x_upper[5];
+        let rl6 = p.row_lower[6];
+        let ru6 = p.row_upper[6];
+        let rn6 = max(0.0, libm::fabs(p.a[6][0]));
+        let rv6 = -0.0 + p.a[6][0] * xb_0;
+        let rl7 = p.row_lower[7];
+        let ru7 = p.row_upper[7];
+        let rn7 = max(0.0, libm::fabs(p.a[7][1]));
+        let rv7 = -0.0 + p.a[7][1] * xb_1;
+        let rl8 = p.row_lower[8];
+        let ru8 = p.row_upper[8];
+        let rn8 = max(0.0, libm::fabs(p.a[8][2]));
+        let rv8 = -0.0 + p.a[8][2] * xb_2;
+        let rl9 = p.row_lower[9];
+        let ru9 = p.row_upper[9];
+        let rn9 = max(0.0, libm::fabs(p.a[9][3]));
+        let rv9 = -0.0 + p.a[9][3] * xb_3;
+        let rl10 = p.row_lower[10];
+        let ru10 = p.row_upper[10];
+        let rn10 = max(0.0, libm::fabs(p.a[10][4]));
+        let rv10 = -0.0 + p.a[10][4] * xb_4;
+        let rl11 = p.row_lower[11];
+        let ru11 = p.row_upper[11];
+        let rn11 = max(0.0, libm::fabs(p.a[11][5]));
+        let rv11 = -0.0 + p.a[11][5] * xb_5;
+        let (x_sol, row_active, bound_active) = if xn.is_finite()
+            & (!xu0.is_finite()
+                | ((xu0 - xb_0)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu0), 1.0)))
+            & (!xl0.is_finite()
+                | ((xb_0 - xl0)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl0), 1.0)))
+            & (!xu1.is_finite()
+                | ((xu1 - xb_1)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu1), 1.0)))
+            & (!xl1.is_finite()
+                | ((xb_1 - xl1)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl1), 1.0)))
+            & (!xu2.is_finite()
+                | ((xu2 - xb_2)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu2), 1.0)))
+            & (!xl2.is_finite()
+                | ((xb_2 - xl2)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl2), 1.0)))
+            & (!xu3.is_finite()
+                | ((xu3 - xb_3)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu3), 1.0)))
+            & (!xl3.is_finite()
+                | ((xb_3 - xl3)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl3), 1.0)))
+            & (!xu4.is_finite()
+                | ((xu4 - xb_4)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu4), 1.0)))
+            & (!xl4.is_finite()
+                | ((xb_4 - xl4)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl4), 1.0)))
+            & (!xu5.is_finite()
+                | ((xu5 - xb_5)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xu5), 1.0)))
+            & (!xl5.is_finite()
+                | ((xb_5 - xl5)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(xl5), 1.0)))
+            & (!ru6.is_finite()
+                | ((ru6 - rv6)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru6), if rn6 > 0.0 { rn6 } else { 1.0 })))
+            & (!rl6.is_finite()
+                | ((rv6 - rl6)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl6), if rn6 > 0.0 { rn6 } else { 1.0 })))
+            & (!ru7.is_finite()
+                | ((ru7 - rv7)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+            & (!rl7.is_finite()
+                | ((rv7 - rl7)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+            & (!ru8.is_finite()
+                | ((ru8 - rv8)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+            & (!rl8.is_finite()
+                | ((rv8 - rl8)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+            & (!ru9.is_finite()
+                | ((ru9 - rv9)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+            & (!rl9.is_finite()
+                | ((rv9 - rl9)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+            & (!ru10.is_finite()
+                | ((ru10 - rv10)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru10), if rn10 > 0.0 { rn10 } else { 1.0 })))
+            & (!rl10.is_finite()
+                | ((rv10 - rl10)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl10), if rn10 > 0.0 { rn10 } else { 1.0 })))
+            & (!ru11.is_finite()
+                | ((ru11 - rv11)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(ru11), if rn11 > 0.0 { rn11 } else { 1.0 })))
+            & (!rl11.is_finite()
+                | ((rv11 - rl11)
+                    > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                        * max(libm::fabs(rl11), if rn11 > 0.0 { rn11 } else { 1.0 })))
         {
-            return None;
-        }
-        let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-        let lo = p.x_lower[1];
-        let hi = p.x_upper[1];
-        if xb_1 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_1))
-            || hi - xb_1 < -tol * (libm::fabs(hi) + libm::fabs(xb_1))
-        {
-            return None;
-        }
-        let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-        let lo = p.x_lower[2];
-        let hi = p.x_upper[2];
-        if xb_2 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_2))
-            || hi - xb_2 < -tol * (libm::fabs(hi) + libm::fabs(xb_2))
-        {
-            return None;
-        }
-        let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
-        let lo = p.x_lower[3];
-        let hi = p.x_upper[3];
-        if xb_3 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_3))
-            || hi - xb_3 < -tol * (libm::fabs(hi) + libm::fabs(xb_3))
-        {
-            return None;
-        }
-        let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
-        let lo = p.x_lower[4];
-        let hi = p.x_upper[4];
-        if xb_4 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_4))
-            || hi - xb_4 < -tol * (libm::fabs(hi) + libm::fabs(xb_4))
-        {
-            return None;
-        }
-        let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
-        let lo = p.x_lower[5];
-        let hi = p.x_upper[5];
-        if xb_5 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_5))
-            || hi - xb_5 < -tol * (libm::fabs(hi) + libm::fabs(xb_5))
-        {
-            return None;
-        }
-        let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
-        let act6 = {
-            let lo = p.row_lower[6];
-            let up = p.row_upper[6];
-            let norm = max(0.0, libm::fabs(p.a[6][0]));
-            let v = 0.0 + p.a[6][0] * xb_0;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
+            (
+                [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5],
+                [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+                [0, 0, 0, 0, 0, 0],
+            )
+        } else {
+            let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
+            let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
+            let c2 = if xb_2 < xl2 { xl2 } else if xb_2 > xu2 { xu2 } else { xb_2 };
+            let c3 = if xb_3 < xl3 { xl3 } else if xb_3 > xu3 { xu3 } else { xb_3 };
+            let c4 = if xb_4 < xl4 { xl4 } else if xb_4 > xu4 { xu4 } else { xb_4 };
+            let c5 = if xb_5 < xl5 { xl5 } else if xb_5 > xu5 { xu5 } else { xb_5 };
+            let rm6 = xn * tfa_runtime::solver::equilibration_scale(rn6);
+            let act6 = {
+                let vc = -0.0 + p.a[6][0] * c0;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl6,
+                    ru6,
+                    if rn6 > 0.0 { rn6 } else { 1.0 },
+                )
+            };
+            let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
+            let act7 = {
+                let vc = -0.0 + p.a[7][1] * c1;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl7,
+                    ru7,
+                    if rn7 > 0.0 { rn7 } else { 1.0 },
+                )
+            };
+            let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
+            let act8 = {
+                let vc = -0.0 + p.a[8][2] * c2;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl8,
+                    ru8,
+                    if rn8 > 0.0 { rn8 } else { 1.0 },
+                )
+            };
+            let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
+            let act9 = {
+                let vc = -0.0 + p.a[9][3] * c3;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl9,
+                    ru9,
+                    if rn9 > 0.0 { rn9 } else { 1.0 },
+                )
+            };
+            let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
+            let act10 = {
+                let vc = -0.0 + p.a[10][4] * c4;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl10,
+                    ru10,
+                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                )
+            };
+            let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
+            let act11 = {
+                let vc = -0.0 + p.a[11][5] * c5;
+                tfa_runtime::solver::side_activity(
+                    vc,
+                    rl11,
+                    ru11,
+                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                )
+            };
+            if !(xn.is_finite()
+                & !(xb_0 - xl0 < -tol * (libm::fabs(xl0) + libm::fabs(xb_0)))
+                & !(xu0 - xb_0 < -tol * (libm::fabs(xu0) + libm::fabs(xb_0)))
+                & !(xb_1 - xl1 < -tol * (libm::fabs(xl1) + libm::fabs(xb_1)))
+                & !(xu1 - xb_1 < -tol * (libm::fabs(xu1) + libm::fabs(xb_1)))
+                & !(xb_2 - xl2 < -tol * (libm::fabs(xl2) + libm::fabs(xb_2)))
+                & !(xu2 - xb_2 < -tol * (libm::fabs(xu2) + libm::fabs(xb_2)))
+                & !(xb_3 - xl3 < -tol * (libm::fabs(xl3) + libm::fabs(xb_3)))
+                & !(xu3 - xb_3 < -tol * (libm::fabs(xu3) + libm::fabs(xb_3)))
+                & !(xb_4 - xl4 < -tol * (libm::fabs(xl4) + libm::fabs(xb_4)))
+                & !(xu4 - xb_4 < -tol * (libm::fabs(xu4) + libm::fabs(xb_4)))
+                & !(xb_5 - xl5 < -tol * (libm::fabs(xl5) + libm::fabs(xb_5)))
+                & !(xu5 - xb_5 < -tol * (libm::fabs(xu5) + libm::fabs(xb_5)))
+                & rv6.is_finite() & !(rv6 - rl6 < -tol * (libm::fabs(rl6) + rm6))
+                & !(ru6 - rv6 < -tol * (libm::fabs(ru6) + rm6)) & rv7.is_finite()
+                & !(rv7 - rl7 < -tol * (libm::fabs(rl7) + rm7))
+                & !(ru7 - rv7 < -tol * (libm::fabs(ru7) + rm7)) & rv8.is_finite()
+                & !(rv8 - rl8 < -tol * (libm::fabs(rl8) + rm8))
+                & !(ru8 - rv8 < -tol * (libm::fabs(ru8) + rm8)) & rv9.is_finite()
+                & !(rv9 - rl9 < -tol * (libm::fabs(rl9) + rm9))
+                & !(ru9 - rv9 < -tol * (libm::fabs(ru9) + rm9)) & rv10.is_finite()
+                & !(rv10 - rl10 < -tol * (libm::fabs(rl10) + rm10))
+                & !(ru10 - rv10 < -tol * (libm::fabs(ru10) + rm10)) & rv11.is_finite()
+                & !(rv11 - rl11 < -tol * (libm::fabs(rl11) + rm11))
+                & !(ru11 - rv11 < -tol * (libm::fabs(ru11) + rm11)))
             {
                 return None;
             }
-            let vc = 0.0 + p.a[6][0] * c0;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
+            (
+                [c0, c1, c2, c3, c4, c5],
+                [0, 0, 0, 0, 0, 0, act6, act7, act8, act9, act10, act11],
+                [
+                    tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                    tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                    tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
+                    tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
+                    tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
+                    tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
+                ],
             )
         };
-        let act7 = {
-            let lo = p.row_lower[7];
-            let up = p.row_upper[7];
-            let norm = max(0.0, libm::fabs(p.a[7][1]));
-            let v = 0.0 + p.a[7][1] * xb_1;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[7][1] * c1;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act8 = {
-            let lo = p.row_lower[8];
-            let up = p.row_upper[8];
-            let norm = max(0.0, libm::fabs(p.a[8][2]));
-            let v = 0.0 + p.a[8][2] * xb_2;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[8][2] * c2;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act9 = {
-            let lo = p.row_lower[9];
-            let up = p.row_upper[9];
-            let norm = max(0.0, libm::fabs(p.a[9][3]));
-            let v = 0.0 + p.a[9][3] * xb_3;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[9][3] * c3;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act10 = {
-            let lo = p.row_lower[10];
-            let up = p.row_upper[10];
-            let norm = max(0.0, libm::fabs(p.a[10][4]));
-            let v = 0.0 + p.a[10][4] * xb_4;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[10][4] * c4;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let act11 = {
-            let lo = p.row_lower[11];
-            let up = p.row_upper[11];
-            let norm = max(0.0, libm::fabs(p.a[11][5]));
-            let v = 0.0 + p.a[11][5] * xb_5;
-            if !v.is_finite() {
-                return None;
-            }
-            let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-            if v - lo < -tol * (libm::fabs(lo) + mag)
-                || up - v < -tol * (libm::fabs(up) + mag)
-            {
-                return None;
-            }
-            let vc = 0.0 + p.a[11][5] * c5;
-            tfa_runtime::solver::side_activity(
-                vc,
-                lo,
-                up,
-                if norm > 0.0 { norm } else { 1.0 },
-            )
-        };
-        let row_active = [0, 0, 0, 0, 0, 0, act6, act7, act8, act9, act10, act11];
-        let bound_active = [
-            tfa_runtime::solver::side_activity(c0, p.x_lower[0], p.x_upper[0], 1.0),
-            tfa_runtime::solver::side_activity(c1, p.x_lower[1], p.x_upper[1], 1.0),
-            tfa_runtime::solver::side_activity(c2, p.x_lower[2], p.x_upper[2], 1.0),
-            tfa_runtime::solver::side_activity(c3, p.x_lower[3], p.x_upper[3], 1.0),
-            tfa_runtime::solver::side_activity(c4, p.x_lower[4], p.x_upper[4], 1.0),
-            tfa_runtime::solver::side_activity(c5, p.x_lower[5], p.x_upper[5], 1.0),
-        ];
         let bounds_active = row_active.iter().any(|&a| a != 0)
             || bound_active.iter().any(|&a| a != 0);
         tfa_runtime::solver::Solution {
-            x: [c0, c1, c2, c3, c4, c5],
+            x: x_sol,
             row_active,
             bound_active,
             status: tfa_runtime::solver::Status {
@@ -927,16 +982,19 @@ fn fast_estimator(
     }
     let sol = {
         let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-        let xn: f64 = 0.0;
-        if !xn.is_finite() {
-            return None;
-        }
-        let row_active = [];
-        let bound_active = [];
+        let xn: f64 = -0.0;
+        let (x_sol, row_active, bound_active) = if xn.is_finite() {
+            ([], [], [])
+        } else {
+            if !(xn.is_finite()) {
+                return None;
+            }
+            ([], [], [])
+        };
         let bounds_active = row_active.iter().any(|&a| a != 0)
             || bound_active.iter().any(|&a| a != 0);
         tfa_runtime::solver::Solution {
-            x: [],
+            x: x_sol,
             row_active,
             bound_active,
             status: tfa_runtime::solver::Status {
@@ -1556,16 +1614,19 @@ impl Controller {
                     if a > b { a } else { b }
                 }
                 let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-                let xn: f64 = 0.0;
-                if !xn.is_finite() {
-                    break 'fast None;
-                }
-                let row_active = [];
-                let bound_active = [];
+                let xn: f64 = -0.0;
+                let (x_sol, row_active, bound_active) = if xn.is_finite() {
+                    ([], [], [])
+                } else {
+                    if !(xn.is_finite()) {
+                        break 'fast None;
+                    }
+                    ([], [], [])
+                };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
                 tfa_runtime::solver::Solution {
-                    x: [],
+                    x: x_sol,
                     row_active,
                     bound_active,
                     status: tfa_runtime::solver::Status {
@@ -1643,24 +1704,24 @@ impl Controller {
                 let r3 = lo_c3 - (1.0 * xa_3);
                 let r4 = lo_c4 - (1.0 * xa_4);
                 let r5 = lo_c5 - (1.0 * xa_5);
-                if !(libm::fabs(r0)
+                if !((libm::fabs(r0)
                     <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (libm::fabs(lo_c0) + libm::fabs(1.0 * xa_0))
-                    && libm::fabs(r1)
+                        * (libm::fabs(lo_c0) + libm::fabs(1.0 * xa_0)))
+                    & (libm::fabs(r1)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c1) + libm::fabs(1.0 * xa_1))
-                    && libm::fabs(r2)
+                            * (libm::fabs(lo_c1) + libm::fabs(1.0 * xa_1)))
+                    & (libm::fabs(r2)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c2) + libm::fabs(1.0 * xa_2))
-                    && libm::fabs(r3)
+                            * (libm::fabs(lo_c2) + libm::fabs(1.0 * xa_2)))
+                    & (libm::fabs(r3)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c3) + libm::fabs(1.0 * xa_3))
-                    && libm::fabs(r4)
+                            * (libm::fabs(lo_c3) + libm::fabs(1.0 * xa_3)))
+                    & (libm::fabs(r4)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c4) + libm::fabs(1.0 * xa_4))
-                    && libm::fabs(r5)
+                            * (libm::fabs(lo_c4) + libm::fabs(1.0 * xa_4)))
+                    & (libm::fabs(r5)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c5) + libm::fabs(1.0 * xa_5)))
+                            * (libm::fabs(lo_c5) + libm::fabs(1.0 * xa_5))))
                 {
                     break 'fast None;
                 }
@@ -1695,248 +1756,310 @@ impl Controller {
                 let xb_4 = xa_4 + xc_4;
                 let xb_5 = xa_5 + xc_5;
                 let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
-                let xn: f64 = 0.0 + libm::fabs(xb_0) + libm::fabs(xb_1)
+                let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1)
                     + libm::fabs(xb_2) + libm::fabs(xb_3) + libm::fabs(xb_4)
                     + libm::fabs(xb_5);
-                if !xn.is_finite() {
-                    break 'fast None;
-                }
-                let lo = -VELOCITY_LIMIT[0];
-                let hi = VELOCITY_LIMIT[0];
-                if xb_0 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_0))
-                    || hi - xb_0 < -tol * (libm::fabs(hi) + libm::fabs(xb_0))
+                let xl0 = -VELOCITY_LIMIT[0];
+                let xu0 = VELOCITY_LIMIT[0];
+                let xl1 = -VELOCITY_LIMIT[1];
+                let xu1 = VELOCITY_LIMIT[1];
+                let xl2 = -VELOCITY_LIMIT[2];
+                let xu2 = VELOCITY_LIMIT[2];
+                let xl3 = -VELOCITY_LIMIT[3];
+                let xu3 = VELOCITY_LIMIT[3];
+                let xl4 = -VELOCITY_LIMIT[4];
+                let xu4 = VELOCITY_LIMIT[4];
+                let xl5 = -VELOCITY_LIMIT[5];
+                let xu5 = VELOCITY_LIMIT[5];
+                let rl6 = lo_c6;
+                let ru6 = up_c6;
+                let rn6 = max(0.0, libm::fabs(1.0));
+                let rv6 = -0.0 + 1.0 * xb_0;
+                let rl7 = lo_c7;
+                let ru7 = up_c7;
+                let rn7 = max(0.0, libm::fabs(1.0));
+                let rv7 = -0.0 + 1.0 * xb_1;
+                let rl8 = lo_c8;
+                let ru8 = up_c8;
+                let rn8 = max(0.0, libm::fabs(1.0));
+                let rv8 = -0.0 + 1.0 * xb_2;
+                let rl9 = lo_c9;
+                let ru9 = up_c9;
+                let rn9 = max(0.0, libm::fabs(1.0));
+                let rv9 = -0.0 + 1.0 * xb_3;
+                let rl10 = lo_c10;
+                let ru10 = up_c10;
+                let rn10 = max(0.0, libm::fabs(1.0));
+                let rv10 = -0.0 + 1.0 * xb_4;
+                let rl11 = lo_c11;
+                let ru11 = up_c11;
+                let rn11 = max(0.0, libm::fabs(1.0));
+                let rv11 = -0.0 + 1.0 * xb_5;
+                let (x_sol, row_active, bound_active) = if xn.is_finite()
+                    & (!xu0.is_finite()
+                        | ((xu0 - xb_0)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu0), 1.0)))
+                    & (!xl0.is_finite()
+                        | ((xb_0 - xl0)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl0), 1.0)))
+                    & (!xu1.is_finite()
+                        | ((xu1 - xb_1)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu1), 1.0)))
+                    & (!xl1.is_finite()
+                        | ((xb_1 - xl1)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl1), 1.0)))
+                    & (!xu2.is_finite()
+                        | ((xu2 - xb_2)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu2), 1.0)))
+                    & (!xl2.is_finite()
+                        | ((xb_2 - xl2)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl2), 1.0)))
+                    & (!xu3.is_finite()
+                        | ((xu3 - xb_3)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu3), 1.0)))
+                    & (!xl3.is_finite()
+                        | ((xb_3 - xl3)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl3), 1.0)))
+                    & (!xu4.is_finite()
+                        | ((xu4 - xb_4)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu4), 1.0)))
+                    & (!xl4.is_finite()
+                        | ((xb_4 - xl4)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl4), 1.0)))
+                    & (!xu5.is_finite()
+                        | ((xu5 - xb_5)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xu5), 1.0)))
+                    & (!xl5.is_finite()
+                        | ((xb_5 - xl5)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(xl5), 1.0)))
+                    & (!ru6.is_finite()
+                        | ((ru6 - rv6)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(ru6), if rn6 > 0.0 { rn6 } else { 1.0 })))
+                    & (!rl6.is_finite()
+                        | ((rv6 - rl6)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(rl6), if rn6 > 0.0 { rn6 } else { 1.0 })))
+                    & (!ru7.is_finite()
+                        | ((ru7 - rv7)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(ru7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+                    & (!rl7.is_finite()
+                        | ((rv7 - rl7)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(rl7), if rn7 > 0.0 { rn7 } else { 1.0 })))
+                    & (!ru8.is_finite()
+                        | ((ru8 - rv8)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(ru8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+                    & (!rl8.is_finite()
+                        | ((rv8 - rl8)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(rl8), if rn8 > 0.0 { rn8 } else { 1.0 })))
+                    & (!ru9.is_finite()
+                        | ((ru9 - rv9)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(ru9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+                    & (!rl9.is_finite()
+                        | ((rv9 - rl9)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(libm::fabs(rl9), if rn9 > 0.0 { rn9 } else { 1.0 })))
+                    & (!ru10.is_finite()
+                        | ((ru10 - rv10)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabs(ru10),
+                                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                                )))
+                    & (!rl10.is_finite()
+                        | ((rv10 - rl10)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabs(rl10),
+                                    if rn10 > 0.0 { rn10 } else { 1.0 },
+                                )))
+                    & (!ru11.is_finite()
+                        | ((ru11 - rv11)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabs(ru11),
+                                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                                )))
+                    & (!rl11.is_finite()
+                        | ((rv11 - rl11)
+                            > <f64 as tfa_runtime::real::Real>::ACTIVE_TOL
+                                * max(
+                                    libm::fabs(rl11),
+                                    if rn11 > 0.0 { rn11 } else { 1.0 },
+                                )))
                 {
-                    break 'fast None;
-                }
-                let c0 = if xb_0 < lo { lo } else if xb_0 > hi { hi } else { xb_0 };
-                let lo = -VELOCITY_LIMIT[1];
-                let hi = VELOCITY_LIMIT[1];
-                if xb_1 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_1))
-                    || hi - xb_1 < -tol * (libm::fabs(hi) + libm::fabs(xb_1))
-                {
-                    break 'fast None;
-                }
-                let c1 = if xb_1 < lo { lo } else if xb_1 > hi { hi } else { xb_1 };
-                let lo = -VELOCITY_LIMIT[2];
-                let hi = VELOCITY_LIMIT[2];
-                if xb_2 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_2))
-                    || hi - xb_2 < -tol * (libm::fabs(hi) + libm::fabs(xb_2))
-                {
-                    break 'fast None;
-                }
-                let c2 = if xb_2 < lo { lo } else if xb_2 > hi { hi } else { xb_2 };
-                let lo = -VELOCITY_LIMIT[3];
-                let hi = VELOCITY_LIMIT[3];
-                if xb_3 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_3))
-                    || hi - xb_3 < -tol * (libm::fabs(hi) + libm::fabs(xb_3))
-                {
-                    break 'fast None;
-                }
-                let c3 = if xb_3 < lo { lo } else if xb_3 > hi { hi } else { xb_3 };
-                let lo = -VELOCITY_LIMIT[4];
-                let hi = VELOCITY_LIMIT[4];
-                if xb_4 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_4))
-                    || hi - xb_4 < -tol * (libm::fabs(hi) + libm::fabs(xb_4))
-                {
-                    break 'fast None;
-                }
-                let c4 = if xb_4 < lo { lo } else if xb_4 > hi { hi } else { xb_4 };
-                let lo = -VELOCITY_LIMIT[5];
-                let hi = VELOCITY_LIMIT[5];
-                if xb_5 - lo < -tol * (libm::fabs(lo) + libm::fabs(xb_5))
-                    || hi - xb_5 < -tol * (libm::fabs(hi) + libm::fabs(xb_5))
-                {
-                    break 'fast None;
-                }
-                let c5 = if xb_5 < lo { lo } else if xb_5 > hi { hi } else { xb_5 };
-                let act6 = {
-                    let lo = lo_c6;
-                    let up = up_c6;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_0;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
+                    (
+                        [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5],
+                        [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+                        [0, 0, 0, 0, 0, 0],
+                    )
+                } else {
+                    let c0 = if xb_0 < xl0 {
+                        xl0
+                    } else if xb_0 > xu0 {
+                        xu0
+                    } else {
+                        xb_0
+                    };
+                    let c1 = if xb_1 < xl1 {
+                        xl1
+                    } else if xb_1 > xu1 {
+                        xu1
+                    } else {
+                        xb_1
+                    };
+                    let c2 = if xb_2 < xl2 {
+                        xl2
+                    } else if xb_2 > xu2 {
+                        xu2
+                    } else {
+                        xb_2
+                    };
+                    let c3 = if xb_3 < xl3 {
+                        xl3
+                    } else if xb_3 > xu3 {
+                        xu3
+                    } else {
+                        xb_3
+                    };
+                    let c4 = if xb_4 < xl4 {
+                        xl4
+                    } else if xb_4 > xu4 {
+                        xu4
+                    } else {
+                        xb_4
+                    };
+                    let c5 = if xb_5 < xl5 {
+                        xl5
+                    } else if xb_5 > xu5 {
+                        xu5
+                    } else {
+                        xb_5
+                    };
+                    let rm6 = xn * tfa_runtime::solver::equilibration_scale(rn6);
+                    let act6 = {
+                        let vc = -0.0 + 1.0 * c0;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl6,
+                            ru6,
+                            if rn6 > 0.0 { rn6 } else { 1.0 },
+                        )
+                    };
+                    let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
+                    let act7 = {
+                        let vc = -0.0 + 1.0 * c1;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl7,
+                            ru7,
+                            if rn7 > 0.0 { rn7 } else { 1.0 },
+                        )
+                    };
+                    let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
+                    let act8 = {
+                        let vc = -0.0 + 1.0 * c2;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl8,
+                            ru8,
+                            if rn8 > 0.0 { rn8 } else { 1.0 },
+                        )
+                    };
+                    let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
+                    let act9 = {
+                        let vc = -0.0 + 1.0 * c3;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl9,
+                            ru9,
+                            if rn9 > 0.0 { rn9 } else { 1.0 },
+                        )
+                    };
+                    let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
+                    let act10 = {
+                        let vc = -0.0 + 1.0 * c4;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl10,
+                            ru10,
+                            if rn10 > 0.0 { rn10 } else { 1.0 },
+                        )
+                    };
+                    let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
+                    let act11 = {
+                        let vc = -0.0 + 1.0 * c5;
+                        tfa_runtime::solver::side_activity(
+                            vc,
+                            rl11,
+                            ru11,
+                            if rn11 > 0.0 { rn11 } else { 1.0 },
+                        )
+                    };
+                    if !(xn.is_finite()
+                        & !(xb_0 - xl0 < -tol * (libm::fabs(xl0) + libm::fabs(xb_0)))
+                        & !(xu0 - xb_0 < -tol * (libm::fabs(xu0) + libm::fabs(xb_0)))
+                        & !(xb_1 - xl1 < -tol * (libm::fabs(xl1) + libm::fabs(xb_1)))
+                        & !(xu1 - xb_1 < -tol * (libm::fabs(xu1) + libm::fabs(xb_1)))
+                        & !(xb_2 - xl2 < -tol * (libm::fabs(xl2) + libm::fabs(xb_2)))
+                        & !(xu2 - xb_2 < -tol * (libm::fabs(xu2) + libm::fabs(xb_2)))
+                        & !(xb_3 - xl3 < -tol * (libm::fabs(xl3) + libm::fabs(xb_3)))
+                        & !(xu3 - xb_3 < -tol * (libm::fabs(xu3) + libm::fabs(xb_3)))
+                        & !(xb_4 - xl4 < -tol * (libm::fabs(xl4) + libm::fabs(xb_4)))
+                        & !(xu4 - xb_4 < -tol * (libm::fabs(xu4) + libm::fabs(xb_4)))
+                        & !(xb_5 - xl5 < -tol * (libm::fabs(xl5) + libm::fabs(xb_5)))
+                        & !(xu5 - xb_5 < -tol * (libm::fabs(xu5) + libm::fabs(xb_5)))
+                        & rv6.is_finite() & !(rv6 - rl6 < -tol * (libm::fabs(rl6) + rm6))
+                        & !(ru6 - rv6 < -tol * (libm::fabs(ru6) + rm6)) & rv7.is_finite()
+                        & !(rv7 - rl7 < -tol * (libm::fabs(rl7) + rm7))
+                        & !(ru7 - rv7 < -tol * (libm::fabs(ru7) + rm7)) & rv8.is_finite()
+                        & !(rv8 - rl8 < -tol * (libm::fabs(rl8) + rm8))
+                        & !(ru8 - rv8 < -tol * (libm::fabs(ru8) + rm8)) & rv9.is_finite()
+                        & !(rv9 - rl9 < -tol * (libm::fabs(rl9) + rm9))
+                        & !(ru9 - rv9 < -tol * (libm::fabs(ru9) + rm9))
+                        & rv10.is_finite()
+                        & !(rv10 - rl10 < -tol * (libm::fabs(rl10) + rm10))
+                        & !(ru10 - rv10 < -tol * (libm::fabs(ru10) + rm10))
+                        & rv11.is_finite()
+                        & !(rv11 - rl11 < -tol * (libm::fabs(rl11) + rm11))
+                        & !(ru11 - rv11 < -tol * (libm::fabs(ru11) + rm11)))
                     {
                         break 'fast None;
                     }
-                    let vc = 0.0 + 1.0 * c0;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
+                    (
+                        [c0, c1, c2, c3, c4, c5],
+                        [0, 0, 0, 0, 0, 0, act6, act7, act8, act9, act10, act11],
+                        [
+                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
+                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
+                            tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
+                            tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
+                            tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
+                            tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
+                        ],
                     )
                 };
-                let act7 = {
-                    let lo = lo_c7;
-                    let up = up_c7;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_1;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c1;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act8 = {
-                    let lo = lo_c8;
-                    let up = up_c8;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_2;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c2;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act9 = {
-                    let lo = lo_c9;
-                    let up = up_c9;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_3;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c3;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act10 = {
-                    let lo = lo_c10;
-                    let up = up_c10;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_4;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c4;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let act11 = {
-                    let lo = lo_c11;
-                    let up = up_c11;
-                    let norm = max(0.0, libm::fabs(1.0));
-                    let v = 0.0 + 1.0 * xb_5;
-                    if !v.is_finite() {
-                        break 'fast None;
-                    }
-                    let mag = xn * tfa_runtime::solver::equilibration_scale(norm);
-                    if v - lo < -tol * (libm::fabs(lo) + mag)
-                        || up - v < -tol * (libm::fabs(up) + mag)
-                    {
-                        break 'fast None;
-                    }
-                    let vc = 0.0 + 1.0 * c5;
-                    tfa_runtime::solver::side_activity(
-                        vc,
-                        lo,
-                        up,
-                        if norm > 0.0 { norm } else { 1.0 },
-                    )
-                };
-                let row_active = [
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                    act6,
-                    act7,
-                    act8,
-                    act9,
-                    act10,
-                    act11,
-                ];
-                let bound_active = [
-                    tfa_runtime::solver::side_activity(
-                        c0,
-                        -VELOCITY_LIMIT[0],
-                        VELOCITY_LIMIT[0],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c1,
-                        -VELOCITY_LIMIT[1],
-                        VELOCITY_LIMIT[1],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c2,
-                        -VELOCITY_LIMIT[2],
-                        VELOCITY_LIMIT[2],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c3,
-                        -VELOCITY_LIMIT[3],
-                        VELOCITY_LIMIT[3],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c4,
-                        -VELOCITY_LIMIT[4],
-                        VELOCITY_LIMIT[4],
-                        1.0,
-                    ),
-                    tfa_runtime::solver::side_activity(
-                        c5,
-                        -VELOCITY_LIMIT[5],
-                        VELOCITY_LIMIT[5],
-                        1.0,
-                    ),
-                ];
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
                 tfa_runtime::solver::Solution {
-                    x: [c0, c1, c2, c3, c4, c5],
+                    x: x_sol,
                     row_active,
                     bound_active,
                     status: tfa_runtime::solver::Status {

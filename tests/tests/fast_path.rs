@@ -142,6 +142,66 @@ mod contour_scenario2 {
         assert!(ctl_seen.declined_active >= 100, "{ctl_seen:?}");
     }
 
+    /// A bound or an inequality side moved to the solution's value plus a
+    /// fraction of `solver::side_activity`'s margin (`ACTIVE_TOL ·
+    /// max(|side|, ‖a_i‖∞)`), on both sides of it: the fast path's quick
+    /// "every value well inside" test and its per-side flags agree with the
+    /// general solver (activity 1 within the margin, 0 beyond it); the
+    /// solution itself does not move.
+    #[test]
+    fn a_value_at_the_activity_margin_is_flagged_as_the_general_solver_does() {
+        use tfa_runtime::real::Real;
+        let ctl = Controller::new();
+        let inputs = Inputs {
+            q: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+            dt: 0.005,
+            f_s: [9.0, 1.0, 0.0],
+            ..Inputs::DEFAULT
+        };
+        let p = ctl.evaluate(&inputs).unwrap().controller;
+        let mut ws = tfa_runtime::solver::Workspace::<N_C, C_C>::new();
+        let x = tfa_runtime::solver::solve(&p, MAX_ITER, &mut ws).x;
+        let mut seen = Seen::default();
+        let margin = |side: f64, amax: f64| <f64 as Real>::ACTIVE_TOL * side.abs().max(amax);
+        let (mut flagged, mut clear) = (0, 0);
+        for f in [0.25, 0.5, 0.999, 1.001, 2.0, 8.0] {
+            for j in 0..N_C {
+                let mut q = p;
+                q.x_upper[j] = x[j] + f * margin(x[j], 1.0);
+                let fast = fast_controller(&q);
+                if let Some(s) = &fast {
+                    if s.bound_active[j] != 0 {
+                        flagged += 1
+                    } else {
+                        clear += 1
+                    }
+                }
+                compare::<N_C, M_C, C_C>(&q, fast, &mut seen, &format!("bound {j}, {f} margins"));
+            }
+            // The joint-limit rows (one coefficient, 1: their value is the
+            // joint's rate).
+            for i in 7..M_C {
+                let v = x[i - 7];
+                let mut q = p;
+                q.row_lower[i] = v - f * margin(v, 1.0);
+                let fast = fast_controller(&q);
+                if let Some(s) = &fast {
+                    if s.row_active[i] != 0 {
+                        flagged += 1
+                    } else {
+                        clear += 1
+                    }
+                }
+                compare::<N_C, M_C, C_C>(&q, fast, &mut seen, &format!("row {i}, {f} margins"));
+            }
+        }
+        println!("margins: {seen:?}, flagged {flagged}, clear {clear}");
+        // Every case is solved by the fast path, flagged within the margin.
+        assert_eq!(seen.fast, 6 * (N_C + M_C - 7), "{seen:?}");
+        let k = N_C + M_C - 7;
+        assert_eq!((flagged, clear), (3 * k, 3 * k));
+    }
+
     /// Data the general solver refuses are left to it.
     #[test]
     fn a_nan_or_a_conflict_is_left_to_the_general_solver() {

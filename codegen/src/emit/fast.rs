@@ -344,7 +344,13 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
         });
     }
     if !checks.is_empty() {
-        body.extend(quote!(if !(#(#checks)&&*) { #decline; }));
+        // `&` binds tighter than `<=`: each comparison parenthesized.
+        let all = if checks.len() == 1 {
+            checks.remove(0)
+        } else {
+            quote!(#((#checks))&*)
+        };
+        body.extend(quote!(if !(#all) { #decline; }));
     }
     f.solve(
         &mut body,
@@ -543,35 +549,61 @@ impl Factor {
 /// rule (`FEASIBLE_TOL` relative, on the row divided by its power-of-two
 /// equilibration), then reports activity as it does; the `Solution` is
 /// the value.
+///
+/// The common tick has every value well inside its sides: farther from
+/// each than `solver::side_activity`'s `ACTIVE_TOL` margin, which implies
+/// every feasibility test (a positive distance) and activity 0 on the
+/// unclamped value. That is tested first, one subtraction and comparison
+/// per side; only when some value is near or beyond a side are the tests
+/// and flags computed one by one (the same result either way).
 fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>) -> TokenStream {
     let decline = &src.decline;
     let mut body = TokenStream::new();
     let xs: Vec<Ident> = (0..n).map(|j| format_ident!("xb_{}", j)).collect();
+    // `-0.0 + t` is `t` exactly (and folds); `0.0 + t` is not for `t = -0`.
     let norm1 = xs
         .iter()
-        .fold(quote!(0.0), |acc, x| quote!(#acc + libm::fabs(#x)));
+        .fold(quote!(-0.0), |acc, x| quote!(#acc + libm::fabs(#x)));
     body.extend(quote! {
         let tol = <f64 as ::tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f64 = #norm1;
-        if !xn.is_finite() { #decline; }
     });
+    // Farther than side_activity's margin from `side` (or no finite side):
+    // `dist` as side_activity computes it.
+    let clear = |side: &Ident, dist: TokenStream, amax: TokenStream| {
+        quote! {
+            (!#side.is_finite() | (#dist > <f64 as ::tfa_runtime::real::Real>::ACTIVE_TOL * max(libm::fabs(#side), #amax)))
+        }
+    };
+    // Every test that declines and every margin, each joined with `&` (not
+    // `&&`) and tested once: the values are pure.
+    let mut holds = vec![quote!(xn.is_finite())];
+    let mut inside = vec![quote!(xn.is_finite())];
     let mut cs = Vec::new();
     let mut bounds = Vec::new();
     for (j, x) in xs.iter().enumerate() {
         let (xl, xu) = ((src.x_lower)(j), (src.x_upper)(j));
-        let c = format_ident!("c{}", j);
+        let (c, lo, hi) = (
+            format_ident!("c{}", j),
+            format_ident!("xl{}", j),
+            format_ident!("xu{}", j),
+        );
         body.extend(quote! {
-            let lo = #xl;
-            let hi = #xu;
-            if #x - lo < -tol * (libm::fabs(lo) + libm::fabs(#x)) || hi - #x < -tol * (libm::fabs(hi) + libm::fabs(#x)) {
-                #decline;
-            }
-            let #c = if #x < lo { lo } else if #x > hi { hi } else { #x };
+            let #lo = #xl;
+            let #hi = #xu;
         });
-        bounds.push(quote!(::tfa_runtime::solver::side_activity(#c, #xl, #xu, 1.0)));
-        cs.push(c);
+        inside.push(clear(&hi, quote!((#hi - #x)), quote!(1.0)));
+        inside.push(clear(&lo, quote!((#x - #lo)), quote!(1.0)));
+        holds.push(quote! {
+            !(#x - #lo < -tol * (libm::fabs(#lo) + libm::fabs(#x)))
+                & !(#hi - #x < -tol * (libm::fabs(#hi) + libm::fabs(#x)))
+        });
+        cs.push(quote!(let #c = if #x < #lo { #lo } else if #x > #hi { #hi } else { #x };));
+        bounds.push(quote!(::tfa_runtime::solver::side_activity(#c, #lo, #hi, 1.0)));
     }
+    let c_names: Vec<Ident> = (0..n).map(|j| format_ident!("c{}", j)).collect();
     let mut rows = Vec::new();
+    let mut acts = Vec::new();
     for i in 0..set.len() {
         let has_side = set.lower[i].is_some() || set.upper[i].is_some();
         if eq.contains(&i) || !has_side {
@@ -580,57 +612,71 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>)
         }
         let pattern = row_pattern(g, set, i, n);
         let dot = |v: &[Ident]| {
-            pattern.iter().fold(quote!(0.0), |acc, &j| {
+            pattern.iter().fold(quote!(-0.0), |acc, &j| {
                 let a = (src.a)(i, j);
                 let x = &v[j];
                 quote!(#acc + #a * #x)
             })
         };
         let norm = max_abs(src, i, &pattern);
-        let (v, vc) = (dot(&xs), dot(&cs));
-        let act = format_ident!("act{}", i);
+        let (v, vc) = (dot(&xs), dot(&c_names));
+        let [act, lo, up, nm, val, mag] =
+            ["act", "rl", "ru", "rn", "rv", "rm"].map(|p| format_ident!("{}{}", p, i));
         let soft = is_soft(set, i);
-        let weight = if soft {
-            let w = (src.weight)(i);
-            quote! {
-                let w = #w;
-                if !(w > 0.0 && w < f64::INFINITY) { #decline; }
-            }
-        } else {
-            quote!()
-        };
+        if soft {
+            let w = format_ident!("rw{}", i);
+            let weight = (src.weight)(i);
+            body.extend(quote!(let #w = #weight;));
+            let ok = quote!((#w > 0.0) & (#w < f64::INFINITY));
+            holds.push(ok.clone());
+            inside.push(ok);
+        }
         // A soft row counts as active beyond its side.
         let clamp = if soft {
-            quote!(let vc = if vc < lo { lo } else if vc > up { up } else { vc };)
+            quote!(let vc = if vc < #lo { #lo } else if vc > #up { #up } else { vc };)
         } else {
             quote!()
         };
-        let (lo, up) = ((src.lower)(i), (src.upper)(i));
+        let (lo_e, up_e) = ((src.lower)(i), (src.upper)(i));
         body.extend(quote! {
+            let #lo = #lo_e;
+            let #up = #up_e;
+            let #nm = #norm;
+            let #val = #v;
+        });
+        let amax = quote!(if #nm > 0.0 { #nm } else { 1.0 });
+        inside.push(clear(&up, quote!((#up - #val)), amax.clone()));
+        inside.push(clear(&lo, quote!((#val - #lo)), amax.clone()));
+        acts.push(quote! {
+            let #mag = xn * ::tfa_runtime::solver::equilibration_scale(#nm);
             let #act = {
-                #weight
-                let lo = #lo;
-                let up = #up;
-                let norm = #norm;
-                let v = #v;
-                if !v.is_finite() { #decline; }
-                let mag = xn * ::tfa_runtime::solver::equilibration_scale(norm);
-                if v - lo < -tol * (libm::fabs(lo) + mag) || up - v < -tol * (libm::fabs(up) + mag) {
-                    #decline;
-                }
                 let vc = #vc;
                 #clamp
-                ::tfa_runtime::solver::side_activity(vc, lo, up, if norm > 0.0 { norm } else { 1.0 })
+                ::tfa_runtime::solver::side_activity(vc, #lo, #up, #amax)
             };
+        });
+        holds.push(quote! {
+            #val.is_finite()
+                & !(#val - #lo < -tol * (libm::fabs(#lo) + #mag))
+                & !(#up - #val < -tol * (libm::fabs(#up) + #mag))
         });
         rows.push(quote!(#act));
     }
+    let zeros = vec![quote!(0); rows.len()];
+    let bound_zeros = vec![quote!(0); n];
     body.extend(quote! {
-        let row_active = [#(#rows),*];
-        let bound_active = [#(#bounds),*];
+        // Inside: each value its own clamp, every flag 0.
+        let (x_sol, row_active, bound_active) = if #(#inside)&* {
+            ([#(#xs),*], [#(#zeros),*], [#(#bound_zeros),*])
+        } else {
+            #(#cs)*
+            #(#acts)*
+            if !(#(#holds)&*) { #decline; }
+            ([#(#c_names),*], [#(#rows),*], [#(#bounds),*])
+        };
         let bounds_active = row_active.iter().any(|&a| a != 0) || bound_active.iter().any(|&a| a != 0);
         ::tfa_runtime::solver::Solution {
-            x: [#(#cs),*],
+            x: x_sol,
             row_active,
             bound_active,
             status: ::tfa_runtime::solver::Status { bounds_active, ..::tfa_runtime::solver::Status::default() },
