@@ -505,11 +505,10 @@ impl Params {
         let x4 = self.k5;
         let x5 = self.l1;
         let x6 = self.l2;
-        if values.iter().fold(true, |ok, v| ok & v.is_finite()) & (x0 > 0.0)
-            & f64::is_finite(x0) & (x5 > 0.0) & f64::is_finite(x5) & (x1 > 0.0)
-            & f64::is_finite(x1) & (x6 > 0.0) & f64::is_finite(x6) & (x2 > 0.0)
-            & f64::is_finite(x2) & (x3 > 0.0) & f64::is_finite(x3) & (x4 > 0.0)
-            & f64::is_finite(x4)
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0)
+            & (x5 > 0.0) & f64::is_finite(x5) & (x1 > 0.0) & f64::is_finite(x1)
+            & (x6 > 0.0) & f64::is_finite(x6) & (x2 > 0.0) & f64::is_finite(x2)
+            & (x3 > 0.0) & f64::is_finite(x3) & (x4 > 0.0) & f64::is_finite(x4)
         {
             return Ok(());
         }
@@ -1612,7 +1611,7 @@ impl Controller {
             self.state.xhat_u[1],
             self.state.t,
         ];
-        if !values.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        if !tfa_runtime::eval::all_finite(&values) {
             let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(Error::NonFiniteInput { index });
         }

@@ -361,9 +361,7 @@ impl Params {
     pub fn check(&self) -> Result<(), Error> {
         let values = self.to_array();
         let x0 = self.k;
-        if values.iter().fold(true, |ok, v| ok & v.is_finite()) & (x0 > 0.0)
-            & f64::is_finite(x0)
-        {
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0) {
             return Ok(());
         }
         for (i, v) in values.iter().enumerate() {
@@ -1068,7 +1066,7 @@ impl Controller {
             inputs.goal_wrist_3,
             self.state.t,
         ];
-        if !values.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        if !tfa_runtime::eval::all_finite(&values) {
             let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(Error::NonFiniteInput { index });
         }

@@ -94,6 +94,28 @@ pub fn positive<T: Real>(value: T, index: usize, check: usize) -> Result<(), Err
     }
 }
 
+/// Whether every value is finite, without a test and branch per value:
+/// `0·v` is `±0` for a finite `v` and NaN for an infinite or NaN one, and
+/// a sum with a NaN term is NaN (four running sums, so the additions need
+/// not wait for each other).
+///
+/// ```
+/// use tfa_runtime::eval::all_finite;
+/// assert!(all_finite(&[1.0, -0.0, f64::MAX, f64::MIN_POSITIVE / 2.0, 3.0]));
+/// assert!(!all_finite(&[1.0, 2.0, f64::INFINITY]));
+/// assert!(!all_finite(&[f64::NAN]));
+/// assert!(all_finite::<f64, 0>(&[]));
+/// ```
+#[inline(always)]
+#[must_use]
+pub fn all_finite<T: Real, const N: usize>(values: &[T; N]) -> bool {
+    let mut z = [T::ZERO; 4];
+    for (k, v) in values.iter().enumerate() {
+        z[k % 4] = z[k % 4] + T::ZERO * *v;
+    }
+    (z[0] + z[1]) + (z[2] + z[3]) == T::ZERO
+}
+
 /// How far the hard rows of `p` are from holding at `x`, per row: the
 /// violation of its sides divided by `‖a_i‖∞` (soft rows and rows that
 /// hold: 0), what [`relaxed_rows`] flags.
@@ -270,6 +292,38 @@ pub fn classify_relaxed<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn all_finite_is_every_value_finite() {
+        // Every placement of each special value among finite ones, at
+        // every length up to 9 (all four running sums and the remainder).
+        let specials = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        let finite = [0.0, -0.0, 1.5, -f64::MAX, f64::MIN_POSITIVE / 4.0, 1e300];
+        fn check<const N: usize>(v: [f64; N]) {
+            assert_eq!(all_finite(&v), v.iter().all(|x| x.is_finite()), "{v:?}");
+            let v32 = v.map(|x| x as f32);
+            assert_eq!(
+                all_finite(&v32),
+                v32.iter().all(|x| x.is_finite()),
+                "{v32:?}"
+            );
+        }
+        macro_rules! lengths {
+            ($($n:literal)*) => {$(
+                for k in 0..$n {
+                    let base: [f64; $n] = core::array::from_fn(|i| finite[i % finite.len()]);
+                    check(base);
+                    for s in specials {
+                        let mut v = base;
+                        v[k] = s;
+                        check(v);
+                    }
+                }
+            )*};
+        }
+        check::<0>([]);
+        lengths!(1 2 3 4 5 6 7 8 9);
+    }
 
     #[test]
     fn wrap_angle_maps_into_minus_pi_to_pi() {

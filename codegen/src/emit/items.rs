@@ -392,7 +392,7 @@ pub(super) fn params(s: &Shape) -> TokenStream {
             pub fn check(&self) -> Result<(), Error> {
                 let values = self.to_array();
                 #check_lets
-                if values.iter().fold(true, |ok, v| ok & v.is_finite()) #(#check_all)* {
+                if ::tfa_runtime::eval::all_finite(&values) #(#check_all)* {
                     return Ok(());
                 }
                 for (i, v) in values.iter().enumerate() {

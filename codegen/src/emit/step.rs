@@ -1024,7 +1024,7 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, O
                 }
                 let values: [f64; N_CHECKED] = [#(#checked_exprs),*];
                 // One branch where all is well (every tick).
-                if !values.iter().fold(true, |ok, v| ok & v.is_finite()) {
+                if !::tfa_runtime::eval::all_finite(&values) {
                     let index = values.iter().position(|v| !v.is_finite()).unwrap_or(0);
                     return Err(Error::NonFiniteInput { index });
                 }
