@@ -111,7 +111,7 @@ pub fn positive<T: Real>(value: T, index: usize, check: usize) -> Result<(), Err
 pub fn all_finite<T: Real, const N: usize>(values: &[T; N]) -> bool {
     let mut z = [T::ZERO; 4];
     for (k, v) in values.iter().enumerate() {
-        z[k % 4] = z[k % 4] + T::ZERO * *v;
+        z[k % 4] += T::ZERO * *v;
     }
     (z[0] + z[1]) + (z[2] + z[3]) == T::ZERO
 }
