@@ -22,8 +22,11 @@
 //! of this run next to a quick timing of this binary's own; in a full
 //! `cargo bench` run, the CasADi anchor (`benches/casadi/run.sh`: CasADi
 //! 3.8.2 generated C for the same work, needs `pip install casadi numpy`)
-//! is built and run after the timings and the ratios printed beside them
-//! (skipped with the reason when casadi is not installed).
+//! is built and run after the timings, twice (`gcc -O3 -march=native`, and
+//! `-O3` for the x86-64 baseline a Rust build without `target-cpu`
+//! targets), tfa's two timed functions again right after each run, and the
+//! ratios of those side-by-side timings printed (skipped with the reason
+//! when casadi is not installed).
 #![allow(
     clippy::approx_constant,
     clippy::unwrap_used,
@@ -345,6 +348,38 @@ fn interpreted_contour_tick(ctl: &mut Interpreted) -> Vec<f64> {
     ctl.step(black_box(&Q_CONTACT), DT).unwrap().u_q.clone()
 }
 
+/// One generated tick of contour scenario 2 from the initial state (the
+/// state reset first), what `generated/contour_scenario2_tick` times.
+fn contour_tick(
+    mut ctl: contour_scenario2::Controller,
+    inputs: contour_scenario2::Inputs,
+) -> impl FnMut() -> f64 {
+    move || {
+        ctl.reset();
+        match ctl.step(black_box(&inputs)) {
+            Ok(out) => out.u_q[0],
+            Err(_) => f64::NAN,
+        }
+    }
+}
+
+/// The two timings the anchor is compared with, taken again right after
+/// the anchor's own run (this machine's speed drifts by tens of percent
+/// over a minute: only timings taken side by side make a ratio).
+fn adjacent_timings() -> (f64, f64) {
+    let budget = Duration::from_millis(300);
+    let mut k = 0u32;
+    let ur10 = quick_ns(budget, || {
+        k = k.wrapping_add(1);
+        black_box(ur10_pose_jacobian_outlined(black_box(&ur10_q(k))));
+    });
+    let mut tick = contour_tick(contour_scenario2::Controller::new(), contour_inputs());
+    let tick = quick_ns(budget, || {
+        black_box(tick());
+    });
+    (ur10, tick)
+}
+
 fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
     let path = examples_path("tasks/contour_scenario2.tfa");
     let task = load_task(&path).unwrap();
@@ -365,13 +400,7 @@ fn bench_contour(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
 
-    let mut tick = move || {
-        ctl.reset();
-        match ctl.step(black_box(&inputs)) {
-            Ok(out) => out.u_q[0],
-            Err(_) => f64::NAN,
-        }
-    };
+    let mut tick = contour_tick(ctl, inputs);
     c.bench_function("generated/contour_scenario2_tick", |b| b.iter(&mut tick));
     let quick = quick_ns(budget, || {
         black_box(tick());
@@ -566,11 +595,20 @@ struct Anchor {
     /// `contour_rows` + the 2x2 estimator + an 8x8 normal-equations
     /// Cholesky least-squares solve (hand-written C).
     full_tick: f64,
+    /// tfa's UR10 pose + Jacobian and contour tick, timed right after
+    /// this anchor run ([`adjacent_timings`]).
+    tfa_ur10: f64,
+    tfa_tick: f64,
 }
+
+/// The anchor's C compiler flags: as the issue's anchor (for the machine),
+/// and for the x86-64 baseline that a Rust build without `target-cpu`
+/// targets (like for like with this bench's default build).
+const ANCHOR_BUILDS: [(&str, &str); 2] = [("-O3 -march=native", "native"), ("-O3", "baseline")];
 
 /// Builds and runs the CasADi anchor (needs python3 with casadi and numpy,
 /// and gcc); `Err` says why it was skipped.
-fn run_anchor() -> Result<Anchor, String> {
+fn run_anchor(cflags: &str, tag: &str) -> Result<Anchor, String> {
     use std::process::Command;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/casadi");
     let probe = Command::new("python3")
@@ -580,10 +618,11 @@ fn run_anchor() -> Result<Anchor, String> {
     if !probe.status.success() {
         return Err("python3 cannot import casadi and numpy (pip install casadi numpy)".into());
     }
-    let build = std::env::temp_dir().join("tfa-casadi-anchor");
+    let build = std::env::temp_dir().join(format!("tfa-casadi-anchor-{tag}"));
     let out = Command::new("bash")
         .arg(dir.join("run.sh"))
         .env("ANCHOR_BUILD", &build)
+        .env("CFLAGS", cflags)
         .output()
         .map_err(|e| format!("bash: {e}"))?;
     if !out.status.success() {
@@ -605,15 +644,18 @@ fn run_anchor() -> Result<Anchor, String> {
     if let Some(l) = text.lines().find_map(|l| l.strip_prefix("RESULT|")) {
         version = l.split('|').next().unwrap_or_default().to_owned();
     }
+    let (tfa_ur10, tfa_tick) = adjacent_timings();
     Ok(Anchor {
         version,
         ur10_geo: median("(ur10_geo)")?,
         contour_rows: median("(contour_rows)")?,
         full_tick: median("full contour tick")?,
+        tfa_ur10,
+        tfa_tick,
     })
 }
 
-fn print_summary(fig: &Figures, anchor: Option<&Result<Anchor, String>>) {
+fn print_summary(fig: &Figures, anchors: Option<&[Result<Anchor, String>]>) {
     let nm = nm_output();
     let line = "-".repeat(100);
     println!("\n{line}");
@@ -643,31 +685,51 @@ fn print_summary(fig: &Figures, anchor: Option<&Result<Anchor, String>>) {
         fig.generation.cell()
     );
     println!();
-    match anchor {
-        Some(Ok(a)) => {
+    if let Some(anchors) = anchors {
+        // Which anchor build this binary's own is like for like with.
+        let native_here = cfg!(target_feature = "avx2");
+        println!(
+            "Against the CasADi anchor (benches/casadi, run by this binary now, pinned with taskset -c 1 \
+             when there are 2 cores), once per C build;\ntfa timed again right after each anchor run \
+             (this binary: {}):",
+            if native_here {
+                "built with AVX2 enabled (target-cpu), like for like with -march=native"
+            } else {
+                "the x86-64 baseline, like for like with -O3"
+            }
+        );
+        println!("| what | anchor build | tfa generated | anchor | tfa / anchor |");
+        println!("| --- | --- | --- | --- | --- |");
+        for ((cflags, _), anchor) in ANCHOR_BUILDS.iter().zip(anchors) {
+            let a = match anchor {
+                Ok(a) => a,
+                Err(why) => {
+                    println!("| CasADi anchor, gcc {cflags} | skipped ({why}) | | | |");
+                    continue;
+                }
+            };
+            let like = if cflags.contains("native") == native_here {
+                ", like for like"
+            } else {
+                ""
+            };
             println!(
-                "Against the CasADi anchor ({}; benches/casadi, run by this binary now, pinned with taskset -c 1 when there are 2 cores):",
-                a.version
-            );
-            println!("| what | tfa generated | anchor | tfa / anchor |");
-            println!("| --- | --- | --- | --- |");
-            println!(
-                "| UR10 pose + 6x6 geometric Jacobian | {} | {} (ur10_geo) | {:.2} |",
-                fmt_ns(fig.ur10_generated.best()),
+                "| UR10 pose + 6x6 geometric Jacobian | {}{like} | {} | {} (ur10_geo) | {:.2} |",
+                a.version,
+                fmt_ns(a.tfa_ur10),
                 fmt_ns(a.ur10_geo),
-                fig.ur10_generated.best() / a.ur10_geo
+                a.tfa_ur10 / a.ur10_geo
             );
             println!(
-                "| full contour tick, scenario 2 | {} | {} (rows {} + 2x2 estimator + 8x8 Cholesky) | {:.2} |",
-                fmt_ns(fig.tick_generated.best()),
+                "| full contour tick, scenario 2 | {}{like} | {} | {} (rows {} + 2x2 estimator + 8x8 Cholesky) | {:.2} |",
+                a.version,
+                fmt_ns(a.tfa_tick),
                 fmt_ns(a.full_tick),
                 fmt_ns(a.contour_rows),
-                fig.tick_generated.best() / a.full_tick
+                a.tfa_tick / a.full_tick
             );
-            println!();
         }
-        Some(Err(why)) => println!("CasADi anchor: skipped ({why})\n"),
-        None => {}
+        println!();
     }
     println!(
         "UR10 generated vs interpreter, 256 configurations: max |difference| {:e}",
@@ -773,8 +835,13 @@ fn main() {
     bench_chains(&mut c, &mut fig, budget);
     c.final_summary();
     // The anchor only in a full `cargo bench` run (it takes about a minute).
-    let anchor = full.then(run_anchor);
+    let anchors: Option<Vec<_>> = full.then(|| {
+        ANCHOR_BUILDS
+            .iter()
+            .map(|(cflags, tag)| run_anchor(cflags, tag))
+            .collect()
+    });
     if summary {
-        print_summary(&fig, anchor.as_ref());
+        print_summary(&fig, anchors.as_deref());
     }
 }
