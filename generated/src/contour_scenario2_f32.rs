@@ -1076,7 +1076,6 @@ fn fast_controller(
         let xb_5 = xa_5 + xc_5;
         let xb_6 = xa_6 + xc_6;
         let xb_7 = xa_7 + xc_7;
-        let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1) + libm::fabsf(xb_2)
             + libm::fabsf(xb_3) + libm::fabsf(xb_4) + libm::fabsf(xb_5)
             + libm::fabsf(xb_6) + libm::fabsf(xb_7);
@@ -1240,6 +1239,7 @@ fn fast_controller(
                 [0, 0, 0, 0, 0, 0, 0, 0],
             )
         } else {
+            let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
             let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
             let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
             let c2 = if xb_2 < xl2 { xl2 } else if xb_2 > xu2 { xu2 } else { xb_2 };
@@ -1446,7 +1446,6 @@ fn fast_estimator(
         let xc_1 = d1 * (p.a[1][1] * yb_1);
         let xb_0 = xa_0 + xc_0;
         let xb_1 = xa_1 + xc_1;
-        let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
         let xl0 = p.x_lower[0];
         let xu0 = p.x_upper[0];
@@ -1472,6 +1471,7 @@ fn fast_estimator(
         {
             ([xb_0, xb_1], [0, 0], [0, 0])
         } else {
+            let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
             let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
             let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
             if !(xn.is_finite()
@@ -4038,7 +4038,6 @@ impl Controller {
                 let xc_1 = d1 * (x133 * yb_1);
                 let xb_0 = xa_0 + xc_0;
                 let xb_1 = xa_1 + xc_1;
-                let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
                 let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
                 let xl0 = f32::NEG_INFINITY;
                 let xu0 = f32::INFINITY;
@@ -4064,36 +4063,7 @@ impl Controller {
                 {
                     ([xb_0, xb_1], [0, 0], [0, 0])
                 } else {
-                    let c0 = if xb_0 < xl0 {
-                        xl0
-                    } else if xb_0 > xu0 {
-                        xu0
-                    } else {
-                        xb_0
-                    };
-                    let c1 = if xb_1 < xl1 {
-                        xl1
-                    } else if xb_1 > xu1 {
-                        xu1
-                    } else {
-                        xb_1
-                    };
-                    if !(xn.is_finite()
-                        & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
-                        & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
-                        & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
-                        & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1))))
-                    {
-                        break 'fast None;
-                    }
-                    (
-                        [c0, c1],
-                        [0, 0],
-                        [
-                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
-                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
-                        ],
-                    )
+                    break 'fast None;
                 };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
@@ -4310,7 +4280,6 @@ impl Controller {
                 let xb_5 = xa_5 + xc_5;
                 let xb_6 = xa_6 + xc_6;
                 let xb_7 = xa_7 + xc_7;
-                let tol = <f32 as tfa_runtime::real::Real>::FEASIBLE_TOL;
                 let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1)
                     + libm::fabsf(xb_2) + libm::fabsf(xb_3) + libm::fabsf(xb_4)
                     + libm::fabsf(xb_5) + libm::fabsf(xb_6) + libm::fabsf(xb_7);
@@ -4492,174 +4461,7 @@ impl Controller {
                         [0, 0, 0, 0, 0, 0, 0, 0],
                     )
                 } else {
-                    let c0 = if xb_0 < xl0 {
-                        xl0
-                    } else if xb_0 > xu0 {
-                        xu0
-                    } else {
-                        xb_0
-                    };
-                    let c1 = if xb_1 < xl1 {
-                        xl1
-                    } else if xb_1 > xu1 {
-                        xu1
-                    } else {
-                        xb_1
-                    };
-                    let c2 = if xb_2 < xl2 {
-                        xl2
-                    } else if xb_2 > xu2 {
-                        xu2
-                    } else {
-                        xb_2
-                    };
-                    let c3 = if xb_3 < xl3 {
-                        xl3
-                    } else if xb_3 > xu3 {
-                        xu3
-                    } else {
-                        xb_3
-                    };
-                    let c4 = if xb_4 < xl4 {
-                        xl4
-                    } else if xb_4 > xu4 {
-                        xu4
-                    } else {
-                        xb_4
-                    };
-                    let c5 = if xb_5 < xl5 {
-                        xl5
-                    } else if xb_5 > xu5 {
-                        xu5
-                    } else {
-                        xb_5
-                    };
-                    let c6 = if xb_6 < xl6 {
-                        xl6
-                    } else if xb_6 > xu6 {
-                        xu6
-                    } else {
-                        xb_6
-                    };
-                    let c7 = if xb_7 < xl7 {
-                        xl7
-                    } else if xb_7 > xu7 {
-                        xu7
-                    } else {
-                        xb_7
-                    };
-                    let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
-                    let act7 = {
-                        let vc = -0.0 + 1.0 * c0;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl7,
-                            ru7,
-                            if rn7 > 0.0 { rn7 } else { 1.0 },
-                        )
-                    };
-                    let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
-                    let act8 = {
-                        let vc = -0.0 + 1.0 * c1;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl8,
-                            ru8,
-                            if rn8 > 0.0 { rn8 } else { 1.0 },
-                        )
-                    };
-                    let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
-                    let act9 = {
-                        let vc = -0.0 + 1.0 * c2;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl9,
-                            ru9,
-                            if rn9 > 0.0 { rn9 } else { 1.0 },
-                        )
-                    };
-                    let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
-                    let act10 = {
-                        let vc = -0.0 + 1.0 * c3;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl10,
-                            ru10,
-                            if rn10 > 0.0 { rn10 } else { 1.0 },
-                        )
-                    };
-                    let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
-                    let act11 = {
-                        let vc = -0.0 + 1.0 * c4;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl11,
-                            ru11,
-                            if rn11 > 0.0 { rn11 } else { 1.0 },
-                        )
-                    };
-                    let rm12 = xn * tfa_runtime::solver::equilibration_scale(rn12);
-                    let act12 = {
-                        let vc = -0.0 + 1.0 * c5;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl12,
-                            ru12,
-                            if rn12 > 0.0 { rn12 } else { 1.0 },
-                        )
-                    };
-                    if !(xn.is_finite()
-                        & !(xb_0 - xl0 < -tol * (libm::fabsf(xl0) + libm::fabsf(xb_0)))
-                        & !(xu0 - xb_0 < -tol * (libm::fabsf(xu0) + libm::fabsf(xb_0)))
-                        & !(xb_1 - xl1 < -tol * (libm::fabsf(xl1) + libm::fabsf(xb_1)))
-                        & !(xu1 - xb_1 < -tol * (libm::fabsf(xu1) + libm::fabsf(xb_1)))
-                        & !(xb_2 - xl2 < -tol * (libm::fabsf(xl2) + libm::fabsf(xb_2)))
-                        & !(xu2 - xb_2 < -tol * (libm::fabsf(xu2) + libm::fabsf(xb_2)))
-                        & !(xb_3 - xl3 < -tol * (libm::fabsf(xl3) + libm::fabsf(xb_3)))
-                        & !(xu3 - xb_3 < -tol * (libm::fabsf(xu3) + libm::fabsf(xb_3)))
-                        & !(xb_4 - xl4 < -tol * (libm::fabsf(xl4) + libm::fabsf(xb_4)))
-                        & !(xu4 - xb_4 < -tol * (libm::fabsf(xu4) + libm::fabsf(xb_4)))
-                        & !(xb_5 - xl5 < -tol * (libm::fabsf(xl5) + libm::fabsf(xb_5)))
-                        & !(xu5 - xb_5 < -tol * (libm::fabsf(xu5) + libm::fabsf(xb_5)))
-                        & !(xb_6 - xl6 < -tol * (libm::fabsf(xl6) + libm::fabsf(xb_6)))
-                        & !(xu6 - xb_6 < -tol * (libm::fabsf(xu6) + libm::fabsf(xb_6)))
-                        & !(xb_7 - xl7 < -tol * (libm::fabsf(xl7) + libm::fabsf(xb_7)))
-                        & !(xu7 - xb_7 < -tol * (libm::fabsf(xu7) + libm::fabsf(xb_7)))
-                        & rv7.is_finite()
-                        & !(rv7 - rl7 < -tol * (libm::fabsf(rl7) + rm7))
-                        & !(ru7 - rv7 < -tol * (libm::fabsf(ru7) + rm7))
-                        & rv8.is_finite()
-                        & !(rv8 - rl8 < -tol * (libm::fabsf(rl8) + rm8))
-                        & !(ru8 - rv8 < -tol * (libm::fabsf(ru8) + rm8))
-                        & rv9.is_finite()
-                        & !(rv9 - rl9 < -tol * (libm::fabsf(rl9) + rm9))
-                        & !(ru9 - rv9 < -tol * (libm::fabsf(ru9) + rm9))
-                        & rv10.is_finite()
-                        & !(rv10 - rl10 < -tol * (libm::fabsf(rl10) + rm10))
-                        & !(ru10 - rv10 < -tol * (libm::fabsf(ru10) + rm10))
-                        & rv11.is_finite()
-                        & !(rv11 - rl11 < -tol * (libm::fabsf(rl11) + rm11))
-                        & !(ru11 - rv11 < -tol * (libm::fabsf(ru11) + rm11))
-                        & rv12.is_finite()
-                        & !(rv12 - rl12 < -tol * (libm::fabsf(rl12) + rm12))
-                        & !(ru12 - rv12 < -tol * (libm::fabsf(ru12) + rm12)))
-                    {
-                        break 'fast None;
-                    }
-                    (
-                        [c0, c1, c2, c3, c4, c5, c6, c7],
-                        [0, 0, 0, 0, 0, 0, 0, act7, act8, act9, act10, act11, act12],
-                        [
-                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
-                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
-                            tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
-                            tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
-                            tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
-                            tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
-                            tfa_runtime::solver::side_activity(c6, xl6, xu6, 1.0),
-                            tfa_runtime::solver::side_activity(c7, xl7, xu7, 1.0),
-                        ],
-                    )
+                    break 'fast None;
                 };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);

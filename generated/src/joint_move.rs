@@ -695,7 +695,6 @@ fn fast_controller(
         let xb_3 = xa_3 + xc_3;
         let xb_4 = xa_4 + xc_4;
         let xb_5 = xa_5 + xc_5;
-        let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
             + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);
         let xl0 = p.x_lower[0];
@@ -838,6 +837,7 @@ fn fast_controller(
                 [0, 0, 0, 0, 0, 0],
             )
         } else {
+            let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
             let c0 = if xb_0 < xl0 { xl0 } else if xb_0 > xu0 { xu0 } else { xb_0 };
             let c1 = if xb_1 < xl1 { xl1 } else if xb_1 > xu1 { xu1 } else { xb_1 };
             let c2 = if xb_2 < xl2 { xl2 } else if xb_2 > xu2 { xu2 } else { xb_2 };
@@ -979,11 +979,11 @@ fn fast_estimator(
         if a > b { a } else { b }
     }
     let sol = {
-        let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
         let xn: f64 = -0.0;
         let (x_sol, row_active, bound_active) = if xn.is_finite() {
             ([], [], [])
         } else {
+            let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
             if !(xn.is_finite()) {
                 return None;
             }
@@ -1611,15 +1611,11 @@ impl Controller {
                 fn max(a: f64, b: f64) -> f64 {
                     if a > b { a } else { b }
                 }
-                let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
                 let xn: f64 = -0.0;
                 let (x_sol, row_active, bound_active) = if xn.is_finite() {
                     ([], [], [])
                 } else {
-                    if !(xn.is_finite()) {
-                        break 'fast None;
-                    }
-                    ([], [], [])
+                    break 'fast None;
                 };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);
@@ -1753,7 +1749,6 @@ impl Controller {
                 let xb_3 = xa_3 + xc_3;
                 let xb_4 = xa_4 + xc_4;
                 let xb_5 = xa_5 + xc_5;
-                let tol = <f64 as tfa_runtime::real::Real>::FEASIBLE_TOL;
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1)
                     + libm::fabs(xb_2) + libm::fabs(xb_3) + libm::fabs(xb_4)
                     + libm::fabs(xb_5);
@@ -1909,150 +1904,7 @@ impl Controller {
                         [0, 0, 0, 0, 0, 0],
                     )
                 } else {
-                    let c0 = if xb_0 < xl0 {
-                        xl0
-                    } else if xb_0 > xu0 {
-                        xu0
-                    } else {
-                        xb_0
-                    };
-                    let c1 = if xb_1 < xl1 {
-                        xl1
-                    } else if xb_1 > xu1 {
-                        xu1
-                    } else {
-                        xb_1
-                    };
-                    let c2 = if xb_2 < xl2 {
-                        xl2
-                    } else if xb_2 > xu2 {
-                        xu2
-                    } else {
-                        xb_2
-                    };
-                    let c3 = if xb_3 < xl3 {
-                        xl3
-                    } else if xb_3 > xu3 {
-                        xu3
-                    } else {
-                        xb_3
-                    };
-                    let c4 = if xb_4 < xl4 {
-                        xl4
-                    } else if xb_4 > xu4 {
-                        xu4
-                    } else {
-                        xb_4
-                    };
-                    let c5 = if xb_5 < xl5 {
-                        xl5
-                    } else if xb_5 > xu5 {
-                        xu5
-                    } else {
-                        xb_5
-                    };
-                    let rm6 = xn * tfa_runtime::solver::equilibration_scale(rn6);
-                    let act6 = {
-                        let vc = -0.0 + 1.0 * c0;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl6,
-                            ru6,
-                            if rn6 > 0.0 { rn6 } else { 1.0 },
-                        )
-                    };
-                    let rm7 = xn * tfa_runtime::solver::equilibration_scale(rn7);
-                    let act7 = {
-                        let vc = -0.0 + 1.0 * c1;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl7,
-                            ru7,
-                            if rn7 > 0.0 { rn7 } else { 1.0 },
-                        )
-                    };
-                    let rm8 = xn * tfa_runtime::solver::equilibration_scale(rn8);
-                    let act8 = {
-                        let vc = -0.0 + 1.0 * c2;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl8,
-                            ru8,
-                            if rn8 > 0.0 { rn8 } else { 1.0 },
-                        )
-                    };
-                    let rm9 = xn * tfa_runtime::solver::equilibration_scale(rn9);
-                    let act9 = {
-                        let vc = -0.0 + 1.0 * c3;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl9,
-                            ru9,
-                            if rn9 > 0.0 { rn9 } else { 1.0 },
-                        )
-                    };
-                    let rm10 = xn * tfa_runtime::solver::equilibration_scale(rn10);
-                    let act10 = {
-                        let vc = -0.0 + 1.0 * c4;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl10,
-                            ru10,
-                            if rn10 > 0.0 { rn10 } else { 1.0 },
-                        )
-                    };
-                    let rm11 = xn * tfa_runtime::solver::equilibration_scale(rn11);
-                    let act11 = {
-                        let vc = -0.0 + 1.0 * c5;
-                        tfa_runtime::solver::side_activity(
-                            vc,
-                            rl11,
-                            ru11,
-                            if rn11 > 0.0 { rn11 } else { 1.0 },
-                        )
-                    };
-                    if !(xn.is_finite()
-                        & !(xb_0 - xl0 < -tol * (libm::fabs(xl0) + libm::fabs(xb_0)))
-                        & !(xu0 - xb_0 < -tol * (libm::fabs(xu0) + libm::fabs(xb_0)))
-                        & !(xb_1 - xl1 < -tol * (libm::fabs(xl1) + libm::fabs(xb_1)))
-                        & !(xu1 - xb_1 < -tol * (libm::fabs(xu1) + libm::fabs(xb_1)))
-                        & !(xb_2 - xl2 < -tol * (libm::fabs(xl2) + libm::fabs(xb_2)))
-                        & !(xu2 - xb_2 < -tol * (libm::fabs(xu2) + libm::fabs(xb_2)))
-                        & !(xb_3 - xl3 < -tol * (libm::fabs(xl3) + libm::fabs(xb_3)))
-                        & !(xu3 - xb_3 < -tol * (libm::fabs(xu3) + libm::fabs(xb_3)))
-                        & !(xb_4 - xl4 < -tol * (libm::fabs(xl4) + libm::fabs(xb_4)))
-                        & !(xu4 - xb_4 < -tol * (libm::fabs(xu4) + libm::fabs(xb_4)))
-                        & !(xb_5 - xl5 < -tol * (libm::fabs(xl5) + libm::fabs(xb_5)))
-                        & !(xu5 - xb_5 < -tol * (libm::fabs(xu5) + libm::fabs(xb_5)))
-                        & rv6.is_finite() & !(rv6 - rl6 < -tol * (libm::fabs(rl6) + rm6))
-                        & !(ru6 - rv6 < -tol * (libm::fabs(ru6) + rm6)) & rv7.is_finite()
-                        & !(rv7 - rl7 < -tol * (libm::fabs(rl7) + rm7))
-                        & !(ru7 - rv7 < -tol * (libm::fabs(ru7) + rm7)) & rv8.is_finite()
-                        & !(rv8 - rl8 < -tol * (libm::fabs(rl8) + rm8))
-                        & !(ru8 - rv8 < -tol * (libm::fabs(ru8) + rm8)) & rv9.is_finite()
-                        & !(rv9 - rl9 < -tol * (libm::fabs(rl9) + rm9))
-                        & !(ru9 - rv9 < -tol * (libm::fabs(ru9) + rm9))
-                        & rv10.is_finite()
-                        & !(rv10 - rl10 < -tol * (libm::fabs(rl10) + rm10))
-                        & !(ru10 - rv10 < -tol * (libm::fabs(ru10) + rm10))
-                        & rv11.is_finite()
-                        & !(rv11 - rl11 < -tol * (libm::fabs(rl11) + rm11))
-                        & !(ru11 - rv11 < -tol * (libm::fabs(ru11) + rm11)))
-                    {
-                        break 'fast None;
-                    }
-                    (
-                        [c0, c1, c2, c3, c4, c5],
-                        [0, 0, 0, 0, 0, 0, act6, act7, act8, act9, act10, act11],
-                        [
-                            tfa_runtime::solver::side_activity(c0, xl0, xu0, 1.0),
-                            tfa_runtime::solver::side_activity(c1, xl1, xu1, 1.0),
-                            tfa_runtime::solver::side_activity(c2, xl2, xu2, 1.0),
-                            tfa_runtime::solver::side_activity(c3, xl3, xu3, 1.0),
-                            tfa_runtime::solver::side_activity(c4, xl4, xu4, 1.0),
-                            tfa_runtime::solver::side_activity(c5, xl5, xu5, 1.0),
-                        ],
-                    )
+                    break 'fast None;
                 };
                 let bounds_active = row_active.iter().any(|&a| a != 0)
                     || bound_active.iter().any(|&a| a != 0);

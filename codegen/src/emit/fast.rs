@@ -27,7 +27,8 @@
 //! non-finite result; and, after the solve, wherever some other side or
 //! bound does not hold by the general solver's rule (`FEASIBLE_TOL`
 //! relative on the equilibrated row: the general solver would make it
-//! active), or a datum of those rows is invalid. The caller then runs the
+//! active), or a datum of those rows is invalid; fused into `step`, also
+//! wherever a value is within the activity margin of a side. The caller then runs the
 //! general solver. Otherwise it returns the `Solution` the general solver
 //! would: `x` clamped to the bounds, its activity flags
 //! (`solver::side_activity`), no status flag but `bounds_active`.
@@ -86,6 +87,12 @@ pub(super) struct Source<'a> {
     /// The statement that leaves without a solution (`return None`, or a
     /// `break` out of a labelled block).
     pub decline: TokenStream,
+    /// Decline as soon as some value is near or beyond a side, instead of
+    /// testing and flagging each side (the fused step: its fallback, the
+    /// functions on a `Problem`, gives the same answer there, and the
+    /// common tick's code is about 4 kB shorter without those tests,
+    /// which it never runs).
+    pub near_declines: bool,
 }
 
 impl Source<'_> {
@@ -114,6 +121,7 @@ impl Source<'_> {
             x_upper: &x_upper,
             reg: &reg,
             decline: quote!(return None),
+            near_declines: false,
         })
     }
 }
@@ -555,7 +563,8 @@ impl Factor {
 /// every feasibility test (a positive distance) and activity 0 on the
 /// unclamped value. That is tested first, one subtraction and comparison
 /// per side; only when some value is near or beyond a side are the tests
-/// and flags computed one by one (the same result either way).
+/// and flags computed one by one (the same result either way). Fused into
+/// `step` ([`Source::near_declines`]), it declines there instead.
 fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>) -> TokenStream {
     let decline = &src.decline;
     let mut body = TokenStream::new();
@@ -564,10 +573,7 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>)
     let norm1 = xs
         .iter()
         .fold(quote!(-0.0), |acc, x| quote!(#acc + libm::fabs(#x)));
-    body.extend(quote! {
-        let tol = <f64 as ::tfa_runtime::real::Real>::FEASIBLE_TOL;
-        let xn: f64 = #norm1;
-    });
+    body.extend(quote!(let xn: f64 = #norm1;));
     // Farther than side_activity's margin from `side` (or no finite side):
     // `dist` as side_activity computes it.
     let clear = |side: &Ident, dist: TokenStream, amax: TokenStream| {
@@ -664,15 +670,23 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>)
     }
     let zeros = vec![quote!(0); rows.len()];
     let bound_zeros = vec![quote!(0); n];
+    let near = if src.near_declines {
+        quote!(#decline;)
+    } else {
+        quote! {
+            let tol = <f64 as ::tfa_runtime::real::Real>::FEASIBLE_TOL;
+            #(#cs)*
+            #(#acts)*
+            if !(#(#holds)&*) { #decline; }
+            ([#(#c_names),*], [#(#rows),*], [#(#bounds),*])
+        }
+    };
     body.extend(quote! {
         // Inside: each value its own clamp, every flag 0.
         let (x_sol, row_active, bound_active) = if #(#inside)&* {
             ([#(#xs),*], [#(#zeros),*], [#(#bound_zeros),*])
         } else {
-            #(#cs)*
-            #(#acts)*
-            if !(#(#holds)&*) { #decline; }
-            ([#(#c_names),*], [#(#rows),*], [#(#bounds),*])
+            #near
         };
         let bounds_active = row_active.iter().any(|&a| a != 0) || bound_active.iter().any(|&a| a != 0);
         ::tfa_runtime::solver::Solution {

@@ -420,6 +420,7 @@ fn fused_solves(s: &Shape, body: &Body) -> TokenStream {
             x_upper: &pos_inf,
             reg: &reg_e,
             decline: decline.clone(),
+            near_declines: true,
         },
     );
     // Disturbance rejection on the controller's sides.
@@ -478,6 +479,7 @@ fn fused_solves(s: &Shape, body: &Body) -> TokenStream {
             x_upper: &x_up,
             reg: &reg_c,
             decline,
+            near_declines: true,
         },
     );
     let (Some(est), Some(ctl)) = (est, ctl) else {
