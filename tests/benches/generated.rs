@@ -279,6 +279,16 @@ fn ur10_pose_jacobian_outlined(q: &[f64; 6]) -> [f64; 48] {
     pose_jacobian(q)
 }
 
+/// `pose_jacobian` at the next configuration of [`ur10_q`] on each call,
+/// what `generated/ur10_pose_jacobian` times.
+fn ur10_call() -> impl FnMut() -> [f64; 48] {
+    let mut k = 0u32;
+    move || {
+        k = k.wrapping_add(1);
+        ur10_pose_jacobian_outlined(black_box(&ur10_q(k)))
+    }
+}
+
 fn bench_ur10(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
     let mut tape = Ur10Tape::new();
     let mut worst = 0.0f64;
@@ -290,17 +300,10 @@ fn bench_ur10(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
         }
     }
     fig.ur10_max_diff = worst;
-    c.bench_function("generated/ur10_pose_jacobian", |b| {
-        let mut k = 0u32;
-        b.iter(|| {
-            k = k.wrapping_add(1);
-            ur10_pose_jacobian_outlined(black_box(&ur10_q(k)))
-        })
-    });
-    let mut k = 0u32;
+    let mut call = ur10_call();
+    c.bench_function("generated/ur10_pose_jacobian", |b| b.iter(&mut call));
     let quick = quick_ns(budget, || {
-        k = k.wrapping_add(1);
-        black_box(ur10_pose_jacobian_outlined(black_box(&ur10_q(k))));
+        black_box(call());
     });
     fig.ur10_generated = Timing::new(quick, "generated_ur10_pose_jacobian");
     c.bench_function("interpreted/ur10_pose_jacobian", |b| {
@@ -310,6 +313,7 @@ fn bench_ur10(c: &mut Criterion, fig: &mut Figures, budget: Duration) {
             tape.eval(black_box(&ur10_q(k)))[0]
         })
     });
+    let mut k = 0u32;
     let quick = quick_ns(budget, || {
         k = k.wrapping_add(1);
         black_box(tape.eval(black_box(&ur10_q(k)))[0]);
@@ -368,10 +372,9 @@ fn contour_tick(
 /// over a minute: only timings taken side by side make a ratio).
 fn adjacent_timings() -> (f64, f64) {
     let budget = Duration::from_millis(300);
-    let mut k = 0u32;
+    let mut call = ur10_call();
     let ur10 = quick_ns(budget, || {
-        k = k.wrapping_add(1);
-        black_box(ur10_pose_jacobian_outlined(black_box(&ur10_q(k))));
+        black_box(call());
     });
     let mut tick = contour_tick(contour_scenario2::Controller::new(), contour_inputs());
     let tick = quick_ns(budget, || {

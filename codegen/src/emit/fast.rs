@@ -586,6 +586,7 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>)
     let mut holds = vec![quote!(xn.is_finite())];
     let mut inside = vec![quote!(xn.is_finite())];
     let mut cs = Vec::new();
+    let mut c_names = Vec::new();
     let mut bounds = Vec::new();
     for (j, x) in xs.iter().enumerate() {
         let (xl, xu) = ((src.x_lower)(j), (src.x_upper)(j));
@@ -606,8 +607,8 @@ fn acceptance(g: &Graph, set: &RowSet, n: usize, eq: &[usize], src: &Source<'_>)
         });
         cs.push(quote!(let #c = if #x < #lo { #lo } else if #x > #hi { #hi } else { #x };));
         bounds.push(quote!(::tfa_runtime::solver::side_activity(#c, #lo, #hi, 1.0)));
+        c_names.push(c);
     }
-    let c_names: Vec<Ident> = (0..n).map(|j| format_ident!("c{}", j)).collect();
     let mut rows = Vec::new();
     let mut acts = Vec::new();
     for i in 0..set.len() {
