@@ -499,16 +499,16 @@ impl Params {
     pub fn check(&self) -> Result<(), Error> {
         let values = self.to_array();
         let x0 = self.k1;
-        let x1 = self.k2;
-        let x2 = self.k3;
-        let x3 = self.k4;
-        let x4 = self.k5;
-        let x5 = self.l1;
-        let x6 = self.l2;
+        let x1 = self.l1;
+        let x2 = self.k2;
+        let x3 = self.l2;
+        let x4 = self.k3;
+        let x5 = self.k4;
+        let x6 = self.k5;
         if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f32::is_finite(x0)
-            & (x5 > 0.0) & f32::is_finite(x5) & (x1 > 0.0) & f32::is_finite(x1)
-            & (x6 > 0.0) & f32::is_finite(x6) & (x2 > 0.0) & f32::is_finite(x2)
+            & (x1 > 0.0) & f32::is_finite(x1) & (x2 > 0.0) & f32::is_finite(x2)
             & (x3 > 0.0) & f32::is_finite(x3) & (x4 > 0.0) & f32::is_finite(x4)
+            & (x5 > 0.0) & f32::is_finite(x5) & (x6 > 0.0) & f32::is_finite(x6)
         {
             return Ok(());
         }
@@ -518,12 +518,12 @@ impl Params {
             }
         }
         tfa_runtime::eval::positive(x0, 3, 0)?;
-        tfa_runtime::eval::positive(x5, 8, 1)?;
-        tfa_runtime::eval::positive(x1, 4, 2)?;
-        tfa_runtime::eval::positive(x6, 9, 3)?;
-        tfa_runtime::eval::positive(x2, 5, 4)?;
-        tfa_runtime::eval::positive(x3, 6, 5)?;
-        tfa_runtime::eval::positive(x4, 7, 6)?;
+        tfa_runtime::eval::positive(x1, 8, 1)?;
+        tfa_runtime::eval::positive(x2, 4, 2)?;
+        tfa_runtime::eval::positive(x3, 9, 3)?;
+        tfa_runtime::eval::positive(x4, 5, 4)?;
+        tfa_runtime::eval::positive(x5, 6, 5)?;
+        tfa_runtime::eval::positive(x6, 7, 6)?;
         Ok(())
     }
 }
@@ -938,120 +938,146 @@ fn fast_controller(
                 + ((p.a[4][4] * ya_4 + p.a[5][4] * ya_5) + p.a[6][4] * ya_6));
         let xa_5 = d5 * ((p.a[0][5] * ya_0 + p.a[3][5] * ya_3) + p.a[4][5] * ya_4);
         let xa_6 = d6 * (p.a[1][6] * ya_1 + p.a[6][6] * ya_6);
-        let r0 = p.row_lower[0]
-            - (((p.a[0][0] * xa_0 + p.a[0][1] * xa_1) + p.a[0][2] * xa_2)
-                + ((p.a[0][3] * xa_3 + p.a[0][4] * xa_4) + p.a[0][5] * xa_5));
-        let r1 = p.row_lower[1] - (p.a[1][6] * xa_6);
-        let r2 = p.row_lower[2]
-            - ((p.a[2][1] * xa_1 + p.a[2][2] * xa_2)
-                + (p.a[2][3] * xa_3 + p.a[2][4] * xa_4));
-        let r3 = p.row_lower[3]
-            - (((p.a[3][1] * xa_1 + p.a[3][2] * xa_2) + p.a[3][3] * xa_3)
-                + (p.a[3][4] * xa_4 + p.a[3][5] * xa_5));
-        let r4 = p.row_lower[4]
-            - (((p.a[4][0] * xa_0 + p.a[4][1] * xa_1) + p.a[4][2] * xa_2)
-                + ((p.a[4][3] * xa_3 + p.a[4][4] * xa_4) + p.a[4][5] * xa_5));
-        let r5 = p.row_lower[5]
-            - (((p.a[5][0] * xa_0 + p.a[5][1] * xa_1) + p.a[5][2] * xa_2)
-                + (p.a[5][3] * xa_3 + p.a[5][4] * xa_4));
-        let r6 = p.row_lower[6]
-            - (((p.a[6][0] * xa_0 + p.a[6][1] * xa_1) + p.a[6][2] * xa_2)
-                + ((p.a[6][3] * xa_3 + p.a[6][4] * xa_4) + p.a[6][6] * xa_6));
-        if !((libm::fabsf(r0)
-            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (((libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0))
-                    + (libm::fabsf(p.a[0][1] * xa_1) + libm::fabsf(p.a[0][2] * xa_2)))
-                    + ((libm::fabsf(p.a[0][3] * xa_3) + libm::fabsf(p.a[0][4] * xa_4))
-                        + libm::fabsf(p.a[0][5] * xa_5))))
-            & (libm::fabsf(r1)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][6] * xa_6)))
-            & (libm::fabsf(r2)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabsf(p.row_lower[2]) + libm::fabsf(p.a[2][1] * xa_1))
-                        + libm::fabsf(p.a[2][2] * xa_2))
-                        + (libm::fabsf(p.a[2][3] * xa_3)
-                            + libm::fabsf(p.a[2][4] * xa_4))))
-            & (libm::fabsf(r3)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabsf(p.row_lower[3]) + libm::fabsf(p.a[3][1] * xa_1))
-                        + libm::fabsf(p.a[3][2] * xa_2))
-                        + ((libm::fabsf(p.a[3][3] * xa_3)
-                            + libm::fabsf(p.a[3][4] * xa_4))
-                            + libm::fabsf(p.a[3][5] * xa_5))))
-            & (libm::fabsf(r4)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabsf(p.row_lower[4]) + libm::fabsf(p.a[4][0] * xa_0))
-                        + (libm::fabsf(p.a[4][1] * xa_1)
-                            + libm::fabsf(p.a[4][2] * xa_2)))
-                        + ((libm::fabsf(p.a[4][3] * xa_3)
-                            + libm::fabsf(p.a[4][4] * xa_4))
-                            + libm::fabsf(p.a[4][5] * xa_5))))
-            & (libm::fabsf(r5)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabsf(p.row_lower[5]) + libm::fabsf(p.a[5][0] * xa_0))
-                        + libm::fabsf(p.a[5][1] * xa_1))
-                        + ((libm::fabsf(p.a[5][2] * xa_2)
-                            + libm::fabsf(p.a[5][3] * xa_3))
-                            + libm::fabsf(p.a[5][4] * xa_4))))
-            & (libm::fabsf(r6)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabsf(p.row_lower[6]) + libm::fabsf(p.a[6][0] * xa_0))
-                        + (libm::fabsf(p.a[6][1] * xa_1)
-                            + libm::fabsf(p.a[6][2] * xa_2)))
-                        + ((libm::fabsf(p.a[6][3] * xa_3)
-                            + libm::fabsf(p.a[6][4] * xa_4))
-                            + libm::fabsf(p.a[6][6] * xa_6)))))
+        let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
+            + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
+                + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
+            + ((iv4
+                * ((s4_4 + s0_0 * (m4_0 * m4_0))
+                    + (s2_2 * (m4_2 * m4_2) + s3_3 * (m4_3 * m4_3)))
+                + iv5
+                    * (((s5_5 + s0_0 * (m5_0 * m5_0)) + s2_2 * (m5_2 * m5_2))
+                        + (s3_3 * (m5_3 * m5_3) + s4_4 * (m5_4 * m5_4))))
+                + iv6
+                    * (((s6_6 + s0_0 * (m6_0 * m6_0))
+                        + (s1_1 * (m6_1 * m6_1) + s2_2 * (m6_2 * m6_2)))
+                        + ((s3_3 * (m6_3 * m6_3) + s4_4 * (m6_4 * m6_4))
+                            + s5_5 * (m6_5 * m6_5))));
+        let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6] = if cert_t
+            * (203.0 * (0.5 * <f32 as tfa_runtime::real::Real>::EPSILON))
+            <= <f32 as tfa_runtime::real::Real>::SEMINORMAL_TOL
         {
-            return None;
-        }
-        let zb_0 = r0;
-        let wb_0 = zb_0 * iv0;
-        let zb_1 = r1;
-        let wb_1 = zb_1 * iv1;
-        let zb_2 = r2 + m2_0 * r0;
-        let wb_2 = zb_2 * iv2;
-        let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
-        let wb_3 = zb_3 * iv3;
-        let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
-        let wb_4 = zb_4 * iv4;
-        let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
-        let wb_5 = zb_5 * iv5;
-        let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
-            + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
-        let wb_6 = zb_6 * iv6;
-        let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
-            + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
-        let yb_1 = wb_1 + m6_1 * wb_6;
-        let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4) + (m5_2 * wb_5 + m6_2 * wb_6);
-        let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
-        let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
-        let yb_5 = wb_5 + m6_5 * wb_6;
-        let yb_6 = wb_6;
-        let xc_0 = d0
-            * ((p.a[0][0] * yb_0 + p.a[4][0] * yb_4)
-                + (p.a[5][0] * yb_5 + p.a[6][0] * yb_6));
-        let xc_1 = d1
-            * (((p.a[0][1] * yb_0 + p.a[2][1] * yb_2) + p.a[3][1] * yb_3)
-                + ((p.a[4][1] * yb_4 + p.a[5][1] * yb_5) + p.a[6][1] * yb_6));
-        let xc_2 = d2
-            * (((p.a[0][2] * yb_0 + p.a[2][2] * yb_2) + p.a[3][2] * yb_3)
-                + ((p.a[4][2] * yb_4 + p.a[5][2] * yb_5) + p.a[6][2] * yb_6));
-        let xc_3 = d3
-            * (((p.a[0][3] * yb_0 + p.a[2][3] * yb_2) + p.a[3][3] * yb_3)
-                + ((p.a[4][3] * yb_4 + p.a[5][3] * yb_5) + p.a[6][3] * yb_6));
-        let xc_4 = d4
-            * (((p.a[0][4] * yb_0 + p.a[2][4] * yb_2) + p.a[3][4] * yb_3)
-                + ((p.a[4][4] * yb_4 + p.a[5][4] * yb_5) + p.a[6][4] * yb_6));
-        let xc_5 = d5 * ((p.a[0][5] * yb_0 + p.a[3][5] * yb_3) + p.a[4][5] * yb_4);
-        let xc_6 = d6 * (p.a[1][6] * yb_1 + p.a[6][6] * yb_6);
-        let xb_0 = xa_0 + xc_0;
-        let xb_1 = xa_1 + xc_1;
-        let xb_2 = xa_2 + xc_2;
-        let xb_3 = xa_3 + xc_3;
-        let xb_4 = xa_4 + xc_4;
-        let xb_5 = xa_5 + xc_5;
-        let xb_6 = xa_6 + xc_6;
+            [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6]
+        } else {
+            let r0 = p.row_lower[0]
+                - (((p.a[0][0] * xa_0 + p.a[0][1] * xa_1) + p.a[0][2] * xa_2)
+                    + ((p.a[0][3] * xa_3 + p.a[0][4] * xa_4) + p.a[0][5] * xa_5));
+            let r1 = p.row_lower[1] - (p.a[1][6] * xa_6);
+            let r2 = p.row_lower[2]
+                - ((p.a[2][1] * xa_1 + p.a[2][2] * xa_2)
+                    + (p.a[2][3] * xa_3 + p.a[2][4] * xa_4));
+            let r3 = p.row_lower[3]
+                - (((p.a[3][1] * xa_1 + p.a[3][2] * xa_2) + p.a[3][3] * xa_3)
+                    + (p.a[3][4] * xa_4 + p.a[3][5] * xa_5));
+            let r4 = p.row_lower[4]
+                - (((p.a[4][0] * xa_0 + p.a[4][1] * xa_1) + p.a[4][2] * xa_2)
+                    + ((p.a[4][3] * xa_3 + p.a[4][4] * xa_4) + p.a[4][5] * xa_5));
+            let r5 = p.row_lower[5]
+                - (((p.a[5][0] * xa_0 + p.a[5][1] * xa_1) + p.a[5][2] * xa_2)
+                    + (p.a[5][3] * xa_3 + p.a[5][4] * xa_4));
+            let r6 = p.row_lower[6]
+                - (((p.a[6][0] * xa_0 + p.a[6][1] * xa_1) + p.a[6][2] * xa_2)
+                    + ((p.a[6][3] * xa_3 + p.a[6][4] * xa_4) + p.a[6][6] * xa_6));
+            if !((libm::fabsf(r0)
+                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                    * (((libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0))
+                        + (libm::fabsf(p.a[0][1] * xa_1)
+                            + libm::fabsf(p.a[0][2] * xa_2)))
+                        + ((libm::fabsf(p.a[0][3] * xa_3)
+                            + libm::fabsf(p.a[0][4] * xa_4))
+                            + libm::fabsf(p.a[0][5] * xa_5))))
+                & (libm::fabsf(r1)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][6] * xa_6)))
+                & (libm::fabsf(r2)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabsf(p.row_lower[2]) + libm::fabsf(p.a[2][1] * xa_1))
+                            + libm::fabsf(p.a[2][2] * xa_2))
+                            + (libm::fabsf(p.a[2][3] * xa_3)
+                                + libm::fabsf(p.a[2][4] * xa_4))))
+                & (libm::fabsf(r3)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabsf(p.row_lower[3]) + libm::fabsf(p.a[3][1] * xa_1))
+                            + libm::fabsf(p.a[3][2] * xa_2))
+                            + ((libm::fabsf(p.a[3][3] * xa_3)
+                                + libm::fabsf(p.a[3][4] * xa_4))
+                                + libm::fabsf(p.a[3][5] * xa_5))))
+                & (libm::fabsf(r4)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabsf(p.row_lower[4]) + libm::fabsf(p.a[4][0] * xa_0))
+                            + (libm::fabsf(p.a[4][1] * xa_1)
+                                + libm::fabsf(p.a[4][2] * xa_2)))
+                            + ((libm::fabsf(p.a[4][3] * xa_3)
+                                + libm::fabsf(p.a[4][4] * xa_4))
+                                + libm::fabsf(p.a[4][5] * xa_5))))
+                & (libm::fabsf(r5)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabsf(p.row_lower[5]) + libm::fabsf(p.a[5][0] * xa_0))
+                            + libm::fabsf(p.a[5][1] * xa_1))
+                            + ((libm::fabsf(p.a[5][2] * xa_2)
+                                + libm::fabsf(p.a[5][3] * xa_3))
+                                + libm::fabsf(p.a[5][4] * xa_4))))
+                & (libm::fabsf(r6)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabsf(p.row_lower[6]) + libm::fabsf(p.a[6][0] * xa_0))
+                            + (libm::fabsf(p.a[6][1] * xa_1)
+                                + libm::fabsf(p.a[6][2] * xa_2)))
+                            + ((libm::fabsf(p.a[6][3] * xa_3)
+                                + libm::fabsf(p.a[6][4] * xa_4))
+                                + libm::fabsf(p.a[6][6] * xa_6)))))
+            {
+                return None;
+            }
+            let zb_0 = r0;
+            let wb_0 = zb_0 * iv0;
+            let zb_1 = r1;
+            let wb_1 = zb_1 * iv1;
+            let zb_2 = r2 + m2_0 * r0;
+            let wb_2 = zb_2 * iv2;
+            let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
+            let wb_3 = zb_3 * iv3;
+            let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
+            let wb_4 = zb_4 * iv4;
+            let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
+            let wb_5 = zb_5 * iv5;
+            let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
+                + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
+            let wb_6 = zb_6 * iv6;
+            let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
+                + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
+            let yb_1 = wb_1 + m6_1 * wb_6;
+            let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
+                + (m5_2 * wb_5 + m6_2 * wb_6);
+            let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
+            let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
+            let yb_5 = wb_5 + m6_5 * wb_6;
+            let yb_6 = wb_6;
+            let xc_0 = d0
+                * ((p.a[0][0] * yb_0 + p.a[4][0] * yb_4)
+                    + (p.a[5][0] * yb_5 + p.a[6][0] * yb_6));
+            let xc_1 = d1
+                * (((p.a[0][1] * yb_0 + p.a[2][1] * yb_2) + p.a[3][1] * yb_3)
+                    + ((p.a[4][1] * yb_4 + p.a[5][1] * yb_5) + p.a[6][1] * yb_6));
+            let xc_2 = d2
+                * (((p.a[0][2] * yb_0 + p.a[2][2] * yb_2) + p.a[3][2] * yb_3)
+                    + ((p.a[4][2] * yb_4 + p.a[5][2] * yb_5) + p.a[6][2] * yb_6));
+            let xc_3 = d3
+                * (((p.a[0][3] * yb_0 + p.a[2][3] * yb_2) + p.a[3][3] * yb_3)
+                    + ((p.a[4][3] * yb_4 + p.a[5][3] * yb_5) + p.a[6][3] * yb_6));
+            let xc_4 = d4
+                * (((p.a[0][4] * yb_0 + p.a[2][4] * yb_2) + p.a[3][4] * yb_3)
+                    + ((p.a[4][4] * yb_4 + p.a[5][4] * yb_5) + p.a[6][4] * yb_6));
+            let xc_5 = d5 * ((p.a[0][5] * yb_0 + p.a[3][5] * yb_3) + p.a[4][5] * yb_4);
+            let xc_6 = d6 * (p.a[1][6] * yb_1 + p.a[6][6] * yb_6);
+            [
+                xa_0 + xc_0,
+                xa_1 + xc_1,
+                xa_2 + xc_2,
+                xa_3 + xc_3,
+                xa_4 + xc_4,
+                xa_5 + xc_5,
+                xa_6 + xc_6,
+            ]
+        };
         let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1) + libm::fabsf(xb_2)
             + libm::fabsf(xb_3) + libm::fabsf(xb_4) + libm::fabsf(xb_5)
             + libm::fabsf(xb_6);
@@ -1387,27 +1413,34 @@ fn fast_estimator(
         let ya_1 = wa_1;
         let xa_0 = d0 * (p.a[0][0] * ya_0);
         let xa_1 = d1 * (p.a[1][1] * ya_1);
-        let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
-        let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
-        if !((libm::fabsf(r0)
-            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0)))
-            & (libm::fabsf(r1)
-                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][1] * xa_1))))
+        let cert_t = iv0 * s0_0 + iv1 * s1_1;
+        let [xb_0, xb_1] = if cert_t
+            * (22.0 * (0.5 * <f32 as tfa_runtime::real::Real>::EPSILON))
+            <= <f32 as tfa_runtime::real::Real>::SEMINORMAL_TOL
         {
-            return None;
-        }
-        let zb_0 = r0;
-        let wb_0 = zb_0 * iv0;
-        let zb_1 = r1;
-        let wb_1 = zb_1 * iv1;
-        let yb_0 = wb_0;
-        let yb_1 = wb_1;
-        let xc_0 = d0 * (p.a[0][0] * yb_0);
-        let xc_1 = d1 * (p.a[1][1] * yb_1);
-        let xb_0 = xa_0 + xc_0;
-        let xb_1 = xa_1 + xc_1;
+            [xa_0, xa_1]
+        } else {
+            let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
+            let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
+            if !((libm::fabsf(r0)
+                <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                    * (libm::fabsf(p.row_lower[0]) + libm::fabsf(p.a[0][0] * xa_0)))
+                & (libm::fabsf(r1)
+                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabsf(p.row_lower[1]) + libm::fabsf(p.a[1][1] * xa_1))))
+            {
+                return None;
+            }
+            let zb_0 = r0;
+            let wb_0 = zb_0 * iv0;
+            let zb_1 = r1;
+            let wb_1 = zb_1 * iv1;
+            let yb_0 = wb_0;
+            let yb_1 = wb_1;
+            let xc_0 = d0 * (p.a[0][0] * yb_0);
+            let xc_1 = d1 * (p.a[1][1] * yb_1);
+            [xa_0 + xc_0, xa_1 + xc_1]
+        };
         let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
         let xl0 = p.x_lower[0];
         let xu0 = p.x_upper[0];
@@ -1500,92 +1533,92 @@ impl Controller {
         };
         let params = self.params;
         let state = self.state;
-        let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincosf(x0);
-        let (x9, x8) = tfa_runtime::real::libm::sincosf(x1);
-        let x10 = -x9;
-        let (x12, x11) = tfa_runtime::real::libm::sincosf(x2);
-        let x13 = -x12;
-        let (x15, x14) = tfa_runtime::real::libm::sincosf(x3);
-        let x16 = -x15;
-        let (x18, x17) = tfa_runtime::real::libm::sincosf(x4);
-        let x19 = -x18;
-        let (x21, x20) = tfa_runtime::real::libm::sincosf(x5);
-        let x22 = -x6;
-        let x23 = x6 * x8;
-        let x24 = x6 * x10;
-        let x25 = x7 * x8;
-        let x26 = x7 * x10;
-        let x27 = x9 * -0.612;
-        let x28 = 0.1273 + x27;
-        let x29 = x11 * x23;
-        let x30 = x12 * x24;
+        let x0 = inputs.q[1];
+        let (x1, x7) = tfa_runtime::real::libm::sincosf(x0);
+        let x2 = x1 * -0.612;
+        let x3 = 0.1273 + x2;
+        let x4 = inputs.q[2];
+        let (x8, x5) = tfa_runtime::real::libm::sincosf(x4);
+        let x6 = x1 * x5;
+        let x9 = x7 * x8;
+        let x10 = x6 + x9;
+        let x11 = -0.5723 * x10;
+        let x12 = x3 + x11;
+        let x13 = inputs.q[3];
+        let (x14, x17) = tfa_runtime::real::libm::sincosf(x13);
+        let x15 = -x14;
+        let x16 = x15 * x10;
+        let x18 = -x8;
+        let x19 = x1 * x18;
+        let x20 = x7 * x5;
+        let x21 = x19 + x20;
+        let x22 = x17 * x21;
+        let x23 = x16 + x22;
+        let x24 = -0.1157 * x23;
+        let x25 = x12 + x24;
+        let x26 = inputs.q[4];
+        let (x27, x43) = tfa_runtime::real::libm::sincosf(x26);
+        let x28 = -x27;
+        let x29 = x17 * x10;
+        let x30 = x14 * x21;
         let x31 = x29 + x30;
-        let x32 = x13 * x23;
-        let x33 = x11 * x24;
-        let x34 = x32 + x33;
-        let x35 = x11 * x25;
-        let x36 = x12 * x26;
-        let x37 = x35 + x36;
-        let x38 = x13 * x25;
-        let x39 = x11 * x26;
-        let x40 = x38 + x39;
-        let x41 = x9 * x11;
-        let x42 = x8 * x12;
-        let x43 = x41 + x42;
-        let x44 = x9 * x13;
-        let x45 = x8 * x11;
-        let x46 = x44 + x45;
-        let x47 = -0.5723 * x43;
-        let x48 = x28 + x47;
-        let x49 = x14 * x31;
-        let x50 = x15 * x34;
-        let x51 = x49 + x50;
-        let x52 = x16 * x31;
-        let x53 = x14 * x34;
-        let x54 = x52 + x53;
-        let x55 = x14 * x37;
-        let x56 = x15 * x40;
-        let x57 = x55 + x56;
-        let x58 = x16 * x37;
-        let x59 = x14 * x40;
-        let x60 = x58 + x59;
-        let x61 = x14 * x43;
-        let x62 = x15 * x46;
-        let x63 = x61 + x62;
-        let x64 = x16 * x43;
-        let x65 = x14 * x46;
-        let x66 = x64 + x65;
-        let x67 = -0.1157 * x66;
-        let x68 = x48 + x67;
-        let x69 = x17 * x51;
-        let x70 = x7 * x18;
-        let x71 = x69 + x70;
-        let x72 = x17 * x57;
-        let x73 = x18 * x22;
-        let x74 = x72 + x73;
-        let x75 = x19 * x63;
-        let x76 = 0.0922 * x75;
-        let x77 = x68 + x76;
-        let x78 = x20 * x71;
-        let x79 = x21 * x54;
-        let x80 = x78 + x79;
-        let x81 = x20 * x74;
-        let x82 = x21 * x60;
+        let x32 = x28 * x31;
+        let x33 = 0.0922 * x32;
+        let x34 = x25 + x33;
+        let x35 = params.sensor_offset;
+        let x36 = x32 * x35;
+        let x37 = x34 + x36;
+        let x38 = params.tool_length;
+        let x39 = x32 * x38;
+        let x40 = x37 + x39;
+        let x41 = inputs.q[5];
+        let (x64, x42) = tfa_runtime::real::libm::sincosf(x41);
+        let x44 = inputs.q[0];
+        let (x45, x59) = tfa_runtime::real::libm::sincosf(x44);
+        let x46 = x45 * x7;
+        let x47 = x5 * x46;
+        let x48 = -x1;
+        let x49 = x45 * x48;
+        let x50 = x8 * x49;
+        let x51 = x47 + x50;
+        let x52 = x17 * x51;
+        let x53 = x18 * x46;
+        let x54 = x5 * x49;
+        let x55 = x53 + x54;
+        let x56 = x14 * x55;
+        let x57 = x52 + x56;
+        let x58 = x43 * x57;
+        let x60 = -x59;
+        let x61 = x27 * x60;
+        let x62 = x58 + x61;
+        let x63 = x42 * x62;
+        let x65 = x15 * x51;
+        let x66 = x17 * x55;
+        let x67 = x65 + x66;
+        let x68 = x64 * x67;
+        let x69 = x63 + x68;
+        let x70 = x59 * x7;
+        let x71 = x5 * x70;
+        let x72 = x59 * x48;
+        let x73 = x8 * x72;
+        let x74 = x71 + x73;
+        let x75 = x17 * x74;
+        let x76 = x18 * x70;
+        let x77 = x5 * x72;
+        let x78 = x76 + x77;
+        let x79 = x14 * x78;
+        let x80 = x75 + x79;
+        let x81 = x43 * x80;
+        let x82 = x45 * x27;
         let x83 = x81 + x82;
-        let x84 = params.sensor_offset;
-        let x85 = params.tool_length;
-        let x86 = x75 * x84;
-        let x87 = x77 + x86;
-        let x88 = x75 * x85;
-        let x89 = x87 + x88;
-        let x90 = libm::atan2f(x83, x80);
-        let values: [f32; 2] = [x89, x90];
+        let x84 = x42 * x83;
+        let x85 = x15 * x74;
+        let x86 = x17 * x78;
+        let x87 = x85 + x86;
+        let x88 = x64 * x87;
+        let x89 = x84 + x88;
+        let x90 = libm::atan2f(x69, x89);
+        let values: [f32; 2] = [x40, x90];
         if let Some(index) = values.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFiniteStart { index });
         }
@@ -1630,809 +1663,809 @@ impl Controller {
         self.check(inputs)?;
         let state = &self.state;
         let params = &self.params;
-        let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincosf(x0);
-        let x8 = -x7;
-        let (x10, x9) = tfa_runtime::real::libm::sincosf(x1);
-        let x11 = -x10;
-        let (x13, x12) = tfa_runtime::real::libm::sincosf(x2);
-        let x14 = -x13;
-        let (x16, x15) = tfa_runtime::real::libm::sincosf(x3);
+        let x0 = state.xhat_u[0];
+        let x1 = inputs.q[5];
+        let (x35, x2) = tfa_runtime::real::libm::sincosf(x1);
+        let x3 = inputs.q[4];
+        let (x31, x4) = tfa_runtime::real::libm::sincosf(x3);
+        let x5 = inputs.q[3];
+        let (x22, x6) = tfa_runtime::real::libm::sincosf(x5);
+        let x7 = inputs.q[2];
+        let (x15, x8) = tfa_runtime::real::libm::sincosf(x7);
+        let x9 = inputs.q[0];
+        let (x30, x10) = tfa_runtime::real::libm::sincosf(x9);
+        let x11 = inputs.q[1];
+        let (x16, x12) = tfa_runtime::real::libm::sincosf(x11);
+        let x13 = x10 * x12;
+        let x14 = x8 * x13;
         let x17 = -x16;
-        let (x19, x18) = tfa_runtime::real::libm::sincosf(x4);
-        let x20 = -x19;
-        let (x22, x21) = tfa_runtime::real::libm::sincosf(x5);
-        let x23 = -x22;
-        let x24 = -x6;
-        let x25 = x6 * x9;
-        let x26 = x6 * x11;
-        let x27 = x7 * x9;
-        let x28 = x7 * x11;
-        let x29 = -0.612 * x25;
-        let x30 = -0.612 * x27;
-        let x31 = x10 * -0.612;
-        let x32 = 0.1273 + x31;
-        let x33 = x12 * x25;
-        let x34 = x13 * x26;
-        let x35 = x33 + x34;
-        let x36 = x14 * x25;
-        let x37 = x12 * x26;
-        let x38 = x36 + x37;
-        let x39 = x12 * x27;
-        let x40 = x13 * x28;
-        let x41 = x39 + x40;
-        let x42 = x14 * x27;
-        let x43 = x12 * x28;
-        let x44 = x42 + x43;
-        let x45 = x10 * x12;
-        let x46 = x9 * x13;
-        let x47 = x45 + x46;
-        let x48 = x10 * x14;
-        let x49 = x9 * x12;
+        let x18 = x10 * x17;
+        let x19 = x15 * x18;
+        let x20 = x14 + x19;
+        let x21 = x6 * x20;
+        let x23 = -x15;
+        let x24 = x23 * x13;
+        let x25 = x8 * x18;
+        let x26 = x24 + x25;
+        let x27 = x22 * x26;
+        let x28 = x21 + x27;
+        let x29 = x4 * x28;
+        let x32 = x30 * x31;
+        let x33 = x29 + x32;
+        let x34 = x2 * x33;
+        let x36 = -x22;
+        let x37 = x36 * x20;
+        let x38 = x6 * x26;
+        let x39 = x37 + x38;
+        let x40 = x35 * x39;
+        let x41 = x34 + x40;
+        let x42 = x30 * x12;
+        let x43 = x8 * x42;
+        let x44 = x30 * x17;
+        let x45 = x15 * x44;
+        let x46 = x43 + x45;
+        let x47 = x6 * x46;
+        let x48 = x23 * x42;
+        let x49 = x8 * x44;
         let x50 = x48 + x49;
-        let x51 = -0.5723 * x35;
-        let x52 = x7 * 0.163941;
-        let x53 = x51 + x52;
-        let x54 = -0.5723 * x41;
-        let x55 = 0.163941 * x24;
-        let x56 = x54 + x55;
-        let x57 = -0.5723 * x47;
-        let x58 = x29 + x53;
-        let x59 = x30 + x56;
-        let x60 = x32 + x57;
-        let x61 = x15 * x35;
-        let x62 = x16 * x38;
-        let x63 = x61 + x62;
-        let x64 = x17 * x35;
-        let x65 = x15 * x38;
-        let x66 = x64 + x65;
-        let x67 = x15 * x41;
-        let x68 = x16 * x44;
+        let x51 = x22 * x50;
+        let x52 = x47 + x51;
+        let x53 = x4 * x52;
+        let x54 = -x10;
+        let x55 = x31 * x54;
+        let x56 = x53 + x55;
+        let x57 = x2 * x56;
+        let x58 = x36 * x46;
+        let x59 = x6 * x50;
+        let x60 = x58 + x59;
+        let x61 = x35 * x60;
+        let x62 = x57 + x61;
+        let x63 = libm::hypotf(x41, x62);
+        let x64 = x63 - 1e-12;
+        let x65 = libm::atan2f(x62, x41);
+        let x66 = -x35;
+        let x67 = x66 * x33;
+        let x68 = x2 * x39;
         let x69 = x67 + x68;
-        let x70 = x17 * x41;
-        let x71 = x15 * x44;
+        let x70 = x66 * x56;
+        let x71 = x2 * x60;
         let x72 = x70 + x71;
-        let x73 = x15 * x47;
-        let x74 = x16 * x50;
-        let x75 = x73 + x74;
-        let x76 = x17 * x47;
-        let x77 = x15 * x50;
-        let x78 = x76 + x77;
-        let x79 = -0.1157 * x66;
-        let x80 = -0.1157 * x72;
-        let x81 = -0.1157 * x78;
-        let x82 = x58 + x79;
-        let x83 = x59 + x80;
-        let x84 = x60 + x81;
-        let x85 = x18 * x63;
-        let x86 = x7 * x19;
-        let x87 = x85 + x86;
-        let x88 = x20 * x63;
-        let x89 = x7 * x18;
-        let x90 = x88 + x89;
-        let x91 = x18 * x69;
-        let x92 = x19 * x24;
+        let x73 = -x72;
+        let x74 = libm::atan2f(x69, x73);
+        let x75 = if x64 >= 0.0 { x65 } else { x74 };
+        let x76 = wrap_angle(x0 - x75);
+        let x77 = inputs.f_s[2];
+        let x78 = -x31;
+        let x79 = x16 * x8;
+        let x80 = x12 * x15;
+        let x81 = x79 + x80;
+        let x82 = x6 * x81;
+        let x83 = x16 * x23;
+        let x84 = x12 * x8;
+        let x85 = x83 + x84;
+        let x86 = x22 * x85;
+        let x87 = x82 + x86;
+        let x88 = x78 * x87;
+        let x89 = x4 * x87;
+        let x90 = x2 * x89;
+        let x91 = x36 * x81;
+        let x92 = x6 * x85;
         let x93 = x91 + x92;
-        let x94 = x20 * x69;
-        let x95 = x18 * x24;
-        let x96 = x94 + x95;
-        let x97 = x18 * x75;
-        let x98 = x20 * x75;
-        let x99 = 0.0922 * x90;
-        let x100 = 0.0922 * x96;
-        let x101 = 0.0922 * x98;
-        let x102 = x82 + x99;
-        let x103 = x83 + x100;
-        let x104 = x84 + x101;
-        let x105 = x21 * x87;
-        let x106 = x22 * x66;
-        let x107 = x105 + x106;
-        let x108 = x23 * x87;
-        let x109 = x21 * x66;
-        let x110 = x108 + x109;
-        let x111 = x21 * x93;
-        let x112 = x22 * x72;
-        let x113 = x111 + x112;
-        let x114 = x23 * x93;
-        let x115 = x21 * x72;
-        let x116 = x114 + x115;
-        let x117 = x21 * x97;
-        let x118 = x22 * x78;
-        let x119 = x117 + x118;
-        let x120 = x23 * x97;
-        let x121 = x21 * x78;
+        let x94 = x35 * x93;
+        let x95 = x90 + x94;
+        let x96 = x88 * x95;
+        let x97 = x78 * x28;
+        let x98 = x30 * x4;
+        let x99 = x97 + x98;
+        let x100 = x99 * x41;
+        let x101 = x78 * x52;
+        let x102 = x4 * x54;
+        let x103 = x101 + x102;
+        let x104 = x103 * x62;
+        let x105 = x100 + x104;
+        let x106 = x96 + x105;
+        let x107 = x77 * x106;
+        let x108 = inputs.f_s[0];
+        let x109 = x95 * x95;
+        let x110 = x41 * x41;
+        let x111 = x62 * x62;
+        let x112 = x110 + x111;
+        let x113 = x109 + x112;
+        let x114 = x108 * x113;
+        let x115 = inputs.f_s[1];
+        let x116 = x66 * x89;
+        let x117 = x2 * x93;
+        let x118 = x116 + x117;
+        let x119 = x95 * x118;
+        let x120 = x41 * x69;
+        let x121 = x62 * x72;
         let x122 = x120 + x121;
-        let x123 = params.sensor_offset;
-        let x124 = params.tool_length;
-        let x125 = params.k1;
-        let x126 = params.k2;
-        let x127 = params.k3;
-        let x128 = params.k4;
-        let x129 = params.k5;
-        let x130 = params.l1;
-        let x131 = params.l2;
-        let x132 = params.k_stiff;
-        let x133 = params.p_z_c;
-        let x134 = params.force_gate;
-        let x135 = params.f_max;
-        let x136 = inputs.f_d;
-        let x137 = inputs.v_d;
-        let x138 = inputs.f_s[0];
-        let x139 = inputs.f_s[1];
-        let x140 = inputs.f_s[2];
-        let x141 = if inputs.moving { 1.0 } else { 0.0 };
-        let x142 = state.x_v[0];
-        let x143 = state.xhat_u[0];
-        let x144 = state.xhat_u[1];
-        let x145 = x90 * x123;
-        let x146 = x96 * x123;
-        let x147 = x98 * x123;
-        let x148 = x102 + x145;
-        let x149 = x103 + x146;
-        let x150 = x104 + x147;
-        let x151 = -x110;
-        let x152 = -x116;
-        let x153 = -x122;
-        let x154 = -x98;
-        let x155 = x90 * x124;
-        let x156 = x96 * x124;
-        let x157 = x98 * x124;
-        let x158 = x148 + x155;
-        let x159 = x149 + x156;
-        let x160 = x150 + x157;
-        let x161 = x107 * x107;
-        let x162 = x113 * x113;
-        let x163 = x119 * x119;
-        let x164 = x161 + x162;
-        let x165 = x163 + x164;
-        let x166 = x107 * x110;
-        let x167 = x113 * x116;
-        let x168 = x119 * x122;
-        let x169 = x166 + x167;
-        let x170 = x168 + x169;
-        let x171 = x90 * x107;
-        let x172 = x96 * x113;
-        let x173 = x98 * x119;
-        let x174 = x171 + x172;
+        let x123 = x119 + x122;
+        let x124 = x115 * x123;
+        let x125 = x114 + x124;
+        let x126 = x107 + x125;
+        let x127 = -x118;
+        let x128 = x88 * x127;
+        let x129 = -x69;
+        let x130 = x99 * x129;
+        let x131 = x103 * x73;
+        let x132 = x130 + x131;
+        let x133 = x128 + x132;
+        let x134 = x77 * x133;
+        let x135 = x95 * x127;
+        let x136 = x41 * x129;
+        let x137 = x62 * x73;
+        let x138 = x136 + x137;
+        let x139 = x135 + x138;
+        let x140 = x108 * x139;
+        let x141 = x118 * x127;
+        let x142 = x69 * x129;
+        let x143 = x72 * x73;
+        let x144 = x142 + x143;
+        let x145 = x141 + x144;
+        let x146 = x115 * x145;
+        let x147 = x140 + x146;
+        let x148 = x134 + x147;
+        let x149 = libm::hypotf(x126, x148);
+        let x150 = params.force_gate;
+        let x151 = x149 - x150;
+        let x152 = libm::atan2f(x148, x126);
+        let x153 = if x151 >= 0.0 { x152 } else { x76 };
+        let x154 = params.k1;
+        let x155 = x154 * x153;
+        let x156 = -x155;
+        let x157 = -x30;
+        let x158 = x157 * x12;
+        let x159 = x8 * x158;
+        let x160 = x157 * x17;
+        let x161 = x15 * x160;
+        let x162 = x159 + x161;
+        let x163 = x6 * x162;
+        let x164 = x23 * x158;
+        let x165 = x8 * x160;
+        let x166 = x164 + x165;
+        let x167 = x22 * x166;
+        let x168 = x163 + x167;
+        let x169 = x4 * x168;
+        let x170 = x10 * x31;
+        let x171 = x169 + x170;
+        let x172 = x2 * x171;
+        let x173 = x36 * x162;
+        let x174 = x6 * x166;
         let x175 = x173 + x174;
-        let x176 = x107 * x151;
-        let x177 = x113 * x152;
-        let x178 = x119 * x153;
-        let x179 = x176 + x177;
-        let x180 = x178 + x179;
-        let x181 = x110 * x151;
-        let x182 = x116 * x152;
-        let x183 = x122 * x153;
-        let x184 = x181 + x182;
-        let x185 = x183 + x184;
-        let x186 = x90 * x151;
-        let x187 = x96 * x152;
-        let x188 = x98 * x153;
-        let x189 = x186 + x187;
-        let x190 = x188 + x189;
-        let x191 = x138 * x165;
-        let x192 = x139 * x170;
-        let x193 = x140 * x175;
-        let x194 = x191 + x192;
-        let x195 = x193 + x194;
-        let x196 = x138 * x180;
-        let x197 = x139 * x185;
-        let x198 = x140 * x190;
-        let x199 = x196 + x197;
-        let x200 = x198 + x199;
-        let x201 = libm::hypotf(x107, x113);
-        let x202 = -x119;
-        let x203 = libm::atan2f(x202, x201);
-        let x204 = libm::atan2f(x153, x154);
-        let x205 = libm::atan2f(x113, x107);
-        let x206 = libm::atan2f(x110, x152);
-        let x207 = x201 - 1e-12;
-        let x208 = if x207 >= 0.0 { x204 } else { 0.0 };
-        let x209 = if x207 >= 0.0 { x205 } else { x206 };
-        let x210 = wrap_angle(x143 - x209);
-        let x211 = libm::hypotf(x195, x200);
-        let x212 = x211 - x134;
-        let x213 = libm::atan2f(x200, x195);
-        let x214 = if x212 >= 0.0 { x213 } else { x210 };
-        let x215 = x144 - x142;
-        let x216 = x158 * x107;
-        let x217 = x159 * x113;
-        let x218 = x160 * x119;
-        let x219 = x216 + x217;
-        let x220 = x218 + x219;
-        let x221 = x158 * x151;
-        let x222 = x159 * x152;
-        let x223 = x160 * x153;
-        let x224 = x221 + x222;
-        let x225 = x223 + x224;
-        let x226 = x132 * x215;
-        let x227 = x137 * x141;
-        let x228 = x220 - x142;
-        let x229 = x138 * x138;
-        let x230 = x139 * x139;
-        let x231 = x140 * x140;
-        let x232 = x229 + x230;
-        let x233 = x231 + x232;
-        let x234 = libm::sqrtf(x233);
-        let x235 = x234 - x135;
-        let x236 = x234 - 5.0;
-        let x237 = 1.0 - x234;
-        let x238 = x125 * x214;
-        let x239 = -x238;
-        let x240 = x8 * x9;
-        let x241 = x8 * x11;
-        let x242 = x12 * x240;
-        let x243 = x13 * x241;
-        let x244 = x242 + x243;
-        let x245 = x14 * x240;
-        let x246 = x12 * x241;
-        let x247 = x245 + x246;
-        let x248 = x15 * x244;
-        let x249 = x16 * x247;
-        let x250 = x248 + x249;
-        let x251 = x17 * x244;
-        let x252 = x15 * x247;
-        let x253 = x251 + x252;
-        let x254 = x18 * x250;
-        let x255 = x6 * x19;
-        let x256 = x254 + x255;
-        let x257 = x21 * x256;
-        let x258 = x22 * x253;
-        let x259 = x257 + x258;
-        let x260 = x23 * x256;
-        let x261 = x21 * x253;
-        let x262 = x260 + x261;
-        let x263 = x107 * x259;
-        let x264 = x107 * x113;
-        let x265 = x263 + x264;
-        let x266 = x265 / x201;
-        let x267 = x113 * x259;
-        let x268 = x161 - x267;
-        let x269 = x268 / x164;
-        let x270 = x152 * x262;
-        let x271 = x270 - x181;
-        let x272 = x110 * x110;
-        let x273 = x116 * x116;
-        let x274 = x272 + x273;
-        let x275 = x271 / x274;
-        let x276 = if x207 >= 0.0 { x269 } else { x275 };
-        let x277 = -x276;
-        let x278 = -x9;
-        let x279 = x6 * x278;
-        let x280 = x7 * x278;
-        let x281 = x13 * x279;
-        let x282 = x37 + x281;
-        let x283 = x14 * x26;
-        let x284 = x12 * x279;
-        let x285 = x283 + x284;
-        let x286 = x13 * x280;
-        let x287 = x43 + x286;
-        let x288 = x14 * x28;
-        let x289 = x12 * x280;
-        let x290 = x288 + x289;
-        let x291 = x15 * x282;
-        let x292 = x16 * x285;
-        let x293 = x291 + x292;
-        let x294 = x17 * x282;
-        let x295 = x15 * x285;
-        let x296 = x294 + x295;
-        let x297 = x15 * x287;
-        let x298 = x16 * x290;
-        let x299 = x297 + x298;
-        let x300 = x17 * x287;
-        let x301 = x15 * x290;
-        let x302 = x300 + x301;
-        let x303 = x18 * x293;
-        let x304 = x18 * x299;
-        let x305 = x21 * x303;
-        let x306 = x22 * x296;
-        let x307 = x305 + x306;
-        let x308 = x23 * x303;
-        let x309 = x21 * x296;
-        let x310 = x308 + x309;
-        let x311 = x21 * x304;
-        let x312 = x22 * x302;
-        let x313 = x311 + x312;
-        let x314 = x23 * x304;
-        let x315 = x21 * x302;
-        let x316 = x314 + x315;
-        let x317 = -x316;
-        let x318 = x107 * x307;
-        let x319 = x113 * x313;
-        let x320 = x318 + x319;
-        let x321 = x320 / x201;
-        let x322 = x107 * x313;
-        let x323 = x113 * x307;
-        let x324 = x322 - x323;
-        let x325 = x324 / x164;
-        let x326 = x152 * x310;
-        let x327 = x110 * x317;
-        let x328 = x326 - x327;
-        let x329 = x328 / x274;
-        let x330 = if x207 >= 0.0 { x325 } else { x329 };
-        let x331 = -x330;
-        let x332 = -x12;
-        let x333 = x25 * x332;
-        let x334 = x283 + x333;
-        let x335 = x27 * x332;
-        let x336 = x288 + x335;
-        let x337 = x16 * x334;
-        let x338 = x65 + x337;
-        let x339 = x17 * x38;
-        let x340 = x15 * x334;
-        let x341 = x339 + x340;
-        let x342 = x16 * x336;
-        let x343 = x71 + x342;
-        let x344 = x17 * x44;
-        let x345 = x15 * x336;
-        let x346 = x344 + x345;
-        let x347 = x18 * x338;
-        let x348 = x18 * x343;
-        let x349 = x21 * x347;
-        let x350 = x22 * x341;
-        let x351 = x349 + x350;
-        let x352 = x23 * x347;
-        let x353 = x21 * x341;
-        let x354 = x352 + x353;
-        let x355 = x21 * x348;
-        let x356 = x22 * x346;
-        let x357 = x355 + x356;
-        let x358 = x23 * x348;
-        let x359 = x21 * x346;
-        let x360 = x358 + x359;
-        let x361 = -x360;
-        let x362 = x107 * x351;
-        let x363 = x113 * x357;
-        let x364 = x362 + x363;
-        let x365 = x364 / x201;
-        let x366 = x107 * x357;
-        let x367 = x113 * x351;
-        let x368 = x366 - x367;
-        let x369 = x368 / x164;
-        let x370 = x152 * x354;
-        let x371 = x110 * x361;
-        let x372 = x370 - x371;
-        let x373 = x372 / x274;
-        let x374 = if x207 >= 0.0 { x369 } else { x373 };
-        let x375 = -x374;
-        let x376 = -x15;
-        let x377 = x35 * x376;
-        let x378 = x339 + x377;
-        let x379 = x41 * x376;
-        let x380 = x344 + x379;
-        let x381 = x18 * x66;
-        let x382 = x18 * x72;
-        let x383 = x21 * x381;
-        let x384 = x22 * x378;
-        let x385 = x383 + x384;
-        let x386 = x23 * x381;
-        let x387 = x21 * x378;
-        let x388 = x386 + x387;
-        let x389 = x21 * x382;
-        let x390 = x22 * x380;
-        let x391 = x389 + x390;
-        let x392 = x23 * x382;
-        let x393 = x21 * x380;
-        let x394 = x392 + x393;
-        let x395 = -x394;
-        let x396 = x107 * x385;
-        let x397 = x113 * x391;
-        let x398 = x396 + x397;
-        let x399 = x398 / x201;
-        let x400 = x107 * x391;
-        let x401 = x113 * x385;
-        let x402 = x400 - x401;
-        let x403 = x402 / x164;
-        let x404 = x152 * x388;
-        let x405 = x110 * x395;
-        let x406 = x404 - x405;
-        let x407 = x406 / x274;
-        let x408 = if x207 >= 0.0 { x403 } else { x407 };
-        let x409 = -x408;
-        let x410 = x21 * x90;
-        let x411 = x23 * x90;
-        let x412 = x21 * x96;
-        let x413 = x23 * x96;
-        let x414 = -x413;
-        let x415 = x107 * x410;
-        let x416 = x113 * x412;
-        let x417 = x415 + x416;
-        let x418 = x417 / x201;
-        let x419 = x107 * x412;
-        let x420 = x113 * x410;
-        let x421 = x419 - x420;
-        let x422 = x421 / x164;
-        let x423 = x152 * x411;
-        let x424 = x110 * x414;
-        let x425 = x423 - x424;
-        let x426 = x425 / x274;
-        let x427 = if x207 >= 0.0 { x422 } else { x426 };
-        let x428 = -x427;
-        let x429 = -x21;
-        let x430 = x87 * x429;
-        let x431 = x23 * x66;
-        let x432 = x430 + x431;
-        let x433 = x93 * x429;
-        let x434 = x23 * x72;
-        let x435 = x433 + x434;
-        let x436 = -x435;
-        let x437 = x169 / x201;
-        let x438 = x107 * x116;
-        let x439 = x110 * x113;
-        let x440 = x438 - x439;
-        let x441 = x440 / x164;
-        let x442 = x152 * x432;
-        let x443 = x110 * x436;
-        let x444 = x442 - x443;
-        let x445 = x444 / x274;
-        let x446 = if x207 >= 0.0 { x441 } else { x445 };
-        let x447 = -x446;
-        let x448 = x210 - x214;
-        let x449 = x130 * x448;
-        let x450 = -x449;
-        let x451 = if x212 >= 0.0 { 0.0 } else { 1.0 };
-        let x452 = 1.0 - x451;
-        let x453 = x195 - x136;
-        let x454 = x126 * x453;
-        let x455 = -x454;
-        let x456 = -x132;
-        let x457 = x226 - x195;
-        let x458 = x131 * x457;
-        let x459 = -x458;
-        let x460 = x160 - x133;
-        let x461 = x127 * x460;
-        let x462 = -x461;
-        let x463 = x9 * -0.612;
-        let x464 = x11 * x13;
-        let x465 = x49 + x464;
-        let x466 = x9 * x14;
-        let x467 = x11 * x12;
-        let x468 = x466 + x467;
-        let x469 = -0.5723 * x465;
-        let x470 = x463 + x469;
-        let x471 = x15 * x465;
-        let x472 = x16 * x468;
-        let x473 = x471 + x472;
-        let x474 = x17 * x465;
-        let x475 = x15 * x468;
-        let x476 = x474 + x475;
-        let x477 = -0.1157 * x476;
-        let x478 = x470 + x477;
-        let x479 = x20 * x473;
-        let x480 = 0.0922 * x479;
-        let x481 = x478 + x480;
-        let x482 = x123 * x479;
-        let x483 = x481 + x482;
-        let x484 = x124 * x479;
-        let x485 = x483 + x484;
-        let x486 = x10 * x332;
-        let x487 = x466 + x486;
-        let x488 = -0.5723 * x50;
-        let x489 = x16 * x487;
-        let x490 = x77 + x489;
-        let x491 = x17 * x50;
-        let x492 = x15 * x487;
-        let x493 = x491 + x492;
-        let x494 = -0.1157 * x493;
-        let x495 = x488 + x494;
-        let x496 = x20 * x490;
-        let x497 = 0.0922 * x496;
-        let x498 = x495 + x497;
-        let x499 = x123 * x496;
-        let x500 = x498 + x499;
-        let x501 = x124 * x496;
-        let x502 = x500 + x501;
-        let x503 = x47 * x376;
-        let x504 = x491 + x503;
-        let x505 = -0.1157 * x504;
-        let x506 = x20 * x78;
-        let x507 = 0.0922 * x506;
-        let x508 = x505 + x507;
-        let x509 = x123 * x506;
+        let x176 = x35 * x175;
+        let x177 = x172 + x176;
+        let x178 = x62 * x177;
+        let x179 = x110 - x178;
+        let x180 = x179 / x112;
+        let x181 = x66 * x171;
+        let x182 = x2 * x175;
+        let x183 = x181 + x182;
+        let x184 = x73 * x183;
+        let x185 = x184 - x142;
+        let x186 = x69 * x69;
+        let x187 = x72 * x72;
+        let x188 = x186 + x187;
+        let x189 = x185 / x188;
+        let x190 = if x64 >= 0.0 { x180 } else { x189 };
+        let x191 = -x190;
+        let x192 = -x12;
+        let x193 = x30 * x192;
+        let x194 = x15 * x193;
+        let x195 = x49 + x194;
+        let x196 = x6 * x195;
+        let x197 = x23 * x44;
+        let x198 = x8 * x193;
+        let x199 = x197 + x198;
+        let x200 = x22 * x199;
+        let x201 = x196 + x200;
+        let x202 = x4 * x201;
+        let x203 = x2 * x202;
+        let x204 = x36 * x195;
+        let x205 = x6 * x199;
+        let x206 = x204 + x205;
+        let x207 = x35 * x206;
+        let x208 = x203 + x207;
+        let x209 = x41 * x208;
+        let x210 = x10 * x192;
+        let x211 = x15 * x210;
+        let x212 = x25 + x211;
+        let x213 = x6 * x212;
+        let x214 = x23 * x18;
+        let x215 = x8 * x210;
+        let x216 = x214 + x215;
+        let x217 = x22 * x216;
+        let x218 = x213 + x217;
+        let x219 = x4 * x218;
+        let x220 = x2 * x219;
+        let x221 = x36 * x212;
+        let x222 = x6 * x216;
+        let x223 = x221 + x222;
+        let x224 = x35 * x223;
+        let x225 = x220 + x224;
+        let x226 = x62 * x225;
+        let x227 = x209 - x226;
+        let x228 = x227 / x112;
+        let x229 = x66 * x219;
+        let x230 = x2 * x223;
+        let x231 = x229 + x230;
+        let x232 = x73 * x231;
+        let x233 = x66 * x202;
+        let x234 = x2 * x206;
+        let x235 = x233 + x234;
+        let x236 = -x235;
+        let x237 = x69 * x236;
+        let x238 = x232 - x237;
+        let x239 = x238 / x188;
+        let x240 = if x64 >= 0.0 { x228 } else { x239 };
+        let x241 = -x240;
+        let x242 = -x8;
+        let x243 = x42 * x242;
+        let x244 = x197 + x243;
+        let x245 = x22 * x244;
+        let x246 = x59 + x245;
+        let x247 = x4 * x246;
+        let x248 = x2 * x247;
+        let x249 = x36 * x50;
+        let x250 = x6 * x244;
+        let x251 = x249 + x250;
+        let x252 = x35 * x251;
+        let x253 = x248 + x252;
+        let x254 = x41 * x253;
+        let x255 = x13 * x242;
+        let x256 = x214 + x255;
+        let x257 = x22 * x256;
+        let x258 = x38 + x257;
+        let x259 = x4 * x258;
+        let x260 = x2 * x259;
+        let x261 = x36 * x26;
+        let x262 = x6 * x256;
+        let x263 = x261 + x262;
+        let x264 = x35 * x263;
+        let x265 = x260 + x264;
+        let x266 = x62 * x265;
+        let x267 = x254 - x266;
+        let x268 = x267 / x112;
+        let x269 = x66 * x259;
+        let x270 = x2 * x263;
+        let x271 = x269 + x270;
+        let x272 = x73 * x271;
+        let x273 = x66 * x247;
+        let x274 = x2 * x251;
+        let x275 = x273 + x274;
+        let x276 = -x275;
+        let x277 = x69 * x276;
+        let x278 = x272 - x277;
+        let x279 = x278 / x188;
+        let x280 = if x64 >= 0.0 { x268 } else { x279 };
+        let x281 = -x280;
+        let x282 = x4 * x60;
+        let x283 = x2 * x282;
+        let x284 = -x6;
+        let x285 = x46 * x284;
+        let x286 = x249 + x285;
+        let x287 = x35 * x286;
+        let x288 = x283 + x287;
+        let x289 = x41 * x288;
+        let x290 = x4 * x39;
+        let x291 = x2 * x290;
+        let x292 = x20 * x284;
+        let x293 = x261 + x292;
+        let x294 = x35 * x293;
+        let x295 = x291 + x294;
+        let x296 = x62 * x295;
+        let x297 = x289 - x296;
+        let x298 = x297 / x112;
+        let x299 = x66 * x290;
+        let x300 = x2 * x293;
+        let x301 = x299 + x300;
+        let x302 = x73 * x301;
+        let x303 = x66 * x282;
+        let x304 = x2 * x286;
+        let x305 = x303 + x304;
+        let x306 = -x305;
+        let x307 = x69 * x306;
+        let x308 = x302 - x307;
+        let x309 = x308 / x188;
+        let x310 = if x64 >= 0.0 { x298 } else { x309 };
+        let x311 = -x310;
+        let x312 = x2 * x103;
+        let x313 = x41 * x312;
+        let x314 = x2 * x99;
+        let x315 = x62 * x314;
+        let x316 = x313 - x315;
+        let x317 = x316 / x112;
+        let x318 = x66 * x99;
+        let x319 = x73 * x318;
+        let x320 = x66 * x103;
+        let x321 = -x320;
+        let x322 = x69 * x321;
+        let x323 = x319 - x322;
+        let x324 = x323 / x188;
+        let x325 = if x64 >= 0.0 { x317 } else { x324 };
+        let x326 = -x325;
+        let x327 = x41 * x72;
+        let x328 = x69 * x62;
+        let x329 = x327 - x328;
+        let x330 = x329 / x112;
+        let x331 = -x2;
+        let x332 = x33 * x331;
+        let x333 = x66 * x39;
+        let x334 = x332 + x333;
+        let x335 = x73 * x334;
+        let x336 = x56 * x331;
+        let x337 = x66 * x60;
+        let x338 = x336 + x337;
+        let x339 = -x338;
+        let x340 = x69 * x339;
+        let x341 = x335 - x340;
+        let x342 = x341 / x188;
+        let x343 = if x64 >= 0.0 { x330 } else { x342 };
+        let x344 = -x343;
+        let x345 = params.k_stiff;
+        let x346 = state.xhat_u[1];
+        let x347 = state.x_v[0];
+        let x348 = x346 - x347;
+        let x349 = x345 * x348;
+        let x350 = inputs.f_d;
+        let x351 = x126 - x350;
+        let x352 = params.k2;
+        let x353 = x352 * x351;
+        let x354 = -x353;
+        let x355 = -x345;
+        let x356 = x16 * -0.612;
+        let x357 = 0.1273 + x356;
+        let x358 = -0.5723 * x81;
+        let x359 = x357 + x358;
+        let x360 = -0.1157 * x93;
+        let x361 = x359 + x360;
+        let x362 = 0.0922 * x88;
+        let x363 = x361 + x362;
+        let x364 = params.sensor_offset;
+        let x365 = x88 * x364;
+        let x366 = x363 + x365;
+        let x367 = params.tool_length;
+        let x368 = x88 * x367;
+        let x369 = x366 + x368;
+        let x370 = params.p_z_c;
+        let x371 = x369 - x370;
+        let x372 = params.k3;
+        let x373 = x372 * x371;
+        let x374 = -x373;
+        let x375 = x12 * -0.612;
+        let x376 = x17 * x15;
+        let x377 = x84 + x376;
+        let x378 = -0.5723 * x377;
+        let x379 = x375 + x378;
+        let x380 = x36 * x377;
+        let x381 = x12 * x23;
+        let x382 = x17 * x8;
+        let x383 = x381 + x382;
+        let x384 = x6 * x383;
+        let x385 = x380 + x384;
+        let x386 = -0.1157 * x385;
+        let x387 = x379 + x386;
+        let x388 = x6 * x377;
+        let x389 = x22 * x383;
+        let x390 = x388 + x389;
+        let x391 = x78 * x390;
+        let x392 = 0.0922 * x391;
+        let x393 = x387 + x392;
+        let x394 = x364 * x391;
+        let x395 = x393 + x394;
+        let x396 = x367 * x391;
+        let x397 = x395 + x396;
+        let x398 = -0.5723 * x85;
+        let x399 = x36 * x85;
+        let x400 = x16 * x242;
+        let x401 = x381 + x400;
+        let x402 = x6 * x401;
+        let x403 = x399 + x402;
+        let x404 = -0.1157 * x403;
+        let x405 = x398 + x404;
+        let x406 = x22 * x401;
+        let x407 = x92 + x406;
+        let x408 = x78 * x407;
+        let x409 = 0.0922 * x408;
+        let x410 = x405 + x409;
+        let x411 = x364 * x408;
+        let x412 = x410 + x411;
+        let x413 = x367 * x408;
+        let x414 = x412 + x413;
+        let x415 = x81 * x284;
+        let x416 = x399 + x415;
+        let x417 = -0.1157 * x416;
+        let x418 = x78 * x93;
+        let x419 = 0.0922 * x418;
+        let x420 = x417 + x419;
+        let x421 = x364 * x418;
+        let x422 = x420 + x421;
+        let x423 = x367 * x418;
+        let x424 = x422 + x423;
+        let x425 = -x4;
+        let x426 = x87 * x425;
+        let x427 = 0.0922 * x426;
+        let x428 = x364 * x426;
+        let x429 = x427 + x428;
+        let x430 = x367 * x426;
+        let x431 = x429 + x430;
+        let x432 = -x88;
+        let x433 = libm::atan2f(x127, x432);
+        let x434 = if x64 >= 0.0 { x433 } else { 0.0 };
+        let x435 = params.k4;
+        let x436 = x435 * x434;
+        let x437 = -x436;
+        let x438 = x4 * x390;
+        let x439 = x66 * x438;
+        let x440 = x2 * x385;
+        let x441 = x439 + x440;
+        let x442 = -x441;
+        let x443 = x432 * x442;
+        let x444 = -x391;
+        let x445 = x127 * x444;
+        let x446 = x443 - x445;
+        let x447 = x118 * x118;
+        let x448 = x88 * x88;
+        let x449 = x447 + x448;
+        let x450 = x446 / x449;
+        let x451 = if x64 >= 0.0 { x450 } else { 0.0 };
+        let x452 = x4 * x407;
+        let x453 = x66 * x452;
+        let x454 = x2 * x403;
+        let x455 = x453 + x454;
+        let x456 = -x455;
+        let x457 = x432 * x456;
+        let x458 = -x408;
+        let x459 = x127 * x458;
+        let x460 = x457 - x459;
+        let x461 = x460 / x449;
+        let x462 = if x64 >= 0.0 { x461 } else { 0.0 };
+        let x463 = x4 * x93;
+        let x464 = x66 * x463;
+        let x465 = x2 * x416;
+        let x466 = x464 + x465;
+        let x467 = -x466;
+        let x468 = x432 * x467;
+        let x469 = -x418;
+        let x470 = x127 * x469;
+        let x471 = x468 - x470;
+        let x472 = x471 / x449;
+        let x473 = if x64 >= 0.0 { x472 } else { 0.0 };
+        let x474 = x66 * x88;
+        let x475 = -x474;
+        let x476 = x432 * x475;
+        let x477 = -x426;
+        let x478 = x127 * x477;
+        let x479 = x476 - x478;
+        let x480 = x479 / x449;
+        let x481 = if x64 >= 0.0 { x480 } else { 0.0 };
+        let x482 = x89 * x331;
+        let x483 = x66 * x93;
+        let x484 = x482 + x483;
+        let x485 = -x484;
+        let x486 = x432 * x485;
+        let x487 = x486 / x449;
+        let x488 = if x64 >= 0.0 { x487 } else { 0.0 };
+        let x489 = -x95;
+        let x490 = libm::atan2f(x489, x63);
+        let x491 = params.k5;
+        let x492 = x491 * x490;
+        let x493 = -x492;
+        let x494 = x41 * x177;
+        let x495 = x41 * x62;
+        let x496 = x494 + x495;
+        let x497 = x496 / x63;
+        let x498 = x489 * x497;
+        let x499 = -x498;
+        let x500 = x63 * x63;
+        let x501 = x109 + x500;
+        let x502 = x499 / x501;
+        let x503 = x2 * x438;
+        let x504 = x35 * x385;
+        let x505 = x503 + x504;
+        let x506 = -x505;
+        let x507 = x63 * x506;
+        let x508 = x41 * x225;
+        let x509 = x62 * x208;
         let x510 = x508 + x509;
-        let x511 = x124 * x506;
-        let x512 = x510 + x511;
-        let x513 = -x18;
-        let x514 = x75 * x513;
-        let x515 = 0.0922 * x514;
-        let x516 = x123 * x514;
+        let x511 = x510 / x63;
+        let x512 = x489 * x511;
+        let x513 = x507 - x512;
+        let x514 = x513 / x501;
+        let x515 = x2 * x452;
+        let x516 = x35 * x403;
         let x517 = x515 + x516;
-        let x518 = x124 * x514;
-        let x519 = x517 + x518;
-        let x520 = x128 * x208;
-        let x521 = -x520;
-        let x522 = x18 * x473;
-        let x523 = x23 * x522;
-        let x524 = x21 * x476;
-        let x525 = x523 + x524;
-        let x526 = -x525;
-        let x527 = -x479;
-        let x528 = x154 * x526;
-        let x529 = x153 * x527;
-        let x530 = x528 - x529;
-        let x531 = x122 * x122;
-        let x532 = x98 * x98;
-        let x533 = x531 + x532;
-        let x534 = x530 / x533;
-        let x535 = if x207 >= 0.0 { x534 } else { 0.0 };
-        let x536 = x18 * x490;
-        let x537 = x23 * x536;
-        let x538 = x21 * x493;
-        let x539 = x537 + x538;
+        let x518 = -x517;
+        let x519 = x63 * x518;
+        let x520 = x41 * x265;
+        let x521 = x62 * x253;
+        let x522 = x520 + x521;
+        let x523 = x522 / x63;
+        let x524 = x489 * x523;
+        let x525 = x519 - x524;
+        let x526 = x525 / x501;
+        let x527 = x2 * x463;
+        let x528 = x35 * x416;
+        let x529 = x527 + x528;
+        let x530 = -x529;
+        let x531 = x63 * x530;
+        let x532 = x41 * x295;
+        let x533 = x62 * x288;
+        let x534 = x532 + x533;
+        let x535 = x534 / x63;
+        let x536 = x489 * x535;
+        let x537 = x531 - x536;
+        let x538 = x537 / x501;
+        let x539 = x2 * x88;
         let x540 = -x539;
-        let x541 = -x496;
-        let x542 = x154 * x540;
-        let x543 = x153 * x541;
-        let x544 = x542 - x543;
-        let x545 = x544 / x533;
-        let x546 = if x207 >= 0.0 { x545 } else { 0.0 };
-        let x547 = x18 * x78;
-        let x548 = x23 * x547;
-        let x549 = x21 * x504;
-        let x550 = x548 + x549;
-        let x551 = -x550;
-        let x552 = -x506;
-        let x553 = x154 * x551;
-        let x554 = x153 * x552;
-        let x555 = x553 - x554;
-        let x556 = x555 / x533;
-        let x557 = if x207 >= 0.0 { x556 } else { 0.0 };
-        let x558 = x23 * x98;
-        let x559 = -x558;
-        let x560 = -x514;
-        let x561 = x154 * x559;
-        let x562 = x153 * x560;
-        let x563 = x561 - x562;
-        let x564 = x563 / x533;
-        let x565 = if x207 >= 0.0 { x564 } else { 0.0 };
-        let x566 = x97 * x429;
-        let x567 = x23 * x78;
-        let x568 = x566 + x567;
-        let x569 = -x568;
-        let x570 = x154 * x569;
-        let x571 = x570 / x533;
-        let x572 = if x207 >= 0.0 { x571 } else { 0.0 };
-        let x573 = x129 * x203;
-        let x574 = -x573;
-        let x575 = x202 * x266;
-        let x576 = -x575;
-        let x577 = x201 * x201;
-        let x578 = x163 + x577;
-        let x579 = x576 / x578;
-        let x580 = x21 * x522;
-        let x581 = x22 * x476;
-        let x582 = x580 + x581;
-        let x583 = -x582;
-        let x584 = x201 * x583;
-        let x585 = x202 * x321;
-        let x586 = x584 - x585;
-        let x587 = x586 / x578;
-        let x588 = x21 * x536;
-        let x589 = x22 * x493;
-        let x590 = x588 + x589;
-        let x591 = -x590;
-        let x592 = x201 * x591;
-        let x593 = x202 * x365;
-        let x594 = x592 - x593;
-        let x595 = x594 / x578;
-        let x596 = x21 * x547;
-        let x597 = x22 * x504;
-        let x598 = x596 + x597;
-        let x599 = -x598;
-        let x600 = x201 * x599;
-        let x601 = x202 * x399;
-        let x602 = x600 - x601;
-        let x603 = x602 / x578;
-        let x604 = x21 * x98;
-        let x605 = -x604;
-        let x606 = x201 * x605;
-        let x607 = x202 * x418;
-        let x608 = x606 - x607;
-        let x609 = x608 / x578;
-        let x610 = x153 * x201;
-        let x611 = x202 * x437;
-        let x612 = x610 - x611;
-        let x613 = x612 / x578;
-        let x614 = -0.612 * x240;
-        let x615 = -0.5723 * x244;
-        let x616 = x6 * 0.163941;
+        let x541 = x63 * x540;
+        let x542 = x41 * x314;
+        let x543 = x62 * x312;
+        let x544 = x542 + x543;
+        let x545 = x544 / x63;
+        let x546 = x489 * x545;
+        let x547 = x541 - x546;
+        let x548 = x547 / x501;
+        let x549 = x127 * x63;
+        let x550 = x122 / x63;
+        let x551 = x489 * x550;
+        let x552 = x549 - x551;
+        let x553 = x552 / x501;
+        let x554 = x369 * x127;
+        let x555 = -0.612 * x13;
+        let x556 = -0.5723 * x20;
+        let x557 = x30 * 0.163941;
+        let x558 = x556 + x557;
+        let x559 = x555 + x558;
+        let x560 = -0.1157 * x39;
+        let x561 = x559 + x560;
+        let x562 = 0.0922 * x99;
+        let x563 = x561 + x562;
+        let x564 = x99 * x364;
+        let x565 = x563 + x564;
+        let x566 = x99 * x367;
+        let x567 = x565 + x566;
+        let x568 = x567 * x129;
+        let x569 = -0.612 * x42;
+        let x570 = -0.5723 * x46;
+        let x571 = 0.163941 * x54;
+        let x572 = x570 + x571;
+        let x573 = x569 + x572;
+        let x574 = -0.1157 * x60;
+        let x575 = x573 + x574;
+        let x576 = 0.0922 * x103;
+        let x577 = x575 + x576;
+        let x578 = x103 * x364;
+        let x579 = x577 + x578;
+        let x580 = x103 * x367;
+        let x581 = x579 + x580;
+        let x582 = x581 * x73;
+        let x583 = x568 + x582;
+        let x584 = x554 + x583;
+        let x585 = inputs.v_d;
+        let x586 = if inputs.moving { 1.0 } else { 0.0 };
+        let x587 = x585 * x586;
+        let x588 = -0.612 * x158;
+        let x589 = -0.5723 * x162;
+        let x590 = x10 * 0.163941;
+        let x591 = x589 + x590;
+        let x592 = x588 + x591;
+        let x593 = -0.1157 * x175;
+        let x594 = x592 + x593;
+        let x595 = x78 * x168;
+        let x596 = x10 * x4;
+        let x597 = x595 + x596;
+        let x598 = 0.0922 * x597;
+        let x599 = x594 + x598;
+        let x600 = x364 * x597;
+        let x601 = x599 + x600;
+        let x602 = x367 * x597;
+        let x603 = x601 + x602;
+        let x604 = x129 * x603;
+        let x605 = x567 * x73;
+        let x606 = x604 + x605;
+        let x607 = x127 * x397;
+        let x608 = -0.612 * x18;
+        let x609 = -0.5723 * x212;
+        let x610 = x608 + x609;
+        let x611 = -0.1157 * x223;
+        let x612 = x610 + x611;
+        let x613 = x78 * x218;
+        let x614 = 0.0922 * x613;
+        let x615 = x612 + x614;
+        let x616 = x364 * x613;
         let x617 = x615 + x616;
-        let x618 = x614 + x617;
-        let x619 = -0.1157 * x253;
-        let x620 = x618 + x619;
-        let x621 = x20 * x250;
-        let x622 = x6 * x18;
+        let x618 = x367 * x613;
+        let x619 = x617 + x618;
+        let x620 = x129 * x619;
+        let x621 = -0.612 * x44;
+        let x622 = -0.5723 * x195;
         let x623 = x621 + x622;
-        let x624 = 0.0922 * x623;
-        let x625 = x620 + x624;
-        let x626 = x123 * x623;
-        let x627 = x625 + x626;
-        let x628 = x124 * x623;
-        let x629 = x627 + x628;
-        let x630 = x151 * x629;
-        let x631 = x158 * x152;
+        let x624 = -0.1157 * x206;
+        let x625 = x623 + x624;
+        let x626 = x78 * x201;
+        let x627 = 0.0922 * x626;
+        let x628 = x625 + x627;
+        let x629 = x364 * x626;
+        let x630 = x628 + x629;
+        let x631 = x367 * x626;
         let x632 = x630 + x631;
-        let x633 = -0.612 * x26;
-        let x634 = -0.612 * x28;
-        let x635 = -0.5723 * x282;
-        let x636 = -0.5723 * x287;
-        let x637 = x633 + x635;
-        let x638 = x634 + x636;
-        let x639 = -0.1157 * x296;
-        let x640 = -0.1157 * x302;
-        let x641 = x637 + x639;
-        let x642 = x638 + x640;
-        let x643 = x20 * x293;
-        let x644 = x20 * x299;
-        let x645 = 0.0922 * x643;
-        let x646 = 0.0922 * x644;
-        let x647 = x641 + x645;
-        let x648 = x642 + x646;
-        let x649 = x123 * x643;
-        let x650 = x123 * x644;
-        let x651 = x647 + x649;
-        let x652 = x648 + x650;
-        let x653 = x124 * x643;
-        let x654 = x124 * x644;
-        let x655 = x651 + x653;
-        let x656 = x652 + x654;
-        let x657 = x151 * x655;
-        let x658 = x152 * x656;
-        let x659 = x153 * x485;
-        let x660 = x657 + x658;
-        let x661 = x659 + x660;
-        let x662 = -0.5723 * x38;
-        let x663 = -0.5723 * x44;
-        let x664 = -0.1157 * x341;
-        let x665 = -0.1157 * x346;
-        let x666 = x662 + x664;
-        let x667 = x663 + x665;
-        let x668 = x20 * x338;
-        let x669 = x20 * x343;
-        let x670 = 0.0922 * x668;
-        let x671 = 0.0922 * x669;
-        let x672 = x666 + x670;
-        let x673 = x667 + x671;
-        let x674 = x123 * x668;
-        let x675 = x123 * x669;
-        let x676 = x672 + x674;
-        let x677 = x673 + x675;
-        let x678 = x124 * x668;
-        let x679 = x124 * x669;
-        let x680 = x676 + x678;
-        let x681 = x677 + x679;
-        let x682 = x151 * x680;
-        let x683 = x152 * x681;
-        let x684 = x153 * x502;
-        let x685 = x682 + x683;
-        let x686 = x684 + x685;
-        let x687 = -0.1157 * x378;
-        let x688 = -0.1157 * x380;
-        let x689 = x20 * x66;
-        let x690 = x20 * x72;
-        let x691 = 0.0922 * x689;
-        let x692 = 0.0922 * x690;
-        let x693 = x687 + x691;
-        let x694 = x688 + x692;
-        let x695 = x123 * x689;
-        let x696 = x123 * x690;
-        let x697 = x693 + x695;
-        let x698 = x694 + x696;
-        let x699 = x124 * x689;
-        let x700 = x124 * x690;
-        let x701 = x697 + x699;
-        let x702 = x698 + x700;
-        let x703 = x151 * x701;
-        let x704 = x152 * x702;
-        let x705 = x153 * x512;
-        let x706 = x703 + x704;
-        let x707 = x705 + x706;
-        let x708 = x63 * x513;
-        let x709 = x7 * x20;
-        let x710 = x708 + x709;
-        let x711 = x69 * x513;
-        let x712 = x20 * x24;
-        let x713 = x711 + x712;
-        let x714 = 0.0922 * x710;
-        let x715 = 0.0922 * x713;
-        let x716 = x123 * x710;
-        let x717 = x123 * x713;
-        let x718 = x714 + x716;
-        let x719 = x715 + x717;
-        let x720 = x124 * x710;
-        let x721 = x124 * x713;
-        let x722 = x718 + x720;
-        let x723 = x719 + x721;
-        let x724 = x151 * x722;
-        let x725 = x152 * x723;
-        let x726 = x153 * x519;
-        let x727 = x724 + x725;
-        let x728 = x726 + x727;
-        let x729 = x107 * x629;
-        let x730 = x158 * x113;
-        let x731 = x729 + x730;
-        let x732 = x107 * x655;
-        let x733 = x113 * x656;
-        let x734 = x119 * x485;
-        let x735 = x732 + x733;
-        let x736 = x734 + x735;
-        let x737 = x107 * x680;
-        let x738 = x113 * x681;
-        let x739 = x119 * x502;
-        let x740 = x737 + x738;
-        let x741 = x739 + x740;
-        let x742 = x107 * x701;
-        let x743 = x113 * x702;
-        let x744 = x119 * x512;
-        let x745 = x742 + x743;
-        let x746 = x744 + x745;
-        let x747 = x107 * x722;
-        let x748 = x113 * x723;
-        let x749 = x119 * x519;
-        let x750 = x747 + x748;
-        let x751 = x749 + x750;
-        let x752 = x0 - -6.2831855;
+        let x633 = x73 * x632;
+        let x634 = x620 + x633;
+        let x635 = x607 + x634;
+        let x636 = x127 * x414;
+        let x637 = -0.5723 * x26;
+        let x638 = -0.1157 * x263;
+        let x639 = x637 + x638;
+        let x640 = x78 * x258;
+        let x641 = 0.0922 * x640;
+        let x642 = x639 + x641;
+        let x643 = x364 * x640;
+        let x644 = x642 + x643;
+        let x645 = x367 * x640;
+        let x646 = x644 + x645;
+        let x647 = x129 * x646;
+        let x648 = -0.5723 * x50;
+        let x649 = -0.1157 * x251;
+        let x650 = x648 + x649;
+        let x651 = x78 * x246;
+        let x652 = 0.0922 * x651;
+        let x653 = x650 + x652;
+        let x654 = x364 * x651;
+        let x655 = x653 + x654;
+        let x656 = x367 * x651;
+        let x657 = x655 + x656;
+        let x658 = x73 * x657;
+        let x659 = x647 + x658;
+        let x660 = x636 + x659;
+        let x661 = x127 * x424;
+        let x662 = -0.1157 * x293;
+        let x663 = x78 * x39;
+        let x664 = 0.0922 * x663;
+        let x665 = x662 + x664;
+        let x666 = x364 * x663;
+        let x667 = x665 + x666;
+        let x668 = x367 * x663;
+        let x669 = x667 + x668;
+        let x670 = x129 * x669;
+        let x671 = -0.1157 * x286;
+        let x672 = x78 * x60;
+        let x673 = 0.0922 * x672;
+        let x674 = x671 + x673;
+        let x675 = x364 * x672;
+        let x676 = x674 + x675;
+        let x677 = x367 * x672;
+        let x678 = x676 + x677;
+        let x679 = x73 * x678;
+        let x680 = x670 + x679;
+        let x681 = x661 + x680;
+        let x682 = x127 * x431;
+        let x683 = x28 * x425;
+        let x684 = x30 * x78;
+        let x685 = x683 + x684;
+        let x686 = 0.0922 * x685;
+        let x687 = x364 * x685;
+        let x688 = x686 + x687;
+        let x689 = x367 * x685;
+        let x690 = x688 + x689;
+        let x691 = x129 * x690;
+        let x692 = x52 * x425;
+        let x693 = x78 * x54;
+        let x694 = x692 + x693;
+        let x695 = 0.0922 * x694;
+        let x696 = x364 * x694;
+        let x697 = x695 + x696;
+        let x698 = x367 * x694;
+        let x699 = x697 + x698;
+        let x700 = x73 * x699;
+        let x701 = x691 + x700;
+        let x702 = x682 + x701;
+        let x703 = x369 * x95;
+        let x704 = x567 * x41;
+        let x705 = x581 * x62;
+        let x706 = x704 + x705;
+        let x707 = x703 + x706;
+        let x708 = x707 - x347;
+        let x709 = x41 * x603;
+        let x710 = x567 * x62;
+        let x711 = x709 + x710;
+        let x712 = x95 * x397;
+        let x713 = x41 * x619;
+        let x714 = x62 * x632;
+        let x715 = x713 + x714;
+        let x716 = x712 + x715;
+        let x717 = x95 * x414;
+        let x718 = x41 * x646;
+        let x719 = x62 * x657;
+        let x720 = x718 + x719;
+        let x721 = x717 + x720;
+        let x722 = x95 * x424;
+        let x723 = x41 * x669;
+        let x724 = x62 * x678;
+        let x725 = x723 + x724;
+        let x726 = x722 + x725;
+        let x727 = x95 * x431;
+        let x728 = x41 * x690;
+        let x729 = x62 * x699;
+        let x730 = x728 + x729;
+        let x731 = x727 + x730;
+        let x732 = x9 - -6.2831855;
+        let x733 = -x732;
+        let x734 = x9 - 6.2831855;
+        let x735 = -x734;
+        let x736 = x11 - -6.2831855;
+        let x737 = -x736;
+        let x738 = x11 - 6.2831855;
+        let x739 = -x738;
+        let x740 = x7 - -6.2831855;
+        let x741 = -x740;
+        let x742 = x7 - 6.2831855;
+        let x743 = -x742;
+        let x744 = x5 - -6.2831855;
+        let x745 = -x744;
+        let x746 = x5 - 6.2831855;
+        let x747 = -x746;
+        let x748 = x3 - -6.2831855;
+        let x749 = -x748;
+        let x750 = x3 - 6.2831855;
+        let x751 = -x750;
+        let x752 = x1 - -6.2831855;
         let x753 = -x752;
-        let x754 = x0 - 6.2831855;
+        let x754 = x1 - 6.2831855;
         let x755 = -x754;
-        let x756 = x1 - -6.2831855;
-        let x757 = -x756;
-        let x758 = x1 - 6.2831855;
+        let x756 = x76 - x153;
+        let x757 = params.l1;
+        let x758 = x757 * x756;
         let x759 = -x758;
-        let x760 = x2 - -6.2831855;
-        let x761 = -x760;
-        let x762 = x2 - 6.2831855;
-        let x763 = -x762;
-        let x764 = x3 - -6.2831855;
+        let x760 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x761 = 1.0 - x760;
+        let x762 = x349 - x126;
+        let x763 = params.l2;
+        let x764 = x763 * x762;
         let x765 = -x764;
-        let x766 = x3 - 6.2831855;
-        let x767 = -x766;
-        let x768 = x4 - -6.2831855;
-        let x769 = -x768;
-        let x770 = x4 - 6.2831855;
-        let x771 = -x770;
-        let x772 = x5 - -6.2831855;
-        let x773 = -x772;
-        let x774 = x5 - 6.2831855;
-        let x775 = -x774;
-        let fine: bool = f32::is_finite(x214) & ((x239) < f32::INFINITY)
-            & ((x239) > f32::NEG_INFINITY) & f32::is_finite(x277) & f32::is_finite(x331)
-            & f32::is_finite(x375) & f32::is_finite(x409) & f32::is_finite(x428)
-            & f32::is_finite(x447) & f32::is_finite(1.0) & f32::is_finite(x453)
-            & ((x455) < f32::INFINITY) & ((x455) > f32::NEG_INFINITY)
-            & f32::is_finite(x456) & f32::is_finite(x132) & f32::is_finite(x460)
-            & ((x462) < f32::INFINITY) & ((x462) > f32::NEG_INFINITY)
-            & f32::is_finite(x485) & f32::is_finite(x502) & f32::is_finite(x512)
-            & f32::is_finite(x519) & f32::is_finite(x208) & ((x521) < f32::INFINITY)
-            & ((x521) > f32::NEG_INFINITY) & f32::is_finite(x535) & f32::is_finite(x546)
-            & f32::is_finite(x557) & f32::is_finite(x565) & f32::is_finite(x572)
-            & f32::is_finite(x203) & ((x574) < f32::INFINITY)
-            & ((x574) > f32::NEG_INFINITY) & f32::is_finite(x579) & f32::is_finite(x587)
-            & f32::is_finite(x595) & f32::is_finite(x603) & f32::is_finite(x609)
-            & f32::is_finite(x613) & f32::is_finite(0.0) & ((x227) < f32::INFINITY)
-            & ((x227) > f32::NEG_INFINITY) & f32::is_finite(x632) & f32::is_finite(x661)
-            & f32::is_finite(x686) & f32::is_finite(x707) & f32::is_finite(x728)
+        let x766 = x77 * x77;
+        let x767 = x108 * x108;
+        let x768 = x115 * x115;
+        let x769 = x767 + x768;
+        let x770 = x766 + x769;
+        let x771 = libm::sqrtf(x770);
+        let x772 = params.f_max;
+        let x773 = x771 - x772;
+        let x774 = x771 - 5.0;
+        let x775 = 1.0 - x771;
+        let fine: bool = f32::is_finite(x153) & ((x156) < f32::INFINITY)
+            & ((x156) > f32::NEG_INFINITY) & f32::is_finite(x191) & f32::is_finite(x241)
+            & f32::is_finite(x281) & f32::is_finite(x311) & f32::is_finite(x326)
+            & f32::is_finite(x344) & f32::is_finite(1.0) & f32::is_finite(x351)
+            & ((x354) < f32::INFINITY) & ((x354) > f32::NEG_INFINITY)
+            & f32::is_finite(x355) & f32::is_finite(x345) & f32::is_finite(x371)
+            & ((x374) < f32::INFINITY) & ((x374) > f32::NEG_INFINITY)
+            & f32::is_finite(x397) & f32::is_finite(x414) & f32::is_finite(x424)
+            & f32::is_finite(x431) & f32::is_finite(x434) & ((x437) < f32::INFINITY)
+            & ((x437) > f32::NEG_INFINITY) & f32::is_finite(x451) & f32::is_finite(x462)
+            & f32::is_finite(x473) & f32::is_finite(x481) & f32::is_finite(x488)
+            & f32::is_finite(x490) & ((x493) < f32::INFINITY)
+            & ((x493) > f32::NEG_INFINITY) & f32::is_finite(x502) & f32::is_finite(x514)
+            & f32::is_finite(x526) & f32::is_finite(x538) & f32::is_finite(x548)
+            & f32::is_finite(x553) & f32::is_finite(0.0) & ((x587) < f32::INFINITY)
+            & ((x587) > f32::NEG_INFINITY) & f32::is_finite(x606) & f32::is_finite(x635)
+            & f32::is_finite(x660) & f32::is_finite(x681) & f32::is_finite(x702)
             & f32::is_finite(0.0) & ((0.0) < f32::INFINITY) & ((0.0) > f32::NEG_INFINITY)
-            & f32::is_finite(x731) & f32::is_finite(x736) & f32::is_finite(x741)
-            & f32::is_finite(x746) & f32::is_finite(x751) & f32::is_finite(-1.0)
-            & f32::is_finite(x0) & ((x753) < f32::INFINITY)
-            & ((x755) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x1)
-            & ((x757) < f32::INFINITY) & ((x759) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x2) & ((x761) < f32::INFINITY)
-            & ((x763) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x3)
-            & ((x765) < f32::INFINITY) & ((x767) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x4) & ((x769) < f32::INFINITY)
-            & ((x771) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x5)
-            & ((x773) < f32::INFINITY) & ((x775) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x448) & ((x450) < f32::INFINITY)
-            & ((x450) > f32::NEG_INFINITY) & f32::is_finite(x452) & f32::is_finite(x457)
-            & ((x459) < f32::INFINITY) & ((x459) > f32::NEG_INFINITY)
-            & f32::is_finite(x132);
+            & f32::is_finite(x711) & f32::is_finite(x716) & f32::is_finite(x721)
+            & f32::is_finite(x726) & f32::is_finite(x731) & f32::is_finite(-1.0)
+            & f32::is_finite(x9) & ((x733) < f32::INFINITY)
+            & ((x735) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x11)
+            & ((x737) < f32::INFINITY) & ((x739) > f32::NEG_INFINITY)
+            & f32::is_finite(1.0) & f32::is_finite(x7) & ((x741) < f32::INFINITY)
+            & ((x743) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x5)
+            & ((x745) < f32::INFINITY) & ((x747) > f32::NEG_INFINITY)
+            & f32::is_finite(1.0) & f32::is_finite(x3) & ((x749) < f32::INFINITY)
+            & ((x751) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x1)
+            & ((x753) < f32::INFINITY) & ((x755) > f32::NEG_INFINITY)
+            & f32::is_finite(1.0) & f32::is_finite(x756) & ((x759) < f32::INFINITY)
+            & ((x759) > f32::NEG_INFINITY) & f32::is_finite(x761) & f32::is_finite(x762)
+            & ((x765) < f32::INFINITY) & ((x765) > f32::NEG_INFINITY)
+            & f32::is_finite(x345);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -2444,118 +2477,118 @@ impl Controller {
             events: [false; N_MONITORS],
             named: [0.0; N_NAMED_OUTPUTS],
         };
-        ev.task_errors[0] = x214;
-        ev.task_values[0] = x210;
-        ev.controller.row_lower[0] = x239;
-        ev.controller.row_upper[0] = x239;
-        ev.controller.a[0][0] = x277;
-        ev.controller.a[0][1] = x331;
-        ev.controller.a[0][2] = x375;
-        ev.controller.a[0][3] = x409;
-        ev.controller.a[0][4] = x428;
-        ev.controller.a[0][5] = x447;
+        ev.task_errors[0] = x153;
+        ev.task_values[0] = x76;
+        ev.controller.row_lower[0] = x156;
+        ev.controller.row_upper[0] = x156;
+        ev.controller.a[0][0] = x191;
+        ev.controller.a[0][1] = x241;
+        ev.controller.a[0][2] = x281;
+        ev.controller.a[0][3] = x311;
+        ev.controller.a[0][4] = x326;
+        ev.controller.a[0][5] = x344;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x453;
-        ev.task_values[1] = x226;
-        ev.controller.row_lower[1] = x455;
-        ev.controller.row_upper[1] = x455;
-        ev.controller.a[1][6] = x456;
-        ev.j_u[1][1] = x132;
-        ev.task_errors[2] = x460;
-        ev.task_values[2] = x160;
-        ev.controller.row_lower[2] = x462;
-        ev.controller.row_upper[2] = x462;
-        ev.controller.a[2][1] = x485;
-        ev.controller.a[2][2] = x502;
-        ev.controller.a[2][3] = x512;
-        ev.controller.a[2][4] = x519;
-        ev.task_errors[3] = x208;
-        ev.task_values[3] = x208;
-        ev.controller.row_lower[3] = x521;
-        ev.controller.row_upper[3] = x521;
-        ev.controller.a[3][1] = x535;
-        ev.controller.a[3][2] = x546;
-        ev.controller.a[3][3] = x557;
-        ev.controller.a[3][4] = x565;
-        ev.controller.a[3][5] = x572;
-        ev.task_errors[4] = x203;
-        ev.task_values[4] = x203;
-        ev.controller.row_lower[4] = x574;
-        ev.controller.row_upper[4] = x574;
-        ev.controller.a[4][0] = x579;
-        ev.controller.a[4][1] = x587;
-        ev.controller.a[4][2] = x595;
-        ev.controller.a[4][3] = x603;
-        ev.controller.a[4][4] = x609;
-        ev.controller.a[4][5] = x613;
+        ev.task_errors[1] = x351;
+        ev.task_values[1] = x349;
+        ev.controller.row_lower[1] = x354;
+        ev.controller.row_upper[1] = x354;
+        ev.controller.a[1][6] = x355;
+        ev.j_u[1][1] = x345;
+        ev.task_errors[2] = x371;
+        ev.task_values[2] = x369;
+        ev.controller.row_lower[2] = x374;
+        ev.controller.row_upper[2] = x374;
+        ev.controller.a[2][1] = x397;
+        ev.controller.a[2][2] = x414;
+        ev.controller.a[2][3] = x424;
+        ev.controller.a[2][4] = x431;
+        ev.task_errors[3] = x434;
+        ev.task_values[3] = x434;
+        ev.controller.row_lower[3] = x437;
+        ev.controller.row_upper[3] = x437;
+        ev.controller.a[3][1] = x451;
+        ev.controller.a[3][2] = x462;
+        ev.controller.a[3][3] = x473;
+        ev.controller.a[3][4] = x481;
+        ev.controller.a[3][5] = x488;
+        ev.task_errors[4] = x490;
+        ev.task_values[4] = x490;
+        ev.controller.row_lower[4] = x493;
+        ev.controller.row_upper[4] = x493;
+        ev.controller.a[4][0] = x502;
+        ev.controller.a[4][1] = x514;
+        ev.controller.a[4][2] = x526;
+        ev.controller.a[4][3] = x538;
+        ev.controller.a[4][4] = x548;
+        ev.controller.a[4][5] = x553;
         ev.task_errors[5] = 0.0;
-        ev.task_values[5] = x225;
-        ev.controller.row_lower[5] = x227;
-        ev.controller.row_upper[5] = x227;
-        ev.controller.a[5][0] = x632;
-        ev.controller.a[5][1] = x661;
-        ev.controller.a[5][2] = x686;
-        ev.controller.a[5][3] = x707;
-        ev.controller.a[5][4] = x728;
+        ev.task_values[5] = x584;
+        ev.controller.row_lower[5] = x587;
+        ev.controller.row_upper[5] = x587;
+        ev.controller.a[5][0] = x606;
+        ev.controller.a[5][1] = x635;
+        ev.controller.a[5][2] = x660;
+        ev.controller.a[5][3] = x681;
+        ev.controller.a[5][4] = x702;
         ev.task_errors[6] = 0.0;
-        ev.task_values[6] = x228;
+        ev.task_values[6] = x708;
         ev.controller.row_lower[6] = 0.0;
         ev.controller.row_upper[6] = 0.0;
-        ev.controller.a[6][0] = x731;
-        ev.controller.a[6][1] = x736;
-        ev.controller.a[6][2] = x741;
-        ev.controller.a[6][3] = x746;
-        ev.controller.a[6][4] = x751;
+        ev.controller.a[6][0] = x711;
+        ev.controller.a[6][1] = x716;
+        ev.controller.a[6][2] = x721;
+        ev.controller.a[6][3] = x726;
+        ev.controller.a[6][4] = x731;
         ev.controller.a[6][6] = -1.0;
-        ev.task_errors[7] = x0;
-        ev.task_values[7] = x0;
-        ev.controller.row_lower[7] = x753;
-        ev.controller.row_upper[7] = x755;
+        ev.task_errors[7] = x9;
+        ev.task_values[7] = x9;
+        ev.controller.row_lower[7] = x733;
+        ev.controller.row_upper[7] = x735;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
-        ev.task_errors[8] = x1;
-        ev.task_values[8] = x1;
-        ev.controller.row_lower[8] = x757;
-        ev.controller.row_upper[8] = x759;
+        ev.task_errors[8] = x11;
+        ev.task_values[8] = x11;
+        ev.controller.row_lower[8] = x737;
+        ev.controller.row_upper[8] = x739;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
-        ev.task_errors[9] = x2;
-        ev.task_values[9] = x2;
-        ev.controller.row_lower[9] = x761;
-        ev.controller.row_upper[9] = x763;
+        ev.task_errors[9] = x7;
+        ev.task_values[9] = x7;
+        ev.controller.row_lower[9] = x741;
+        ev.controller.row_upper[9] = x743;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
-        ev.task_errors[10] = x3;
-        ev.task_values[10] = x3;
-        ev.controller.row_lower[10] = x765;
-        ev.controller.row_upper[10] = x767;
+        ev.task_errors[10] = x5;
+        ev.task_values[10] = x5;
+        ev.controller.row_lower[10] = x745;
+        ev.controller.row_upper[10] = x747;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
-        ev.task_errors[11] = x4;
-        ev.task_values[11] = x4;
-        ev.controller.row_lower[11] = x769;
-        ev.controller.row_upper[11] = x771;
+        ev.task_errors[11] = x3;
+        ev.task_values[11] = x3;
+        ev.controller.row_lower[11] = x749;
+        ev.controller.row_upper[11] = x751;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
-        ev.task_errors[12] = x5;
-        ev.task_values[12] = x5;
-        ev.controller.row_lower[12] = x773;
-        ev.controller.row_upper[12] = x775;
+        ev.task_errors[12] = x1;
+        ev.task_values[12] = x1;
+        ev.controller.row_lower[12] = x753;
+        ev.controller.row_upper[12] = x755;
         ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x448;
-        ev.predictions[0] = x210;
-        ev.estimator.row_lower[0] = x450;
-        ev.estimator.row_upper[0] = x450;
-        ev.estimator.a[0][0] = x452;
-        ev.prediction_errors[1] = x457;
-        ev.predictions[1] = x226;
-        ev.estimator.row_lower[1] = x459;
-        ev.estimator.row_upper[1] = x459;
-        ev.estimator.a[1][1] = x132;
-        ev.events[0] = x235 > 0.0;
-        ev.events[1] = x236 > 0.0;
-        ev.events[2] = x237 > 0.0;
+        ev.prediction_errors[0] = x756;
+        ev.predictions[0] = x76;
+        ev.estimator.row_lower[0] = x759;
+        ev.estimator.row_upper[0] = x759;
+        ev.estimator.a[0][0] = x761;
+        ev.prediction_errors[1] = x762;
+        ev.predictions[1] = x349;
+        ev.estimator.row_lower[1] = x765;
+        ev.estimator.row_upper[1] = x765;
+        ev.estimator.a[1][1] = x345;
+        ev.events[0] = x773 > 0.0;
+        ev.events[1] = x774 > 0.0;
+        ev.events[2] = x775 > 0.0;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -2602,782 +2635,782 @@ impl Controller {
         }
         let state = &self.state;
         let params = &self.params;
-        let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincosf(x0);
-        let x8 = -x7;
-        let (x10, x9) = tfa_runtime::real::libm::sincosf(x1);
-        let x11 = -x10;
-        let (x13, x12) = tfa_runtime::real::libm::sincosf(x2);
-        let x14 = -x13;
-        let (x16, x15) = tfa_runtime::real::libm::sincosf(x3);
+        let x0 = state.xhat_u[0];
+        let x1 = inputs.q[5];
+        let (x35, x2) = tfa_runtime::real::libm::sincosf(x1);
+        let x3 = inputs.q[4];
+        let (x31, x4) = tfa_runtime::real::libm::sincosf(x3);
+        let x5 = inputs.q[3];
+        let (x22, x6) = tfa_runtime::real::libm::sincosf(x5);
+        let x7 = inputs.q[2];
+        let (x15, x8) = tfa_runtime::real::libm::sincosf(x7);
+        let x9 = inputs.q[0];
+        let (x30, x10) = tfa_runtime::real::libm::sincosf(x9);
+        let x11 = inputs.q[1];
+        let (x16, x12) = tfa_runtime::real::libm::sincosf(x11);
+        let x13 = x10 * x12;
+        let x14 = x8 * x13;
         let x17 = -x16;
-        let (x19, x18) = tfa_runtime::real::libm::sincosf(x4);
-        let x20 = -x19;
-        let (x22, x21) = tfa_runtime::real::libm::sincosf(x5);
-        let x23 = -x22;
-        let x24 = -x6;
-        let x25 = x6 * x9;
-        let x26 = x6 * x11;
-        let x27 = x7 * x9;
-        let x28 = x7 * x11;
-        let x29 = -0.612 * x25;
-        let x30 = -0.612 * x27;
-        let x31 = x10 * -0.612;
-        let x32 = 0.1273 + x31;
-        let x33 = x12 * x25;
-        let x34 = x13 * x26;
-        let x35 = x33 + x34;
-        let x36 = x14 * x25;
-        let x37 = x12 * x26;
-        let x38 = x36 + x37;
-        let x39 = x12 * x27;
-        let x40 = x13 * x28;
-        let x41 = x39 + x40;
-        let x42 = x14 * x27;
-        let x43 = x12 * x28;
-        let x44 = x42 + x43;
-        let x45 = x10 * x12;
-        let x46 = x9 * x13;
-        let x47 = x45 + x46;
-        let x48 = x10 * x14;
-        let x49 = x9 * x12;
+        let x18 = x10 * x17;
+        let x19 = x15 * x18;
+        let x20 = x14 + x19;
+        let x21 = x6 * x20;
+        let x23 = -x15;
+        let x24 = x23 * x13;
+        let x25 = x8 * x18;
+        let x26 = x24 + x25;
+        let x27 = x22 * x26;
+        let x28 = x21 + x27;
+        let x29 = x4 * x28;
+        let x32 = x30 * x31;
+        let x33 = x29 + x32;
+        let x34 = x2 * x33;
+        let x36 = -x22;
+        let x37 = x36 * x20;
+        let x38 = x6 * x26;
+        let x39 = x37 + x38;
+        let x40 = x35 * x39;
+        let x41 = x34 + x40;
+        let x42 = x30 * x12;
+        let x43 = x8 * x42;
+        let x44 = x30 * x17;
+        let x45 = x15 * x44;
+        let x46 = x43 + x45;
+        let x47 = x6 * x46;
+        let x48 = x23 * x42;
+        let x49 = x8 * x44;
         let x50 = x48 + x49;
-        let x51 = -0.5723 * x35;
-        let x52 = x7 * 0.163941;
-        let x53 = x51 + x52;
-        let x54 = -0.5723 * x41;
-        let x55 = 0.163941 * x24;
-        let x56 = x54 + x55;
-        let x57 = -0.5723 * x47;
-        let x58 = x29 + x53;
-        let x59 = x30 + x56;
-        let x60 = x32 + x57;
-        let x61 = x15 * x35;
-        let x62 = x16 * x38;
-        let x63 = x61 + x62;
-        let x64 = x17 * x35;
-        let x65 = x15 * x38;
-        let x66 = x64 + x65;
-        let x67 = x15 * x41;
-        let x68 = x16 * x44;
+        let x51 = x22 * x50;
+        let x52 = x47 + x51;
+        let x53 = x4 * x52;
+        let x54 = -x10;
+        let x55 = x31 * x54;
+        let x56 = x53 + x55;
+        let x57 = x2 * x56;
+        let x58 = x36 * x46;
+        let x59 = x6 * x50;
+        let x60 = x58 + x59;
+        let x61 = x35 * x60;
+        let x62 = x57 + x61;
+        let x63 = libm::hypotf(x41, x62);
+        let x64 = x63 - 1e-12;
+        let x65 = libm::atan2f(x62, x41);
+        let x66 = -x35;
+        let x67 = x66 * x33;
+        let x68 = x2 * x39;
         let x69 = x67 + x68;
-        let x70 = x17 * x41;
-        let x71 = x15 * x44;
+        let x70 = x66 * x56;
+        let x71 = x2 * x60;
         let x72 = x70 + x71;
-        let x73 = x15 * x47;
-        let x74 = x16 * x50;
-        let x75 = x73 + x74;
-        let x76 = x17 * x47;
-        let x77 = x15 * x50;
-        let x78 = x76 + x77;
-        let x79 = -0.1157 * x66;
-        let x80 = -0.1157 * x72;
-        let x81 = -0.1157 * x78;
-        let x82 = x58 + x79;
-        let x83 = x59 + x80;
-        let x84 = x60 + x81;
-        let x85 = x18 * x63;
-        let x86 = x7 * x19;
-        let x87 = x85 + x86;
-        let x88 = x20 * x63;
-        let x89 = x7 * x18;
-        let x90 = x88 + x89;
-        let x91 = x18 * x69;
-        let x92 = x19 * x24;
+        let x73 = -x72;
+        let x74 = libm::atan2f(x69, x73);
+        let x75 = if x64 >= 0.0 { x65 } else { x74 };
+        let x76 = wrap_angle(x0 - x75);
+        let x77 = inputs.f_s[2];
+        let x78 = -x31;
+        let x79 = x16 * x8;
+        let x80 = x12 * x15;
+        let x81 = x79 + x80;
+        let x82 = x6 * x81;
+        let x83 = x16 * x23;
+        let x84 = x12 * x8;
+        let x85 = x83 + x84;
+        let x86 = x22 * x85;
+        let x87 = x82 + x86;
+        let x88 = x78 * x87;
+        let x89 = x4 * x87;
+        let x90 = x2 * x89;
+        let x91 = x36 * x81;
+        let x92 = x6 * x85;
         let x93 = x91 + x92;
-        let x94 = x20 * x69;
-        let x95 = x18 * x24;
-        let x96 = x94 + x95;
-        let x97 = x18 * x75;
-        let x98 = x20 * x75;
-        let x99 = 0.0922 * x90;
-        let x100 = 0.0922 * x96;
-        let x101 = 0.0922 * x98;
-        let x102 = x82 + x99;
-        let x103 = x83 + x100;
-        let x104 = x84 + x101;
-        let x105 = x21 * x87;
-        let x106 = x22 * x66;
-        let x107 = x105 + x106;
-        let x108 = x23 * x87;
-        let x109 = x21 * x66;
-        let x110 = x108 + x109;
-        let x111 = x21 * x93;
-        let x112 = x22 * x72;
-        let x113 = x111 + x112;
-        let x114 = x23 * x93;
-        let x115 = x21 * x72;
-        let x116 = x114 + x115;
-        let x117 = x21 * x97;
-        let x118 = x22 * x78;
-        let x119 = x117 + x118;
-        let x120 = x23 * x97;
-        let x121 = x21 * x78;
+        let x94 = x35 * x93;
+        let x95 = x90 + x94;
+        let x96 = x88 * x95;
+        let x97 = x78 * x28;
+        let x98 = x30 * x4;
+        let x99 = x97 + x98;
+        let x100 = x99 * x41;
+        let x101 = x78 * x52;
+        let x102 = x4 * x54;
+        let x103 = x101 + x102;
+        let x104 = x103 * x62;
+        let x105 = x100 + x104;
+        let x106 = x96 + x105;
+        let x107 = x77 * x106;
+        let x108 = inputs.f_s[0];
+        let x109 = x95 * x95;
+        let x110 = x41 * x41;
+        let x111 = x62 * x62;
+        let x112 = x110 + x111;
+        let x113 = x109 + x112;
+        let x114 = x108 * x113;
+        let x115 = inputs.f_s[1];
+        let x116 = x66 * x89;
+        let x117 = x2 * x93;
+        let x118 = x116 + x117;
+        let x119 = x95 * x118;
+        let x120 = x41 * x69;
+        let x121 = x62 * x72;
         let x122 = x120 + x121;
-        let x123 = params.sensor_offset;
-        let x124 = params.tool_length;
-        let x125 = params.k1;
-        let x126 = params.k2;
-        let x127 = params.k3;
-        let x128 = params.k4;
-        let x129 = params.k5;
-        let x130 = params.l1;
-        let x131 = params.l2;
-        let x132 = params.k_stiff;
-        let x133 = params.p_z_c;
-        let x134 = params.force_gate;
-        let x135 = params.f_max;
-        let x136 = inputs.f_d;
-        let x137 = inputs.v_d;
-        let x138 = inputs.f_s[0];
-        let x139 = inputs.f_s[1];
-        let x140 = inputs.f_s[2];
-        let x141 = if inputs.moving { 1.0 } else { 0.0 };
-        let x142 = state.x_v[0];
-        let x143 = state.xhat_u[0];
-        let x144 = state.xhat_u[1];
-        let x145 = x90 * x123;
-        let x146 = x96 * x123;
-        let x147 = x98 * x123;
-        let x148 = x102 + x145;
-        let x149 = x103 + x146;
-        let x150 = x104 + x147;
-        let x151 = -x110;
-        let x152 = -x116;
-        let x153 = -x122;
-        let x154 = -x98;
-        let x155 = x90 * x124;
-        let x156 = x96 * x124;
-        let x157 = x98 * x124;
-        let x158 = x148 + x155;
-        let x159 = x149 + x156;
-        let x160 = x150 + x157;
-        let x161 = x107 * x107;
-        let x162 = x113 * x113;
-        let x163 = x119 * x119;
-        let x164 = x161 + x162;
-        let x165 = x163 + x164;
-        let x166 = x107 * x110;
-        let x167 = x113 * x116;
-        let x168 = x119 * x122;
-        let x169 = x166 + x167;
-        let x170 = x168 + x169;
-        let x171 = x90 * x107;
-        let x172 = x96 * x113;
-        let x173 = x98 * x119;
-        let x174 = x171 + x172;
+        let x123 = x119 + x122;
+        let x124 = x115 * x123;
+        let x125 = x114 + x124;
+        let x126 = x107 + x125;
+        let x127 = -x118;
+        let x128 = x88 * x127;
+        let x129 = -x69;
+        let x130 = x99 * x129;
+        let x131 = x103 * x73;
+        let x132 = x130 + x131;
+        let x133 = x128 + x132;
+        let x134 = x77 * x133;
+        let x135 = x95 * x127;
+        let x136 = x41 * x129;
+        let x137 = x62 * x73;
+        let x138 = x136 + x137;
+        let x139 = x135 + x138;
+        let x140 = x108 * x139;
+        let x141 = x118 * x127;
+        let x142 = x69 * x129;
+        let x143 = x72 * x73;
+        let x144 = x142 + x143;
+        let x145 = x141 + x144;
+        let x146 = x115 * x145;
+        let x147 = x140 + x146;
+        let x148 = x134 + x147;
+        let x149 = libm::hypotf(x126, x148);
+        let x150 = params.force_gate;
+        let x151 = x149 - x150;
+        let x152 = libm::atan2f(x148, x126);
+        let x153 = if x151 >= 0.0 { x152 } else { x76 };
+        let x154 = params.k1;
+        let x155 = x154 * x153;
+        let x156 = -x155;
+        let x157 = -x30;
+        let x158 = x157 * x12;
+        let x159 = x8 * x158;
+        let x160 = x157 * x17;
+        let x161 = x15 * x160;
+        let x162 = x159 + x161;
+        let x163 = x6 * x162;
+        let x164 = x23 * x158;
+        let x165 = x8 * x160;
+        let x166 = x164 + x165;
+        let x167 = x22 * x166;
+        let x168 = x163 + x167;
+        let x169 = x4 * x168;
+        let x170 = x10 * x31;
+        let x171 = x169 + x170;
+        let x172 = x2 * x171;
+        let x173 = x36 * x162;
+        let x174 = x6 * x166;
         let x175 = x173 + x174;
-        let x176 = x107 * x151;
-        let x177 = x113 * x152;
-        let x178 = x119 * x153;
-        let x179 = x176 + x177;
-        let x180 = x178 + x179;
-        let x181 = x110 * x151;
-        let x182 = x116 * x152;
-        let x183 = x122 * x153;
-        let x184 = x181 + x182;
-        let x185 = x183 + x184;
-        let x186 = x90 * x151;
-        let x187 = x96 * x152;
-        let x188 = x98 * x153;
-        let x189 = x186 + x187;
-        let x190 = x188 + x189;
-        let x191 = x138 * x165;
-        let x192 = x139 * x170;
-        let x193 = x140 * x175;
-        let x194 = x191 + x192;
-        let x195 = x193 + x194;
-        let x196 = x138 * x180;
-        let x197 = x139 * x185;
-        let x198 = x140 * x190;
-        let x199 = x196 + x197;
-        let x200 = x198 + x199;
-        let x201 = libm::hypotf(x107, x113);
-        let x202 = -x119;
-        let x203 = libm::atan2f(x202, x201);
-        let x204 = libm::atan2f(x153, x154);
-        let x205 = libm::atan2f(x113, x107);
-        let x206 = libm::atan2f(x110, x152);
-        let x207 = x201 - 1e-12;
-        let x208 = if x207 >= 0.0 { x204 } else { 0.0 };
-        let x209 = if x207 >= 0.0 { x205 } else { x206 };
-        let x210 = wrap_angle(x143 - x209);
-        let x211 = libm::hypotf(x195, x200);
-        let x212 = x211 - x134;
-        let x213 = libm::atan2f(x200, x195);
-        let x214 = if x212 >= 0.0 { x213 } else { x210 };
-        let x215 = x144 - x142;
-        let x216 = x158 * x107;
-        let x217 = x159 * x113;
-        let x218 = x160 * x119;
-        let x219 = x216 + x217;
-        let x220 = x218 + x219;
-        let x221 = x158 * x151;
-        let x222 = x159 * x152;
-        let x223 = x160 * x153;
-        let x224 = x221 + x222;
-        let x225 = x223 + x224;
-        let x226 = x132 * x215;
-        let x227 = x137 * x141;
-        let x228 = x220 - x142;
-        let x229 = x138 * x138;
-        let x230 = x139 * x139;
-        let x231 = x140 * x140;
-        let x232 = x229 + x230;
-        let x233 = x231 + x232;
-        let x234 = libm::sqrtf(x233);
-        let x235 = x234 - x135;
-        let x236 = x234 - 5.0;
-        let x237 = 1.0 - x234;
-        let x238 = x125 * x214;
-        let x239 = -x238;
-        let x240 = x8 * x9;
-        let x241 = x8 * x11;
-        let x242 = x12 * x240;
-        let x243 = x13 * x241;
-        let x244 = x242 + x243;
-        let x245 = x14 * x240;
-        let x246 = x12 * x241;
-        let x247 = x245 + x246;
-        let x248 = x15 * x244;
-        let x249 = x16 * x247;
-        let x250 = x248 + x249;
-        let x251 = x17 * x244;
-        let x252 = x15 * x247;
-        let x253 = x251 + x252;
-        let x254 = x18 * x250;
-        let x255 = x6 * x19;
-        let x256 = x254 + x255;
-        let x257 = x21 * x256;
-        let x258 = x22 * x253;
-        let x259 = x257 + x258;
-        let x260 = x23 * x256;
-        let x261 = x21 * x253;
-        let x262 = x260 + x261;
-        let x263 = x107 * x259;
-        let x264 = x107 * x113;
-        let x265 = x263 + x264;
-        let x266 = x265 / x201;
-        let x267 = x113 * x259;
-        let x268 = x161 - x267;
-        let x269 = x268 / x164;
-        let x270 = x152 * x262;
-        let x271 = x270 - x181;
-        let x272 = x110 * x110;
-        let x273 = x116 * x116;
-        let x274 = x272 + x273;
-        let x275 = x271 / x274;
-        let x276 = if x207 >= 0.0 { x269 } else { x275 };
-        let x277 = -x276;
-        let x278 = -x9;
-        let x279 = x6 * x278;
-        let x280 = x7 * x278;
-        let x281 = x13 * x279;
-        let x282 = x37 + x281;
-        let x283 = x14 * x26;
-        let x284 = x12 * x279;
-        let x285 = x283 + x284;
-        let x286 = x13 * x280;
-        let x287 = x43 + x286;
-        let x288 = x14 * x28;
-        let x289 = x12 * x280;
-        let x290 = x288 + x289;
-        let x291 = x15 * x282;
-        let x292 = x16 * x285;
-        let x293 = x291 + x292;
-        let x294 = x17 * x282;
-        let x295 = x15 * x285;
-        let x296 = x294 + x295;
-        let x297 = x15 * x287;
-        let x298 = x16 * x290;
-        let x299 = x297 + x298;
-        let x300 = x17 * x287;
-        let x301 = x15 * x290;
-        let x302 = x300 + x301;
-        let x303 = x18 * x293;
-        let x304 = x18 * x299;
-        let x305 = x21 * x303;
-        let x306 = x22 * x296;
-        let x307 = x305 + x306;
-        let x308 = x23 * x303;
-        let x309 = x21 * x296;
-        let x310 = x308 + x309;
-        let x311 = x21 * x304;
-        let x312 = x22 * x302;
-        let x313 = x311 + x312;
-        let x314 = x23 * x304;
-        let x315 = x21 * x302;
-        let x316 = x314 + x315;
-        let x317 = -x316;
-        let x318 = x107 * x307;
-        let x319 = x113 * x313;
-        let x320 = x318 + x319;
-        let x321 = x320 / x201;
-        let x322 = x107 * x313;
-        let x323 = x113 * x307;
-        let x324 = x322 - x323;
-        let x325 = x324 / x164;
-        let x326 = x152 * x310;
-        let x327 = x110 * x317;
-        let x328 = x326 - x327;
-        let x329 = x328 / x274;
-        let x330 = if x207 >= 0.0 { x325 } else { x329 };
-        let x331 = -x330;
-        let x332 = -x12;
-        let x333 = x25 * x332;
-        let x334 = x283 + x333;
-        let x335 = x27 * x332;
-        let x336 = x288 + x335;
-        let x337 = x16 * x334;
-        let x338 = x65 + x337;
-        let x339 = x17 * x38;
-        let x340 = x15 * x334;
-        let x341 = x339 + x340;
-        let x342 = x16 * x336;
-        let x343 = x71 + x342;
-        let x344 = x17 * x44;
-        let x345 = x15 * x336;
-        let x346 = x344 + x345;
-        let x347 = x18 * x338;
-        let x348 = x18 * x343;
-        let x349 = x21 * x347;
-        let x350 = x22 * x341;
-        let x351 = x349 + x350;
-        let x352 = x23 * x347;
-        let x353 = x21 * x341;
-        let x354 = x352 + x353;
-        let x355 = x21 * x348;
-        let x356 = x22 * x346;
-        let x357 = x355 + x356;
-        let x358 = x23 * x348;
-        let x359 = x21 * x346;
-        let x360 = x358 + x359;
-        let x361 = -x360;
-        let x362 = x107 * x351;
-        let x363 = x113 * x357;
-        let x364 = x362 + x363;
-        let x365 = x364 / x201;
-        let x366 = x107 * x357;
-        let x367 = x113 * x351;
-        let x368 = x366 - x367;
-        let x369 = x368 / x164;
-        let x370 = x152 * x354;
-        let x371 = x110 * x361;
-        let x372 = x370 - x371;
-        let x373 = x372 / x274;
-        let x374 = if x207 >= 0.0 { x369 } else { x373 };
-        let x375 = -x374;
-        let x376 = -x15;
-        let x377 = x35 * x376;
-        let x378 = x339 + x377;
-        let x379 = x41 * x376;
-        let x380 = x344 + x379;
-        let x381 = x18 * x66;
-        let x382 = x18 * x72;
-        let x383 = x21 * x381;
-        let x384 = x22 * x378;
-        let x385 = x383 + x384;
-        let x386 = x23 * x381;
-        let x387 = x21 * x378;
-        let x388 = x386 + x387;
-        let x389 = x21 * x382;
-        let x390 = x22 * x380;
-        let x391 = x389 + x390;
-        let x392 = x23 * x382;
-        let x393 = x21 * x380;
-        let x394 = x392 + x393;
-        let x395 = -x394;
-        let x396 = x107 * x385;
-        let x397 = x113 * x391;
-        let x398 = x396 + x397;
-        let x399 = x398 / x201;
-        let x400 = x107 * x391;
-        let x401 = x113 * x385;
-        let x402 = x400 - x401;
-        let x403 = x402 / x164;
-        let x404 = x152 * x388;
-        let x405 = x110 * x395;
-        let x406 = x404 - x405;
-        let x407 = x406 / x274;
-        let x408 = if x207 >= 0.0 { x403 } else { x407 };
-        let x409 = -x408;
-        let x410 = x21 * x90;
-        let x411 = x23 * x90;
-        let x412 = x21 * x96;
-        let x413 = x23 * x96;
-        let x414 = -x413;
-        let x415 = x107 * x410;
-        let x416 = x113 * x412;
-        let x417 = x415 + x416;
-        let x418 = x417 / x201;
-        let x419 = x107 * x412;
-        let x420 = x113 * x410;
-        let x421 = x419 - x420;
-        let x422 = x421 / x164;
-        let x423 = x152 * x411;
-        let x424 = x110 * x414;
-        let x425 = x423 - x424;
-        let x426 = x425 / x274;
-        let x427 = if x207 >= 0.0 { x422 } else { x426 };
-        let x428 = -x427;
-        let x429 = -x21;
-        let x430 = x87 * x429;
-        let x431 = x23 * x66;
-        let x432 = x430 + x431;
-        let x433 = x93 * x429;
-        let x434 = x23 * x72;
-        let x435 = x433 + x434;
-        let x436 = -x435;
-        let x437 = x169 / x201;
-        let x438 = x107 * x116;
-        let x439 = x110 * x113;
-        let x440 = x438 - x439;
-        let x441 = x440 / x164;
-        let x442 = x152 * x432;
-        let x443 = x110 * x436;
-        let x444 = x442 - x443;
-        let x445 = x444 / x274;
-        let x446 = if x207 >= 0.0 { x441 } else { x445 };
-        let x447 = -x446;
-        let x448 = x210 - x214;
-        let x449 = x130 * x448;
-        let x450 = -x449;
-        let x451 = if x212 >= 0.0 { 0.0 } else { 1.0 };
-        let x452 = 1.0 - x451;
-        let x453 = x195 - x136;
-        let x454 = x126 * x453;
-        let x455 = -x454;
-        let x456 = -x132;
-        let x457 = x226 - x195;
-        let x458 = x131 * x457;
-        let x459 = -x458;
-        let x460 = x160 - x133;
-        let x461 = x127 * x460;
-        let x462 = -x461;
-        let x463 = x9 * -0.612;
-        let x464 = x11 * x13;
-        let x465 = x49 + x464;
-        let x466 = x9 * x14;
-        let x467 = x11 * x12;
-        let x468 = x466 + x467;
-        let x469 = -0.5723 * x465;
-        let x470 = x463 + x469;
-        let x471 = x15 * x465;
-        let x472 = x16 * x468;
-        let x473 = x471 + x472;
-        let x474 = x17 * x465;
-        let x475 = x15 * x468;
-        let x476 = x474 + x475;
-        let x477 = -0.1157 * x476;
-        let x478 = x470 + x477;
-        let x479 = x20 * x473;
-        let x480 = 0.0922 * x479;
-        let x481 = x478 + x480;
-        let x482 = x123 * x479;
-        let x483 = x481 + x482;
-        let x484 = x124 * x479;
-        let x485 = x483 + x484;
-        let x486 = x10 * x332;
-        let x487 = x466 + x486;
-        let x488 = -0.5723 * x50;
-        let x489 = x16 * x487;
-        let x490 = x77 + x489;
-        let x491 = x17 * x50;
-        let x492 = x15 * x487;
-        let x493 = x491 + x492;
-        let x494 = -0.1157 * x493;
-        let x495 = x488 + x494;
-        let x496 = x20 * x490;
-        let x497 = 0.0922 * x496;
-        let x498 = x495 + x497;
-        let x499 = x123 * x496;
-        let x500 = x498 + x499;
-        let x501 = x124 * x496;
-        let x502 = x500 + x501;
-        let x503 = x47 * x376;
-        let x504 = x491 + x503;
-        let x505 = -0.1157 * x504;
-        let x506 = x20 * x78;
-        let x507 = 0.0922 * x506;
-        let x508 = x505 + x507;
-        let x509 = x123 * x506;
+        let x176 = x35 * x175;
+        let x177 = x172 + x176;
+        let x178 = x62 * x177;
+        let x179 = x110 - x178;
+        let x180 = x179 / x112;
+        let x181 = x66 * x171;
+        let x182 = x2 * x175;
+        let x183 = x181 + x182;
+        let x184 = x73 * x183;
+        let x185 = x184 - x142;
+        let x186 = x69 * x69;
+        let x187 = x72 * x72;
+        let x188 = x186 + x187;
+        let x189 = x185 / x188;
+        let x190 = if x64 >= 0.0 { x180 } else { x189 };
+        let x191 = -x190;
+        let x192 = -x12;
+        let x193 = x30 * x192;
+        let x194 = x15 * x193;
+        let x195 = x49 + x194;
+        let x196 = x6 * x195;
+        let x197 = x23 * x44;
+        let x198 = x8 * x193;
+        let x199 = x197 + x198;
+        let x200 = x22 * x199;
+        let x201 = x196 + x200;
+        let x202 = x4 * x201;
+        let x203 = x2 * x202;
+        let x204 = x36 * x195;
+        let x205 = x6 * x199;
+        let x206 = x204 + x205;
+        let x207 = x35 * x206;
+        let x208 = x203 + x207;
+        let x209 = x41 * x208;
+        let x210 = x10 * x192;
+        let x211 = x15 * x210;
+        let x212 = x25 + x211;
+        let x213 = x6 * x212;
+        let x214 = x23 * x18;
+        let x215 = x8 * x210;
+        let x216 = x214 + x215;
+        let x217 = x22 * x216;
+        let x218 = x213 + x217;
+        let x219 = x4 * x218;
+        let x220 = x2 * x219;
+        let x221 = x36 * x212;
+        let x222 = x6 * x216;
+        let x223 = x221 + x222;
+        let x224 = x35 * x223;
+        let x225 = x220 + x224;
+        let x226 = x62 * x225;
+        let x227 = x209 - x226;
+        let x228 = x227 / x112;
+        let x229 = x66 * x219;
+        let x230 = x2 * x223;
+        let x231 = x229 + x230;
+        let x232 = x73 * x231;
+        let x233 = x66 * x202;
+        let x234 = x2 * x206;
+        let x235 = x233 + x234;
+        let x236 = -x235;
+        let x237 = x69 * x236;
+        let x238 = x232 - x237;
+        let x239 = x238 / x188;
+        let x240 = if x64 >= 0.0 { x228 } else { x239 };
+        let x241 = -x240;
+        let x242 = -x8;
+        let x243 = x42 * x242;
+        let x244 = x197 + x243;
+        let x245 = x22 * x244;
+        let x246 = x59 + x245;
+        let x247 = x4 * x246;
+        let x248 = x2 * x247;
+        let x249 = x36 * x50;
+        let x250 = x6 * x244;
+        let x251 = x249 + x250;
+        let x252 = x35 * x251;
+        let x253 = x248 + x252;
+        let x254 = x41 * x253;
+        let x255 = x13 * x242;
+        let x256 = x214 + x255;
+        let x257 = x22 * x256;
+        let x258 = x38 + x257;
+        let x259 = x4 * x258;
+        let x260 = x2 * x259;
+        let x261 = x36 * x26;
+        let x262 = x6 * x256;
+        let x263 = x261 + x262;
+        let x264 = x35 * x263;
+        let x265 = x260 + x264;
+        let x266 = x62 * x265;
+        let x267 = x254 - x266;
+        let x268 = x267 / x112;
+        let x269 = x66 * x259;
+        let x270 = x2 * x263;
+        let x271 = x269 + x270;
+        let x272 = x73 * x271;
+        let x273 = x66 * x247;
+        let x274 = x2 * x251;
+        let x275 = x273 + x274;
+        let x276 = -x275;
+        let x277 = x69 * x276;
+        let x278 = x272 - x277;
+        let x279 = x278 / x188;
+        let x280 = if x64 >= 0.0 { x268 } else { x279 };
+        let x281 = -x280;
+        let x282 = x4 * x60;
+        let x283 = x2 * x282;
+        let x284 = -x6;
+        let x285 = x46 * x284;
+        let x286 = x249 + x285;
+        let x287 = x35 * x286;
+        let x288 = x283 + x287;
+        let x289 = x41 * x288;
+        let x290 = x4 * x39;
+        let x291 = x2 * x290;
+        let x292 = x20 * x284;
+        let x293 = x261 + x292;
+        let x294 = x35 * x293;
+        let x295 = x291 + x294;
+        let x296 = x62 * x295;
+        let x297 = x289 - x296;
+        let x298 = x297 / x112;
+        let x299 = x66 * x290;
+        let x300 = x2 * x293;
+        let x301 = x299 + x300;
+        let x302 = x73 * x301;
+        let x303 = x66 * x282;
+        let x304 = x2 * x286;
+        let x305 = x303 + x304;
+        let x306 = -x305;
+        let x307 = x69 * x306;
+        let x308 = x302 - x307;
+        let x309 = x308 / x188;
+        let x310 = if x64 >= 0.0 { x298 } else { x309 };
+        let x311 = -x310;
+        let x312 = x2 * x103;
+        let x313 = x41 * x312;
+        let x314 = x2 * x99;
+        let x315 = x62 * x314;
+        let x316 = x313 - x315;
+        let x317 = x316 / x112;
+        let x318 = x66 * x99;
+        let x319 = x73 * x318;
+        let x320 = x66 * x103;
+        let x321 = -x320;
+        let x322 = x69 * x321;
+        let x323 = x319 - x322;
+        let x324 = x323 / x188;
+        let x325 = if x64 >= 0.0 { x317 } else { x324 };
+        let x326 = -x325;
+        let x327 = x41 * x72;
+        let x328 = x69 * x62;
+        let x329 = x327 - x328;
+        let x330 = x329 / x112;
+        let x331 = -x2;
+        let x332 = x33 * x331;
+        let x333 = x66 * x39;
+        let x334 = x332 + x333;
+        let x335 = x73 * x334;
+        let x336 = x56 * x331;
+        let x337 = x66 * x60;
+        let x338 = x336 + x337;
+        let x339 = -x338;
+        let x340 = x69 * x339;
+        let x341 = x335 - x340;
+        let x342 = x341 / x188;
+        let x343 = if x64 >= 0.0 { x330 } else { x342 };
+        let x344 = -x343;
+        let x345 = params.k_stiff;
+        let x346 = state.xhat_u[1];
+        let x347 = state.x_v[0];
+        let x348 = x346 - x347;
+        let x349 = x345 * x348;
+        let x350 = inputs.f_d;
+        let x351 = x126 - x350;
+        let x352 = params.k2;
+        let x353 = x352 * x351;
+        let x354 = -x353;
+        let x355 = -x345;
+        let x356 = x16 * -0.612;
+        let x357 = 0.1273 + x356;
+        let x358 = -0.5723 * x81;
+        let x359 = x357 + x358;
+        let x360 = -0.1157 * x93;
+        let x361 = x359 + x360;
+        let x362 = 0.0922 * x88;
+        let x363 = x361 + x362;
+        let x364 = params.sensor_offset;
+        let x365 = x88 * x364;
+        let x366 = x363 + x365;
+        let x367 = params.tool_length;
+        let x368 = x88 * x367;
+        let x369 = x366 + x368;
+        let x370 = params.p_z_c;
+        let x371 = x369 - x370;
+        let x372 = params.k3;
+        let x373 = x372 * x371;
+        let x374 = -x373;
+        let x375 = x12 * -0.612;
+        let x376 = x17 * x15;
+        let x377 = x84 + x376;
+        let x378 = -0.5723 * x377;
+        let x379 = x375 + x378;
+        let x380 = x36 * x377;
+        let x381 = x12 * x23;
+        let x382 = x17 * x8;
+        let x383 = x381 + x382;
+        let x384 = x6 * x383;
+        let x385 = x380 + x384;
+        let x386 = -0.1157 * x385;
+        let x387 = x379 + x386;
+        let x388 = x6 * x377;
+        let x389 = x22 * x383;
+        let x390 = x388 + x389;
+        let x391 = x78 * x390;
+        let x392 = 0.0922 * x391;
+        let x393 = x387 + x392;
+        let x394 = x364 * x391;
+        let x395 = x393 + x394;
+        let x396 = x367 * x391;
+        let x397 = x395 + x396;
+        let x398 = -0.5723 * x85;
+        let x399 = x36 * x85;
+        let x400 = x16 * x242;
+        let x401 = x381 + x400;
+        let x402 = x6 * x401;
+        let x403 = x399 + x402;
+        let x404 = -0.1157 * x403;
+        let x405 = x398 + x404;
+        let x406 = x22 * x401;
+        let x407 = x92 + x406;
+        let x408 = x78 * x407;
+        let x409 = 0.0922 * x408;
+        let x410 = x405 + x409;
+        let x411 = x364 * x408;
+        let x412 = x410 + x411;
+        let x413 = x367 * x408;
+        let x414 = x412 + x413;
+        let x415 = x81 * x284;
+        let x416 = x399 + x415;
+        let x417 = -0.1157 * x416;
+        let x418 = x78 * x93;
+        let x419 = 0.0922 * x418;
+        let x420 = x417 + x419;
+        let x421 = x364 * x418;
+        let x422 = x420 + x421;
+        let x423 = x367 * x418;
+        let x424 = x422 + x423;
+        let x425 = -x4;
+        let x426 = x87 * x425;
+        let x427 = 0.0922 * x426;
+        let x428 = x364 * x426;
+        let x429 = x427 + x428;
+        let x430 = x367 * x426;
+        let x431 = x429 + x430;
+        let x432 = -x88;
+        let x433 = libm::atan2f(x127, x432);
+        let x434 = if x64 >= 0.0 { x433 } else { 0.0 };
+        let x435 = params.k4;
+        let x436 = x435 * x434;
+        let x437 = -x436;
+        let x438 = x4 * x390;
+        let x439 = x66 * x438;
+        let x440 = x2 * x385;
+        let x441 = x439 + x440;
+        let x442 = -x441;
+        let x443 = x432 * x442;
+        let x444 = -x391;
+        let x445 = x127 * x444;
+        let x446 = x443 - x445;
+        let x447 = x118 * x118;
+        let x448 = x88 * x88;
+        let x449 = x447 + x448;
+        let x450 = x446 / x449;
+        let x451 = if x64 >= 0.0 { x450 } else { 0.0 };
+        let x452 = x4 * x407;
+        let x453 = x66 * x452;
+        let x454 = x2 * x403;
+        let x455 = x453 + x454;
+        let x456 = -x455;
+        let x457 = x432 * x456;
+        let x458 = -x408;
+        let x459 = x127 * x458;
+        let x460 = x457 - x459;
+        let x461 = x460 / x449;
+        let x462 = if x64 >= 0.0 { x461 } else { 0.0 };
+        let x463 = x4 * x93;
+        let x464 = x66 * x463;
+        let x465 = x2 * x416;
+        let x466 = x464 + x465;
+        let x467 = -x466;
+        let x468 = x432 * x467;
+        let x469 = -x418;
+        let x470 = x127 * x469;
+        let x471 = x468 - x470;
+        let x472 = x471 / x449;
+        let x473 = if x64 >= 0.0 { x472 } else { 0.0 };
+        let x474 = x66 * x88;
+        let x475 = -x474;
+        let x476 = x432 * x475;
+        let x477 = -x426;
+        let x478 = x127 * x477;
+        let x479 = x476 - x478;
+        let x480 = x479 / x449;
+        let x481 = if x64 >= 0.0 { x480 } else { 0.0 };
+        let x482 = x89 * x331;
+        let x483 = x66 * x93;
+        let x484 = x482 + x483;
+        let x485 = -x484;
+        let x486 = x432 * x485;
+        let x487 = x486 / x449;
+        let x488 = if x64 >= 0.0 { x487 } else { 0.0 };
+        let x489 = -x95;
+        let x490 = libm::atan2f(x489, x63);
+        let x491 = params.k5;
+        let x492 = x491 * x490;
+        let x493 = -x492;
+        let x494 = x41 * x177;
+        let x495 = x41 * x62;
+        let x496 = x494 + x495;
+        let x497 = x496 / x63;
+        let x498 = x489 * x497;
+        let x499 = -x498;
+        let x500 = x63 * x63;
+        let x501 = x109 + x500;
+        let x502 = x499 / x501;
+        let x503 = x2 * x438;
+        let x504 = x35 * x385;
+        let x505 = x503 + x504;
+        let x506 = -x505;
+        let x507 = x63 * x506;
+        let x508 = x41 * x225;
+        let x509 = x62 * x208;
         let x510 = x508 + x509;
-        let x511 = x124 * x506;
-        let x512 = x510 + x511;
-        let x513 = -x18;
-        let x514 = x75 * x513;
-        let x515 = 0.0922 * x514;
-        let x516 = x123 * x514;
+        let x511 = x510 / x63;
+        let x512 = x489 * x511;
+        let x513 = x507 - x512;
+        let x514 = x513 / x501;
+        let x515 = x2 * x452;
+        let x516 = x35 * x403;
         let x517 = x515 + x516;
-        let x518 = x124 * x514;
-        let x519 = x517 + x518;
-        let x520 = x128 * x208;
-        let x521 = -x520;
-        let x522 = x18 * x473;
-        let x523 = x23 * x522;
-        let x524 = x21 * x476;
-        let x525 = x523 + x524;
-        let x526 = -x525;
-        let x527 = -x479;
-        let x528 = x154 * x526;
-        let x529 = x153 * x527;
-        let x530 = x528 - x529;
-        let x531 = x122 * x122;
-        let x532 = x98 * x98;
-        let x533 = x531 + x532;
-        let x534 = x530 / x533;
-        let x535 = if x207 >= 0.0 { x534 } else { 0.0 };
-        let x536 = x18 * x490;
-        let x537 = x23 * x536;
-        let x538 = x21 * x493;
-        let x539 = x537 + x538;
+        let x518 = -x517;
+        let x519 = x63 * x518;
+        let x520 = x41 * x265;
+        let x521 = x62 * x253;
+        let x522 = x520 + x521;
+        let x523 = x522 / x63;
+        let x524 = x489 * x523;
+        let x525 = x519 - x524;
+        let x526 = x525 / x501;
+        let x527 = x2 * x463;
+        let x528 = x35 * x416;
+        let x529 = x527 + x528;
+        let x530 = -x529;
+        let x531 = x63 * x530;
+        let x532 = x41 * x295;
+        let x533 = x62 * x288;
+        let x534 = x532 + x533;
+        let x535 = x534 / x63;
+        let x536 = x489 * x535;
+        let x537 = x531 - x536;
+        let x538 = x537 / x501;
+        let x539 = x2 * x88;
         let x540 = -x539;
-        let x541 = -x496;
-        let x542 = x154 * x540;
-        let x543 = x153 * x541;
-        let x544 = x542 - x543;
-        let x545 = x544 / x533;
-        let x546 = if x207 >= 0.0 { x545 } else { 0.0 };
-        let x547 = x18 * x78;
-        let x548 = x23 * x547;
-        let x549 = x21 * x504;
-        let x550 = x548 + x549;
-        let x551 = -x550;
-        let x552 = -x506;
-        let x553 = x154 * x551;
-        let x554 = x153 * x552;
-        let x555 = x553 - x554;
-        let x556 = x555 / x533;
-        let x557 = if x207 >= 0.0 { x556 } else { 0.0 };
-        let x558 = x23 * x98;
-        let x559 = -x558;
-        let x560 = -x514;
-        let x561 = x154 * x559;
-        let x562 = x153 * x560;
-        let x563 = x561 - x562;
-        let x564 = x563 / x533;
-        let x565 = if x207 >= 0.0 { x564 } else { 0.0 };
-        let x566 = x97 * x429;
-        let x567 = x23 * x78;
-        let x568 = x566 + x567;
-        let x569 = -x568;
-        let x570 = x154 * x569;
-        let x571 = x570 / x533;
-        let x572 = if x207 >= 0.0 { x571 } else { 0.0 };
-        let x573 = x129 * x203;
-        let x574 = -x573;
-        let x575 = x202 * x266;
-        let x576 = -x575;
-        let x577 = x201 * x201;
-        let x578 = x163 + x577;
-        let x579 = x576 / x578;
-        let x580 = x21 * x522;
-        let x581 = x22 * x476;
-        let x582 = x580 + x581;
-        let x583 = -x582;
-        let x584 = x201 * x583;
-        let x585 = x202 * x321;
-        let x586 = x584 - x585;
-        let x587 = x586 / x578;
-        let x588 = x21 * x536;
-        let x589 = x22 * x493;
-        let x590 = x588 + x589;
-        let x591 = -x590;
-        let x592 = x201 * x591;
-        let x593 = x202 * x365;
-        let x594 = x592 - x593;
-        let x595 = x594 / x578;
-        let x596 = x21 * x547;
-        let x597 = x22 * x504;
-        let x598 = x596 + x597;
-        let x599 = -x598;
-        let x600 = x201 * x599;
-        let x601 = x202 * x399;
-        let x602 = x600 - x601;
-        let x603 = x602 / x578;
-        let x604 = x21 * x98;
-        let x605 = -x604;
-        let x606 = x201 * x605;
-        let x607 = x202 * x418;
-        let x608 = x606 - x607;
-        let x609 = x608 / x578;
-        let x610 = x153 * x201;
-        let x611 = x202 * x437;
-        let x612 = x610 - x611;
-        let x613 = x612 / x578;
-        let x614 = -0.612 * x240;
-        let x615 = -0.5723 * x244;
-        let x616 = x6 * 0.163941;
+        let x541 = x63 * x540;
+        let x542 = x41 * x314;
+        let x543 = x62 * x312;
+        let x544 = x542 + x543;
+        let x545 = x544 / x63;
+        let x546 = x489 * x545;
+        let x547 = x541 - x546;
+        let x548 = x547 / x501;
+        let x549 = x127 * x63;
+        let x550 = x122 / x63;
+        let x551 = x489 * x550;
+        let x552 = x549 - x551;
+        let x553 = x552 / x501;
+        let x554 = x369 * x127;
+        let x555 = -0.612 * x13;
+        let x556 = -0.5723 * x20;
+        let x557 = x30 * 0.163941;
+        let x558 = x556 + x557;
+        let x559 = x555 + x558;
+        let x560 = -0.1157 * x39;
+        let x561 = x559 + x560;
+        let x562 = 0.0922 * x99;
+        let x563 = x561 + x562;
+        let x564 = x99 * x364;
+        let x565 = x563 + x564;
+        let x566 = x99 * x367;
+        let x567 = x565 + x566;
+        let x568 = x567 * x129;
+        let x569 = -0.612 * x42;
+        let x570 = -0.5723 * x46;
+        let x571 = 0.163941 * x54;
+        let x572 = x570 + x571;
+        let x573 = x569 + x572;
+        let x574 = -0.1157 * x60;
+        let x575 = x573 + x574;
+        let x576 = 0.0922 * x103;
+        let x577 = x575 + x576;
+        let x578 = x103 * x364;
+        let x579 = x577 + x578;
+        let x580 = x103 * x367;
+        let x581 = x579 + x580;
+        let x582 = x581 * x73;
+        let x583 = x568 + x582;
+        let x584 = x554 + x583;
+        let x585 = inputs.v_d;
+        let x586 = if inputs.moving { 1.0 } else { 0.0 };
+        let x587 = x585 * x586;
+        let x588 = -0.612 * x158;
+        let x589 = -0.5723 * x162;
+        let x590 = x10 * 0.163941;
+        let x591 = x589 + x590;
+        let x592 = x588 + x591;
+        let x593 = -0.1157 * x175;
+        let x594 = x592 + x593;
+        let x595 = x78 * x168;
+        let x596 = x10 * x4;
+        let x597 = x595 + x596;
+        let x598 = 0.0922 * x597;
+        let x599 = x594 + x598;
+        let x600 = x364 * x597;
+        let x601 = x599 + x600;
+        let x602 = x367 * x597;
+        let x603 = x601 + x602;
+        let x604 = x129 * x603;
+        let x605 = x567 * x73;
+        let x606 = x604 + x605;
+        let x607 = x127 * x397;
+        let x608 = -0.612 * x18;
+        let x609 = -0.5723 * x212;
+        let x610 = x608 + x609;
+        let x611 = -0.1157 * x223;
+        let x612 = x610 + x611;
+        let x613 = x78 * x218;
+        let x614 = 0.0922 * x613;
+        let x615 = x612 + x614;
+        let x616 = x364 * x613;
         let x617 = x615 + x616;
-        let x618 = x614 + x617;
-        let x619 = -0.1157 * x253;
-        let x620 = x618 + x619;
-        let x621 = x20 * x250;
-        let x622 = x6 * x18;
+        let x618 = x367 * x613;
+        let x619 = x617 + x618;
+        let x620 = x129 * x619;
+        let x621 = -0.612 * x44;
+        let x622 = -0.5723 * x195;
         let x623 = x621 + x622;
-        let x624 = 0.0922 * x623;
-        let x625 = x620 + x624;
-        let x626 = x123 * x623;
-        let x627 = x625 + x626;
-        let x628 = x124 * x623;
-        let x629 = x627 + x628;
-        let x630 = x151 * x629;
-        let x631 = x158 * x152;
+        let x624 = -0.1157 * x206;
+        let x625 = x623 + x624;
+        let x626 = x78 * x201;
+        let x627 = 0.0922 * x626;
+        let x628 = x625 + x627;
+        let x629 = x364 * x626;
+        let x630 = x628 + x629;
+        let x631 = x367 * x626;
         let x632 = x630 + x631;
-        let x633 = -0.612 * x26;
-        let x634 = -0.612 * x28;
-        let x635 = -0.5723 * x282;
-        let x636 = -0.5723 * x287;
-        let x637 = x633 + x635;
-        let x638 = x634 + x636;
-        let x639 = -0.1157 * x296;
-        let x640 = -0.1157 * x302;
-        let x641 = x637 + x639;
-        let x642 = x638 + x640;
-        let x643 = x20 * x293;
-        let x644 = x20 * x299;
-        let x645 = 0.0922 * x643;
-        let x646 = 0.0922 * x644;
-        let x647 = x641 + x645;
-        let x648 = x642 + x646;
-        let x649 = x123 * x643;
-        let x650 = x123 * x644;
-        let x651 = x647 + x649;
-        let x652 = x648 + x650;
-        let x653 = x124 * x643;
-        let x654 = x124 * x644;
-        let x655 = x651 + x653;
-        let x656 = x652 + x654;
-        let x657 = x151 * x655;
-        let x658 = x152 * x656;
-        let x659 = x153 * x485;
-        let x660 = x657 + x658;
-        let x661 = x659 + x660;
-        let x662 = -0.5723 * x38;
-        let x663 = -0.5723 * x44;
-        let x664 = -0.1157 * x341;
-        let x665 = -0.1157 * x346;
-        let x666 = x662 + x664;
-        let x667 = x663 + x665;
-        let x668 = x20 * x338;
-        let x669 = x20 * x343;
-        let x670 = 0.0922 * x668;
-        let x671 = 0.0922 * x669;
-        let x672 = x666 + x670;
-        let x673 = x667 + x671;
-        let x674 = x123 * x668;
-        let x675 = x123 * x669;
-        let x676 = x672 + x674;
-        let x677 = x673 + x675;
-        let x678 = x124 * x668;
-        let x679 = x124 * x669;
-        let x680 = x676 + x678;
-        let x681 = x677 + x679;
-        let x682 = x151 * x680;
-        let x683 = x152 * x681;
-        let x684 = x153 * x502;
-        let x685 = x682 + x683;
-        let x686 = x684 + x685;
-        let x687 = -0.1157 * x378;
-        let x688 = -0.1157 * x380;
-        let x689 = x20 * x66;
-        let x690 = x20 * x72;
-        let x691 = 0.0922 * x689;
-        let x692 = 0.0922 * x690;
-        let x693 = x687 + x691;
-        let x694 = x688 + x692;
-        let x695 = x123 * x689;
-        let x696 = x123 * x690;
-        let x697 = x693 + x695;
-        let x698 = x694 + x696;
-        let x699 = x124 * x689;
-        let x700 = x124 * x690;
-        let x701 = x697 + x699;
-        let x702 = x698 + x700;
-        let x703 = x151 * x701;
-        let x704 = x152 * x702;
-        let x705 = x153 * x512;
-        let x706 = x703 + x704;
-        let x707 = x705 + x706;
-        let x708 = x63 * x513;
-        let x709 = x7 * x20;
-        let x710 = x708 + x709;
-        let x711 = x69 * x513;
-        let x712 = x20 * x24;
-        let x713 = x711 + x712;
-        let x714 = 0.0922 * x710;
-        let x715 = 0.0922 * x713;
-        let x716 = x123 * x710;
-        let x717 = x123 * x713;
-        let x718 = x714 + x716;
-        let x719 = x715 + x717;
-        let x720 = x124 * x710;
-        let x721 = x124 * x713;
-        let x722 = x718 + x720;
-        let x723 = x719 + x721;
-        let x724 = x151 * x722;
-        let x725 = x152 * x723;
-        let x726 = x153 * x519;
-        let x727 = x724 + x725;
-        let x728 = x726 + x727;
-        let x729 = x107 * x629;
-        let x730 = x158 * x113;
-        let x731 = x729 + x730;
-        let x732 = x107 * x655;
-        let x733 = x113 * x656;
-        let x734 = x119 * x485;
-        let x735 = x732 + x733;
-        let x736 = x734 + x735;
-        let x737 = x107 * x680;
-        let x738 = x113 * x681;
-        let x739 = x119 * x502;
-        let x740 = x737 + x738;
-        let x741 = x739 + x740;
-        let x742 = x107 * x701;
-        let x743 = x113 * x702;
-        let x744 = x119 * x512;
-        let x745 = x742 + x743;
-        let x746 = x744 + x745;
-        let x747 = x107 * x722;
-        let x748 = x113 * x723;
-        let x749 = x119 * x519;
-        let x750 = x747 + x748;
-        let x751 = x749 + x750;
-        let x752 = x0 - -6.2831855;
+        let x633 = x73 * x632;
+        let x634 = x620 + x633;
+        let x635 = x607 + x634;
+        let x636 = x127 * x414;
+        let x637 = -0.5723 * x26;
+        let x638 = -0.1157 * x263;
+        let x639 = x637 + x638;
+        let x640 = x78 * x258;
+        let x641 = 0.0922 * x640;
+        let x642 = x639 + x641;
+        let x643 = x364 * x640;
+        let x644 = x642 + x643;
+        let x645 = x367 * x640;
+        let x646 = x644 + x645;
+        let x647 = x129 * x646;
+        let x648 = -0.5723 * x50;
+        let x649 = -0.1157 * x251;
+        let x650 = x648 + x649;
+        let x651 = x78 * x246;
+        let x652 = 0.0922 * x651;
+        let x653 = x650 + x652;
+        let x654 = x364 * x651;
+        let x655 = x653 + x654;
+        let x656 = x367 * x651;
+        let x657 = x655 + x656;
+        let x658 = x73 * x657;
+        let x659 = x647 + x658;
+        let x660 = x636 + x659;
+        let x661 = x127 * x424;
+        let x662 = -0.1157 * x293;
+        let x663 = x78 * x39;
+        let x664 = 0.0922 * x663;
+        let x665 = x662 + x664;
+        let x666 = x364 * x663;
+        let x667 = x665 + x666;
+        let x668 = x367 * x663;
+        let x669 = x667 + x668;
+        let x670 = x129 * x669;
+        let x671 = -0.1157 * x286;
+        let x672 = x78 * x60;
+        let x673 = 0.0922 * x672;
+        let x674 = x671 + x673;
+        let x675 = x364 * x672;
+        let x676 = x674 + x675;
+        let x677 = x367 * x672;
+        let x678 = x676 + x677;
+        let x679 = x73 * x678;
+        let x680 = x670 + x679;
+        let x681 = x661 + x680;
+        let x682 = x127 * x431;
+        let x683 = x28 * x425;
+        let x684 = x30 * x78;
+        let x685 = x683 + x684;
+        let x686 = 0.0922 * x685;
+        let x687 = x364 * x685;
+        let x688 = x686 + x687;
+        let x689 = x367 * x685;
+        let x690 = x688 + x689;
+        let x691 = x129 * x690;
+        let x692 = x52 * x425;
+        let x693 = x78 * x54;
+        let x694 = x692 + x693;
+        let x695 = 0.0922 * x694;
+        let x696 = x364 * x694;
+        let x697 = x695 + x696;
+        let x698 = x367 * x694;
+        let x699 = x697 + x698;
+        let x700 = x73 * x699;
+        let x701 = x691 + x700;
+        let x702 = x682 + x701;
+        let x703 = x369 * x95;
+        let x704 = x567 * x41;
+        let x705 = x581 * x62;
+        let x706 = x704 + x705;
+        let x707 = x703 + x706;
+        let x708 = x707 - x347;
+        let x709 = x41 * x603;
+        let x710 = x567 * x62;
+        let x711 = x709 + x710;
+        let x712 = x95 * x397;
+        let x713 = x41 * x619;
+        let x714 = x62 * x632;
+        let x715 = x713 + x714;
+        let x716 = x712 + x715;
+        let x717 = x95 * x414;
+        let x718 = x41 * x646;
+        let x719 = x62 * x657;
+        let x720 = x718 + x719;
+        let x721 = x717 + x720;
+        let x722 = x95 * x424;
+        let x723 = x41 * x669;
+        let x724 = x62 * x678;
+        let x725 = x723 + x724;
+        let x726 = x722 + x725;
+        let x727 = x95 * x431;
+        let x728 = x41 * x690;
+        let x729 = x62 * x699;
+        let x730 = x728 + x729;
+        let x731 = x727 + x730;
+        let x732 = x9 - -6.2831855;
+        let x733 = -x732;
+        let x734 = x9 - 6.2831855;
+        let x735 = -x734;
+        let x736 = x11 - -6.2831855;
+        let x737 = -x736;
+        let x738 = x11 - 6.2831855;
+        let x739 = -x738;
+        let x740 = x7 - -6.2831855;
+        let x741 = -x740;
+        let x742 = x7 - 6.2831855;
+        let x743 = -x742;
+        let x744 = x5 - -6.2831855;
+        let x745 = -x744;
+        let x746 = x5 - 6.2831855;
+        let x747 = -x746;
+        let x748 = x3 - -6.2831855;
+        let x749 = -x748;
+        let x750 = x3 - 6.2831855;
+        let x751 = -x750;
+        let x752 = x1 - -6.2831855;
         let x753 = -x752;
-        let x754 = x0 - 6.2831855;
+        let x754 = x1 - 6.2831855;
         let x755 = -x754;
-        let x756 = x1 - -6.2831855;
-        let x757 = -x756;
-        let x758 = x1 - 6.2831855;
+        let x756 = x76 - x153;
+        let x757 = params.l1;
+        let x758 = x757 * x756;
         let x759 = -x758;
-        let x760 = x2 - -6.2831855;
-        let x761 = -x760;
-        let x762 = x2 - 6.2831855;
-        let x763 = -x762;
-        let x764 = x3 - -6.2831855;
+        let x760 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x761 = 1.0 - x760;
+        let x762 = x349 - x126;
+        let x763 = params.l2;
+        let x764 = x763 * x762;
         let x765 = -x764;
-        let x766 = x3 - 6.2831855;
-        let x767 = -x766;
-        let x768 = x4 - -6.2831855;
-        let x769 = -x768;
-        let x770 = x4 - 6.2831855;
-        let x771 = -x770;
-        let x772 = x5 - -6.2831855;
-        let x773 = -x772;
-        let x774 = x5 - 6.2831855;
-        let x775 = -x774;
-        let fine: bool = f32::is_finite(x214) & f32::is_finite(1.0)
-            & f32::is_finite(x453) & f32::is_finite(x132) & f32::is_finite(x460)
-            & f32::is_finite(x208) & f32::is_finite(x203) & f32::is_finite(0.0)
-            & f32::is_finite(0.0) & f32::is_finite(x0) & f32::is_finite(x1)
-            & f32::is_finite(x2) & f32::is_finite(x3) & f32::is_finite(x4)
-            & f32::is_finite(x5) & f32::is_finite(x448) & f32::is_finite(x457);
+        let x766 = x77 * x77;
+        let x767 = x108 * x108;
+        let x768 = x115 * x115;
+        let x769 = x767 + x768;
+        let x770 = x766 + x769;
+        let x771 = libm::sqrtf(x770);
+        let x772 = params.f_max;
+        let x773 = x771 - x772;
+        let x774 = x771 - 5.0;
+        let x775 = 1.0 - x771;
+        let fine: bool = f32::is_finite(x153) & f32::is_finite(1.0)
+            & f32::is_finite(x351) & f32::is_finite(x345) & f32::is_finite(x371)
+            & f32::is_finite(x434) & f32::is_finite(x490) & f32::is_finite(0.0)
+            & f32::is_finite(0.0) & f32::is_finite(x9) & f32::is_finite(x11)
+            & f32::is_finite(x7) & f32::is_finite(x5) & f32::is_finite(x3)
+            & f32::is_finite(x1) & f32::is_finite(x756) & f32::is_finite(x762);
         let fast = 'fast: {
             if !fine {
                 break 'fast None;
@@ -3418,75 +3451,75 @@ impl Controller {
             {
                 break 'fast None;
             }
-            let b0_0 = x277 * d0;
-            let b0_1 = x331 * d1;
-            let b0_2 = x375 * d2;
-            let b0_3 = x409 * d3;
-            let b0_4 = x428 * d4;
-            let b0_5 = x447 * d5;
-            let b1_6 = x456 * d6;
-            let b2_1 = x485 * d1;
-            let b2_2 = x502 * d2;
-            let b2_3 = x512 * d3;
-            let b2_4 = x519 * d4;
-            let b3_1 = x535 * d1;
-            let b3_2 = x546 * d2;
-            let b3_3 = x557 * d3;
-            let b3_4 = x565 * d4;
-            let b3_5 = x572 * d5;
-            let b4_0 = x579 * d0;
-            let b4_1 = x587 * d1;
-            let b4_2 = x595 * d2;
-            let b4_3 = x603 * d3;
-            let b4_4 = x609 * d4;
-            let b4_5 = x613 * d5;
-            let b5_0 = x632 * d0;
-            let b5_1 = x661 * d1;
-            let b5_2 = x686 * d2;
-            let b5_3 = x707 * d3;
-            let b5_4 = x728 * d4;
-            let b6_0 = x731 * d0;
-            let b6_1 = x736 * d1;
-            let b6_2 = x741 * d2;
-            let b6_3 = x746 * d3;
-            let b6_4 = x751 * d4;
+            let b0_0 = x191 * d0;
+            let b0_1 = x241 * d1;
+            let b0_2 = x281 * d2;
+            let b0_3 = x311 * d3;
+            let b0_4 = x326 * d4;
+            let b0_5 = x344 * d5;
+            let b1_6 = x355 * d6;
+            let b2_1 = x397 * d1;
+            let b2_2 = x414 * d2;
+            let b2_3 = x424 * d3;
+            let b2_4 = x431 * d4;
+            let b3_1 = x451 * d1;
+            let b3_2 = x462 * d2;
+            let b3_3 = x473 * d3;
+            let b3_4 = x481 * d4;
+            let b3_5 = x488 * d5;
+            let b4_0 = x502 * d0;
+            let b4_1 = x514 * d1;
+            let b4_2 = x526 * d2;
+            let b4_3 = x538 * d3;
+            let b4_4 = x548 * d4;
+            let b4_5 = x553 * d5;
+            let b5_0 = x606 * d0;
+            let b5_1 = x635 * d1;
+            let b5_2 = x660 * d2;
+            let b5_3 = x681 * d3;
+            let b5_4 = x702 * d4;
+            let b6_0 = x711 * d0;
+            let b6_1 = x716 * d1;
+            let b6_2 = x721 * d2;
+            let b6_3 = x726 * d3;
+            let b6_4 = x731 * d4;
             let b6_6 = -1.0 * d6;
-            let s0_0 = ((b0_0 * x277 + b0_1 * x331) + b0_2 * x375)
-                + ((b0_3 * x409 + b0_4 * x428) + b0_5 * x447);
-            let s1_1 = b1_6 * x456;
-            let s2_0 = (b2_1 * x331 + b2_2 * x375) + (b2_3 * x409 + b2_4 * x428);
-            let s2_2 = (b2_1 * x485 + b2_2 * x502) + (b2_3 * x512 + b2_4 * x519);
-            let s3_0 = ((b3_1 * x331 + b3_2 * x375) + b3_3 * x409)
-                + (b3_4 * x428 + b3_5 * x447);
-            let s3_2 = (b3_1 * x485 + b3_2 * x502) + (b3_3 * x512 + b3_4 * x519);
-            let s3_3 = ((b3_1 * x535 + b3_2 * x546) + b3_3 * x557)
-                + (b3_4 * x565 + b3_5 * x572);
-            let s4_0 = ((b4_0 * x277 + b4_1 * x331) + b4_2 * x375)
-                + ((b4_3 * x409 + b4_4 * x428) + b4_5 * x447);
-            let s4_2 = (b4_1 * x485 + b4_2 * x502) + (b4_3 * x512 + b4_4 * x519);
-            let s4_3 = ((b4_1 * x535 + b4_2 * x546) + b4_3 * x557)
-                + (b4_4 * x565 + b4_5 * x572);
-            let s4_4 = ((b4_0 * x579 + b4_1 * x587) + b4_2 * x595)
-                + ((b4_3 * x603 + b4_4 * x609) + b4_5 * x613);
-            let s5_0 = ((b5_0 * x277 + b5_1 * x331) + b5_2 * x375)
-                + (b5_3 * x409 + b5_4 * x428);
-            let s5_2 = (b5_1 * x485 + b5_2 * x502) + (b5_3 * x512 + b5_4 * x519);
-            let s5_3 = (b5_1 * x535 + b5_2 * x546) + (b5_3 * x557 + b5_4 * x565);
-            let s5_4 = ((b5_0 * x579 + b5_1 * x587) + b5_2 * x595)
-                + (b5_3 * x603 + b5_4 * x609);
-            let s5_5 = ((b5_0 * x632 + b5_1 * x661) + b5_2 * x686)
-                + (b5_3 * x707 + b5_4 * x728);
-            let s6_0 = ((b6_0 * x277 + b6_1 * x331) + b6_2 * x375)
-                + (b6_3 * x409 + b6_4 * x428);
-            let s6_1 = b6_6 * x456;
-            let s6_2 = (b6_1 * x485 + b6_2 * x502) + (b6_3 * x512 + b6_4 * x519);
-            let s6_3 = (b6_1 * x535 + b6_2 * x546) + (b6_3 * x557 + b6_4 * x565);
-            let s6_4 = ((b6_0 * x579 + b6_1 * x587) + b6_2 * x595)
-                + (b6_3 * x603 + b6_4 * x609);
-            let s6_5 = ((b6_0 * x632 + b6_1 * x661) + b6_2 * x686)
-                + (b6_3 * x707 + b6_4 * x728);
-            let s6_6 = ((b6_0 * x731 + b6_1 * x736) + b6_2 * x741)
-                + ((b6_3 * x746 + b6_4 * x751) + b6_6 * -1.0);
+            let s0_0 = ((b0_0 * x191 + b0_1 * x241) + b0_2 * x281)
+                + ((b0_3 * x311 + b0_4 * x326) + b0_5 * x344);
+            let s1_1 = b1_6 * x355;
+            let s2_0 = (b2_1 * x241 + b2_2 * x281) + (b2_3 * x311 + b2_4 * x326);
+            let s2_2 = (b2_1 * x397 + b2_2 * x414) + (b2_3 * x424 + b2_4 * x431);
+            let s3_0 = ((b3_1 * x241 + b3_2 * x281) + b3_3 * x311)
+                + (b3_4 * x326 + b3_5 * x344);
+            let s3_2 = (b3_1 * x397 + b3_2 * x414) + (b3_3 * x424 + b3_4 * x431);
+            let s3_3 = ((b3_1 * x451 + b3_2 * x462) + b3_3 * x473)
+                + (b3_4 * x481 + b3_5 * x488);
+            let s4_0 = ((b4_0 * x191 + b4_1 * x241) + b4_2 * x281)
+                + ((b4_3 * x311 + b4_4 * x326) + b4_5 * x344);
+            let s4_2 = (b4_1 * x397 + b4_2 * x414) + (b4_3 * x424 + b4_4 * x431);
+            let s4_3 = ((b4_1 * x451 + b4_2 * x462) + b4_3 * x473)
+                + (b4_4 * x481 + b4_5 * x488);
+            let s4_4 = ((b4_0 * x502 + b4_1 * x514) + b4_2 * x526)
+                + ((b4_3 * x538 + b4_4 * x548) + b4_5 * x553);
+            let s5_0 = ((b5_0 * x191 + b5_1 * x241) + b5_2 * x281)
+                + (b5_3 * x311 + b5_4 * x326);
+            let s5_2 = (b5_1 * x397 + b5_2 * x414) + (b5_3 * x424 + b5_4 * x431);
+            let s5_3 = (b5_1 * x451 + b5_2 * x462) + (b5_3 * x473 + b5_4 * x481);
+            let s5_4 = ((b5_0 * x502 + b5_1 * x514) + b5_2 * x526)
+                + (b5_3 * x538 + b5_4 * x548);
+            let s5_5 = ((b5_0 * x606 + b5_1 * x635) + b5_2 * x660)
+                + (b5_3 * x681 + b5_4 * x702);
+            let s6_0 = ((b6_0 * x191 + b6_1 * x241) + b6_2 * x281)
+                + (b6_3 * x311 + b6_4 * x326);
+            let s6_1 = b6_6 * x355;
+            let s6_2 = (b6_1 * x397 + b6_2 * x414) + (b6_3 * x424 + b6_4 * x431);
+            let s6_3 = (b6_1 * x451 + b6_2 * x462) + (b6_3 * x473 + b6_4 * x481);
+            let s6_4 = ((b6_0 * x502 + b6_1 * x514) + b6_2 * x526)
+                + (b6_3 * x538 + b6_4 * x548);
+            let s6_5 = ((b6_0 * x606 + b6_1 * x635) + b6_2 * x660)
+                + (b6_3 * x681 + b6_4 * x702);
+            let s6_6 = ((b6_0 * x711 + b6_1 * x716) + b6_2 * x721)
+                + ((b6_3 * x726 + b6_4 * x731) + b6_6 * -1.0);
             let dg0 = s0_0;
             if !(dg0 > <f32 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                 break 'fast None;
@@ -3574,10 +3607,10 @@ impl Controller {
             let m6_3 = -((l6_3 + l6_4 * m4_3) + l6_5 * m5_3);
             let m6_4 = -(l6_4 + l6_5 * m5_4);
             let m6_5 = -(l6_5);
-            let lo_e0 = x450;
-            let up_e0 = x450;
-            let lo_e1 = x459;
-            let up_e1 = x459;
+            let lo_e0 = x759;
+            let up_e0 = x759;
+            let lo_e1 = x765;
+            let up_e1 = x765;
             let est = {
                 #[allow(dead_code)]
                 #[inline(always)]
@@ -3593,10 +3626,10 @@ impl Controller {
                 {
                     break 'fast None;
                 }
-                let b0_0 = x452 * d0;
-                let b1_1 = x132 * d1;
-                let s0_0 = b0_0 * x452;
-                let s1_1 = b1_1 * x132;
+                let b0_0 = x761 * d0;
+                let b1_1 = x345 * d1;
+                let s0_0 = b0_0 * x761;
+                let s1_1 = b1_1 * x345;
                 let dg0 = s0_0;
                 if !(dg0 > <f32 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                     break 'fast None;
@@ -3619,29 +3652,36 @@ impl Controller {
                 let wa_1 = za_1 * iv1;
                 let ya_0 = wa_0;
                 let ya_1 = wa_1;
-                let xa_0 = d0 * (x452 * ya_0);
-                let xa_1 = d1 * (x132 * ya_1);
-                let r0 = lo_e0 - (x452 * xa_0);
-                let r1 = lo_e1 - (x132 * xa_1);
-                if !((libm::fabsf(r0)
-                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (libm::fabsf(lo_e0) + libm::fabsf(x452 * xa_0)))
-                    & (libm::fabsf(r1)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabsf(lo_e1) + libm::fabsf(x132 * xa_1))))
+                let xa_0 = d0 * (x761 * ya_0);
+                let xa_1 = d1 * (x345 * ya_1);
+                let cert_t = iv0 * s0_0 + iv1 * s1_1;
+                let [xb_0, xb_1] = if cert_t
+                    * (22.0 * (0.5 * <f32 as tfa_runtime::real::Real>::EPSILON))
+                    <= <f32 as tfa_runtime::real::Real>::SEMINORMAL_TOL
                 {
-                    break 'fast None;
-                }
-                let zb_0 = r0;
-                let wb_0 = zb_0 * iv0;
-                let zb_1 = r1;
-                let wb_1 = zb_1 * iv1;
-                let yb_0 = wb_0;
-                let yb_1 = wb_1;
-                let xc_0 = d0 * (x452 * yb_0);
-                let xc_1 = d1 * (x132 * yb_1);
-                let xb_0 = xa_0 + xc_0;
-                let xb_1 = xa_1 + xc_1;
+                    [xa_0, xa_1]
+                } else {
+                    let r0 = lo_e0 - (x761 * xa_0);
+                    let r1 = lo_e1 - (x345 * xa_1);
+                    if !((libm::fabsf(r0)
+                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                            * (libm::fabsf(lo_e0) + libm::fabsf(x761 * xa_0)))
+                        & (libm::fabsf(r1)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabsf(lo_e1) + libm::fabsf(x345 * xa_1))))
+                    {
+                        break 'fast None;
+                    }
+                    let zb_0 = r0;
+                    let wb_0 = zb_0 * iv0;
+                    let zb_1 = r1;
+                    let wb_1 = zb_1 * iv1;
+                    let yb_0 = wb_0;
+                    let yb_1 = wb_1;
+                    let xc_0 = d0 * (x761 * yb_0);
+                    let xc_1 = d1 * (x345 * yb_1);
+                    [xa_0 + xc_0, xa_1 + xc_1]
+                };
                 let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
                 let xl0 = f32::NEG_INFINITY;
                 let xu0 = f32::INFINITY;
@@ -3687,37 +3727,37 @@ impl Controller {
                 if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
             ];
             let shift_c0 = 1.0 * dhat[0];
-            let shift_c1 = x132 * dhat[1];
-            let lo_c0 = x239;
+            let shift_c1 = x345 * dhat[1];
+            let lo_c0 = x156;
             let lo_c0 = lo_c0 - shift_c0;
-            let up_c0 = x239;
+            let up_c0 = x156;
             let up_c0 = up_c0 - shift_c0;
-            let lo_c1 = x455;
+            let lo_c1 = x354;
             let lo_c1 = lo_c1 - shift_c1;
-            let up_c1 = x455;
+            let up_c1 = x354;
             let up_c1 = up_c1 - shift_c1;
-            let lo_c2 = x462;
-            let up_c2 = x462;
-            let lo_c3 = x521;
-            let up_c3 = x521;
-            let lo_c4 = x574;
-            let up_c4 = x574;
-            let lo_c5 = x227;
-            let up_c5 = x227;
+            let lo_c2 = x374;
+            let up_c2 = x374;
+            let lo_c3 = x437;
+            let up_c3 = x437;
+            let lo_c4 = x493;
+            let up_c4 = x493;
+            let lo_c5 = x587;
+            let up_c5 = x587;
             let lo_c6 = 0.0;
             let up_c6 = 0.0;
-            let lo_c7 = x753;
-            let up_c7 = x755;
-            let lo_c8 = x757;
-            let up_c8 = x759;
-            let lo_c9 = x761;
-            let up_c9 = x763;
-            let lo_c10 = x765;
-            let up_c10 = x767;
-            let lo_c11 = x769;
-            let up_c11 = x771;
-            let lo_c12 = x773;
-            let up_c12 = x775;
+            let lo_c7 = x733;
+            let up_c7 = x735;
+            let lo_c8 = x737;
+            let up_c8 = x739;
+            let lo_c9 = x741;
+            let up_c9 = x743;
+            let lo_c10 = x745;
+            let up_c10 = x747;
+            let lo_c11 = x749;
+            let up_c11 = x751;
+            let lo_c12 = x753;
+            let up_c12 = x755;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 == up_c6
@@ -3759,127 +3799,150 @@ impl Controller {
                 let ya_5 = wa_5 + m6_5 * wa_6;
                 let ya_6 = wa_6;
                 let xa_0 = d0
-                    * ((x277 * ya_0 + x579 * ya_4) + (x632 * ya_5 + x731 * ya_6));
+                    * ((x191 * ya_0 + x502 * ya_4) + (x606 * ya_5 + x711 * ya_6));
                 let xa_1 = d1
-                    * (((x331 * ya_0 + x485 * ya_2) + x535 * ya_3)
-                        + ((x587 * ya_4 + x661 * ya_5) + x736 * ya_6));
+                    * (((x241 * ya_0 + x397 * ya_2) + x451 * ya_3)
+                        + ((x514 * ya_4 + x635 * ya_5) + x716 * ya_6));
                 let xa_2 = d2
-                    * (((x375 * ya_0 + x502 * ya_2) + x546 * ya_3)
-                        + ((x595 * ya_4 + x686 * ya_5) + x741 * ya_6));
+                    * (((x281 * ya_0 + x414 * ya_2) + x462 * ya_3)
+                        + ((x526 * ya_4 + x660 * ya_5) + x721 * ya_6));
                 let xa_3 = d3
-                    * (((x409 * ya_0 + x512 * ya_2) + x557 * ya_3)
-                        + ((x603 * ya_4 + x707 * ya_5) + x746 * ya_6));
+                    * (((x311 * ya_0 + x424 * ya_2) + x473 * ya_3)
+                        + ((x538 * ya_4 + x681 * ya_5) + x726 * ya_6));
                 let xa_4 = d4
-                    * (((x428 * ya_0 + x519 * ya_2) + x565 * ya_3)
-                        + ((x609 * ya_4 + x728 * ya_5) + x751 * ya_6));
-                let xa_5 = d5 * ((x447 * ya_0 + x572 * ya_3) + x613 * ya_4);
-                let xa_6 = d6 * (x456 * ya_1 + -1.0 * ya_6);
-                let r0 = lo_c0
-                    - (((x277 * xa_0 + x331 * xa_1) + x375 * xa_2)
-                        + ((x409 * xa_3 + x428 * xa_4) + x447 * xa_5));
-                let r1 = lo_c1 - (x456 * xa_6);
-                let r2 = lo_c2
-                    - ((x485 * xa_1 + x502 * xa_2) + (x512 * xa_3 + x519 * xa_4));
-                let r3 = lo_c3
-                    - (((x535 * xa_1 + x546 * xa_2) + x557 * xa_3)
-                        + (x565 * xa_4 + x572 * xa_5));
-                let r4 = lo_c4
-                    - (((x579 * xa_0 + x587 * xa_1) + x595 * xa_2)
-                        + ((x603 * xa_3 + x609 * xa_4) + x613 * xa_5));
-                let r5 = lo_c5
-                    - (((x632 * xa_0 + x661 * xa_1) + x686 * xa_2)
-                        + (x707 * xa_3 + x728 * xa_4));
-                let r6 = lo_c6
-                    - (((x731 * xa_0 + x736 * xa_1) + x741 * xa_2)
-                        + ((x746 * xa_3 + x751 * xa_4) + -1.0 * xa_6));
-                if !((libm::fabsf(r0)
-                    <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (((libm::fabsf(lo_c0) + libm::fabsf(x277 * xa_0))
-                            + (libm::fabsf(x331 * xa_1) + libm::fabsf(x375 * xa_2)))
-                            + ((libm::fabsf(x409 * xa_3) + libm::fabsf(x428 * xa_4))
-                                + libm::fabsf(x447 * xa_5))))
-                    & (libm::fabsf(r1)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabsf(lo_c1) + libm::fabsf(x456 * xa_6)))
-                    & (libm::fabsf(r2)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c2) + libm::fabsf(x485 * xa_1))
-                                + libm::fabsf(x502 * xa_2))
-                                + (libm::fabsf(x512 * xa_3) + libm::fabsf(x519 * xa_4))))
-                    & (libm::fabsf(r3)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c3) + libm::fabsf(x535 * xa_1))
-                                + libm::fabsf(x546 * xa_2))
-                                + ((libm::fabsf(x557 * xa_3) + libm::fabsf(x565 * xa_4))
-                                    + libm::fabsf(x572 * xa_5))))
-                    & (libm::fabsf(r4)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c4) + libm::fabsf(x579 * xa_0))
-                                + (libm::fabsf(x587 * xa_1) + libm::fabsf(x595 * xa_2)))
-                                + ((libm::fabsf(x603 * xa_3) + libm::fabsf(x609 * xa_4))
-                                    + libm::fabsf(x613 * xa_5))))
-                    & (libm::fabsf(r5)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c5) + libm::fabsf(x632 * xa_0))
-                                + libm::fabsf(x661 * xa_1))
-                                + ((libm::fabsf(x686 * xa_2) + libm::fabsf(x707 * xa_3))
-                                    + libm::fabsf(x728 * xa_4))))
-                    & (libm::fabsf(r6)
-                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c6) + libm::fabsf(x731 * xa_0))
-                                + (libm::fabsf(x736 * xa_1) + libm::fabsf(x741 * xa_2)))
-                                + ((libm::fabsf(x746 * xa_3) + libm::fabsf(x751 * xa_4))
-                                    + libm::fabsf(-1.0 * xa_6)))))
+                    * (((x326 * ya_0 + x431 * ya_2) + x481 * ya_3)
+                        + ((x548 * ya_4 + x702 * ya_5) + x731 * ya_6));
+                let xa_5 = d5 * ((x344 * ya_0 + x488 * ya_3) + x553 * ya_4);
+                let xa_6 = d6 * (x355 * ya_1 + -1.0 * ya_6);
+                let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
+                    + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
+                        + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
+                    + ((iv4
+                        * ((s4_4 + s0_0 * (m4_0 * m4_0))
+                            + (s2_2 * (m4_2 * m4_2) + s3_3 * (m4_3 * m4_3)))
+                        + iv5
+                            * (((s5_5 + s0_0 * (m5_0 * m5_0)) + s2_2 * (m5_2 * m5_2))
+                                + (s3_3 * (m5_3 * m5_3) + s4_4 * (m5_4 * m5_4))))
+                        + iv6
+                            * (((s6_6 + s0_0 * (m6_0 * m6_0))
+                                + (s1_1 * (m6_1 * m6_1) + s2_2 * (m6_2 * m6_2)))
+                                + ((s3_3 * (m6_3 * m6_3) + s4_4 * (m6_4 * m6_4))
+                                    + s5_5 * (m6_5 * m6_5))));
+                let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6] = if cert_t
+                    * (203.0 * (0.5 * <f32 as tfa_runtime::real::Real>::EPSILON))
+                    <= <f32 as tfa_runtime::real::Real>::SEMINORMAL_TOL
                 {
-                    break 'fast None;
-                }
-                let zb_0 = r0;
-                let wb_0 = zb_0 * iv0;
-                let zb_1 = r1;
-                let wb_1 = zb_1 * iv1;
-                let zb_2 = r2 + m2_0 * r0;
-                let wb_2 = zb_2 * iv2;
-                let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
-                let wb_3 = zb_3 * iv3;
-                let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
-                let wb_4 = zb_4 * iv4;
-                let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
-                let wb_5 = zb_5 * iv5;
-                let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
-                    + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
-                let wb_6 = zb_6 * iv6;
-                let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
-                    + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
-                let yb_1 = wb_1 + m6_1 * wb_6;
-                let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
-                    + (m5_2 * wb_5 + m6_2 * wb_6);
-                let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
-                let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
-                let yb_5 = wb_5 + m6_5 * wb_6;
-                let yb_6 = wb_6;
-                let xc_0 = d0
-                    * ((x277 * yb_0 + x579 * yb_4) + (x632 * yb_5 + x731 * yb_6));
-                let xc_1 = d1
-                    * (((x331 * yb_0 + x485 * yb_2) + x535 * yb_3)
-                        + ((x587 * yb_4 + x661 * yb_5) + x736 * yb_6));
-                let xc_2 = d2
-                    * (((x375 * yb_0 + x502 * yb_2) + x546 * yb_3)
-                        + ((x595 * yb_4 + x686 * yb_5) + x741 * yb_6));
-                let xc_3 = d3
-                    * (((x409 * yb_0 + x512 * yb_2) + x557 * yb_3)
-                        + ((x603 * yb_4 + x707 * yb_5) + x746 * yb_6));
-                let xc_4 = d4
-                    * (((x428 * yb_0 + x519 * yb_2) + x565 * yb_3)
-                        + ((x609 * yb_4 + x728 * yb_5) + x751 * yb_6));
-                let xc_5 = d5 * ((x447 * yb_0 + x572 * yb_3) + x613 * yb_4);
-                let xc_6 = d6 * (x456 * yb_1 + -1.0 * yb_6);
-                let xb_0 = xa_0 + xc_0;
-                let xb_1 = xa_1 + xc_1;
-                let xb_2 = xa_2 + xc_2;
-                let xb_3 = xa_3 + xc_3;
-                let xb_4 = xa_4 + xc_4;
-                let xb_5 = xa_5 + xc_5;
-                let xb_6 = xa_6 + xc_6;
+                    [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6]
+                } else {
+                    let r0 = lo_c0
+                        - (((x191 * xa_0 + x241 * xa_1) + x281 * xa_2)
+                            + ((x311 * xa_3 + x326 * xa_4) + x344 * xa_5));
+                    let r1 = lo_c1 - (x355 * xa_6);
+                    let r2 = lo_c2
+                        - ((x397 * xa_1 + x414 * xa_2) + (x424 * xa_3 + x431 * xa_4));
+                    let r3 = lo_c3
+                        - (((x451 * xa_1 + x462 * xa_2) + x473 * xa_3)
+                            + (x481 * xa_4 + x488 * xa_5));
+                    let r4 = lo_c4
+                        - (((x502 * xa_0 + x514 * xa_1) + x526 * xa_2)
+                            + ((x538 * xa_3 + x548 * xa_4) + x553 * xa_5));
+                    let r5 = lo_c5
+                        - (((x606 * xa_0 + x635 * xa_1) + x660 * xa_2)
+                            + (x681 * xa_3 + x702 * xa_4));
+                    let r6 = lo_c6
+                        - (((x711 * xa_0 + x716 * xa_1) + x721 * xa_2)
+                            + ((x726 * xa_3 + x731 * xa_4) + -1.0 * xa_6));
+                    if !((libm::fabsf(r0)
+                        <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                            * (((libm::fabsf(lo_c0) + libm::fabsf(x191 * xa_0))
+                                + (libm::fabsf(x241 * xa_1) + libm::fabsf(x281 * xa_2)))
+                                + ((libm::fabsf(x311 * xa_3) + libm::fabsf(x326 * xa_4))
+                                    + libm::fabsf(x344 * xa_5))))
+                        & (libm::fabsf(r1)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabsf(lo_c1) + libm::fabsf(x355 * xa_6)))
+                        & (libm::fabsf(r2)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabsf(lo_c2) + libm::fabsf(x397 * xa_1))
+                                    + libm::fabsf(x414 * xa_2))
+                                    + (libm::fabsf(x424 * xa_3) + libm::fabsf(x431 * xa_4))))
+                        & (libm::fabsf(r3)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabsf(lo_c3) + libm::fabsf(x451 * xa_1))
+                                    + libm::fabsf(x462 * xa_2))
+                                    + ((libm::fabsf(x473 * xa_3) + libm::fabsf(x481 * xa_4))
+                                        + libm::fabsf(x488 * xa_5))))
+                        & (libm::fabsf(r4)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabsf(lo_c4) + libm::fabsf(x502 * xa_0))
+                                    + (libm::fabsf(x514 * xa_1) + libm::fabsf(x526 * xa_2)))
+                                    + ((libm::fabsf(x538 * xa_3) + libm::fabsf(x548 * xa_4))
+                                        + libm::fabsf(x553 * xa_5))))
+                        & (libm::fabsf(r5)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabsf(lo_c5) + libm::fabsf(x606 * xa_0))
+                                    + libm::fabsf(x635 * xa_1))
+                                    + ((libm::fabsf(x660 * xa_2) + libm::fabsf(x681 * xa_3))
+                                        + libm::fabsf(x702 * xa_4))))
+                        & (libm::fabsf(r6)
+                            <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabsf(lo_c6) + libm::fabsf(x711 * xa_0))
+                                    + (libm::fabsf(x716 * xa_1) + libm::fabsf(x721 * xa_2)))
+                                    + ((libm::fabsf(x726 * xa_3) + libm::fabsf(x731 * xa_4))
+                                        + libm::fabsf(-1.0 * xa_6)))))
+                    {
+                        break 'fast None;
+                    }
+                    let zb_0 = r0;
+                    let wb_0 = zb_0 * iv0;
+                    let zb_1 = r1;
+                    let wb_1 = zb_1 * iv1;
+                    let zb_2 = r2 + m2_0 * r0;
+                    let wb_2 = zb_2 * iv2;
+                    let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
+                    let wb_3 = zb_3 * iv3;
+                    let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
+                    let wb_4 = zb_4 * iv4;
+                    let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
+                    let wb_5 = zb_5 * iv5;
+                    let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
+                        + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
+                    let wb_6 = zb_6 * iv6;
+                    let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
+                        + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
+                    let yb_1 = wb_1 + m6_1 * wb_6;
+                    let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
+                        + (m5_2 * wb_5 + m6_2 * wb_6);
+                    let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
+                    let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
+                    let yb_5 = wb_5 + m6_5 * wb_6;
+                    let yb_6 = wb_6;
+                    let xc_0 = d0
+                        * ((x191 * yb_0 + x502 * yb_4) + (x606 * yb_5 + x711 * yb_6));
+                    let xc_1 = d1
+                        * (((x241 * yb_0 + x397 * yb_2) + x451 * yb_3)
+                            + ((x514 * yb_4 + x635 * yb_5) + x716 * yb_6));
+                    let xc_2 = d2
+                        * (((x281 * yb_0 + x414 * yb_2) + x462 * yb_3)
+                            + ((x526 * yb_4 + x660 * yb_5) + x721 * yb_6));
+                    let xc_3 = d3
+                        * (((x311 * yb_0 + x424 * yb_2) + x473 * yb_3)
+                            + ((x538 * yb_4 + x681 * yb_5) + x726 * yb_6));
+                    let xc_4 = d4
+                        * (((x326 * yb_0 + x431 * yb_2) + x481 * yb_3)
+                            + ((x548 * yb_4 + x702 * yb_5) + x731 * yb_6));
+                    let xc_5 = d5 * ((x344 * yb_0 + x488 * yb_3) + x553 * yb_4);
+                    let xc_6 = d6 * (x355 * yb_1 + -1.0 * yb_6);
+                    [
+                        xa_0 + xc_0,
+                        xa_1 + xc_1,
+                        xa_2 + xc_2,
+                        xa_3 + xc_3,
+                        xa_4 + xc_4,
+                        xa_5 + xc_5,
+                        xa_6 + xc_6,
+                    ]
+                };
                 let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1)
                     + libm::fabsf(xb_2) + libm::fabsf(xb_3) + libm::fabsf(xb_4)
                     + libm::fabsf(xb_5) + libm::fabsf(xb_6);
@@ -4069,9 +4132,9 @@ impl Controller {
         };
         let (est, dhat, sol) = fast?;
         let (task_errors, prediction_errors, events, named) = (
-            [x214, x453, x460, x208, x203, 0.0, 0.0, x0, x1, x2, x3, x4, x5],
-            [x448, x457],
-            [x235 > 0.0, x236 > 0.0, x237 > 0.0],
+            [x153, x351, x371, x434, x490, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
+            [x756, x762],
+            [x773 > 0.0, x774 > 0.0, x775 > 0.0],
             [],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);
@@ -4446,97 +4509,97 @@ impl Controller {
         let state = self.state;
         let r: [[f32; 3]; 3] = match sensor {
             0 => {
-                let x0 = inputs.q[0];
-                let x1 = inputs.q[1];
-                let x2 = inputs.q[2];
-                let x3 = inputs.q[3];
-                let x4 = inputs.q[4];
-                let x5 = inputs.q[5];
-                let (x7, x6) = tfa_runtime::real::libm::sincosf(x0);
-                let (x9, x8) = tfa_runtime::real::libm::sincosf(x1);
-                let x10 = -x9;
-                let (x12, x11) = tfa_runtime::real::libm::sincosf(x2);
-                let x13 = -x12;
-                let (x15, x14) = tfa_runtime::real::libm::sincosf(x3);
+                let x0 = inputs.q[5];
+                let (x34, x1) = tfa_runtime::real::libm::sincosf(x0);
+                let x2 = inputs.q[4];
+                let (x30, x3) = tfa_runtime::real::libm::sincosf(x2);
+                let x4 = inputs.q[3];
+                let (x21, x5) = tfa_runtime::real::libm::sincosf(x4);
+                let x6 = inputs.q[2];
+                let (x14, x7) = tfa_runtime::real::libm::sincosf(x6);
+                let x8 = inputs.q[0];
+                let (x29, x9) = tfa_runtime::real::libm::sincosf(x8);
+                let x10 = inputs.q[1];
+                let (x15, x11) = tfa_runtime::real::libm::sincosf(x10);
+                let x12 = x9 * x11;
+                let x13 = x7 * x12;
                 let x16 = -x15;
-                let (x18, x17) = tfa_runtime::real::libm::sincosf(x4);
-                let x19 = -x18;
-                let (x21, x20) = tfa_runtime::real::libm::sincosf(x5);
-                let x22 = -x21;
-                let x23 = -x6;
-                let x24 = x6 * x8;
-                let x25 = x6 * x10;
-                let x26 = x7 * x8;
-                let x27 = x7 * x10;
-                let x28 = x11 * x24;
-                let x29 = x12 * x25;
-                let x30 = x28 + x29;
-                let x31 = x13 * x24;
-                let x32 = x11 * x25;
-                let x33 = x31 + x32;
-                let x34 = x11 * x26;
-                let x35 = x12 * x27;
-                let x36 = x34 + x35;
-                let x37 = x13 * x26;
-                let x38 = x11 * x27;
-                let x39 = x37 + x38;
-                let x40 = x9 * x11;
-                let x41 = x8 * x12;
-                let x42 = x40 + x41;
-                let x43 = x9 * x13;
-                let x44 = x8 * x11;
-                let x45 = x43 + x44;
-                let x46 = x14 * x30;
-                let x47 = x15 * x33;
+                let x17 = x9 * x16;
+                let x18 = x14 * x17;
+                let x19 = x13 + x18;
+                let x20 = x5 * x19;
+                let x22 = -x14;
+                let x23 = x22 * x12;
+                let x24 = x7 * x17;
+                let x25 = x23 + x24;
+                let x26 = x21 * x25;
+                let x27 = x20 + x26;
+                let x28 = x3 * x27;
+                let x31 = x29 * x30;
+                let x32 = x28 + x31;
+                let x33 = x1 * x32;
+                let x35 = -x21;
+                let x36 = x35 * x19;
+                let x37 = x5 * x25;
+                let x38 = x36 + x37;
+                let x39 = x34 * x38;
+                let x40 = x33 + x39;
+                let x41 = -x34;
+                let x42 = x41 * x32;
+                let x43 = x1 * x38;
+                let x44 = x42 + x43;
+                let x45 = -x30;
+                let x46 = x45 * x27;
+                let x47 = x29 * x3;
                 let x48 = x46 + x47;
-                let x49 = x16 * x30;
-                let x50 = x14 * x33;
-                let x51 = x49 + x50;
-                let x52 = x14 * x36;
-                let x53 = x15 * x39;
-                let x54 = x52 + x53;
-                let x55 = x16 * x36;
-                let x56 = x14 * x39;
+                let x49 = x29 * x11;
+                let x50 = x7 * x49;
+                let x51 = x29 * x16;
+                let x52 = x14 * x51;
+                let x53 = x50 + x52;
+                let x54 = x5 * x53;
+                let x55 = x22 * x49;
+                let x56 = x7 * x51;
                 let x57 = x55 + x56;
-                let x58 = x14 * x42;
-                let x59 = x15 * x45;
-                let x60 = x58 + x59;
-                let x61 = x16 * x42;
-                let x62 = x14 * x45;
-                let x63 = x61 + x62;
-                let x64 = x17 * x48;
-                let x65 = x7 * x18;
-                let x66 = x64 + x65;
-                let x67 = x19 * x48;
-                let x68 = x7 * x17;
-                let x69 = x67 + x68;
-                let x70 = x17 * x54;
-                let x71 = x18 * x23;
+                let x58 = x21 * x57;
+                let x59 = x54 + x58;
+                let x60 = x3 * x59;
+                let x61 = -x9;
+                let x62 = x30 * x61;
+                let x63 = x60 + x62;
+                let x64 = x1 * x63;
+                let x65 = x35 * x53;
+                let x66 = x5 * x57;
+                let x67 = x65 + x66;
+                let x68 = x34 * x67;
+                let x69 = x64 + x68;
+                let x70 = x41 * x63;
+                let x71 = x1 * x67;
                 let x72 = x70 + x71;
-                let x73 = x19 * x54;
-                let x74 = x17 * x23;
+                let x73 = x45 * x59;
+                let x74 = x3 * x61;
                 let x75 = x73 + x74;
-                let x76 = x17 * x60;
-                let x77 = x19 * x60;
-                let x78 = x20 * x66;
-                let x79 = x21 * x51;
-                let x80 = x78 + x79;
-                let x81 = x22 * x66;
-                let x82 = x20 * x51;
-                let x83 = x81 + x82;
-                let x84 = x20 * x72;
-                let x85 = x21 * x57;
-                let x86 = x84 + x85;
-                let x87 = x22 * x72;
-                let x88 = x20 * x57;
+                let x76 = x15 * x7;
+                let x77 = x11 * x14;
+                let x78 = x76 + x77;
+                let x79 = x5 * x78;
+                let x80 = x15 * x22;
+                let x81 = x11 * x7;
+                let x82 = x80 + x81;
+                let x83 = x21 * x82;
+                let x84 = x79 + x83;
+                let x85 = x3 * x84;
+                let x86 = x1 * x85;
+                let x87 = x35 * x78;
+                let x88 = x5 * x82;
                 let x89 = x87 + x88;
-                let x90 = x20 * x76;
-                let x91 = x21 * x63;
-                let x92 = x90 + x91;
-                let x93 = x22 * x76;
-                let x94 = x20 * x63;
-                let x95 = x93 + x94;
-                [[x80, x83, x69], [x86, x89, x75], [x92, x95, x77]]
+                let x90 = x34 * x89;
+                let x91 = x86 + x90;
+                let x92 = x41 * x85;
+                let x93 = x1 * x89;
+                let x94 = x92 + x93;
+                let x95 = x45 * x84;
+                [[x40, x44, x48], [x69, x72, x75], [x91, x94, x95]]
             }
             _ => return None,
         };

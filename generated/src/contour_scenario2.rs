@@ -512,16 +512,16 @@ impl Params {
     pub fn check(&self) -> Result<(), Error> {
         let values = self.to_array();
         let x0 = self.k1;
-        let x1 = self.k2;
-        let x2 = self.k3;
-        let x3 = self.k4;
-        let x4 = self.k5;
-        let x5 = self.l1;
-        let x6 = self.l2;
+        let x1 = self.l1;
+        let x2 = self.k2;
+        let x3 = self.l2;
+        let x4 = self.k3;
+        let x5 = self.k4;
+        let x6 = self.k5;
         if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0)
-            & (x5 > 0.0) & f64::is_finite(x5) & (x1 > 0.0) & f64::is_finite(x1)
-            & (x6 > 0.0) & f64::is_finite(x6) & (x2 > 0.0) & f64::is_finite(x2)
+            & (x1 > 0.0) & f64::is_finite(x1) & (x2 > 0.0) & f64::is_finite(x2)
             & (x3 > 0.0) & f64::is_finite(x3) & (x4 > 0.0) & f64::is_finite(x4)
+            & (x5 > 0.0) & f64::is_finite(x5) & (x6 > 0.0) & f64::is_finite(x6)
         {
             return Ok(());
         }
@@ -531,12 +531,12 @@ impl Params {
             }
         }
         tfa_runtime::eval::positive(x0, 3, 0)?;
-        tfa_runtime::eval::positive(x5, 8, 1)?;
-        tfa_runtime::eval::positive(x1, 4, 2)?;
-        tfa_runtime::eval::positive(x6, 9, 3)?;
-        tfa_runtime::eval::positive(x2, 5, 4)?;
-        tfa_runtime::eval::positive(x3, 6, 5)?;
-        tfa_runtime::eval::positive(x4, 7, 6)?;
+        tfa_runtime::eval::positive(x1, 8, 1)?;
+        tfa_runtime::eval::positive(x2, 4, 2)?;
+        tfa_runtime::eval::positive(x3, 9, 3)?;
+        tfa_runtime::eval::positive(x4, 5, 4)?;
+        tfa_runtime::eval::positive(x5, 6, 5)?;
+        tfa_runtime::eval::positive(x6, 7, 6)?;
         Ok(())
     }
 }
@@ -964,119 +964,151 @@ fn fast_controller(
         let xa_5 = d5 * ((p.a[0][5] * ya_0 + p.a[3][5] * ya_3) + p.a[4][5] * ya_4);
         let xa_6 = d6 * ((p.a[0][6] * ya_0 + p.a[3][6] * ya_3) + p.a[4][6] * ya_4);
         let xa_7 = d7 * (p.a[1][7] * ya_1 + p.a[6][7] * ya_6);
-        let r0 = p.row_lower[0]
-            - (((p.a[0][0] * xa_0 + p.a[0][1] * xa_1)
-                + (p.a[0][2] * xa_2 + p.a[0][3] * xa_3))
-                + ((p.a[0][4] * xa_4 + p.a[0][5] * xa_5) + p.a[0][6] * xa_6));
-        let r1 = p.row_lower[1] - (p.a[1][7] * xa_7);
-        let r2 = p.row_lower[2]
-            - ((p.a[2][1] * xa_1 + p.a[2][2] * xa_2)
-                + (p.a[2][3] * xa_3 + p.a[2][4] * xa_4));
-        let r3 = p.row_lower[3]
-            - (((p.a[3][1] * xa_1 + p.a[3][2] * xa_2) + p.a[3][3] * xa_3)
-                + ((p.a[3][4] * xa_4 + p.a[3][5] * xa_5) + p.a[3][6] * xa_6));
-        let r4 = p.row_lower[4]
-            - (((p.a[4][0] * xa_0 + p.a[4][1] * xa_1)
-                + (p.a[4][2] * xa_2 + p.a[4][3] * xa_3))
-                + ((p.a[4][4] * xa_4 + p.a[4][5] * xa_5) + p.a[4][6] * xa_6));
-        let r5 = p.row_lower[5]
-            - (((p.a[5][0] * xa_0 + p.a[5][1] * xa_1) + p.a[5][2] * xa_2)
-                + (p.a[5][3] * xa_3 + p.a[5][4] * xa_4));
-        let r6 = p.row_lower[6]
-            - (((p.a[6][0] * xa_0 + p.a[6][1] * xa_1) + p.a[6][2] * xa_2)
-                + ((p.a[6][3] * xa_3 + p.a[6][4] * xa_4) + p.a[6][7] * xa_7));
-        if !((libm::fabs(r0)
-            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (((libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
-                    + (libm::fabs(p.a[0][1] * xa_1) + libm::fabs(p.a[0][2] * xa_2)))
-                    + ((libm::fabs(p.a[0][3] * xa_3) + libm::fabs(p.a[0][4] * xa_4))
-                        + (libm::fabs(p.a[0][5] * xa_5)
-                            + libm::fabs(p.a[0][6] * xa_6)))))
-            & (libm::fabs(r1)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][7] * xa_7)))
-            & (libm::fabs(r2)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][1] * xa_1))
-                        + libm::fabs(p.a[2][2] * xa_2))
-                        + (libm::fabs(p.a[2][3] * xa_3) + libm::fabs(p.a[2][4] * xa_4))))
-            & (libm::fabs(r3)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][1] * xa_1))
-                        + (libm::fabs(p.a[3][2] * xa_2) + libm::fabs(p.a[3][3] * xa_3)))
-                        + ((libm::fabs(p.a[3][4] * xa_4) + libm::fabs(p.a[3][5] * xa_5))
-                            + libm::fabs(p.a[3][6] * xa_6))))
-            & (libm::fabs(r4)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][0] * xa_0))
-                        + (libm::fabs(p.a[4][1] * xa_1) + libm::fabs(p.a[4][2] * xa_2)))
-                        + ((libm::fabs(p.a[4][3] * xa_3) + libm::fabs(p.a[4][4] * xa_4))
-                            + (libm::fabs(p.a[4][5] * xa_5)
-                                + libm::fabs(p.a[4][6] * xa_6)))))
-            & (libm::fabs(r5)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][0] * xa_0))
-                        + libm::fabs(p.a[5][1] * xa_1))
-                        + ((libm::fabs(p.a[5][2] * xa_2) + libm::fabs(p.a[5][3] * xa_3))
-                            + libm::fabs(p.a[5][4] * xa_4))))
-            & (libm::fabs(r6)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (((libm::fabs(p.row_lower[6]) + libm::fabs(p.a[6][0] * xa_0))
-                        + (libm::fabs(p.a[6][1] * xa_1) + libm::fabs(p.a[6][2] * xa_2)))
-                        + ((libm::fabs(p.a[6][3] * xa_3) + libm::fabs(p.a[6][4] * xa_4))
-                            + libm::fabs(p.a[6][7] * xa_7)))))
+        let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
+            + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
+                + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
+            + ((iv4
+                * ((s4_4 + s0_0 * (m4_0 * m4_0))
+                    + (s2_2 * (m4_2 * m4_2) + s3_3 * (m4_3 * m4_3)))
+                + iv5
+                    * (((s5_5 + s0_0 * (m5_0 * m5_0)) + s2_2 * (m5_2 * m5_2))
+                        + (s3_3 * (m5_3 * m5_3) + s4_4 * (m5_4 * m5_4))))
+                + iv6
+                    * (((s6_6 + s0_0 * (m6_0 * m6_0))
+                        + (s1_1 * (m6_1 * m6_1) + s2_2 * (m6_2 * m6_2)))
+                        + ((s3_3 * (m6_3 * m6_3) + s4_4 * (m6_4 * m6_4))
+                            + s5_5 * (m6_5 * m6_5))));
+        let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6, xb_7] = if cert_t
+            * (203.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+            <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
         {
-            return None;
-        }
-        let zb_0 = r0;
-        let wb_0 = zb_0 * iv0;
-        let zb_1 = r1;
-        let wb_1 = zb_1 * iv1;
-        let zb_2 = r2 + m2_0 * r0;
-        let wb_2 = zb_2 * iv2;
-        let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
-        let wb_3 = zb_3 * iv3;
-        let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
-        let wb_4 = zb_4 * iv4;
-        let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
-        let wb_5 = zb_5 * iv5;
-        let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
-            + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
-        let wb_6 = zb_6 * iv6;
-        let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
-            + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
-        let yb_1 = wb_1 + m6_1 * wb_6;
-        let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4) + (m5_2 * wb_5 + m6_2 * wb_6);
-        let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
-        let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
-        let yb_5 = wb_5 + m6_5 * wb_6;
-        let yb_6 = wb_6;
-        let xc_0 = d0
-            * ((p.a[0][0] * yb_0 + p.a[4][0] * yb_4)
-                + (p.a[5][0] * yb_5 + p.a[6][0] * yb_6));
-        let xc_1 = d1
-            * (((p.a[0][1] * yb_0 + p.a[2][1] * yb_2) + p.a[3][1] * yb_3)
-                + ((p.a[4][1] * yb_4 + p.a[5][1] * yb_5) + p.a[6][1] * yb_6));
-        let xc_2 = d2
-            * (((p.a[0][2] * yb_0 + p.a[2][2] * yb_2) + p.a[3][2] * yb_3)
-                + ((p.a[4][2] * yb_4 + p.a[5][2] * yb_5) + p.a[6][2] * yb_6));
-        let xc_3 = d3
-            * (((p.a[0][3] * yb_0 + p.a[2][3] * yb_2) + p.a[3][3] * yb_3)
-                + ((p.a[4][3] * yb_4 + p.a[5][3] * yb_5) + p.a[6][3] * yb_6));
-        let xc_4 = d4
-            * (((p.a[0][4] * yb_0 + p.a[2][4] * yb_2) + p.a[3][4] * yb_3)
-                + ((p.a[4][4] * yb_4 + p.a[5][4] * yb_5) + p.a[6][4] * yb_6));
-        let xc_5 = d5 * ((p.a[0][5] * yb_0 + p.a[3][5] * yb_3) + p.a[4][5] * yb_4);
-        let xc_6 = d6 * ((p.a[0][6] * yb_0 + p.a[3][6] * yb_3) + p.a[4][6] * yb_4);
-        let xc_7 = d7 * (p.a[1][7] * yb_1 + p.a[6][7] * yb_6);
-        let xb_0 = xa_0 + xc_0;
-        let xb_1 = xa_1 + xc_1;
-        let xb_2 = xa_2 + xc_2;
-        let xb_3 = xa_3 + xc_3;
-        let xb_4 = xa_4 + xc_4;
-        let xb_5 = xa_5 + xc_5;
-        let xb_6 = xa_6 + xc_6;
-        let xb_7 = xa_7 + xc_7;
+            [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6, xa_7]
+        } else {
+            let r0 = p.row_lower[0]
+                - (((p.a[0][0] * xa_0 + p.a[0][1] * xa_1)
+                    + (p.a[0][2] * xa_2 + p.a[0][3] * xa_3))
+                    + ((p.a[0][4] * xa_4 + p.a[0][5] * xa_5) + p.a[0][6] * xa_6));
+            let r1 = p.row_lower[1] - (p.a[1][7] * xa_7);
+            let r2 = p.row_lower[2]
+                - ((p.a[2][1] * xa_1 + p.a[2][2] * xa_2)
+                    + (p.a[2][3] * xa_3 + p.a[2][4] * xa_4));
+            let r3 = p.row_lower[3]
+                - (((p.a[3][1] * xa_1 + p.a[3][2] * xa_2) + p.a[3][3] * xa_3)
+                    + ((p.a[3][4] * xa_4 + p.a[3][5] * xa_5) + p.a[3][6] * xa_6));
+            let r4 = p.row_lower[4]
+                - (((p.a[4][0] * xa_0 + p.a[4][1] * xa_1)
+                    + (p.a[4][2] * xa_2 + p.a[4][3] * xa_3))
+                    + ((p.a[4][4] * xa_4 + p.a[4][5] * xa_5) + p.a[4][6] * xa_6));
+            let r5 = p.row_lower[5]
+                - (((p.a[5][0] * xa_0 + p.a[5][1] * xa_1) + p.a[5][2] * xa_2)
+                    + (p.a[5][3] * xa_3 + p.a[5][4] * xa_4));
+            let r6 = p.row_lower[6]
+                - (((p.a[6][0] * xa_0 + p.a[6][1] * xa_1) + p.a[6][2] * xa_2)
+                    + ((p.a[6][3] * xa_3 + p.a[6][4] * xa_4) + p.a[6][7] * xa_7));
+            if !((libm::fabs(r0)
+                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                    * (((libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0))
+                        + (libm::fabs(p.a[0][1] * xa_1) + libm::fabs(p.a[0][2] * xa_2)))
+                        + ((libm::fabs(p.a[0][3] * xa_3) + libm::fabs(p.a[0][4] * xa_4))
+                            + (libm::fabs(p.a[0][5] * xa_5)
+                                + libm::fabs(p.a[0][6] * xa_6)))))
+                & (libm::fabs(r1)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][7] * xa_7)))
+                & (libm::fabs(r2)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][1] * xa_1))
+                            + libm::fabs(p.a[2][2] * xa_2))
+                            + (libm::fabs(p.a[2][3] * xa_3)
+                                + libm::fabs(p.a[2][4] * xa_4))))
+                & (libm::fabs(r3)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][1] * xa_1))
+                            + (libm::fabs(p.a[3][2] * xa_2)
+                                + libm::fabs(p.a[3][3] * xa_3)))
+                            + ((libm::fabs(p.a[3][4] * xa_4)
+                                + libm::fabs(p.a[3][5] * xa_5))
+                                + libm::fabs(p.a[3][6] * xa_6))))
+                & (libm::fabs(r4)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][0] * xa_0))
+                            + (libm::fabs(p.a[4][1] * xa_1)
+                                + libm::fabs(p.a[4][2] * xa_2)))
+                            + ((libm::fabs(p.a[4][3] * xa_3)
+                                + libm::fabs(p.a[4][4] * xa_4))
+                                + (libm::fabs(p.a[4][5] * xa_5)
+                                    + libm::fabs(p.a[4][6] * xa_6)))))
+                & (libm::fabs(r5)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][0] * xa_0))
+                            + libm::fabs(p.a[5][1] * xa_1))
+                            + ((libm::fabs(p.a[5][2] * xa_2)
+                                + libm::fabs(p.a[5][3] * xa_3))
+                                + libm::fabs(p.a[5][4] * xa_4))))
+                & (libm::fabs(r6)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (((libm::fabs(p.row_lower[6]) + libm::fabs(p.a[6][0] * xa_0))
+                            + (libm::fabs(p.a[6][1] * xa_1)
+                                + libm::fabs(p.a[6][2] * xa_2)))
+                            + ((libm::fabs(p.a[6][3] * xa_3)
+                                + libm::fabs(p.a[6][4] * xa_4))
+                                + libm::fabs(p.a[6][7] * xa_7)))))
+            {
+                return None;
+            }
+            let zb_0 = r0;
+            let wb_0 = zb_0 * iv0;
+            let zb_1 = r1;
+            let wb_1 = zb_1 * iv1;
+            let zb_2 = r2 + m2_0 * r0;
+            let wb_2 = zb_2 * iv2;
+            let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
+            let wb_3 = zb_3 * iv3;
+            let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
+            let wb_4 = zb_4 * iv4;
+            let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
+            let wb_5 = zb_5 * iv5;
+            let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
+                + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
+            let wb_6 = zb_6 * iv6;
+            let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
+                + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
+            let yb_1 = wb_1 + m6_1 * wb_6;
+            let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
+                + (m5_2 * wb_5 + m6_2 * wb_6);
+            let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
+            let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
+            let yb_5 = wb_5 + m6_5 * wb_6;
+            let yb_6 = wb_6;
+            let xc_0 = d0
+                * ((p.a[0][0] * yb_0 + p.a[4][0] * yb_4)
+                    + (p.a[5][0] * yb_5 + p.a[6][0] * yb_6));
+            let xc_1 = d1
+                * (((p.a[0][1] * yb_0 + p.a[2][1] * yb_2) + p.a[3][1] * yb_3)
+                    + ((p.a[4][1] * yb_4 + p.a[5][1] * yb_5) + p.a[6][1] * yb_6));
+            let xc_2 = d2
+                * (((p.a[0][2] * yb_0 + p.a[2][2] * yb_2) + p.a[3][2] * yb_3)
+                    + ((p.a[4][2] * yb_4 + p.a[5][2] * yb_5) + p.a[6][2] * yb_6));
+            let xc_3 = d3
+                * (((p.a[0][3] * yb_0 + p.a[2][3] * yb_2) + p.a[3][3] * yb_3)
+                    + ((p.a[4][3] * yb_4 + p.a[5][3] * yb_5) + p.a[6][3] * yb_6));
+            let xc_4 = d4
+                * (((p.a[0][4] * yb_0 + p.a[2][4] * yb_2) + p.a[3][4] * yb_3)
+                    + ((p.a[4][4] * yb_4 + p.a[5][4] * yb_5) + p.a[6][4] * yb_6));
+            let xc_5 = d5 * ((p.a[0][5] * yb_0 + p.a[3][5] * yb_3) + p.a[4][5] * yb_4);
+            let xc_6 = d6 * ((p.a[0][6] * yb_0 + p.a[3][6] * yb_3) + p.a[4][6] * yb_4);
+            let xc_7 = d7 * (p.a[1][7] * yb_1 + p.a[6][7] * yb_6);
+            [
+                xa_0 + xc_0,
+                xa_1 + xc_1,
+                xa_2 + xc_2,
+                xa_3 + xc_3,
+                xa_4 + xc_4,
+                xa_5 + xc_5,
+                xa_6 + xc_6,
+                xa_7 + xc_7,
+            ]
+        };
         let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
             + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5) + libm::fabs(xb_6)
             + libm::fabs(xb_7);
@@ -1426,27 +1458,34 @@ fn fast_estimator(
         let ya_1 = wa_1;
         let xa_0 = d0 * (p.a[0][0] * ya_0);
         let xa_1 = d1 * (p.a[1][1] * ya_1);
-        let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
-        let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
-        if !((libm::fabs(r0)
-            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)))
-            & (libm::fabs(r1)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1))))
+        let cert_t = iv0 * s0_0 + iv1 * s1_1;
+        let [xb_0, xb_1] = if cert_t
+            * (22.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+            <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
         {
-            return None;
-        }
-        let zb_0 = r0;
-        let wb_0 = zb_0 * iv0;
-        let zb_1 = r1;
-        let wb_1 = zb_1 * iv1;
-        let yb_0 = wb_0;
-        let yb_1 = wb_1;
-        let xc_0 = d0 * (p.a[0][0] * yb_0);
-        let xc_1 = d1 * (p.a[1][1] * yb_1);
-        let xb_0 = xa_0 + xc_0;
-        let xb_1 = xa_1 + xc_1;
+            [xa_0, xa_1]
+        } else {
+            let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
+            let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
+            if !((libm::fabs(r0)
+                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                    * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)))
+                & (libm::fabs(r1)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1))))
+            {
+                return None;
+            }
+            let zb_0 = r0;
+            let wb_0 = zb_0 * iv0;
+            let zb_1 = r1;
+            let wb_1 = zb_1 * iv1;
+            let yb_0 = wb_0;
+            let yb_1 = wb_1;
+            let xc_0 = d0 * (p.a[0][0] * yb_0);
+            let xc_1 = d1 * (p.a[1][1] * yb_1);
+            [xa_0 + xc_0, xa_1 + xc_1]
+        };
         let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
         let xl0 = p.x_lower[0];
         let xu0 = p.x_upper[0];
@@ -1539,92 +1578,92 @@ impl Controller {
         };
         let params = self.params;
         let state = self.state;
-        let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincos(x0);
-        let (x9, x8) = tfa_runtime::real::libm::sincos(x1);
-        let x10 = -x9;
-        let (x12, x11) = tfa_runtime::real::libm::sincos(x2);
-        let x13 = -x12;
-        let (x15, x14) = tfa_runtime::real::libm::sincos(x3);
-        let x16 = -x15;
-        let (x18, x17) = tfa_runtime::real::libm::sincos(x4);
-        let x19 = -x18;
-        let (x21, x20) = tfa_runtime::real::libm::sincos(x5);
-        let x22 = -x6;
-        let x23 = x6 * x8;
-        let x24 = x6 * x10;
-        let x25 = x7 * x8;
-        let x26 = x7 * x10;
-        let x27 = x9 * -0.612;
-        let x28 = 0.1273 + x27;
-        let x29 = x11 * x23;
-        let x30 = x12 * x24;
+        let x0 = inputs.q[1];
+        let (x1, x7) = tfa_runtime::real::libm::sincos(x0);
+        let x2 = x1 * -0.612;
+        let x3 = 0.1273 + x2;
+        let x4 = inputs.q[2];
+        let (x8, x5) = tfa_runtime::real::libm::sincos(x4);
+        let x6 = x1 * x5;
+        let x9 = x7 * x8;
+        let x10 = x6 + x9;
+        let x11 = -0.5723 * x10;
+        let x12 = x3 + x11;
+        let x13 = inputs.q[3];
+        let (x14, x17) = tfa_runtime::real::libm::sincos(x13);
+        let x15 = -x14;
+        let x16 = x15 * x10;
+        let x18 = -x8;
+        let x19 = x1 * x18;
+        let x20 = x7 * x5;
+        let x21 = x19 + x20;
+        let x22 = x17 * x21;
+        let x23 = x16 + x22;
+        let x24 = -0.1157 * x23;
+        let x25 = x12 + x24;
+        let x26 = inputs.q[4];
+        let (x27, x43) = tfa_runtime::real::libm::sincos(x26);
+        let x28 = -x27;
+        let x29 = x17 * x10;
+        let x30 = x14 * x21;
         let x31 = x29 + x30;
-        let x32 = x13 * x23;
-        let x33 = x11 * x24;
-        let x34 = x32 + x33;
-        let x35 = x11 * x25;
-        let x36 = x12 * x26;
-        let x37 = x35 + x36;
-        let x38 = x13 * x25;
-        let x39 = x11 * x26;
-        let x40 = x38 + x39;
-        let x41 = x9 * x11;
-        let x42 = x8 * x12;
-        let x43 = x41 + x42;
-        let x44 = x9 * x13;
-        let x45 = x8 * x11;
-        let x46 = x44 + x45;
-        let x47 = -0.5723 * x43;
-        let x48 = x28 + x47;
-        let x49 = x14 * x31;
-        let x50 = x15 * x34;
-        let x51 = x49 + x50;
-        let x52 = x16 * x31;
-        let x53 = x14 * x34;
-        let x54 = x52 + x53;
-        let x55 = x14 * x37;
-        let x56 = x15 * x40;
-        let x57 = x55 + x56;
-        let x58 = x16 * x37;
-        let x59 = x14 * x40;
-        let x60 = x58 + x59;
-        let x61 = x14 * x43;
-        let x62 = x15 * x46;
-        let x63 = x61 + x62;
-        let x64 = x16 * x43;
-        let x65 = x14 * x46;
-        let x66 = x64 + x65;
-        let x67 = -0.1157 * x66;
-        let x68 = x48 + x67;
-        let x69 = x17 * x51;
-        let x70 = x7 * x18;
-        let x71 = x69 + x70;
-        let x72 = x17 * x57;
-        let x73 = x18 * x22;
-        let x74 = x72 + x73;
-        let x75 = x19 * x63;
-        let x76 = 0.0922 * x75;
-        let x77 = x68 + x76;
-        let x78 = x20 * x71;
-        let x79 = x21 * x54;
-        let x80 = x78 + x79;
-        let x81 = x20 * x74;
-        let x82 = x21 * x60;
+        let x32 = x28 * x31;
+        let x33 = 0.0922 * x32;
+        let x34 = x25 + x33;
+        let x35 = params.sensor_offset;
+        let x36 = x32 * x35;
+        let x37 = x34 + x36;
+        let x38 = params.tool_length;
+        let x39 = x32 * x38;
+        let x40 = x37 + x39;
+        let x41 = inputs.q[5];
+        let (x64, x42) = tfa_runtime::real::libm::sincos(x41);
+        let x44 = inputs.q[0];
+        let (x45, x59) = tfa_runtime::real::libm::sincos(x44);
+        let x46 = x45 * x7;
+        let x47 = x5 * x46;
+        let x48 = -x1;
+        let x49 = x45 * x48;
+        let x50 = x8 * x49;
+        let x51 = x47 + x50;
+        let x52 = x17 * x51;
+        let x53 = x18 * x46;
+        let x54 = x5 * x49;
+        let x55 = x53 + x54;
+        let x56 = x14 * x55;
+        let x57 = x52 + x56;
+        let x58 = x43 * x57;
+        let x60 = -x59;
+        let x61 = x27 * x60;
+        let x62 = x58 + x61;
+        let x63 = x42 * x62;
+        let x65 = x15 * x51;
+        let x66 = x17 * x55;
+        let x67 = x65 + x66;
+        let x68 = x64 * x67;
+        let x69 = x63 + x68;
+        let x70 = x59 * x7;
+        let x71 = x5 * x70;
+        let x72 = x59 * x48;
+        let x73 = x8 * x72;
+        let x74 = x71 + x73;
+        let x75 = x17 * x74;
+        let x76 = x18 * x70;
+        let x77 = x5 * x72;
+        let x78 = x76 + x77;
+        let x79 = x14 * x78;
+        let x80 = x75 + x79;
+        let x81 = x43 * x80;
+        let x82 = x45 * x27;
         let x83 = x81 + x82;
-        let x84 = params.sensor_offset;
-        let x85 = params.tool_length;
-        let x86 = x75 * x84;
-        let x87 = x77 + x86;
-        let x88 = x75 * x85;
-        let x89 = x87 + x88;
-        let x90 = libm::atan2(x83, x80);
-        let values: [f64; 2] = [x89, x90];
+        let x84 = x42 * x83;
+        let x85 = x15 * x74;
+        let x86 = x17 * x78;
+        let x87 = x85 + x86;
+        let x88 = x64 * x87;
+        let x89 = x84 + x88;
+        let x90 = libm::atan2(x69, x89);
+        let values: [f64; 2] = [x40, x90];
         if let Some(index) = values.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFiniteStart { index });
         }
@@ -1670,983 +1709,983 @@ impl Controller {
         self.check(inputs)?;
         let state = &self.state;
         let params = &self.params;
-        let x0 = state.x_v[0];
-        let x1 = inputs.q[0];
-        let x2 = inputs.q[1];
-        let x3 = inputs.q[2];
-        let x4 = inputs.q[3];
-        let x5 = inputs.q[4];
-        let x6 = inputs.q[5];
-        let (x8, x7) = tfa_runtime::real::libm::sincos(x1);
-        let x9 = -x8;
-        let (x11, x10) = tfa_runtime::real::libm::sincos(x2);
-        let x12 = -x11;
-        let (x14, x13) = tfa_runtime::real::libm::sincos(x3);
-        let x15 = -x14;
-        let (x17, x16) = tfa_runtime::real::libm::sincos(x4);
-        let x18 = -x17;
-        let (x20, x19) = tfa_runtime::real::libm::sincos(x5);
-        let x21 = -x20;
-        let (x23, x22) = tfa_runtime::real::libm::sincos(x6);
-        let x24 = -x23;
-        let x25 = -x7;
-        let x26 = x7 * x10;
-        let x27 = x7 * x12;
-        let x28 = x8 * x10;
-        let x29 = x8 * x12;
-        let x30 = -0.612 * x26;
-        let x31 = -0.612 * x28;
-        let x32 = x11 * -0.612;
-        let x33 = 0.1273 + x32;
-        let x34 = x13 * x26;
-        let x35 = x14 * x27;
-        let x36 = x34 + x35;
-        let x37 = x15 * x26;
-        let x38 = x13 * x27;
+        let x0 = state.xhat_u[0];
+        let x1 = inputs.q[5];
+        let (x35, x2) = tfa_runtime::real::libm::sincos(x1);
+        let x3 = inputs.q[4];
+        let (x31, x4) = tfa_runtime::real::libm::sincos(x3);
+        let x5 = inputs.q[3];
+        let (x22, x6) = tfa_runtime::real::libm::sincos(x5);
+        let x7 = inputs.q[2];
+        let (x15, x8) = tfa_runtime::real::libm::sincos(x7);
+        let x9 = inputs.q[0];
+        let (x30, x10) = tfa_runtime::real::libm::sincos(x9);
+        let x11 = inputs.q[1];
+        let (x16, x12) = tfa_runtime::real::libm::sincos(x11);
+        let x13 = x10 * x12;
+        let x14 = x8 * x13;
+        let x17 = -x16;
+        let x18 = x10 * x17;
+        let x19 = x15 * x18;
+        let x20 = x14 + x19;
+        let x21 = x6 * x20;
+        let x23 = -x15;
+        let x24 = x23 * x13;
+        let x25 = x8 * x18;
+        let x26 = x24 + x25;
+        let x27 = x22 * x26;
+        let x28 = x21 + x27;
+        let x29 = x4 * x28;
+        let x32 = x30 * x31;
+        let x33 = x29 + x32;
+        let x34 = x2 * x33;
+        let x36 = -x22;
+        let x37 = x36 * x20;
+        let x38 = x6 * x26;
         let x39 = x37 + x38;
-        let x40 = x13 * x28;
-        let x41 = x14 * x29;
-        let x42 = x40 + x41;
-        let x43 = x15 * x28;
-        let x44 = x13 * x29;
-        let x45 = x43 + x44;
-        let x46 = x11 * x13;
-        let x47 = x10 * x14;
+        let x40 = x35 * x39;
+        let x41 = x34 + x40;
+        let x42 = state.x_v[0];
+        let (x50, x43) = tfa_runtime::real::libm::sincos(x42);
+        let x44 = x41 * x43;
+        let x45 = -x35;
+        let x46 = x45 * x33;
+        let x47 = x2 * x39;
         let x48 = x46 + x47;
-        let x49 = x11 * x15;
-        let x50 = x10 * x13;
-        let x51 = x49 + x50;
-        let x52 = -0.5723 * x36;
-        let x53 = x8 * 0.163941;
-        let x54 = x52 + x53;
-        let x55 = -0.5723 * x42;
-        let x56 = 0.163941 * x25;
-        let x57 = x55 + x56;
-        let x58 = -0.5723 * x48;
-        let x59 = x30 + x54;
-        let x60 = x31 + x57;
-        let x61 = x33 + x58;
-        let x62 = x16 * x36;
-        let x63 = x17 * x39;
-        let x64 = x62 + x63;
-        let x65 = x18 * x36;
-        let x66 = x16 * x39;
-        let x67 = x65 + x66;
-        let x68 = x16 * x42;
-        let x69 = x17 * x45;
-        let x70 = x68 + x69;
-        let x71 = x18 * x42;
-        let x72 = x16 * x45;
-        let x73 = x71 + x72;
-        let x74 = x16 * x48;
-        let x75 = x17 * x51;
-        let x76 = x74 + x75;
-        let x77 = x18 * x48;
-        let x78 = x16 * x51;
-        let x79 = x77 + x78;
-        let x80 = -0.1157 * x67;
-        let x81 = -0.1157 * x73;
-        let x82 = -0.1157 * x79;
-        let x83 = x59 + x80;
-        let x84 = x60 + x81;
-        let x85 = x61 + x82;
-        let x86 = x19 * x64;
-        let x87 = x8 * x20;
-        let x88 = x86 + x87;
-        let x89 = x21 * x64;
-        let x90 = x8 * x19;
+        let x49 = -x48;
+        let x51 = x49 * x50;
+        let x52 = x44 + x51;
+        let x53 = x30 * x12;
+        let x54 = x8 * x53;
+        let x55 = x30 * x17;
+        let x56 = x15 * x55;
+        let x57 = x54 + x56;
+        let x58 = x6 * x57;
+        let x59 = x23 * x53;
+        let x60 = x8 * x55;
+        let x61 = x59 + x60;
+        let x62 = x22 * x61;
+        let x63 = x58 + x62;
+        let x64 = x4 * x63;
+        let x65 = -x10;
+        let x66 = x31 * x65;
+        let x67 = x64 + x66;
+        let x68 = x2 * x67;
+        let x69 = x36 * x57;
+        let x70 = x6 * x61;
+        let x71 = x69 + x70;
+        let x72 = x35 * x71;
+        let x73 = x68 + x72;
+        let x74 = x73 * x43;
+        let x75 = x45 * x67;
+        let x76 = x2 * x71;
+        let x77 = x75 + x76;
+        let x78 = -x77;
+        let x79 = x78 * x50;
+        let x80 = x74 + x79;
+        let x81 = libm::hypot(x52, x80);
+        let x82 = x81 - 1e-12;
+        let x83 = libm::atan2(x80, x52);
+        let x84 = -x50;
+        let x85 = x41 * x84;
+        let x86 = x49 * x43;
+        let x87 = x85 + x86;
+        let x88 = -x87;
+        let x89 = x73 * x84;
+        let x90 = x78 * x43;
         let x91 = x89 + x90;
-        let x92 = x19 * x70;
-        let x93 = x20 * x25;
-        let x94 = x92 + x93;
-        let x95 = x21 * x70;
-        let x96 = x19 * x25;
-        let x97 = x95 + x96;
-        let x98 = x19 * x76;
-        let x99 = x21 * x76;
-        let x100 = 0.0922 * x91;
-        let x101 = 0.0922 * x97;
-        let x102 = 0.0922 * x99;
-        let x103 = x83 + x100;
-        let x104 = x84 + x101;
-        let x105 = x85 + x102;
-        let x106 = x22 * x88;
-        let x107 = x23 * x67;
-        let x108 = x106 + x107;
-        let x109 = x24 * x88;
-        let x110 = x22 * x67;
+        let x92 = libm::atan2(x88, x91);
+        let x93 = if x82 >= 0.0 { x83 } else { x92 };
+        let x94 = wrap_angle(x0 - x93);
+        let x95 = inputs.f_s[2];
+        let x96 = -x31;
+        let x97 = x16 * x8;
+        let x98 = x12 * x15;
+        let x99 = x97 + x98;
+        let x100 = x6 * x99;
+        let x101 = x16 * x23;
+        let x102 = x12 * x8;
+        let x103 = x101 + x102;
+        let x104 = x22 * x103;
+        let x105 = x100 + x104;
+        let x106 = x96 * x105;
+        let x107 = x4 * x105;
+        let x108 = x2 * x107;
+        let x109 = x36 * x99;
+        let x110 = x6 * x103;
         let x111 = x109 + x110;
-        let x112 = x22 * x94;
-        let x113 = x23 * x73;
-        let x114 = x112 + x113;
-        let x115 = x24 * x94;
-        let x116 = x22 * x73;
+        let x112 = x35 * x111;
+        let x113 = x108 + x112;
+        let x114 = x113 * x43;
+        let x115 = x45 * x107;
+        let x116 = x2 * x111;
         let x117 = x115 + x116;
-        let x118 = x22 * x98;
-        let x119 = x23 * x79;
-        let x120 = x118 + x119;
-        let x121 = x24 * x98;
-        let x122 = x22 * x79;
-        let x123 = x121 + x122;
-        let x124 = params.sensor_offset;
-        let x125 = params.tool_length;
-        let x126 = params.k1;
-        let x127 = params.k2;
-        let x128 = params.k3;
-        let x129 = params.k4;
-        let x130 = params.k5;
-        let x131 = params.l1;
-        let x132 = params.l2;
-        let x133 = params.k_stiff;
-        let x134 = params.p_z_c;
-        let x135 = params.force_gate;
-        let x136 = params.f_max;
-        let x137 = inputs.f_d;
-        let x138 = inputs.v_d;
-        let x139 = inputs.f_s[0];
+        let x118 = -x117;
+        let x119 = x118 * x50;
+        let x120 = x114 + x119;
+        let x121 = x106 * x120;
+        let x122 = x96 * x28;
+        let x123 = x30 * x4;
+        let x124 = x122 + x123;
+        let x125 = x124 * x52;
+        let x126 = x96 * x63;
+        let x127 = x4 * x65;
+        let x128 = x126 + x127;
+        let x129 = x128 * x80;
+        let x130 = x125 + x129;
+        let x131 = x121 + x130;
+        let x132 = x95 * x131;
+        let x133 = inputs.f_s[0];
+        let x134 = x113 * x120;
+        let x135 = x41 * x52;
+        let x136 = x73 * x80;
+        let x137 = x135 + x136;
+        let x138 = x134 + x137;
+        let x139 = x133 * x138;
         let x140 = inputs.f_s[1];
-        let x141 = inputs.f_s[2];
-        let x142 = if inputs.moving { 1.0 } else { 0.0 };
-        let x143 = state.x_v[1];
-        let x144 = state.xhat_u[0];
-        let x145 = state.xhat_u[1];
-        let x146 = x91 * x124;
-        let x147 = x97 * x124;
-        let x148 = x99 * x124;
-        let x149 = x103 + x146;
-        let x150 = x104 + x147;
-        let x151 = x105 + x148;
-        let x152 = -x111;
-        let x153 = -x117;
-        let x154 = -x123;
-        let x155 = -x99;
-        let x156 = x91 * x125;
-        let x157 = x97 * x125;
-        let x158 = x99 * x125;
-        let x159 = x149 + x156;
-        let x160 = x150 + x157;
-        let x161 = x151 + x158;
-        let (x163, x162) = tfa_runtime::real::libm::sincos(x0);
-        let x164 = -x163;
-        let x165 = x108 * x162;
-        let x166 = x152 * x163;
+        let x141 = x117 * x120;
+        let x142 = x48 * x52;
+        let x143 = x77 * x80;
+        let x144 = x142 + x143;
+        let x145 = x141 + x144;
+        let x146 = x140 * x145;
+        let x147 = x139 + x146;
+        let x148 = x132 + x147;
+        let x149 = x113 * x84;
+        let x150 = x118 * x43;
+        let x151 = x149 + x150;
+        let x152 = x106 * x151;
+        let x153 = x124 * x87;
+        let x154 = x128 * x91;
+        let x155 = x153 + x154;
+        let x156 = x152 + x155;
+        let x157 = x95 * x156;
+        let x158 = x113 * x151;
+        let x159 = x41 * x87;
+        let x160 = x73 * x91;
+        let x161 = x159 + x160;
+        let x162 = x158 + x161;
+        let x163 = x133 * x162;
+        let x164 = x117 * x151;
+        let x165 = x48 * x87;
+        let x166 = x77 * x91;
         let x167 = x165 + x166;
-        let x168 = x108 * x164;
-        let x169 = x152 * x162;
-        let x170 = x168 + x169;
-        let x171 = x114 * x162;
-        let x172 = x153 * x163;
-        let x173 = x171 + x172;
-        let x174 = x114 * x164;
-        let x175 = x153 * x162;
-        let x176 = x174 + x175;
-        let x177 = x120 * x162;
-        let x178 = x154 * x163;
-        let x179 = x177 + x178;
-        let x180 = x120 * x164;
-        let x181 = x154 * x162;
-        let x182 = x180 + x181;
-        let x183 = x108 * x167;
-        let x184 = x114 * x173;
-        let x185 = x120 * x179;
-        let x186 = x183 + x184;
-        let x187 = x185 + x186;
-        let x188 = x111 * x167;
-        let x189 = x117 * x173;
-        let x190 = x123 * x179;
-        let x191 = x188 + x189;
-        let x192 = x190 + x191;
-        let x193 = x91 * x167;
-        let x194 = x97 * x173;
-        let x195 = x99 * x179;
-        let x196 = x193 + x194;
-        let x197 = x195 + x196;
-        let x198 = x108 * x170;
-        let x199 = x114 * x176;
-        let x200 = x120 * x182;
-        let x201 = x198 + x199;
-        let x202 = x200 + x201;
-        let x203 = x111 * x170;
-        let x204 = x117 * x176;
-        let x205 = x123 * x182;
-        let x206 = x203 + x204;
-        let x207 = x205 + x206;
-        let x208 = x91 * x170;
-        let x209 = x97 * x176;
-        let x210 = x99 * x182;
-        let x211 = x208 + x209;
-        let x212 = x210 + x211;
-        let x213 = x139 * x187;
-        let x214 = x140 * x192;
-        let x215 = x141 * x197;
-        let x216 = x213 + x214;
-        let x217 = x215 + x216;
-        let x218 = x139 * x202;
-        let x219 = x140 * x207;
-        let x220 = x141 * x212;
-        let x221 = x218 + x219;
-        let x222 = x220 + x221;
-        let x223 = libm::hypot(x167, x173);
-        let x224 = -x179;
-        let x225 = libm::atan2(x224, x223);
-        let x226 = libm::atan2(x182, x155);
-        let x227 = libm::atan2(x173, x167);
-        let x228 = -x170;
-        let x229 = libm::atan2(x228, x176);
-        let x230 = x223 - 1e-12;
-        let x231 = if x230 >= 0.0 { x226 } else { 0.0 };
-        let x232 = if x230 >= 0.0 { x227 } else { x229 };
-        let x233 = wrap_angle(x144 - x232);
-        let x234 = libm::hypot(x217, x222);
-        let x235 = x234 - x135;
-        let x236 = libm::atan2(x222, x217);
-        let x237 = if x235 >= 0.0 { x236 } else { x233 };
-        let x238 = x145 - x143;
-        let x239 = x159 * x167;
-        let x240 = x160 * x173;
-        let x241 = x161 * x179;
-        let x242 = x239 + x240;
-        let x243 = x241 + x242;
-        let x244 = x159 * x170;
-        let x245 = x160 * x176;
-        let x246 = x161 * x182;
-        let x247 = x244 + x245;
-        let x248 = x246 + x247;
-        let x249 = x133 * x238;
-        let x250 = x138 * x142;
-        let x251 = x243 - x143;
-        let x252 = x139 * x139;
-        let x253 = x140 * x140;
-        let x254 = x141 * x141;
-        let x255 = x252 + x253;
-        let x256 = x254 + x255;
-        let x257 = libm::sqrt(x256);
-        let x258 = x257 - x136;
-        let x259 = x257 - 5.0;
-        let x260 = 1.0 - x257;
-        let x261 = x126 * x237;
-        let x262 = -x261;
-        let x263 = x9 * x10;
-        let x264 = x9 * x12;
-        let x265 = x13 * x263;
-        let x266 = x14 * x264;
-        let x267 = x265 + x266;
-        let x268 = x15 * x263;
-        let x269 = x13 * x264;
-        let x270 = x268 + x269;
-        let x271 = x16 * x267;
-        let x272 = x17 * x270;
-        let x273 = x271 + x272;
-        let x274 = x18 * x267;
-        let x275 = x16 * x270;
-        let x276 = x274 + x275;
-        let x277 = x19 * x273;
-        let x278 = x7 * x20;
-        let x279 = x277 + x278;
-        let x280 = x22 * x279;
-        let x281 = x23 * x276;
-        let x282 = x280 + x281;
-        let x283 = x24 * x279;
-        let x284 = x22 * x276;
+        let x168 = x164 + x167;
+        let x169 = x140 * x168;
+        let x170 = x163 + x169;
+        let x171 = x157 + x170;
+        let x172 = libm::hypot(x148, x171);
+        let x173 = params.force_gate;
+        let x174 = x172 - x173;
+        let x175 = libm::atan2(x171, x148);
+        let x176 = if x174 >= 0.0 { x175 } else { x94 };
+        let x177 = params.k1;
+        let x178 = x177 * x176;
+        let x179 = -x178;
+        let x180 = x52 * x52;
+        let x181 = -x30;
+        let x182 = x181 * x12;
+        let x183 = x8 * x182;
+        let x184 = x181 * x17;
+        let x185 = x15 * x184;
+        let x186 = x183 + x185;
+        let x187 = x6 * x186;
+        let x188 = x23 * x182;
+        let x189 = x8 * x184;
+        let x190 = x188 + x189;
+        let x191 = x22 * x190;
+        let x192 = x187 + x191;
+        let x193 = x4 * x192;
+        let x194 = x10 * x31;
+        let x195 = x193 + x194;
+        let x196 = x2 * x195;
+        let x197 = x36 * x186;
+        let x198 = x6 * x190;
+        let x199 = x197 + x198;
+        let x200 = x35 * x199;
+        let x201 = x196 + x200;
+        let x202 = x43 * x201;
+        let x203 = x45 * x195;
+        let x204 = x2 * x199;
+        let x205 = x203 + x204;
+        let x206 = -x205;
+        let x207 = x50 * x206;
+        let x208 = x202 + x207;
+        let x209 = x80 * x208;
+        let x210 = x180 - x209;
+        let x211 = x80 * x80;
+        let x212 = x180 + x211;
+        let x213 = x210 / x212;
+        let x214 = x84 * x201;
+        let x215 = x43 * x206;
+        let x216 = x214 + x215;
+        let x217 = -x216;
+        let x218 = x91 * x217;
+        let x219 = x87 * x88;
+        let x220 = x218 - x219;
+        let x221 = x87 * x87;
+        let x222 = x91 * x91;
+        let x223 = x221 + x222;
+        let x224 = x220 / x223;
+        let x225 = if x82 >= 0.0 { x213 } else { x224 };
+        let x226 = -x225;
+        let x227 = -x12;
+        let x228 = x30 * x227;
+        let x229 = x15 * x228;
+        let x230 = x60 + x229;
+        let x231 = x6 * x230;
+        let x232 = x23 * x55;
+        let x233 = x8 * x228;
+        let x234 = x232 + x233;
+        let x235 = x22 * x234;
+        let x236 = x231 + x235;
+        let x237 = x4 * x236;
+        let x238 = x2 * x237;
+        let x239 = x36 * x230;
+        let x240 = x6 * x234;
+        let x241 = x239 + x240;
+        let x242 = x35 * x241;
+        let x243 = x238 + x242;
+        let x244 = x43 * x243;
+        let x245 = x45 * x237;
+        let x246 = x2 * x241;
+        let x247 = x245 + x246;
+        let x248 = -x247;
+        let x249 = x50 * x248;
+        let x250 = x244 + x249;
+        let x251 = x52 * x250;
+        let x252 = x10 * x227;
+        let x253 = x15 * x252;
+        let x254 = x25 + x253;
+        let x255 = x6 * x254;
+        let x256 = x23 * x18;
+        let x257 = x8 * x252;
+        let x258 = x256 + x257;
+        let x259 = x22 * x258;
+        let x260 = x255 + x259;
+        let x261 = x4 * x260;
+        let x262 = x2 * x261;
+        let x263 = x36 * x254;
+        let x264 = x6 * x258;
+        let x265 = x263 + x264;
+        let x266 = x35 * x265;
+        let x267 = x262 + x266;
+        let x268 = x43 * x267;
+        let x269 = x45 * x261;
+        let x270 = x2 * x265;
+        let x271 = x269 + x270;
+        let x272 = -x271;
+        let x273 = x50 * x272;
+        let x274 = x268 + x273;
+        let x275 = x80 * x274;
+        let x276 = x251 - x275;
+        let x277 = x276 / x212;
+        let x278 = x84 * x267;
+        let x279 = x43 * x272;
+        let x280 = x278 + x279;
+        let x281 = -x280;
+        let x282 = x91 * x281;
+        let x283 = x84 * x243;
+        let x284 = x43 * x248;
         let x285 = x283 + x284;
-        let x286 = -x285;
-        let x287 = x162 * x282;
-        let x288 = x163 * x286;
-        let x289 = x287 + x288;
-        let x290 = x164 * x282;
-        let x291 = x162 * x286;
-        let x292 = x290 + x291;
-        let x293 = x167 * x289;
-        let x294 = x167 * x173;
-        let x295 = x293 + x294;
-        let x296 = x295 / x223;
-        let x297 = x167 * x167;
-        let x298 = x173 * x289;
-        let x299 = x297 - x298;
-        let x300 = x173 * x173;
-        let x301 = x297 + x300;
-        let x302 = x299 / x301;
-        let x303 = -x292;
-        let x304 = x176 * x303;
-        let x305 = x170 * x228;
-        let x306 = x304 - x305;
-        let x307 = x170 * x170;
-        let x308 = x176 * x176;
-        let x309 = x307 + x308;
-        let x310 = x306 / x309;
-        let x311 = if x230 >= 0.0 { x302 } else { x310 };
-        let x312 = -x311;
-        let x313 = -x10;
-        let x314 = x7 * x313;
-        let x315 = x8 * x313;
-        let x316 = x14 * x314;
-        let x317 = x38 + x316;
-        let x318 = x15 * x27;
-        let x319 = x13 * x314;
-        let x320 = x318 + x319;
-        let x321 = x14 * x315;
-        let x322 = x44 + x321;
-        let x323 = x15 * x29;
-        let x324 = x13 * x315;
+        let x286 = x88 * x285;
+        let x287 = x282 - x286;
+        let x288 = x287 / x223;
+        let x289 = if x82 >= 0.0 { x277 } else { x288 };
+        let x290 = -x289;
+        let x291 = -x8;
+        let x292 = x53 * x291;
+        let x293 = x232 + x292;
+        let x294 = x22 * x293;
+        let x295 = x70 + x294;
+        let x296 = x4 * x295;
+        let x297 = x2 * x296;
+        let x298 = x36 * x61;
+        let x299 = x6 * x293;
+        let x300 = x298 + x299;
+        let x301 = x35 * x300;
+        let x302 = x297 + x301;
+        let x303 = x43 * x302;
+        let x304 = x45 * x296;
+        let x305 = x2 * x300;
+        let x306 = x304 + x305;
+        let x307 = -x306;
+        let x308 = x50 * x307;
+        let x309 = x303 + x308;
+        let x310 = x52 * x309;
+        let x311 = x13 * x291;
+        let x312 = x256 + x311;
+        let x313 = x22 * x312;
+        let x314 = x38 + x313;
+        let x315 = x4 * x314;
+        let x316 = x2 * x315;
+        let x317 = x36 * x26;
+        let x318 = x6 * x312;
+        let x319 = x317 + x318;
+        let x320 = x35 * x319;
+        let x321 = x316 + x320;
+        let x322 = x43 * x321;
+        let x323 = x45 * x315;
+        let x324 = x2 * x319;
         let x325 = x323 + x324;
-        let x326 = x16 * x317;
-        let x327 = x17 * x320;
-        let x328 = x326 + x327;
-        let x329 = x18 * x317;
-        let x330 = x16 * x320;
-        let x331 = x329 + x330;
-        let x332 = x16 * x322;
-        let x333 = x17 * x325;
+        let x326 = -x325;
+        let x327 = x50 * x326;
+        let x328 = x322 + x327;
+        let x329 = x80 * x328;
+        let x330 = x310 - x329;
+        let x331 = x330 / x212;
+        let x332 = x84 * x321;
+        let x333 = x43 * x326;
         let x334 = x332 + x333;
-        let x335 = x18 * x322;
-        let x336 = x16 * x325;
-        let x337 = x335 + x336;
-        let x338 = x19 * x328;
-        let x339 = x19 * x334;
-        let x340 = x22 * x338;
-        let x341 = x23 * x331;
-        let x342 = x340 + x341;
-        let x343 = x24 * x338;
-        let x344 = x22 * x331;
-        let x345 = x343 + x344;
-        let x346 = x22 * x339;
-        let x347 = x23 * x337;
-        let x348 = x346 + x347;
-        let x349 = x24 * x339;
-        let x350 = x22 * x337;
-        let x351 = x349 + x350;
-        let x352 = -x345;
-        let x353 = -x351;
-        let x354 = x162 * x342;
-        let x355 = x163 * x352;
-        let x356 = x354 + x355;
-        let x357 = x164 * x342;
-        let x358 = x162 * x352;
-        let x359 = x357 + x358;
-        let x360 = x162 * x348;
-        let x361 = x163 * x353;
-        let x362 = x360 + x361;
-        let x363 = x164 * x348;
-        let x364 = x162 * x353;
-        let x365 = x363 + x364;
-        let x366 = x167 * x356;
-        let x367 = x173 * x362;
-        let x368 = x366 + x367;
-        let x369 = x368 / x223;
-        let x370 = x167 * x362;
-        let x371 = x173 * x356;
-        let x372 = x370 - x371;
-        let x373 = x372 / x301;
-        let x374 = -x359;
-        let x375 = x176 * x374;
-        let x376 = x228 * x365;
-        let x377 = x375 - x376;
-        let x378 = x377 / x309;
-        let x379 = if x230 >= 0.0 { x373 } else { x378 };
-        let x380 = -x379;
-        let x381 = -x13;
-        let x382 = x26 * x381;
-        let x383 = x318 + x382;
-        let x384 = x28 * x381;
-        let x385 = x323 + x384;
-        let x386 = x17 * x383;
-        let x387 = x66 + x386;
-        let x388 = x18 * x39;
-        let x389 = x16 * x383;
-        let x390 = x388 + x389;
-        let x391 = x17 * x385;
-        let x392 = x72 + x391;
-        let x393 = x18 * x45;
-        let x394 = x16 * x385;
-        let x395 = x393 + x394;
-        let x396 = x19 * x387;
-        let x397 = x19 * x392;
-        let x398 = x22 * x396;
-        let x399 = x23 * x390;
-        let x400 = x398 + x399;
-        let x401 = x24 * x396;
-        let x402 = x22 * x390;
-        let x403 = x401 + x402;
-        let x404 = x22 * x397;
-        let x405 = x23 * x395;
-        let x406 = x404 + x405;
-        let x407 = x24 * x397;
-        let x408 = x22 * x395;
-        let x409 = x407 + x408;
-        let x410 = -x403;
-        let x411 = -x409;
-        let x412 = x162 * x400;
-        let x413 = x163 * x410;
-        let x414 = x412 + x413;
-        let x415 = x164 * x400;
-        let x416 = x162 * x410;
-        let x417 = x415 + x416;
-        let x418 = x162 * x406;
-        let x419 = x163 * x411;
-        let x420 = x418 + x419;
-        let x421 = x164 * x406;
-        let x422 = x162 * x411;
-        let x423 = x421 + x422;
-        let x424 = x167 * x414;
-        let x425 = x173 * x420;
-        let x426 = x424 + x425;
-        let x427 = x426 / x223;
-        let x428 = x167 * x420;
-        let x429 = x173 * x414;
-        let x430 = x428 - x429;
-        let x431 = x430 / x301;
-        let x432 = -x417;
-        let x433 = x176 * x432;
-        let x434 = x228 * x423;
-        let x435 = x433 - x434;
-        let x436 = x435 / x309;
-        let x437 = if x230 >= 0.0 { x431 } else { x436 };
-        let x438 = -x437;
-        let x439 = -x16;
-        let x440 = x36 * x439;
-        let x441 = x388 + x440;
-        let x442 = x42 * x439;
-        let x443 = x393 + x442;
-        let x444 = x19 * x67;
-        let x445 = x19 * x73;
-        let x446 = x22 * x444;
-        let x447 = x23 * x441;
-        let x448 = x446 + x447;
-        let x449 = x24 * x444;
-        let x450 = x22 * x441;
-        let x451 = x449 + x450;
-        let x452 = x22 * x445;
-        let x453 = x23 * x443;
-        let x454 = x452 + x453;
-        let x455 = x24 * x445;
-        let x456 = x22 * x443;
+        let x335 = -x334;
+        let x336 = x91 * x335;
+        let x337 = x84 * x302;
+        let x338 = x43 * x307;
+        let x339 = x337 + x338;
+        let x340 = x88 * x339;
+        let x341 = x336 - x340;
+        let x342 = x341 / x223;
+        let x343 = if x82 >= 0.0 { x331 } else { x342 };
+        let x344 = -x343;
+        let x345 = x4 * x71;
+        let x346 = x2 * x345;
+        let x347 = -x6;
+        let x348 = x57 * x347;
+        let x349 = x298 + x348;
+        let x350 = x35 * x349;
+        let x351 = x346 + x350;
+        let x352 = x43 * x351;
+        let x353 = x45 * x345;
+        let x354 = x2 * x349;
+        let x355 = x353 + x354;
+        let x356 = -x355;
+        let x357 = x50 * x356;
+        let x358 = x352 + x357;
+        let x359 = x52 * x358;
+        let x360 = x4 * x39;
+        let x361 = x2 * x360;
+        let x362 = x20 * x347;
+        let x363 = x317 + x362;
+        let x364 = x35 * x363;
+        let x365 = x361 + x364;
+        let x366 = x43 * x365;
+        let x367 = x45 * x360;
+        let x368 = x2 * x363;
+        let x369 = x367 + x368;
+        let x370 = -x369;
+        let x371 = x50 * x370;
+        let x372 = x366 + x371;
+        let x373 = x80 * x372;
+        let x374 = x359 - x373;
+        let x375 = x374 / x212;
+        let x376 = x84 * x365;
+        let x377 = x43 * x370;
+        let x378 = x376 + x377;
+        let x379 = -x378;
+        let x380 = x91 * x379;
+        let x381 = x84 * x351;
+        let x382 = x43 * x356;
+        let x383 = x381 + x382;
+        let x384 = x88 * x383;
+        let x385 = x380 - x384;
+        let x386 = x385 / x223;
+        let x387 = if x82 >= 0.0 { x375 } else { x386 };
+        let x388 = -x387;
+        let x389 = x2 * x128;
+        let x390 = x43 * x389;
+        let x391 = x45 * x128;
+        let x392 = -x391;
+        let x393 = x50 * x392;
+        let x394 = x390 + x393;
+        let x395 = x52 * x394;
+        let x396 = x2 * x124;
+        let x397 = x43 * x396;
+        let x398 = x45 * x124;
+        let x399 = -x398;
+        let x400 = x50 * x399;
+        let x401 = x397 + x400;
+        let x402 = x80 * x401;
+        let x403 = x395 - x402;
+        let x404 = x403 / x212;
+        let x405 = x84 * x396;
+        let x406 = x43 * x399;
+        let x407 = x405 + x406;
+        let x408 = -x407;
+        let x409 = x91 * x408;
+        let x410 = x84 * x389;
+        let x411 = x43 * x392;
+        let x412 = x410 + x411;
+        let x413 = x88 * x412;
+        let x414 = x409 - x413;
+        let x415 = x414 / x223;
+        let x416 = if x82 >= 0.0 { x404 } else { x415 };
+        let x417 = -x416;
+        let x418 = x77 * x43;
+        let x419 = -x2;
+        let x420 = x67 * x419;
+        let x421 = x45 * x71;
+        let x422 = x420 + x421;
+        let x423 = -x422;
+        let x424 = x50 * x423;
+        let x425 = x418 + x424;
+        let x426 = x52 * x425;
+        let x427 = x48 * x43;
+        let x428 = x33 * x419;
+        let x429 = x45 * x39;
+        let x430 = x428 + x429;
+        let x431 = -x430;
+        let x432 = x50 * x431;
+        let x433 = x427 + x432;
+        let x434 = x80 * x433;
+        let x435 = x426 - x434;
+        let x436 = x435 / x212;
+        let x437 = x48 * x84;
+        let x438 = x43 * x431;
+        let x439 = x437 + x438;
+        let x440 = -x439;
+        let x441 = x91 * x440;
+        let x442 = x77 * x84;
+        let x443 = x43 * x423;
+        let x444 = x442 + x443;
+        let x445 = x88 * x444;
+        let x446 = x441 - x445;
+        let x447 = x446 / x223;
+        let x448 = if x82 >= 0.0 { x436 } else { x447 };
+        let x449 = -x448;
+        let x450 = x52 * x91;
+        let x451 = x87 * x80;
+        let x452 = x450 - x451;
+        let x453 = x452 / x212;
+        let x454 = -x43;
+        let x455 = x41 * x454;
+        let x456 = x49 * x84;
         let x457 = x455 + x456;
-        let x458 = -x451;
-        let x459 = -x457;
-        let x460 = x162 * x448;
-        let x461 = x163 * x458;
+        let x458 = -x457;
+        let x459 = x91 * x458;
+        let x460 = x73 * x454;
+        let x461 = x78 * x84;
         let x462 = x460 + x461;
-        let x463 = x164 * x448;
-        let x464 = x162 * x458;
-        let x465 = x463 + x464;
-        let x466 = x162 * x454;
-        let x467 = x163 * x459;
-        let x468 = x466 + x467;
-        let x469 = x164 * x454;
-        let x470 = x162 * x459;
-        let x471 = x469 + x470;
-        let x472 = x167 * x462;
-        let x473 = x173 * x468;
-        let x474 = x472 + x473;
-        let x475 = x474 / x223;
-        let x476 = x167 * x468;
-        let x477 = x173 * x462;
-        let x478 = x476 - x477;
-        let x479 = x478 / x301;
-        let x480 = -x465;
-        let x481 = x176 * x480;
-        let x482 = x228 * x471;
-        let x483 = x481 - x482;
-        let x484 = x483 / x309;
-        let x485 = if x230 >= 0.0 { x479 } else { x484 };
-        let x486 = -x485;
-        let x487 = x22 * x91;
-        let x488 = x24 * x91;
-        let x489 = x22 * x97;
-        let x490 = x24 * x97;
-        let x491 = -x488;
-        let x492 = -x490;
-        let x493 = x162 * x487;
-        let x494 = x163 * x491;
-        let x495 = x493 + x494;
-        let x496 = x164 * x487;
-        let x497 = x162 * x491;
-        let x498 = x496 + x497;
-        let x499 = x162 * x489;
-        let x500 = x163 * x492;
-        let x501 = x499 + x500;
-        let x502 = x164 * x489;
-        let x503 = x162 * x492;
-        let x504 = x502 + x503;
-        let x505 = x167 * x495;
-        let x506 = x173 * x501;
-        let x507 = x505 + x506;
-        let x508 = x507 / x223;
-        let x509 = x167 * x501;
-        let x510 = x173 * x495;
-        let x511 = x509 - x510;
-        let x512 = x511 / x301;
-        let x513 = -x498;
-        let x514 = x176 * x513;
-        let x515 = x228 * x504;
-        let x516 = x514 - x515;
-        let x517 = x516 / x309;
-        let x518 = if x230 >= 0.0 { x512 } else { x517 };
-        let x519 = -x518;
-        let x520 = -x22;
-        let x521 = x88 * x520;
-        let x522 = x24 * x67;
-        let x523 = x521 + x522;
-        let x524 = x94 * x520;
-        let x525 = x24 * x73;
-        let x526 = x524 + x525;
-        let x527 = -x523;
-        let x528 = -x526;
-        let x529 = x111 * x162;
-        let x530 = x163 * x527;
-        let x531 = x529 + x530;
-        let x532 = x111 * x164;
-        let x533 = x162 * x527;
-        let x534 = x532 + x533;
-        let x535 = x117 * x162;
-        let x536 = x163 * x528;
+        let x463 = x88 * x462;
+        let x464 = x459 - x463;
+        let x465 = x464 / x223;
+        let x466 = if x82 >= 0.0 { x453 } else { x465 };
+        let x467 = -x466;
+        let x468 = params.k_stiff;
+        let x469 = state.xhat_u[1];
+        let x470 = state.x_v[1];
+        let x471 = x469 - x470;
+        let x472 = x468 * x471;
+        let x473 = inputs.f_d;
+        let x474 = x148 - x473;
+        let x475 = params.k2;
+        let x476 = x475 * x474;
+        let x477 = -x476;
+        let x478 = -x468;
+        let x479 = x16 * -0.612;
+        let x480 = 0.1273 + x479;
+        let x481 = -0.5723 * x99;
+        let x482 = x480 + x481;
+        let x483 = -0.1157 * x111;
+        let x484 = x482 + x483;
+        let x485 = 0.0922 * x106;
+        let x486 = x484 + x485;
+        let x487 = params.sensor_offset;
+        let x488 = x106 * x487;
+        let x489 = x486 + x488;
+        let x490 = params.tool_length;
+        let x491 = x106 * x490;
+        let x492 = x489 + x491;
+        let x493 = params.p_z_c;
+        let x494 = x492 - x493;
+        let x495 = params.k3;
+        let x496 = x495 * x494;
+        let x497 = -x496;
+        let x498 = x12 * -0.612;
+        let x499 = x17 * x15;
+        let x500 = x102 + x499;
+        let x501 = -0.5723 * x500;
+        let x502 = x498 + x501;
+        let x503 = x36 * x500;
+        let x504 = x12 * x23;
+        let x505 = x17 * x8;
+        let x506 = x504 + x505;
+        let x507 = x6 * x506;
+        let x508 = x503 + x507;
+        let x509 = -0.1157 * x508;
+        let x510 = x502 + x509;
+        let x511 = x6 * x500;
+        let x512 = x22 * x506;
+        let x513 = x511 + x512;
+        let x514 = x96 * x513;
+        let x515 = 0.0922 * x514;
+        let x516 = x510 + x515;
+        let x517 = x487 * x514;
+        let x518 = x516 + x517;
+        let x519 = x490 * x514;
+        let x520 = x518 + x519;
+        let x521 = -0.5723 * x103;
+        let x522 = x36 * x103;
+        let x523 = x16 * x291;
+        let x524 = x504 + x523;
+        let x525 = x6 * x524;
+        let x526 = x522 + x525;
+        let x527 = -0.1157 * x526;
+        let x528 = x521 + x527;
+        let x529 = x22 * x524;
+        let x530 = x110 + x529;
+        let x531 = x96 * x530;
+        let x532 = 0.0922 * x531;
+        let x533 = x528 + x532;
+        let x534 = x487 * x531;
+        let x535 = x533 + x534;
+        let x536 = x490 * x531;
         let x537 = x535 + x536;
-        let x538 = x117 * x164;
-        let x539 = x162 * x528;
-        let x540 = x538 + x539;
-        let x541 = x167 * x531;
-        let x542 = x173 * x537;
-        let x543 = x541 + x542;
-        let x544 = x543 / x223;
-        let x545 = x167 * x537;
-        let x546 = x173 * x531;
-        let x547 = x545 - x546;
-        let x548 = x547 / x301;
-        let x549 = -x534;
-        let x550 = x176 * x549;
-        let x551 = x228 * x540;
-        let x552 = x550 - x551;
-        let x553 = x552 / x309;
-        let x554 = if x230 >= 0.0 { x548 } else { x553 };
-        let x555 = -x554;
-        let x556 = -x162;
-        let x557 = x108 * x556;
-        let x558 = x152 * x164;
-        let x559 = x557 + x558;
-        let x560 = x114 * x556;
-        let x561 = x153 * x164;
-        let x562 = x560 + x561;
-        let x563 = x167 * x170;
-        let x564 = x173 * x176;
-        let x565 = x563 + x564;
-        let x566 = x565 / x223;
-        let x567 = x167 * x176;
-        let x568 = x170 * x173;
-        let x569 = x567 - x568;
-        let x570 = x569 / x301;
-        let x571 = -x559;
-        let x572 = x176 * x571;
-        let x573 = x228 * x562;
-        let x574 = x572 - x573;
-        let x575 = x574 / x309;
-        let x576 = if x230 >= 0.0 { x570 } else { x575 };
-        let x577 = -x576;
-        let x578 = x233 - x237;
-        let x579 = x131 * x578;
-        let x580 = -x579;
-        let x581 = if x235 >= 0.0 { 0.0 } else { 1.0 };
-        let x582 = 1.0 - x581;
-        let x583 = x217 - x137;
-        let x584 = x127 * x583;
-        let x585 = -x584;
-        let x586 = -x133;
-        let x587 = x249 - x217;
-        let x588 = x132 * x587;
+        let x538 = x99 * x347;
+        let x539 = x522 + x538;
+        let x540 = -0.1157 * x539;
+        let x541 = x96 * x111;
+        let x542 = 0.0922 * x541;
+        let x543 = x540 + x542;
+        let x544 = x487 * x541;
+        let x545 = x543 + x544;
+        let x546 = x490 * x541;
+        let x547 = x545 + x546;
+        let x548 = -x4;
+        let x549 = x105 * x548;
+        let x550 = 0.0922 * x549;
+        let x551 = x487 * x549;
+        let x552 = x550 + x551;
+        let x553 = x490 * x549;
+        let x554 = x552 + x553;
+        let x555 = -x106;
+        let x556 = libm::atan2(x151, x555);
+        let x557 = if x82 >= 0.0 { x556 } else { 0.0 };
+        let x558 = params.k4;
+        let x559 = x558 * x557;
+        let x560 = -x559;
+        let x561 = x4 * x513;
+        let x562 = x2 * x561;
+        let x563 = x35 * x508;
+        let x564 = x562 + x563;
+        let x565 = x84 * x564;
+        let x566 = x45 * x561;
+        let x567 = x2 * x508;
+        let x568 = x566 + x567;
+        let x569 = -x568;
+        let x570 = x43 * x569;
+        let x571 = x565 + x570;
+        let x572 = x555 * x571;
+        let x573 = -x514;
+        let x574 = x151 * x573;
+        let x575 = x572 - x574;
+        let x576 = x151 * x151;
+        let x577 = x106 * x106;
+        let x578 = x576 + x577;
+        let x579 = x575 / x578;
+        let x580 = if x82 >= 0.0 { x579 } else { 0.0 };
+        let x581 = x4 * x530;
+        let x582 = x2 * x581;
+        let x583 = x35 * x526;
+        let x584 = x582 + x583;
+        let x585 = x84 * x584;
+        let x586 = x45 * x581;
+        let x587 = x2 * x526;
+        let x588 = x586 + x587;
         let x589 = -x588;
-        let x590 = x161 - x134;
-        let x591 = x128 * x590;
-        let x592 = -x591;
-        let x593 = x10 * -0.612;
-        let x594 = x12 * x14;
-        let x595 = x50 + x594;
-        let x596 = x10 * x15;
-        let x597 = x12 * x13;
-        let x598 = x596 + x597;
-        let x599 = -0.5723 * x595;
-        let x600 = x593 + x599;
-        let x601 = x16 * x595;
-        let x602 = x17 * x598;
-        let x603 = x601 + x602;
-        let x604 = x18 * x595;
-        let x605 = x16 * x598;
-        let x606 = x604 + x605;
-        let x607 = -0.1157 * x606;
-        let x608 = x600 + x607;
-        let x609 = x21 * x603;
-        let x610 = 0.0922 * x609;
-        let x611 = x608 + x610;
-        let x612 = x124 * x609;
-        let x613 = x611 + x612;
-        let x614 = x125 * x609;
-        let x615 = x613 + x614;
-        let x616 = x11 * x381;
-        let x617 = x596 + x616;
-        let x618 = -0.5723 * x51;
-        let x619 = x17 * x617;
-        let x620 = x78 + x619;
-        let x621 = x18 * x51;
-        let x622 = x16 * x617;
-        let x623 = x621 + x622;
-        let x624 = -0.1157 * x623;
-        let x625 = x618 + x624;
-        let x626 = x21 * x620;
-        let x627 = 0.0922 * x626;
-        let x628 = x625 + x627;
-        let x629 = x124 * x626;
+        let x590 = x43 * x589;
+        let x591 = x585 + x590;
+        let x592 = x555 * x591;
+        let x593 = -x531;
+        let x594 = x151 * x593;
+        let x595 = x592 - x594;
+        let x596 = x595 / x578;
+        let x597 = if x82 >= 0.0 { x596 } else { 0.0 };
+        let x598 = x4 * x111;
+        let x599 = x2 * x598;
+        let x600 = x35 * x539;
+        let x601 = x599 + x600;
+        let x602 = x84 * x601;
+        let x603 = x45 * x598;
+        let x604 = x2 * x539;
+        let x605 = x603 + x604;
+        let x606 = -x605;
+        let x607 = x43 * x606;
+        let x608 = x602 + x607;
+        let x609 = x555 * x608;
+        let x610 = -x541;
+        let x611 = x151 * x610;
+        let x612 = x609 - x611;
+        let x613 = x612 / x578;
+        let x614 = if x82 >= 0.0 { x613 } else { 0.0 };
+        let x615 = x2 * x106;
+        let x616 = x84 * x615;
+        let x617 = x45 * x106;
+        let x618 = -x617;
+        let x619 = x43 * x618;
+        let x620 = x616 + x619;
+        let x621 = x555 * x620;
+        let x622 = -x549;
+        let x623 = x151 * x622;
+        let x624 = x621 - x623;
+        let x625 = x624 / x578;
+        let x626 = if x82 >= 0.0 { x625 } else { 0.0 };
+        let x627 = x117 * x84;
+        let x628 = x107 * x419;
+        let x629 = x45 * x111;
         let x630 = x628 + x629;
-        let x631 = x125 * x626;
-        let x632 = x630 + x631;
-        let x633 = x48 * x439;
-        let x634 = x621 + x633;
-        let x635 = -0.1157 * x634;
-        let x636 = x21 * x79;
-        let x637 = 0.0922 * x636;
-        let x638 = x635 + x637;
-        let x639 = x124 * x636;
-        let x640 = x638 + x639;
-        let x641 = x125 * x636;
-        let x642 = x640 + x641;
-        let x643 = -x19;
-        let x644 = x76 * x643;
-        let x645 = 0.0922 * x644;
-        let x646 = x124 * x644;
-        let x647 = x645 + x646;
-        let x648 = x125 * x644;
-        let x649 = x647 + x648;
-        let x650 = x129 * x231;
-        let x651 = -x650;
-        let x652 = x19 * x603;
-        let x653 = x22 * x652;
-        let x654 = x23 * x606;
-        let x655 = x653 + x654;
-        let x656 = x24 * x652;
-        let x657 = x22 * x606;
-        let x658 = x656 + x657;
-        let x659 = -x658;
-        let x660 = -x609;
-        let x661 = x164 * x655;
-        let x662 = x162 * x659;
-        let x663 = x661 + x662;
-        let x664 = x155 * x663;
-        let x665 = x182 * x660;
-        let x666 = x664 - x665;
-        let x667 = x182 * x182;
-        let x668 = x99 * x99;
-        let x669 = x667 + x668;
-        let x670 = x666 / x669;
-        let x671 = if x230 >= 0.0 { x670 } else { 0.0 };
-        let x672 = x19 * x620;
-        let x673 = x22 * x672;
-        let x674 = x23 * x623;
-        let x675 = x673 + x674;
-        let x676 = x24 * x672;
-        let x677 = x22 * x623;
-        let x678 = x676 + x677;
-        let x679 = -x678;
-        let x680 = -x626;
-        let x681 = x164 * x675;
-        let x682 = x162 * x679;
-        let x683 = x681 + x682;
-        let x684 = x155 * x683;
-        let x685 = x182 * x680;
-        let x686 = x684 - x685;
-        let x687 = x686 / x669;
-        let x688 = if x230 >= 0.0 { x687 } else { 0.0 };
-        let x689 = x19 * x79;
-        let x690 = x22 * x689;
-        let x691 = x23 * x634;
-        let x692 = x690 + x691;
-        let x693 = x24 * x689;
-        let x694 = x22 * x634;
-        let x695 = x693 + x694;
-        let x696 = -x695;
-        let x697 = -x636;
-        let x698 = x164 * x692;
-        let x699 = x162 * x696;
-        let x700 = x698 + x699;
-        let x701 = x155 * x700;
-        let x702 = x182 * x697;
-        let x703 = x701 - x702;
-        let x704 = x703 / x669;
-        let x705 = if x230 >= 0.0 { x704 } else { 0.0 };
-        let x706 = x22 * x99;
-        let x707 = x24 * x99;
-        let x708 = -x707;
-        let x709 = -x644;
-        let x710 = x164 * x706;
-        let x711 = x162 * x708;
-        let x712 = x710 + x711;
-        let x713 = x155 * x712;
-        let x714 = x182 * x709;
-        let x715 = x713 - x714;
-        let x716 = x715 / x669;
-        let x717 = if x230 >= 0.0 { x716 } else { 0.0 };
-        let x718 = x98 * x520;
-        let x719 = x24 * x79;
-        let x720 = x718 + x719;
-        let x721 = -x720;
-        let x722 = x123 * x164;
-        let x723 = x162 * x721;
-        let x724 = x722 + x723;
-        let x725 = x155 * x724;
-        let x726 = x725 / x669;
-        let x727 = if x230 >= 0.0 { x726 } else { 0.0 };
-        let x728 = x120 * x556;
-        let x729 = x154 * x164;
-        let x730 = x728 + x729;
-        let x731 = x155 * x730;
-        let x732 = x731 / x669;
-        let x733 = if x230 >= 0.0 { x732 } else { 0.0 };
-        let x734 = x130 * x225;
-        let x735 = -x734;
-        let x736 = x224 * x296;
-        let x737 = -x736;
-        let x738 = x179 * x179;
-        let x739 = x223 * x223;
+        let x631 = -x630;
+        let x632 = x43 * x631;
+        let x633 = x627 + x632;
+        let x634 = x555 * x633;
+        let x635 = x634 / x578;
+        let x636 = if x82 >= 0.0 { x635 } else { 0.0 };
+        let x637 = x113 * x454;
+        let x638 = x118 * x84;
+        let x639 = x637 + x638;
+        let x640 = x555 * x639;
+        let x641 = x640 / x578;
+        let x642 = if x82 >= 0.0 { x641 } else { 0.0 };
+        let x643 = -x120;
+        let x644 = libm::atan2(x643, x81);
+        let x645 = params.k5;
+        let x646 = x645 * x644;
+        let x647 = -x646;
+        let x648 = x52 * x208;
+        let x649 = x52 * x80;
+        let x650 = x648 + x649;
+        let x651 = x650 / x81;
+        let x652 = x643 * x651;
+        let x653 = -x652;
+        let x654 = x120 * x120;
+        let x655 = x81 * x81;
+        let x656 = x654 + x655;
+        let x657 = x653 / x656;
+        let x658 = x43 * x564;
+        let x659 = x50 * x569;
+        let x660 = x658 + x659;
+        let x661 = -x660;
+        let x662 = x81 * x661;
+        let x663 = x52 * x274;
+        let x664 = x80 * x250;
+        let x665 = x663 + x664;
+        let x666 = x665 / x81;
+        let x667 = x643 * x666;
+        let x668 = x662 - x667;
+        let x669 = x668 / x656;
+        let x670 = x43 * x584;
+        let x671 = x50 * x589;
+        let x672 = x670 + x671;
+        let x673 = -x672;
+        let x674 = x81 * x673;
+        let x675 = x52 * x328;
+        let x676 = x80 * x309;
+        let x677 = x675 + x676;
+        let x678 = x677 / x81;
+        let x679 = x643 * x678;
+        let x680 = x674 - x679;
+        let x681 = x680 / x656;
+        let x682 = x43 * x601;
+        let x683 = x50 * x606;
+        let x684 = x682 + x683;
+        let x685 = -x684;
+        let x686 = x81 * x685;
+        let x687 = x52 * x372;
+        let x688 = x80 * x358;
+        let x689 = x687 + x688;
+        let x690 = x689 / x81;
+        let x691 = x643 * x690;
+        let x692 = x686 - x691;
+        let x693 = x692 / x656;
+        let x694 = x43 * x615;
+        let x695 = x50 * x618;
+        let x696 = x694 + x695;
+        let x697 = -x696;
+        let x698 = x81 * x697;
+        let x699 = x52 * x401;
+        let x700 = x80 * x394;
+        let x701 = x699 + x700;
+        let x702 = x701 / x81;
+        let x703 = x643 * x702;
+        let x704 = x698 - x703;
+        let x705 = x704 / x656;
+        let x706 = x117 * x43;
+        let x707 = x50 * x631;
+        let x708 = x706 + x707;
+        let x709 = -x708;
+        let x710 = x81 * x709;
+        let x711 = x52 * x433;
+        let x712 = x80 * x425;
+        let x713 = x711 + x712;
+        let x714 = x713 / x81;
+        let x715 = x643 * x714;
+        let x716 = x710 - x715;
+        let x717 = x716 / x656;
+        let x718 = -x151;
+        let x719 = x81 * x718;
+        let x720 = x52 * x87;
+        let x721 = x80 * x91;
+        let x722 = x720 + x721;
+        let x723 = x722 / x81;
+        let x724 = x643 * x723;
+        let x725 = x719 - x724;
+        let x726 = x725 / x656;
+        let x727 = x492 * x151;
+        let x728 = -0.612 * x13;
+        let x729 = -0.5723 * x20;
+        let x730 = x30 * 0.163941;
+        let x731 = x729 + x730;
+        let x732 = x728 + x731;
+        let x733 = -0.1157 * x39;
+        let x734 = x732 + x733;
+        let x735 = 0.0922 * x124;
+        let x736 = x734 + x735;
+        let x737 = x124 * x487;
+        let x738 = x736 + x737;
+        let x739 = x124 * x490;
         let x740 = x738 + x739;
-        let x741 = x737 / x740;
-        let x742 = x162 * x655;
-        let x743 = x163 * x659;
-        let x744 = x742 + x743;
-        let x745 = -x744;
-        let x746 = x223 * x745;
-        let x747 = x224 * x369;
-        let x748 = x746 - x747;
-        let x749 = x748 / x740;
-        let x750 = x162 * x675;
-        let x751 = x163 * x679;
+        let x741 = x740 * x87;
+        let x742 = -0.612 * x53;
+        let x743 = -0.5723 * x57;
+        let x744 = 0.163941 * x65;
+        let x745 = x743 + x744;
+        let x746 = x742 + x745;
+        let x747 = -0.1157 * x71;
+        let x748 = x746 + x747;
+        let x749 = 0.0922 * x128;
+        let x750 = x748 + x749;
+        let x751 = x128 * x487;
         let x752 = x750 + x751;
-        let x753 = -x752;
-        let x754 = x223 * x753;
-        let x755 = x224 * x427;
-        let x756 = x754 - x755;
-        let x757 = x756 / x740;
-        let x758 = x162 * x692;
-        let x759 = x163 * x696;
-        let x760 = x758 + x759;
-        let x761 = -x760;
-        let x762 = x223 * x761;
-        let x763 = x224 * x475;
-        let x764 = x762 - x763;
-        let x765 = x764 / x740;
-        let x766 = x162 * x706;
-        let x767 = x163 * x708;
-        let x768 = x766 + x767;
-        let x769 = -x768;
-        let x770 = x223 * x769;
-        let x771 = x224 * x508;
-        let x772 = x770 - x771;
-        let x773 = x772 / x740;
-        let x774 = x123 * x162;
-        let x775 = x163 * x721;
+        let x753 = x128 * x490;
+        let x754 = x752 + x753;
+        let x755 = x754 * x91;
+        let x756 = x741 + x755;
+        let x757 = x727 + x756;
+        let x758 = inputs.v_d;
+        let x759 = if inputs.moving { 1.0 } else { 0.0 };
+        let x760 = x758 * x759;
+        let x761 = -0.612 * x182;
+        let x762 = -0.5723 * x186;
+        let x763 = x10 * 0.163941;
+        let x764 = x762 + x763;
+        let x765 = x761 + x764;
+        let x766 = -0.1157 * x199;
+        let x767 = x765 + x766;
+        let x768 = x96 * x192;
+        let x769 = x10 * x4;
+        let x770 = x768 + x769;
+        let x771 = 0.0922 * x770;
+        let x772 = x767 + x771;
+        let x773 = x487 * x770;
+        let x774 = x772 + x773;
+        let x775 = x490 * x770;
         let x776 = x774 + x775;
-        let x777 = -x776;
-        let x778 = x223 * x777;
-        let x779 = x224 * x544;
-        let x780 = x778 - x779;
-        let x781 = x780 / x740;
-        let x782 = -x182;
-        let x783 = x223 * x782;
-        let x784 = x224 * x566;
-        let x785 = x783 - x784;
-        let x786 = x785 / x740;
-        let x787 = -0.612 * x263;
-        let x788 = -0.5723 * x267;
-        let x789 = x7 * 0.163941;
+        let x777 = x87 * x776;
+        let x778 = x740 * x91;
+        let x779 = x777 + x778;
+        let x780 = x151 * x520;
+        let x781 = -0.612 * x18;
+        let x782 = -0.5723 * x254;
+        let x783 = x781 + x782;
+        let x784 = -0.1157 * x265;
+        let x785 = x783 + x784;
+        let x786 = x96 * x260;
+        let x787 = 0.0922 * x786;
+        let x788 = x785 + x787;
+        let x789 = x487 * x786;
         let x790 = x788 + x789;
-        let x791 = x787 + x790;
-        let x792 = -0.1157 * x276;
-        let x793 = x791 + x792;
-        let x794 = x21 * x273;
-        let x795 = x7 * x19;
+        let x791 = x490 * x786;
+        let x792 = x790 + x791;
+        let x793 = x87 * x792;
+        let x794 = -0.612 * x55;
+        let x795 = -0.5723 * x230;
         let x796 = x794 + x795;
-        let x797 = 0.0922 * x796;
-        let x798 = x793 + x797;
-        let x799 = x124 * x796;
-        let x800 = x798 + x799;
-        let x801 = x125 * x796;
-        let x802 = x800 + x801;
-        let x803 = x170 * x802;
-        let x804 = x159 * x176;
+        let x797 = -0.1157 * x241;
+        let x798 = x796 + x797;
+        let x799 = x96 * x236;
+        let x800 = 0.0922 * x799;
+        let x801 = x798 + x800;
+        let x802 = x487 * x799;
+        let x803 = x801 + x802;
+        let x804 = x490 * x799;
         let x805 = x803 + x804;
-        let x806 = -0.612 * x27;
-        let x807 = -0.612 * x29;
-        let x808 = -0.5723 * x317;
-        let x809 = -0.5723 * x322;
-        let x810 = x806 + x808;
-        let x811 = x807 + x809;
-        let x812 = -0.1157 * x331;
-        let x813 = -0.1157 * x337;
-        let x814 = x810 + x812;
-        let x815 = x811 + x813;
-        let x816 = x21 * x328;
-        let x817 = x21 * x334;
-        let x818 = 0.0922 * x816;
-        let x819 = 0.0922 * x817;
-        let x820 = x814 + x818;
-        let x821 = x815 + x819;
-        let x822 = x124 * x816;
-        let x823 = x124 * x817;
-        let x824 = x820 + x822;
-        let x825 = x821 + x823;
-        let x826 = x125 * x816;
-        let x827 = x125 * x817;
-        let x828 = x824 + x826;
-        let x829 = x825 + x827;
-        let x830 = x170 * x828;
-        let x831 = x176 * x829;
-        let x832 = x182 * x615;
-        let x833 = x830 + x831;
-        let x834 = x832 + x833;
-        let x835 = -0.5723 * x39;
-        let x836 = -0.5723 * x45;
-        let x837 = -0.1157 * x390;
-        let x838 = -0.1157 * x395;
-        let x839 = x835 + x837;
-        let x840 = x836 + x838;
-        let x841 = x21 * x387;
-        let x842 = x21 * x392;
-        let x843 = 0.0922 * x841;
-        let x844 = 0.0922 * x842;
-        let x845 = x839 + x843;
-        let x846 = x840 + x844;
-        let x847 = x124 * x841;
-        let x848 = x124 * x842;
-        let x849 = x845 + x847;
-        let x850 = x846 + x848;
-        let x851 = x125 * x841;
-        let x852 = x125 * x842;
-        let x853 = x849 + x851;
-        let x854 = x850 + x852;
-        let x855 = x170 * x853;
-        let x856 = x176 * x854;
-        let x857 = x182 * x632;
-        let x858 = x855 + x856;
-        let x859 = x857 + x858;
-        let x860 = -0.1157 * x441;
-        let x861 = -0.1157 * x443;
-        let x862 = x21 * x67;
-        let x863 = x21 * x73;
-        let x864 = 0.0922 * x862;
-        let x865 = 0.0922 * x863;
-        let x866 = x860 + x864;
-        let x867 = x861 + x865;
-        let x868 = x124 * x862;
-        let x869 = x124 * x863;
-        let x870 = x866 + x868;
-        let x871 = x867 + x869;
-        let x872 = x125 * x862;
-        let x873 = x125 * x863;
-        let x874 = x870 + x872;
-        let x875 = x871 + x873;
-        let x876 = x170 * x874;
-        let x877 = x176 * x875;
-        let x878 = x182 * x642;
-        let x879 = x876 + x877;
-        let x880 = x878 + x879;
-        let x881 = x64 * x643;
-        let x882 = x8 * x21;
-        let x883 = x881 + x882;
-        let x884 = x70 * x643;
-        let x885 = x21 * x25;
-        let x886 = x884 + x885;
-        let x887 = 0.0922 * x883;
-        let x888 = 0.0922 * x886;
-        let x889 = x124 * x883;
-        let x890 = x124 * x886;
-        let x891 = x887 + x889;
-        let x892 = x888 + x890;
-        let x893 = x125 * x883;
-        let x894 = x125 * x886;
-        let x895 = x891 + x893;
-        let x896 = x892 + x894;
-        let x897 = x170 * x895;
-        let x898 = x176 * x896;
-        let x899 = x182 * x649;
-        let x900 = x897 + x898;
-        let x901 = x899 + x900;
-        let x902 = x167 * x802;
-        let x903 = x159 * x173;
-        let x904 = x902 + x903;
-        let x905 = x167 * x828;
-        let x906 = x173 * x829;
-        let x907 = x179 * x615;
-        let x908 = x905 + x906;
-        let x909 = x907 + x908;
-        let x910 = x167 * x853;
-        let x911 = x173 * x854;
-        let x912 = x179 * x632;
-        let x913 = x910 + x911;
-        let x914 = x912 + x913;
-        let x915 = x167 * x874;
-        let x916 = x173 * x875;
-        let x917 = x179 * x642;
-        let x918 = x915 + x916;
-        let x919 = x917 + x918;
-        let x920 = x167 * x895;
-        let x921 = x173 * x896;
-        let x922 = x179 * x649;
-        let x923 = x920 + x921;
-        let x924 = x922 + x923;
+        let x806 = x91 * x805;
+        let x807 = x793 + x806;
+        let x808 = x780 + x807;
+        let x809 = x151 * x537;
+        let x810 = -0.5723 * x26;
+        let x811 = -0.1157 * x319;
+        let x812 = x810 + x811;
+        let x813 = x96 * x314;
+        let x814 = 0.0922 * x813;
+        let x815 = x812 + x814;
+        let x816 = x487 * x813;
+        let x817 = x815 + x816;
+        let x818 = x490 * x813;
+        let x819 = x817 + x818;
+        let x820 = x87 * x819;
+        let x821 = -0.5723 * x61;
+        let x822 = -0.1157 * x300;
+        let x823 = x821 + x822;
+        let x824 = x96 * x295;
+        let x825 = 0.0922 * x824;
+        let x826 = x823 + x825;
+        let x827 = x487 * x824;
+        let x828 = x826 + x827;
+        let x829 = x490 * x824;
+        let x830 = x828 + x829;
+        let x831 = x91 * x830;
+        let x832 = x820 + x831;
+        let x833 = x809 + x832;
+        let x834 = x151 * x547;
+        let x835 = -0.1157 * x363;
+        let x836 = x96 * x39;
+        let x837 = 0.0922 * x836;
+        let x838 = x835 + x837;
+        let x839 = x487 * x836;
+        let x840 = x838 + x839;
+        let x841 = x490 * x836;
+        let x842 = x840 + x841;
+        let x843 = x87 * x842;
+        let x844 = -0.1157 * x349;
+        let x845 = x96 * x71;
+        let x846 = 0.0922 * x845;
+        let x847 = x844 + x846;
+        let x848 = x487 * x845;
+        let x849 = x847 + x848;
+        let x850 = x490 * x845;
+        let x851 = x849 + x850;
+        let x852 = x91 * x851;
+        let x853 = x843 + x852;
+        let x854 = x834 + x853;
+        let x855 = x151 * x554;
+        let x856 = x28 * x548;
+        let x857 = x30 * x96;
+        let x858 = x856 + x857;
+        let x859 = 0.0922 * x858;
+        let x860 = x487 * x858;
+        let x861 = x859 + x860;
+        let x862 = x490 * x858;
+        let x863 = x861 + x862;
+        let x864 = x87 * x863;
+        let x865 = x63 * x548;
+        let x866 = x96 * x65;
+        let x867 = x865 + x866;
+        let x868 = 0.0922 * x867;
+        let x869 = x487 * x867;
+        let x870 = x868 + x869;
+        let x871 = x490 * x867;
+        let x872 = x870 + x871;
+        let x873 = x91 * x872;
+        let x874 = x864 + x873;
+        let x875 = x855 + x874;
+        let x876 = x492 * x120;
+        let x877 = x740 * x52;
+        let x878 = x754 * x80;
+        let x879 = x877 + x878;
+        let x880 = x876 + x879;
+        let x881 = x880 - x470;
+        let x882 = x52 * x776;
+        let x883 = x740 * x80;
+        let x884 = x882 + x883;
+        let x885 = x120 * x520;
+        let x886 = x52 * x792;
+        let x887 = x80 * x805;
+        let x888 = x886 + x887;
+        let x889 = x885 + x888;
+        let x890 = x120 * x537;
+        let x891 = x52 * x819;
+        let x892 = x80 * x830;
+        let x893 = x891 + x892;
+        let x894 = x890 + x893;
+        let x895 = x120 * x547;
+        let x896 = x52 * x842;
+        let x897 = x80 * x851;
+        let x898 = x896 + x897;
+        let x899 = x895 + x898;
+        let x900 = x120 * x554;
+        let x901 = x52 * x863;
+        let x902 = x80 * x872;
+        let x903 = x901 + x902;
+        let x904 = x900 + x903;
+        let x905 = x9 - -6.283185307179586;
+        let x906 = -x905;
+        let x907 = x9 - 6.283185307179586;
+        let x908 = -x907;
+        let x909 = x11 - -6.283185307179586;
+        let x910 = -x909;
+        let x911 = x11 - 6.283185307179586;
+        let x912 = -x911;
+        let x913 = x7 - -6.283185307179586;
+        let x914 = -x913;
+        let x915 = x7 - 6.283185307179586;
+        let x916 = -x915;
+        let x917 = x5 - -6.283185307179586;
+        let x918 = -x917;
+        let x919 = x5 - 6.283185307179586;
+        let x920 = -x919;
+        let x921 = x3 - -6.283185307179586;
+        let x922 = -x921;
+        let x923 = x3 - 6.283185307179586;
+        let x924 = -x923;
         let x925 = x1 - -6.283185307179586;
         let x926 = -x925;
         let x927 = x1 - 6.283185307179586;
         let x928 = -x927;
-        let x929 = x2 - -6.283185307179586;
-        let x930 = -x929;
-        let x931 = x2 - 6.283185307179586;
+        let x929 = x94 - x176;
+        let x930 = params.l1;
+        let x931 = x930 * x929;
         let x932 = -x931;
-        let x933 = x3 - -6.283185307179586;
-        let x934 = -x933;
-        let x935 = x3 - 6.283185307179586;
-        let x936 = -x935;
-        let x937 = x4 - -6.283185307179586;
+        let x933 = if x174 >= 0.0 { 0.0 } else { 1.0 };
+        let x934 = 1.0 - x933;
+        let x935 = x472 - x148;
+        let x936 = params.l2;
+        let x937 = x936 * x935;
         let x938 = -x937;
-        let x939 = x4 - 6.283185307179586;
-        let x940 = -x939;
-        let x941 = x5 - -6.283185307179586;
-        let x942 = -x941;
-        let x943 = x5 - 6.283185307179586;
-        let x944 = -x943;
-        let x945 = x6 - -6.283185307179586;
-        let x946 = -x945;
-        let x947 = x6 - 6.283185307179586;
-        let x948 = -x947;
-        let fine: bool = f64::is_finite(x237) & ((x262) < f64::INFINITY)
-            & ((x262) > f64::NEG_INFINITY) & f64::is_finite(x312) & f64::is_finite(x380)
-            & f64::is_finite(x438) & f64::is_finite(x486) & f64::is_finite(x519)
-            & f64::is_finite(x555) & f64::is_finite(x577) & f64::is_finite(1.0)
-            & f64::is_finite(x583) & ((x585) < f64::INFINITY)
-            & ((x585) > f64::NEG_INFINITY) & f64::is_finite(x586) & f64::is_finite(x133)
-            & f64::is_finite(x590) & ((x592) < f64::INFINITY)
-            & ((x592) > f64::NEG_INFINITY) & f64::is_finite(x615) & f64::is_finite(x632)
-            & f64::is_finite(x642) & f64::is_finite(x649) & f64::is_finite(x231)
-            & ((x651) < f64::INFINITY) & ((x651) > f64::NEG_INFINITY)
-            & f64::is_finite(x671) & f64::is_finite(x688) & f64::is_finite(x705)
-            & f64::is_finite(x717) & f64::is_finite(x727) & f64::is_finite(x733)
-            & f64::is_finite(x225) & ((x735) < f64::INFINITY)
-            & ((x735) > f64::NEG_INFINITY) & f64::is_finite(x741) & f64::is_finite(x749)
-            & f64::is_finite(x757) & f64::is_finite(x765) & f64::is_finite(x773)
-            & f64::is_finite(x781) & f64::is_finite(x786) & f64::is_finite(0.0)
-            & ((x250) < f64::INFINITY) & ((x250) > f64::NEG_INFINITY)
-            & f64::is_finite(x805) & f64::is_finite(x834) & f64::is_finite(x859)
-            & f64::is_finite(x880) & f64::is_finite(x901) & f64::is_finite(0.0)
+        let x939 = x95 * x95;
+        let x940 = x133 * x133;
+        let x941 = x140 * x140;
+        let x942 = x940 + x941;
+        let x943 = x939 + x942;
+        let x944 = libm::sqrt(x943);
+        let x945 = params.f_max;
+        let x946 = x944 - x945;
+        let x947 = x944 - 5.0;
+        let x948 = 1.0 - x944;
+        let fine: bool = f64::is_finite(x176) & ((x179) < f64::INFINITY)
+            & ((x179) > f64::NEG_INFINITY) & f64::is_finite(x226) & f64::is_finite(x290)
+            & f64::is_finite(x344) & f64::is_finite(x388) & f64::is_finite(x417)
+            & f64::is_finite(x449) & f64::is_finite(x467) & f64::is_finite(1.0)
+            & f64::is_finite(x474) & ((x477) < f64::INFINITY)
+            & ((x477) > f64::NEG_INFINITY) & f64::is_finite(x478) & f64::is_finite(x468)
+            & f64::is_finite(x494) & ((x497) < f64::INFINITY)
+            & ((x497) > f64::NEG_INFINITY) & f64::is_finite(x520) & f64::is_finite(x537)
+            & f64::is_finite(x547) & f64::is_finite(x554) & f64::is_finite(x557)
+            & ((x560) < f64::INFINITY) & ((x560) > f64::NEG_INFINITY)
+            & f64::is_finite(x580) & f64::is_finite(x597) & f64::is_finite(x614)
+            & f64::is_finite(x626) & f64::is_finite(x636) & f64::is_finite(x642)
+            & f64::is_finite(x644) & ((x647) < f64::INFINITY)
+            & ((x647) > f64::NEG_INFINITY) & f64::is_finite(x657) & f64::is_finite(x669)
+            & f64::is_finite(x681) & f64::is_finite(x693) & f64::is_finite(x705)
+            & f64::is_finite(x717) & f64::is_finite(x726) & f64::is_finite(0.0)
+            & ((x760) < f64::INFINITY) & ((x760) > f64::NEG_INFINITY)
+            & f64::is_finite(x779) & f64::is_finite(x808) & f64::is_finite(x833)
+            & f64::is_finite(x854) & f64::is_finite(x875) & f64::is_finite(0.0)
             & ((0.0) < f64::INFINITY) & ((0.0) > f64::NEG_INFINITY)
-            & f64::is_finite(x904) & f64::is_finite(x909) & f64::is_finite(x914)
-            & f64::is_finite(x919) & f64::is_finite(x924) & f64::is_finite(-1.0)
-            & f64::is_finite(x1) & ((x926) < f64::INFINITY)
-            & ((x928) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x2)
-            & ((x930) < f64::INFINITY) & ((x932) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x3) & ((x934) < f64::INFINITY)
-            & ((x936) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x4)
-            & ((x938) < f64::INFINITY) & ((x940) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x5) & ((x942) < f64::INFINITY)
-            & ((x944) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x6)
-            & ((x946) < f64::INFINITY) & ((x948) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x578) & ((x580) < f64::INFINITY)
-            & ((x580) > f64::NEG_INFINITY) & f64::is_finite(x582) & f64::is_finite(x587)
-            & ((x589) < f64::INFINITY) & ((x589) > f64::NEG_INFINITY)
-            & f64::is_finite(x133);
+            & f64::is_finite(x884) & f64::is_finite(x889) & f64::is_finite(x894)
+            & f64::is_finite(x899) & f64::is_finite(x904) & f64::is_finite(-1.0)
+            & f64::is_finite(x9) & ((x906) < f64::INFINITY)
+            & ((x908) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x11)
+            & ((x910) < f64::INFINITY) & ((x912) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x7) & ((x914) < f64::INFINITY)
+            & ((x916) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x5)
+            & ((x918) < f64::INFINITY) & ((x920) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x3) & ((x922) < f64::INFINITY)
+            & ((x924) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x1)
+            & ((x926) < f64::INFINITY) & ((x928) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x929) & ((x932) < f64::INFINITY)
+            & ((x932) > f64::NEG_INFINITY) & f64::is_finite(x934) & f64::is_finite(x935)
+            & ((x938) < f64::INFINITY) & ((x938) > f64::NEG_INFINITY)
+            & f64::is_finite(x468);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -2658,121 +2697,121 @@ impl Controller {
             events: [false; N_MONITORS],
             named: [0.0; N_NAMED_OUTPUTS],
         };
-        ev.task_errors[0] = x237;
-        ev.task_values[0] = x233;
-        ev.controller.row_lower[0] = x262;
-        ev.controller.row_upper[0] = x262;
-        ev.controller.a[0][0] = x312;
-        ev.controller.a[0][1] = x380;
-        ev.controller.a[0][2] = x438;
-        ev.controller.a[0][3] = x486;
-        ev.controller.a[0][4] = x519;
-        ev.controller.a[0][5] = x555;
-        ev.controller.a[0][6] = x577;
+        ev.task_errors[0] = x176;
+        ev.task_values[0] = x94;
+        ev.controller.row_lower[0] = x179;
+        ev.controller.row_upper[0] = x179;
+        ev.controller.a[0][0] = x226;
+        ev.controller.a[0][1] = x290;
+        ev.controller.a[0][2] = x344;
+        ev.controller.a[0][3] = x388;
+        ev.controller.a[0][4] = x417;
+        ev.controller.a[0][5] = x449;
+        ev.controller.a[0][6] = x467;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x583;
-        ev.task_values[1] = x249;
-        ev.controller.row_lower[1] = x585;
-        ev.controller.row_upper[1] = x585;
-        ev.controller.a[1][7] = x586;
-        ev.j_u[1][1] = x133;
-        ev.task_errors[2] = x590;
-        ev.task_values[2] = x161;
-        ev.controller.row_lower[2] = x592;
-        ev.controller.row_upper[2] = x592;
-        ev.controller.a[2][1] = x615;
-        ev.controller.a[2][2] = x632;
-        ev.controller.a[2][3] = x642;
-        ev.controller.a[2][4] = x649;
-        ev.task_errors[3] = x231;
-        ev.task_values[3] = x231;
-        ev.controller.row_lower[3] = x651;
-        ev.controller.row_upper[3] = x651;
-        ev.controller.a[3][1] = x671;
-        ev.controller.a[3][2] = x688;
-        ev.controller.a[3][3] = x705;
-        ev.controller.a[3][4] = x717;
-        ev.controller.a[3][5] = x727;
-        ev.controller.a[3][6] = x733;
-        ev.task_errors[4] = x225;
-        ev.task_values[4] = x225;
-        ev.controller.row_lower[4] = x735;
-        ev.controller.row_upper[4] = x735;
-        ev.controller.a[4][0] = x741;
-        ev.controller.a[4][1] = x749;
-        ev.controller.a[4][2] = x757;
-        ev.controller.a[4][3] = x765;
-        ev.controller.a[4][4] = x773;
-        ev.controller.a[4][5] = x781;
-        ev.controller.a[4][6] = x786;
+        ev.task_errors[1] = x474;
+        ev.task_values[1] = x472;
+        ev.controller.row_lower[1] = x477;
+        ev.controller.row_upper[1] = x477;
+        ev.controller.a[1][7] = x478;
+        ev.j_u[1][1] = x468;
+        ev.task_errors[2] = x494;
+        ev.task_values[2] = x492;
+        ev.controller.row_lower[2] = x497;
+        ev.controller.row_upper[2] = x497;
+        ev.controller.a[2][1] = x520;
+        ev.controller.a[2][2] = x537;
+        ev.controller.a[2][3] = x547;
+        ev.controller.a[2][4] = x554;
+        ev.task_errors[3] = x557;
+        ev.task_values[3] = x557;
+        ev.controller.row_lower[3] = x560;
+        ev.controller.row_upper[3] = x560;
+        ev.controller.a[3][1] = x580;
+        ev.controller.a[3][2] = x597;
+        ev.controller.a[3][3] = x614;
+        ev.controller.a[3][4] = x626;
+        ev.controller.a[3][5] = x636;
+        ev.controller.a[3][6] = x642;
+        ev.task_errors[4] = x644;
+        ev.task_values[4] = x644;
+        ev.controller.row_lower[4] = x647;
+        ev.controller.row_upper[4] = x647;
+        ev.controller.a[4][0] = x657;
+        ev.controller.a[4][1] = x669;
+        ev.controller.a[4][2] = x681;
+        ev.controller.a[4][3] = x693;
+        ev.controller.a[4][4] = x705;
+        ev.controller.a[4][5] = x717;
+        ev.controller.a[4][6] = x726;
         ev.task_errors[5] = 0.0;
-        ev.task_values[5] = x248;
-        ev.controller.row_lower[5] = x250;
-        ev.controller.row_upper[5] = x250;
-        ev.controller.a[5][0] = x805;
-        ev.controller.a[5][1] = x834;
-        ev.controller.a[5][2] = x859;
-        ev.controller.a[5][3] = x880;
-        ev.controller.a[5][4] = x901;
+        ev.task_values[5] = x757;
+        ev.controller.row_lower[5] = x760;
+        ev.controller.row_upper[5] = x760;
+        ev.controller.a[5][0] = x779;
+        ev.controller.a[5][1] = x808;
+        ev.controller.a[5][2] = x833;
+        ev.controller.a[5][3] = x854;
+        ev.controller.a[5][4] = x875;
         ev.task_errors[6] = 0.0;
-        ev.task_values[6] = x251;
+        ev.task_values[6] = x881;
         ev.controller.row_lower[6] = 0.0;
         ev.controller.row_upper[6] = 0.0;
-        ev.controller.a[6][0] = x904;
-        ev.controller.a[6][1] = x909;
-        ev.controller.a[6][2] = x914;
-        ev.controller.a[6][3] = x919;
-        ev.controller.a[6][4] = x924;
+        ev.controller.a[6][0] = x884;
+        ev.controller.a[6][1] = x889;
+        ev.controller.a[6][2] = x894;
+        ev.controller.a[6][3] = x899;
+        ev.controller.a[6][4] = x904;
         ev.controller.a[6][7] = -1.0;
-        ev.task_errors[7] = x1;
-        ev.task_values[7] = x1;
-        ev.controller.row_lower[7] = x926;
-        ev.controller.row_upper[7] = x928;
+        ev.task_errors[7] = x9;
+        ev.task_values[7] = x9;
+        ev.controller.row_lower[7] = x906;
+        ev.controller.row_upper[7] = x908;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
-        ev.task_errors[8] = x2;
-        ev.task_values[8] = x2;
-        ev.controller.row_lower[8] = x930;
-        ev.controller.row_upper[8] = x932;
+        ev.task_errors[8] = x11;
+        ev.task_values[8] = x11;
+        ev.controller.row_lower[8] = x910;
+        ev.controller.row_upper[8] = x912;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
-        ev.task_errors[9] = x3;
-        ev.task_values[9] = x3;
-        ev.controller.row_lower[9] = x934;
-        ev.controller.row_upper[9] = x936;
+        ev.task_errors[9] = x7;
+        ev.task_values[9] = x7;
+        ev.controller.row_lower[9] = x914;
+        ev.controller.row_upper[9] = x916;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
-        ev.task_errors[10] = x4;
-        ev.task_values[10] = x4;
-        ev.controller.row_lower[10] = x938;
-        ev.controller.row_upper[10] = x940;
+        ev.task_errors[10] = x5;
+        ev.task_values[10] = x5;
+        ev.controller.row_lower[10] = x918;
+        ev.controller.row_upper[10] = x920;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
-        ev.task_errors[11] = x5;
-        ev.task_values[11] = x5;
-        ev.controller.row_lower[11] = x942;
-        ev.controller.row_upper[11] = x944;
+        ev.task_errors[11] = x3;
+        ev.task_values[11] = x3;
+        ev.controller.row_lower[11] = x922;
+        ev.controller.row_upper[11] = x924;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
-        ev.task_errors[12] = x6;
-        ev.task_values[12] = x6;
-        ev.controller.row_lower[12] = x946;
-        ev.controller.row_upper[12] = x948;
+        ev.task_errors[12] = x1;
+        ev.task_values[12] = x1;
+        ev.controller.row_lower[12] = x926;
+        ev.controller.row_upper[12] = x928;
         ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x578;
-        ev.predictions[0] = x233;
-        ev.estimator.row_lower[0] = x580;
-        ev.estimator.row_upper[0] = x580;
-        ev.estimator.a[0][0] = x582;
-        ev.prediction_errors[1] = x587;
-        ev.predictions[1] = x249;
-        ev.estimator.row_lower[1] = x589;
-        ev.estimator.row_upper[1] = x589;
-        ev.estimator.a[1][1] = x133;
-        ev.events[0] = x258 > 0.0;
-        ev.events[1] = x259 > 0.0;
-        ev.events[2] = x260 > 0.0;
+        ev.prediction_errors[0] = x929;
+        ev.predictions[0] = x94;
+        ev.estimator.row_lower[0] = x932;
+        ev.estimator.row_upper[0] = x932;
+        ev.estimator.a[0][0] = x934;
+        ev.prediction_errors[1] = x935;
+        ev.predictions[1] = x472;
+        ev.estimator.row_lower[1] = x938;
+        ev.estimator.row_upper[1] = x938;
+        ev.estimator.a[1][1] = x468;
+        ev.events[0] = x946 > 0.0;
+        ev.events[1] = x947 > 0.0;
+        ev.events[2] = x948 > 0.0;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -2819,954 +2858,954 @@ impl Controller {
         }
         let state = &self.state;
         let params = &self.params;
-        let x0 = state.x_v[0];
-        let x1 = inputs.q[0];
-        let x2 = inputs.q[1];
-        let x3 = inputs.q[2];
-        let x4 = inputs.q[3];
-        let x5 = inputs.q[4];
-        let x6 = inputs.q[5];
-        let (x8, x7) = tfa_runtime::real::libm::sincos(x1);
-        let x9 = -x8;
-        let (x11, x10) = tfa_runtime::real::libm::sincos(x2);
-        let x12 = -x11;
-        let (x14, x13) = tfa_runtime::real::libm::sincos(x3);
-        let x15 = -x14;
-        let (x17, x16) = tfa_runtime::real::libm::sincos(x4);
-        let x18 = -x17;
-        let (x20, x19) = tfa_runtime::real::libm::sincos(x5);
-        let x21 = -x20;
-        let (x23, x22) = tfa_runtime::real::libm::sincos(x6);
-        let x24 = -x23;
-        let x25 = -x7;
-        let x26 = x7 * x10;
-        let x27 = x7 * x12;
-        let x28 = x8 * x10;
-        let x29 = x8 * x12;
-        let x30 = -0.612 * x26;
-        let x31 = -0.612 * x28;
-        let x32 = x11 * -0.612;
-        let x33 = 0.1273 + x32;
-        let x34 = x13 * x26;
-        let x35 = x14 * x27;
-        let x36 = x34 + x35;
-        let x37 = x15 * x26;
-        let x38 = x13 * x27;
+        let x0 = state.xhat_u[0];
+        let x1 = inputs.q[5];
+        let (x35, x2) = tfa_runtime::real::libm::sincos(x1);
+        let x3 = inputs.q[4];
+        let (x31, x4) = tfa_runtime::real::libm::sincos(x3);
+        let x5 = inputs.q[3];
+        let (x22, x6) = tfa_runtime::real::libm::sincos(x5);
+        let x7 = inputs.q[2];
+        let (x15, x8) = tfa_runtime::real::libm::sincos(x7);
+        let x9 = inputs.q[0];
+        let (x30, x10) = tfa_runtime::real::libm::sincos(x9);
+        let x11 = inputs.q[1];
+        let (x16, x12) = tfa_runtime::real::libm::sincos(x11);
+        let x13 = x10 * x12;
+        let x14 = x8 * x13;
+        let x17 = -x16;
+        let x18 = x10 * x17;
+        let x19 = x15 * x18;
+        let x20 = x14 + x19;
+        let x21 = x6 * x20;
+        let x23 = -x15;
+        let x24 = x23 * x13;
+        let x25 = x8 * x18;
+        let x26 = x24 + x25;
+        let x27 = x22 * x26;
+        let x28 = x21 + x27;
+        let x29 = x4 * x28;
+        let x32 = x30 * x31;
+        let x33 = x29 + x32;
+        let x34 = x2 * x33;
+        let x36 = -x22;
+        let x37 = x36 * x20;
+        let x38 = x6 * x26;
         let x39 = x37 + x38;
-        let x40 = x13 * x28;
-        let x41 = x14 * x29;
-        let x42 = x40 + x41;
-        let x43 = x15 * x28;
-        let x44 = x13 * x29;
-        let x45 = x43 + x44;
-        let x46 = x11 * x13;
-        let x47 = x10 * x14;
+        let x40 = x35 * x39;
+        let x41 = x34 + x40;
+        let x42 = state.x_v[0];
+        let (x50, x43) = tfa_runtime::real::libm::sincos(x42);
+        let x44 = x41 * x43;
+        let x45 = -x35;
+        let x46 = x45 * x33;
+        let x47 = x2 * x39;
         let x48 = x46 + x47;
-        let x49 = x11 * x15;
-        let x50 = x10 * x13;
-        let x51 = x49 + x50;
-        let x52 = -0.5723 * x36;
-        let x53 = x8 * 0.163941;
-        let x54 = x52 + x53;
-        let x55 = -0.5723 * x42;
-        let x56 = 0.163941 * x25;
-        let x57 = x55 + x56;
-        let x58 = -0.5723 * x48;
-        let x59 = x30 + x54;
-        let x60 = x31 + x57;
-        let x61 = x33 + x58;
-        let x62 = x16 * x36;
-        let x63 = x17 * x39;
-        let x64 = x62 + x63;
-        let x65 = x18 * x36;
-        let x66 = x16 * x39;
-        let x67 = x65 + x66;
-        let x68 = x16 * x42;
-        let x69 = x17 * x45;
-        let x70 = x68 + x69;
-        let x71 = x18 * x42;
-        let x72 = x16 * x45;
-        let x73 = x71 + x72;
-        let x74 = x16 * x48;
-        let x75 = x17 * x51;
-        let x76 = x74 + x75;
-        let x77 = x18 * x48;
-        let x78 = x16 * x51;
-        let x79 = x77 + x78;
-        let x80 = -0.1157 * x67;
-        let x81 = -0.1157 * x73;
-        let x82 = -0.1157 * x79;
-        let x83 = x59 + x80;
-        let x84 = x60 + x81;
-        let x85 = x61 + x82;
-        let x86 = x19 * x64;
-        let x87 = x8 * x20;
-        let x88 = x86 + x87;
-        let x89 = x21 * x64;
-        let x90 = x8 * x19;
+        let x49 = -x48;
+        let x51 = x49 * x50;
+        let x52 = x44 + x51;
+        let x53 = x30 * x12;
+        let x54 = x8 * x53;
+        let x55 = x30 * x17;
+        let x56 = x15 * x55;
+        let x57 = x54 + x56;
+        let x58 = x6 * x57;
+        let x59 = x23 * x53;
+        let x60 = x8 * x55;
+        let x61 = x59 + x60;
+        let x62 = x22 * x61;
+        let x63 = x58 + x62;
+        let x64 = x4 * x63;
+        let x65 = -x10;
+        let x66 = x31 * x65;
+        let x67 = x64 + x66;
+        let x68 = x2 * x67;
+        let x69 = x36 * x57;
+        let x70 = x6 * x61;
+        let x71 = x69 + x70;
+        let x72 = x35 * x71;
+        let x73 = x68 + x72;
+        let x74 = x73 * x43;
+        let x75 = x45 * x67;
+        let x76 = x2 * x71;
+        let x77 = x75 + x76;
+        let x78 = -x77;
+        let x79 = x78 * x50;
+        let x80 = x74 + x79;
+        let x81 = libm::hypot(x52, x80);
+        let x82 = x81 - 1e-12;
+        let x83 = libm::atan2(x80, x52);
+        let x84 = -x50;
+        let x85 = x41 * x84;
+        let x86 = x49 * x43;
+        let x87 = x85 + x86;
+        let x88 = -x87;
+        let x89 = x73 * x84;
+        let x90 = x78 * x43;
         let x91 = x89 + x90;
-        let x92 = x19 * x70;
-        let x93 = x20 * x25;
-        let x94 = x92 + x93;
-        let x95 = x21 * x70;
-        let x96 = x19 * x25;
-        let x97 = x95 + x96;
-        let x98 = x19 * x76;
-        let x99 = x21 * x76;
-        let x100 = 0.0922 * x91;
-        let x101 = 0.0922 * x97;
-        let x102 = 0.0922 * x99;
-        let x103 = x83 + x100;
-        let x104 = x84 + x101;
-        let x105 = x85 + x102;
-        let x106 = x22 * x88;
-        let x107 = x23 * x67;
-        let x108 = x106 + x107;
-        let x109 = x24 * x88;
-        let x110 = x22 * x67;
+        let x92 = libm::atan2(x88, x91);
+        let x93 = if x82 >= 0.0 { x83 } else { x92 };
+        let x94 = wrap_angle(x0 - x93);
+        let x95 = inputs.f_s[2];
+        let x96 = -x31;
+        let x97 = x16 * x8;
+        let x98 = x12 * x15;
+        let x99 = x97 + x98;
+        let x100 = x6 * x99;
+        let x101 = x16 * x23;
+        let x102 = x12 * x8;
+        let x103 = x101 + x102;
+        let x104 = x22 * x103;
+        let x105 = x100 + x104;
+        let x106 = x96 * x105;
+        let x107 = x4 * x105;
+        let x108 = x2 * x107;
+        let x109 = x36 * x99;
+        let x110 = x6 * x103;
         let x111 = x109 + x110;
-        let x112 = x22 * x94;
-        let x113 = x23 * x73;
-        let x114 = x112 + x113;
-        let x115 = x24 * x94;
-        let x116 = x22 * x73;
+        let x112 = x35 * x111;
+        let x113 = x108 + x112;
+        let x114 = x113 * x43;
+        let x115 = x45 * x107;
+        let x116 = x2 * x111;
         let x117 = x115 + x116;
-        let x118 = x22 * x98;
-        let x119 = x23 * x79;
-        let x120 = x118 + x119;
-        let x121 = x24 * x98;
-        let x122 = x22 * x79;
-        let x123 = x121 + x122;
-        let x124 = params.sensor_offset;
-        let x125 = params.tool_length;
-        let x126 = params.k1;
-        let x127 = params.k2;
-        let x128 = params.k3;
-        let x129 = params.k4;
-        let x130 = params.k5;
-        let x131 = params.l1;
-        let x132 = params.l2;
-        let x133 = params.k_stiff;
-        let x134 = params.p_z_c;
-        let x135 = params.force_gate;
-        let x136 = params.f_max;
-        let x137 = inputs.f_d;
-        let x138 = inputs.v_d;
-        let x139 = inputs.f_s[0];
+        let x118 = -x117;
+        let x119 = x118 * x50;
+        let x120 = x114 + x119;
+        let x121 = x106 * x120;
+        let x122 = x96 * x28;
+        let x123 = x30 * x4;
+        let x124 = x122 + x123;
+        let x125 = x124 * x52;
+        let x126 = x96 * x63;
+        let x127 = x4 * x65;
+        let x128 = x126 + x127;
+        let x129 = x128 * x80;
+        let x130 = x125 + x129;
+        let x131 = x121 + x130;
+        let x132 = x95 * x131;
+        let x133 = inputs.f_s[0];
+        let x134 = x113 * x120;
+        let x135 = x41 * x52;
+        let x136 = x73 * x80;
+        let x137 = x135 + x136;
+        let x138 = x134 + x137;
+        let x139 = x133 * x138;
         let x140 = inputs.f_s[1];
-        let x141 = inputs.f_s[2];
-        let x142 = if inputs.moving { 1.0 } else { 0.0 };
-        let x143 = state.x_v[1];
-        let x144 = state.xhat_u[0];
-        let x145 = state.xhat_u[1];
-        let x146 = x91 * x124;
-        let x147 = x97 * x124;
-        let x148 = x99 * x124;
-        let x149 = x103 + x146;
-        let x150 = x104 + x147;
-        let x151 = x105 + x148;
-        let x152 = -x111;
-        let x153 = -x117;
-        let x154 = -x123;
-        let x155 = -x99;
-        let x156 = x91 * x125;
-        let x157 = x97 * x125;
-        let x158 = x99 * x125;
-        let x159 = x149 + x156;
-        let x160 = x150 + x157;
-        let x161 = x151 + x158;
-        let (x163, x162) = tfa_runtime::real::libm::sincos(x0);
-        let x164 = -x163;
-        let x165 = x108 * x162;
-        let x166 = x152 * x163;
+        let x141 = x117 * x120;
+        let x142 = x48 * x52;
+        let x143 = x77 * x80;
+        let x144 = x142 + x143;
+        let x145 = x141 + x144;
+        let x146 = x140 * x145;
+        let x147 = x139 + x146;
+        let x148 = x132 + x147;
+        let x149 = x113 * x84;
+        let x150 = x118 * x43;
+        let x151 = x149 + x150;
+        let x152 = x106 * x151;
+        let x153 = x124 * x87;
+        let x154 = x128 * x91;
+        let x155 = x153 + x154;
+        let x156 = x152 + x155;
+        let x157 = x95 * x156;
+        let x158 = x113 * x151;
+        let x159 = x41 * x87;
+        let x160 = x73 * x91;
+        let x161 = x159 + x160;
+        let x162 = x158 + x161;
+        let x163 = x133 * x162;
+        let x164 = x117 * x151;
+        let x165 = x48 * x87;
+        let x166 = x77 * x91;
         let x167 = x165 + x166;
-        let x168 = x108 * x164;
-        let x169 = x152 * x162;
-        let x170 = x168 + x169;
-        let x171 = x114 * x162;
-        let x172 = x153 * x163;
-        let x173 = x171 + x172;
-        let x174 = x114 * x164;
-        let x175 = x153 * x162;
-        let x176 = x174 + x175;
-        let x177 = x120 * x162;
-        let x178 = x154 * x163;
-        let x179 = x177 + x178;
-        let x180 = x120 * x164;
-        let x181 = x154 * x162;
-        let x182 = x180 + x181;
-        let x183 = x108 * x167;
-        let x184 = x114 * x173;
-        let x185 = x120 * x179;
-        let x186 = x183 + x184;
-        let x187 = x185 + x186;
-        let x188 = x111 * x167;
-        let x189 = x117 * x173;
-        let x190 = x123 * x179;
-        let x191 = x188 + x189;
-        let x192 = x190 + x191;
-        let x193 = x91 * x167;
-        let x194 = x97 * x173;
-        let x195 = x99 * x179;
-        let x196 = x193 + x194;
-        let x197 = x195 + x196;
-        let x198 = x108 * x170;
-        let x199 = x114 * x176;
-        let x200 = x120 * x182;
-        let x201 = x198 + x199;
-        let x202 = x200 + x201;
-        let x203 = x111 * x170;
-        let x204 = x117 * x176;
-        let x205 = x123 * x182;
-        let x206 = x203 + x204;
-        let x207 = x205 + x206;
-        let x208 = x91 * x170;
-        let x209 = x97 * x176;
-        let x210 = x99 * x182;
-        let x211 = x208 + x209;
-        let x212 = x210 + x211;
-        let x213 = x139 * x187;
-        let x214 = x140 * x192;
-        let x215 = x141 * x197;
-        let x216 = x213 + x214;
-        let x217 = x215 + x216;
-        let x218 = x139 * x202;
-        let x219 = x140 * x207;
-        let x220 = x141 * x212;
-        let x221 = x218 + x219;
-        let x222 = x220 + x221;
-        let x223 = libm::hypot(x167, x173);
-        let x224 = -x179;
-        let x225 = libm::atan2(x224, x223);
-        let x226 = libm::atan2(x182, x155);
-        let x227 = libm::atan2(x173, x167);
-        let x228 = -x170;
-        let x229 = libm::atan2(x228, x176);
-        let x230 = x223 - 1e-12;
-        let x231 = if x230 >= 0.0 { x226 } else { 0.0 };
-        let x232 = if x230 >= 0.0 { x227 } else { x229 };
-        let x233 = wrap_angle(x144 - x232);
-        let x234 = libm::hypot(x217, x222);
-        let x235 = x234 - x135;
-        let x236 = libm::atan2(x222, x217);
-        let x237 = if x235 >= 0.0 { x236 } else { x233 };
-        let x238 = x145 - x143;
-        let x239 = x159 * x167;
-        let x240 = x160 * x173;
-        let x241 = x161 * x179;
-        let x242 = x239 + x240;
-        let x243 = x241 + x242;
-        let x244 = x159 * x170;
-        let x245 = x160 * x176;
-        let x246 = x161 * x182;
-        let x247 = x244 + x245;
-        let x248 = x246 + x247;
-        let x249 = x133 * x238;
-        let x250 = x138 * x142;
-        let x251 = x243 - x143;
-        let x252 = x139 * x139;
-        let x253 = x140 * x140;
-        let x254 = x141 * x141;
-        let x255 = x252 + x253;
-        let x256 = x254 + x255;
-        let x257 = libm::sqrt(x256);
-        let x258 = x257 - x136;
-        let x259 = x257 - 5.0;
-        let x260 = 1.0 - x257;
-        let x261 = x126 * x237;
-        let x262 = -x261;
-        let x263 = x9 * x10;
-        let x264 = x9 * x12;
-        let x265 = x13 * x263;
-        let x266 = x14 * x264;
-        let x267 = x265 + x266;
-        let x268 = x15 * x263;
-        let x269 = x13 * x264;
-        let x270 = x268 + x269;
-        let x271 = x16 * x267;
-        let x272 = x17 * x270;
-        let x273 = x271 + x272;
-        let x274 = x18 * x267;
-        let x275 = x16 * x270;
-        let x276 = x274 + x275;
-        let x277 = x19 * x273;
-        let x278 = x7 * x20;
-        let x279 = x277 + x278;
-        let x280 = x22 * x279;
-        let x281 = x23 * x276;
-        let x282 = x280 + x281;
-        let x283 = x24 * x279;
-        let x284 = x22 * x276;
+        let x168 = x164 + x167;
+        let x169 = x140 * x168;
+        let x170 = x163 + x169;
+        let x171 = x157 + x170;
+        let x172 = libm::hypot(x148, x171);
+        let x173 = params.force_gate;
+        let x174 = x172 - x173;
+        let x175 = libm::atan2(x171, x148);
+        let x176 = if x174 >= 0.0 { x175 } else { x94 };
+        let x177 = params.k1;
+        let x178 = x177 * x176;
+        let x179 = -x178;
+        let x180 = x52 * x52;
+        let x181 = -x30;
+        let x182 = x181 * x12;
+        let x183 = x8 * x182;
+        let x184 = x181 * x17;
+        let x185 = x15 * x184;
+        let x186 = x183 + x185;
+        let x187 = x6 * x186;
+        let x188 = x23 * x182;
+        let x189 = x8 * x184;
+        let x190 = x188 + x189;
+        let x191 = x22 * x190;
+        let x192 = x187 + x191;
+        let x193 = x4 * x192;
+        let x194 = x10 * x31;
+        let x195 = x193 + x194;
+        let x196 = x2 * x195;
+        let x197 = x36 * x186;
+        let x198 = x6 * x190;
+        let x199 = x197 + x198;
+        let x200 = x35 * x199;
+        let x201 = x196 + x200;
+        let x202 = x43 * x201;
+        let x203 = x45 * x195;
+        let x204 = x2 * x199;
+        let x205 = x203 + x204;
+        let x206 = -x205;
+        let x207 = x50 * x206;
+        let x208 = x202 + x207;
+        let x209 = x80 * x208;
+        let x210 = x180 - x209;
+        let x211 = x80 * x80;
+        let x212 = x180 + x211;
+        let x213 = x210 / x212;
+        let x214 = x84 * x201;
+        let x215 = x43 * x206;
+        let x216 = x214 + x215;
+        let x217 = -x216;
+        let x218 = x91 * x217;
+        let x219 = x87 * x88;
+        let x220 = x218 - x219;
+        let x221 = x87 * x87;
+        let x222 = x91 * x91;
+        let x223 = x221 + x222;
+        let x224 = x220 / x223;
+        let x225 = if x82 >= 0.0 { x213 } else { x224 };
+        let x226 = -x225;
+        let x227 = -x12;
+        let x228 = x30 * x227;
+        let x229 = x15 * x228;
+        let x230 = x60 + x229;
+        let x231 = x6 * x230;
+        let x232 = x23 * x55;
+        let x233 = x8 * x228;
+        let x234 = x232 + x233;
+        let x235 = x22 * x234;
+        let x236 = x231 + x235;
+        let x237 = x4 * x236;
+        let x238 = x2 * x237;
+        let x239 = x36 * x230;
+        let x240 = x6 * x234;
+        let x241 = x239 + x240;
+        let x242 = x35 * x241;
+        let x243 = x238 + x242;
+        let x244 = x43 * x243;
+        let x245 = x45 * x237;
+        let x246 = x2 * x241;
+        let x247 = x245 + x246;
+        let x248 = -x247;
+        let x249 = x50 * x248;
+        let x250 = x244 + x249;
+        let x251 = x52 * x250;
+        let x252 = x10 * x227;
+        let x253 = x15 * x252;
+        let x254 = x25 + x253;
+        let x255 = x6 * x254;
+        let x256 = x23 * x18;
+        let x257 = x8 * x252;
+        let x258 = x256 + x257;
+        let x259 = x22 * x258;
+        let x260 = x255 + x259;
+        let x261 = x4 * x260;
+        let x262 = x2 * x261;
+        let x263 = x36 * x254;
+        let x264 = x6 * x258;
+        let x265 = x263 + x264;
+        let x266 = x35 * x265;
+        let x267 = x262 + x266;
+        let x268 = x43 * x267;
+        let x269 = x45 * x261;
+        let x270 = x2 * x265;
+        let x271 = x269 + x270;
+        let x272 = -x271;
+        let x273 = x50 * x272;
+        let x274 = x268 + x273;
+        let x275 = x80 * x274;
+        let x276 = x251 - x275;
+        let x277 = x276 / x212;
+        let x278 = x84 * x267;
+        let x279 = x43 * x272;
+        let x280 = x278 + x279;
+        let x281 = -x280;
+        let x282 = x91 * x281;
+        let x283 = x84 * x243;
+        let x284 = x43 * x248;
         let x285 = x283 + x284;
-        let x286 = -x285;
-        let x287 = x162 * x282;
-        let x288 = x163 * x286;
-        let x289 = x287 + x288;
-        let x290 = x164 * x282;
-        let x291 = x162 * x286;
-        let x292 = x290 + x291;
-        let x293 = x167 * x289;
-        let x294 = x167 * x173;
-        let x295 = x293 + x294;
-        let x296 = x295 / x223;
-        let x297 = x167 * x167;
-        let x298 = x173 * x289;
-        let x299 = x297 - x298;
-        let x300 = x173 * x173;
-        let x301 = x297 + x300;
-        let x302 = x299 / x301;
-        let x303 = -x292;
-        let x304 = x176 * x303;
-        let x305 = x170 * x228;
-        let x306 = x304 - x305;
-        let x307 = x170 * x170;
-        let x308 = x176 * x176;
-        let x309 = x307 + x308;
-        let x310 = x306 / x309;
-        let x311 = if x230 >= 0.0 { x302 } else { x310 };
-        let x312 = -x311;
-        let x313 = -x10;
-        let x314 = x7 * x313;
-        let x315 = x8 * x313;
-        let x316 = x14 * x314;
-        let x317 = x38 + x316;
-        let x318 = x15 * x27;
-        let x319 = x13 * x314;
-        let x320 = x318 + x319;
-        let x321 = x14 * x315;
-        let x322 = x44 + x321;
-        let x323 = x15 * x29;
-        let x324 = x13 * x315;
+        let x286 = x88 * x285;
+        let x287 = x282 - x286;
+        let x288 = x287 / x223;
+        let x289 = if x82 >= 0.0 { x277 } else { x288 };
+        let x290 = -x289;
+        let x291 = -x8;
+        let x292 = x53 * x291;
+        let x293 = x232 + x292;
+        let x294 = x22 * x293;
+        let x295 = x70 + x294;
+        let x296 = x4 * x295;
+        let x297 = x2 * x296;
+        let x298 = x36 * x61;
+        let x299 = x6 * x293;
+        let x300 = x298 + x299;
+        let x301 = x35 * x300;
+        let x302 = x297 + x301;
+        let x303 = x43 * x302;
+        let x304 = x45 * x296;
+        let x305 = x2 * x300;
+        let x306 = x304 + x305;
+        let x307 = -x306;
+        let x308 = x50 * x307;
+        let x309 = x303 + x308;
+        let x310 = x52 * x309;
+        let x311 = x13 * x291;
+        let x312 = x256 + x311;
+        let x313 = x22 * x312;
+        let x314 = x38 + x313;
+        let x315 = x4 * x314;
+        let x316 = x2 * x315;
+        let x317 = x36 * x26;
+        let x318 = x6 * x312;
+        let x319 = x317 + x318;
+        let x320 = x35 * x319;
+        let x321 = x316 + x320;
+        let x322 = x43 * x321;
+        let x323 = x45 * x315;
+        let x324 = x2 * x319;
         let x325 = x323 + x324;
-        let x326 = x16 * x317;
-        let x327 = x17 * x320;
-        let x328 = x326 + x327;
-        let x329 = x18 * x317;
-        let x330 = x16 * x320;
-        let x331 = x329 + x330;
-        let x332 = x16 * x322;
-        let x333 = x17 * x325;
+        let x326 = -x325;
+        let x327 = x50 * x326;
+        let x328 = x322 + x327;
+        let x329 = x80 * x328;
+        let x330 = x310 - x329;
+        let x331 = x330 / x212;
+        let x332 = x84 * x321;
+        let x333 = x43 * x326;
         let x334 = x332 + x333;
-        let x335 = x18 * x322;
-        let x336 = x16 * x325;
-        let x337 = x335 + x336;
-        let x338 = x19 * x328;
-        let x339 = x19 * x334;
-        let x340 = x22 * x338;
-        let x341 = x23 * x331;
-        let x342 = x340 + x341;
-        let x343 = x24 * x338;
-        let x344 = x22 * x331;
-        let x345 = x343 + x344;
-        let x346 = x22 * x339;
-        let x347 = x23 * x337;
-        let x348 = x346 + x347;
-        let x349 = x24 * x339;
-        let x350 = x22 * x337;
-        let x351 = x349 + x350;
-        let x352 = -x345;
-        let x353 = -x351;
-        let x354 = x162 * x342;
-        let x355 = x163 * x352;
-        let x356 = x354 + x355;
-        let x357 = x164 * x342;
-        let x358 = x162 * x352;
-        let x359 = x357 + x358;
-        let x360 = x162 * x348;
-        let x361 = x163 * x353;
-        let x362 = x360 + x361;
-        let x363 = x164 * x348;
-        let x364 = x162 * x353;
-        let x365 = x363 + x364;
-        let x366 = x167 * x356;
-        let x367 = x173 * x362;
-        let x368 = x366 + x367;
-        let x369 = x368 / x223;
-        let x370 = x167 * x362;
-        let x371 = x173 * x356;
-        let x372 = x370 - x371;
-        let x373 = x372 / x301;
-        let x374 = -x359;
-        let x375 = x176 * x374;
-        let x376 = x228 * x365;
-        let x377 = x375 - x376;
-        let x378 = x377 / x309;
-        let x379 = if x230 >= 0.0 { x373 } else { x378 };
-        let x380 = -x379;
-        let x381 = -x13;
-        let x382 = x26 * x381;
-        let x383 = x318 + x382;
-        let x384 = x28 * x381;
-        let x385 = x323 + x384;
-        let x386 = x17 * x383;
-        let x387 = x66 + x386;
-        let x388 = x18 * x39;
-        let x389 = x16 * x383;
-        let x390 = x388 + x389;
-        let x391 = x17 * x385;
-        let x392 = x72 + x391;
-        let x393 = x18 * x45;
-        let x394 = x16 * x385;
-        let x395 = x393 + x394;
-        let x396 = x19 * x387;
-        let x397 = x19 * x392;
-        let x398 = x22 * x396;
-        let x399 = x23 * x390;
-        let x400 = x398 + x399;
-        let x401 = x24 * x396;
-        let x402 = x22 * x390;
-        let x403 = x401 + x402;
-        let x404 = x22 * x397;
-        let x405 = x23 * x395;
-        let x406 = x404 + x405;
-        let x407 = x24 * x397;
-        let x408 = x22 * x395;
-        let x409 = x407 + x408;
-        let x410 = -x403;
-        let x411 = -x409;
-        let x412 = x162 * x400;
-        let x413 = x163 * x410;
-        let x414 = x412 + x413;
-        let x415 = x164 * x400;
-        let x416 = x162 * x410;
-        let x417 = x415 + x416;
-        let x418 = x162 * x406;
-        let x419 = x163 * x411;
-        let x420 = x418 + x419;
-        let x421 = x164 * x406;
-        let x422 = x162 * x411;
-        let x423 = x421 + x422;
-        let x424 = x167 * x414;
-        let x425 = x173 * x420;
-        let x426 = x424 + x425;
-        let x427 = x426 / x223;
-        let x428 = x167 * x420;
-        let x429 = x173 * x414;
-        let x430 = x428 - x429;
-        let x431 = x430 / x301;
-        let x432 = -x417;
-        let x433 = x176 * x432;
-        let x434 = x228 * x423;
-        let x435 = x433 - x434;
-        let x436 = x435 / x309;
-        let x437 = if x230 >= 0.0 { x431 } else { x436 };
-        let x438 = -x437;
-        let x439 = -x16;
-        let x440 = x36 * x439;
-        let x441 = x388 + x440;
-        let x442 = x42 * x439;
-        let x443 = x393 + x442;
-        let x444 = x19 * x67;
-        let x445 = x19 * x73;
-        let x446 = x22 * x444;
-        let x447 = x23 * x441;
-        let x448 = x446 + x447;
-        let x449 = x24 * x444;
-        let x450 = x22 * x441;
-        let x451 = x449 + x450;
-        let x452 = x22 * x445;
-        let x453 = x23 * x443;
-        let x454 = x452 + x453;
-        let x455 = x24 * x445;
-        let x456 = x22 * x443;
+        let x335 = -x334;
+        let x336 = x91 * x335;
+        let x337 = x84 * x302;
+        let x338 = x43 * x307;
+        let x339 = x337 + x338;
+        let x340 = x88 * x339;
+        let x341 = x336 - x340;
+        let x342 = x341 / x223;
+        let x343 = if x82 >= 0.0 { x331 } else { x342 };
+        let x344 = -x343;
+        let x345 = x4 * x71;
+        let x346 = x2 * x345;
+        let x347 = -x6;
+        let x348 = x57 * x347;
+        let x349 = x298 + x348;
+        let x350 = x35 * x349;
+        let x351 = x346 + x350;
+        let x352 = x43 * x351;
+        let x353 = x45 * x345;
+        let x354 = x2 * x349;
+        let x355 = x353 + x354;
+        let x356 = -x355;
+        let x357 = x50 * x356;
+        let x358 = x352 + x357;
+        let x359 = x52 * x358;
+        let x360 = x4 * x39;
+        let x361 = x2 * x360;
+        let x362 = x20 * x347;
+        let x363 = x317 + x362;
+        let x364 = x35 * x363;
+        let x365 = x361 + x364;
+        let x366 = x43 * x365;
+        let x367 = x45 * x360;
+        let x368 = x2 * x363;
+        let x369 = x367 + x368;
+        let x370 = -x369;
+        let x371 = x50 * x370;
+        let x372 = x366 + x371;
+        let x373 = x80 * x372;
+        let x374 = x359 - x373;
+        let x375 = x374 / x212;
+        let x376 = x84 * x365;
+        let x377 = x43 * x370;
+        let x378 = x376 + x377;
+        let x379 = -x378;
+        let x380 = x91 * x379;
+        let x381 = x84 * x351;
+        let x382 = x43 * x356;
+        let x383 = x381 + x382;
+        let x384 = x88 * x383;
+        let x385 = x380 - x384;
+        let x386 = x385 / x223;
+        let x387 = if x82 >= 0.0 { x375 } else { x386 };
+        let x388 = -x387;
+        let x389 = x2 * x128;
+        let x390 = x43 * x389;
+        let x391 = x45 * x128;
+        let x392 = -x391;
+        let x393 = x50 * x392;
+        let x394 = x390 + x393;
+        let x395 = x52 * x394;
+        let x396 = x2 * x124;
+        let x397 = x43 * x396;
+        let x398 = x45 * x124;
+        let x399 = -x398;
+        let x400 = x50 * x399;
+        let x401 = x397 + x400;
+        let x402 = x80 * x401;
+        let x403 = x395 - x402;
+        let x404 = x403 / x212;
+        let x405 = x84 * x396;
+        let x406 = x43 * x399;
+        let x407 = x405 + x406;
+        let x408 = -x407;
+        let x409 = x91 * x408;
+        let x410 = x84 * x389;
+        let x411 = x43 * x392;
+        let x412 = x410 + x411;
+        let x413 = x88 * x412;
+        let x414 = x409 - x413;
+        let x415 = x414 / x223;
+        let x416 = if x82 >= 0.0 { x404 } else { x415 };
+        let x417 = -x416;
+        let x418 = x77 * x43;
+        let x419 = -x2;
+        let x420 = x67 * x419;
+        let x421 = x45 * x71;
+        let x422 = x420 + x421;
+        let x423 = -x422;
+        let x424 = x50 * x423;
+        let x425 = x418 + x424;
+        let x426 = x52 * x425;
+        let x427 = x48 * x43;
+        let x428 = x33 * x419;
+        let x429 = x45 * x39;
+        let x430 = x428 + x429;
+        let x431 = -x430;
+        let x432 = x50 * x431;
+        let x433 = x427 + x432;
+        let x434 = x80 * x433;
+        let x435 = x426 - x434;
+        let x436 = x435 / x212;
+        let x437 = x48 * x84;
+        let x438 = x43 * x431;
+        let x439 = x437 + x438;
+        let x440 = -x439;
+        let x441 = x91 * x440;
+        let x442 = x77 * x84;
+        let x443 = x43 * x423;
+        let x444 = x442 + x443;
+        let x445 = x88 * x444;
+        let x446 = x441 - x445;
+        let x447 = x446 / x223;
+        let x448 = if x82 >= 0.0 { x436 } else { x447 };
+        let x449 = -x448;
+        let x450 = x52 * x91;
+        let x451 = x87 * x80;
+        let x452 = x450 - x451;
+        let x453 = x452 / x212;
+        let x454 = -x43;
+        let x455 = x41 * x454;
+        let x456 = x49 * x84;
         let x457 = x455 + x456;
-        let x458 = -x451;
-        let x459 = -x457;
-        let x460 = x162 * x448;
-        let x461 = x163 * x458;
+        let x458 = -x457;
+        let x459 = x91 * x458;
+        let x460 = x73 * x454;
+        let x461 = x78 * x84;
         let x462 = x460 + x461;
-        let x463 = x164 * x448;
-        let x464 = x162 * x458;
-        let x465 = x463 + x464;
-        let x466 = x162 * x454;
-        let x467 = x163 * x459;
-        let x468 = x466 + x467;
-        let x469 = x164 * x454;
-        let x470 = x162 * x459;
-        let x471 = x469 + x470;
-        let x472 = x167 * x462;
-        let x473 = x173 * x468;
-        let x474 = x472 + x473;
-        let x475 = x474 / x223;
-        let x476 = x167 * x468;
-        let x477 = x173 * x462;
-        let x478 = x476 - x477;
-        let x479 = x478 / x301;
-        let x480 = -x465;
-        let x481 = x176 * x480;
-        let x482 = x228 * x471;
-        let x483 = x481 - x482;
-        let x484 = x483 / x309;
-        let x485 = if x230 >= 0.0 { x479 } else { x484 };
-        let x486 = -x485;
-        let x487 = x22 * x91;
-        let x488 = x24 * x91;
-        let x489 = x22 * x97;
-        let x490 = x24 * x97;
-        let x491 = -x488;
-        let x492 = -x490;
-        let x493 = x162 * x487;
-        let x494 = x163 * x491;
-        let x495 = x493 + x494;
-        let x496 = x164 * x487;
-        let x497 = x162 * x491;
-        let x498 = x496 + x497;
-        let x499 = x162 * x489;
-        let x500 = x163 * x492;
-        let x501 = x499 + x500;
-        let x502 = x164 * x489;
-        let x503 = x162 * x492;
-        let x504 = x502 + x503;
-        let x505 = x167 * x495;
-        let x506 = x173 * x501;
-        let x507 = x505 + x506;
-        let x508 = x507 / x223;
-        let x509 = x167 * x501;
-        let x510 = x173 * x495;
-        let x511 = x509 - x510;
-        let x512 = x511 / x301;
-        let x513 = -x498;
-        let x514 = x176 * x513;
-        let x515 = x228 * x504;
-        let x516 = x514 - x515;
-        let x517 = x516 / x309;
-        let x518 = if x230 >= 0.0 { x512 } else { x517 };
-        let x519 = -x518;
-        let x520 = -x22;
-        let x521 = x88 * x520;
-        let x522 = x24 * x67;
-        let x523 = x521 + x522;
-        let x524 = x94 * x520;
-        let x525 = x24 * x73;
-        let x526 = x524 + x525;
-        let x527 = -x523;
-        let x528 = -x526;
-        let x529 = x111 * x162;
-        let x530 = x163 * x527;
-        let x531 = x529 + x530;
-        let x532 = x111 * x164;
-        let x533 = x162 * x527;
-        let x534 = x532 + x533;
-        let x535 = x117 * x162;
-        let x536 = x163 * x528;
+        let x463 = x88 * x462;
+        let x464 = x459 - x463;
+        let x465 = x464 / x223;
+        let x466 = if x82 >= 0.0 { x453 } else { x465 };
+        let x467 = -x466;
+        let x468 = params.k_stiff;
+        let x469 = state.xhat_u[1];
+        let x470 = state.x_v[1];
+        let x471 = x469 - x470;
+        let x472 = x468 * x471;
+        let x473 = inputs.f_d;
+        let x474 = x148 - x473;
+        let x475 = params.k2;
+        let x476 = x475 * x474;
+        let x477 = -x476;
+        let x478 = -x468;
+        let x479 = x16 * -0.612;
+        let x480 = 0.1273 + x479;
+        let x481 = -0.5723 * x99;
+        let x482 = x480 + x481;
+        let x483 = -0.1157 * x111;
+        let x484 = x482 + x483;
+        let x485 = 0.0922 * x106;
+        let x486 = x484 + x485;
+        let x487 = params.sensor_offset;
+        let x488 = x106 * x487;
+        let x489 = x486 + x488;
+        let x490 = params.tool_length;
+        let x491 = x106 * x490;
+        let x492 = x489 + x491;
+        let x493 = params.p_z_c;
+        let x494 = x492 - x493;
+        let x495 = params.k3;
+        let x496 = x495 * x494;
+        let x497 = -x496;
+        let x498 = x12 * -0.612;
+        let x499 = x17 * x15;
+        let x500 = x102 + x499;
+        let x501 = -0.5723 * x500;
+        let x502 = x498 + x501;
+        let x503 = x36 * x500;
+        let x504 = x12 * x23;
+        let x505 = x17 * x8;
+        let x506 = x504 + x505;
+        let x507 = x6 * x506;
+        let x508 = x503 + x507;
+        let x509 = -0.1157 * x508;
+        let x510 = x502 + x509;
+        let x511 = x6 * x500;
+        let x512 = x22 * x506;
+        let x513 = x511 + x512;
+        let x514 = x96 * x513;
+        let x515 = 0.0922 * x514;
+        let x516 = x510 + x515;
+        let x517 = x487 * x514;
+        let x518 = x516 + x517;
+        let x519 = x490 * x514;
+        let x520 = x518 + x519;
+        let x521 = -0.5723 * x103;
+        let x522 = x36 * x103;
+        let x523 = x16 * x291;
+        let x524 = x504 + x523;
+        let x525 = x6 * x524;
+        let x526 = x522 + x525;
+        let x527 = -0.1157 * x526;
+        let x528 = x521 + x527;
+        let x529 = x22 * x524;
+        let x530 = x110 + x529;
+        let x531 = x96 * x530;
+        let x532 = 0.0922 * x531;
+        let x533 = x528 + x532;
+        let x534 = x487 * x531;
+        let x535 = x533 + x534;
+        let x536 = x490 * x531;
         let x537 = x535 + x536;
-        let x538 = x117 * x164;
-        let x539 = x162 * x528;
-        let x540 = x538 + x539;
-        let x541 = x167 * x531;
-        let x542 = x173 * x537;
-        let x543 = x541 + x542;
-        let x544 = x543 / x223;
-        let x545 = x167 * x537;
-        let x546 = x173 * x531;
-        let x547 = x545 - x546;
-        let x548 = x547 / x301;
-        let x549 = -x534;
-        let x550 = x176 * x549;
-        let x551 = x228 * x540;
-        let x552 = x550 - x551;
-        let x553 = x552 / x309;
-        let x554 = if x230 >= 0.0 { x548 } else { x553 };
-        let x555 = -x554;
-        let x556 = -x162;
-        let x557 = x108 * x556;
-        let x558 = x152 * x164;
-        let x559 = x557 + x558;
-        let x560 = x114 * x556;
-        let x561 = x153 * x164;
-        let x562 = x560 + x561;
-        let x563 = x167 * x170;
-        let x564 = x173 * x176;
-        let x565 = x563 + x564;
-        let x566 = x565 / x223;
-        let x567 = x167 * x176;
-        let x568 = x170 * x173;
-        let x569 = x567 - x568;
-        let x570 = x569 / x301;
-        let x571 = -x559;
-        let x572 = x176 * x571;
-        let x573 = x228 * x562;
-        let x574 = x572 - x573;
-        let x575 = x574 / x309;
-        let x576 = if x230 >= 0.0 { x570 } else { x575 };
-        let x577 = -x576;
-        let x578 = x233 - x237;
-        let x579 = x131 * x578;
-        let x580 = -x579;
-        let x581 = if x235 >= 0.0 { 0.0 } else { 1.0 };
-        let x582 = 1.0 - x581;
-        let x583 = x217 - x137;
-        let x584 = x127 * x583;
-        let x585 = -x584;
-        let x586 = -x133;
-        let x587 = x249 - x217;
-        let x588 = x132 * x587;
+        let x538 = x99 * x347;
+        let x539 = x522 + x538;
+        let x540 = -0.1157 * x539;
+        let x541 = x96 * x111;
+        let x542 = 0.0922 * x541;
+        let x543 = x540 + x542;
+        let x544 = x487 * x541;
+        let x545 = x543 + x544;
+        let x546 = x490 * x541;
+        let x547 = x545 + x546;
+        let x548 = -x4;
+        let x549 = x105 * x548;
+        let x550 = 0.0922 * x549;
+        let x551 = x487 * x549;
+        let x552 = x550 + x551;
+        let x553 = x490 * x549;
+        let x554 = x552 + x553;
+        let x555 = -x106;
+        let x556 = libm::atan2(x151, x555);
+        let x557 = if x82 >= 0.0 { x556 } else { 0.0 };
+        let x558 = params.k4;
+        let x559 = x558 * x557;
+        let x560 = -x559;
+        let x561 = x4 * x513;
+        let x562 = x2 * x561;
+        let x563 = x35 * x508;
+        let x564 = x562 + x563;
+        let x565 = x84 * x564;
+        let x566 = x45 * x561;
+        let x567 = x2 * x508;
+        let x568 = x566 + x567;
+        let x569 = -x568;
+        let x570 = x43 * x569;
+        let x571 = x565 + x570;
+        let x572 = x555 * x571;
+        let x573 = -x514;
+        let x574 = x151 * x573;
+        let x575 = x572 - x574;
+        let x576 = x151 * x151;
+        let x577 = x106 * x106;
+        let x578 = x576 + x577;
+        let x579 = x575 / x578;
+        let x580 = if x82 >= 0.0 { x579 } else { 0.0 };
+        let x581 = x4 * x530;
+        let x582 = x2 * x581;
+        let x583 = x35 * x526;
+        let x584 = x582 + x583;
+        let x585 = x84 * x584;
+        let x586 = x45 * x581;
+        let x587 = x2 * x526;
+        let x588 = x586 + x587;
         let x589 = -x588;
-        let x590 = x161 - x134;
-        let x591 = x128 * x590;
-        let x592 = -x591;
-        let x593 = x10 * -0.612;
-        let x594 = x12 * x14;
-        let x595 = x50 + x594;
-        let x596 = x10 * x15;
-        let x597 = x12 * x13;
-        let x598 = x596 + x597;
-        let x599 = -0.5723 * x595;
-        let x600 = x593 + x599;
-        let x601 = x16 * x595;
-        let x602 = x17 * x598;
-        let x603 = x601 + x602;
-        let x604 = x18 * x595;
-        let x605 = x16 * x598;
-        let x606 = x604 + x605;
-        let x607 = -0.1157 * x606;
-        let x608 = x600 + x607;
-        let x609 = x21 * x603;
-        let x610 = 0.0922 * x609;
-        let x611 = x608 + x610;
-        let x612 = x124 * x609;
-        let x613 = x611 + x612;
-        let x614 = x125 * x609;
-        let x615 = x613 + x614;
-        let x616 = x11 * x381;
-        let x617 = x596 + x616;
-        let x618 = -0.5723 * x51;
-        let x619 = x17 * x617;
-        let x620 = x78 + x619;
-        let x621 = x18 * x51;
-        let x622 = x16 * x617;
-        let x623 = x621 + x622;
-        let x624 = -0.1157 * x623;
-        let x625 = x618 + x624;
-        let x626 = x21 * x620;
-        let x627 = 0.0922 * x626;
-        let x628 = x625 + x627;
-        let x629 = x124 * x626;
+        let x590 = x43 * x589;
+        let x591 = x585 + x590;
+        let x592 = x555 * x591;
+        let x593 = -x531;
+        let x594 = x151 * x593;
+        let x595 = x592 - x594;
+        let x596 = x595 / x578;
+        let x597 = if x82 >= 0.0 { x596 } else { 0.0 };
+        let x598 = x4 * x111;
+        let x599 = x2 * x598;
+        let x600 = x35 * x539;
+        let x601 = x599 + x600;
+        let x602 = x84 * x601;
+        let x603 = x45 * x598;
+        let x604 = x2 * x539;
+        let x605 = x603 + x604;
+        let x606 = -x605;
+        let x607 = x43 * x606;
+        let x608 = x602 + x607;
+        let x609 = x555 * x608;
+        let x610 = -x541;
+        let x611 = x151 * x610;
+        let x612 = x609 - x611;
+        let x613 = x612 / x578;
+        let x614 = if x82 >= 0.0 { x613 } else { 0.0 };
+        let x615 = x2 * x106;
+        let x616 = x84 * x615;
+        let x617 = x45 * x106;
+        let x618 = -x617;
+        let x619 = x43 * x618;
+        let x620 = x616 + x619;
+        let x621 = x555 * x620;
+        let x622 = -x549;
+        let x623 = x151 * x622;
+        let x624 = x621 - x623;
+        let x625 = x624 / x578;
+        let x626 = if x82 >= 0.0 { x625 } else { 0.0 };
+        let x627 = x117 * x84;
+        let x628 = x107 * x419;
+        let x629 = x45 * x111;
         let x630 = x628 + x629;
-        let x631 = x125 * x626;
-        let x632 = x630 + x631;
-        let x633 = x48 * x439;
-        let x634 = x621 + x633;
-        let x635 = -0.1157 * x634;
-        let x636 = x21 * x79;
-        let x637 = 0.0922 * x636;
-        let x638 = x635 + x637;
-        let x639 = x124 * x636;
-        let x640 = x638 + x639;
-        let x641 = x125 * x636;
-        let x642 = x640 + x641;
-        let x643 = -x19;
-        let x644 = x76 * x643;
-        let x645 = 0.0922 * x644;
-        let x646 = x124 * x644;
-        let x647 = x645 + x646;
-        let x648 = x125 * x644;
-        let x649 = x647 + x648;
-        let x650 = x129 * x231;
-        let x651 = -x650;
-        let x652 = x19 * x603;
-        let x653 = x22 * x652;
-        let x654 = x23 * x606;
-        let x655 = x653 + x654;
-        let x656 = x24 * x652;
-        let x657 = x22 * x606;
-        let x658 = x656 + x657;
-        let x659 = -x658;
-        let x660 = -x609;
-        let x661 = x164 * x655;
-        let x662 = x162 * x659;
-        let x663 = x661 + x662;
-        let x664 = x155 * x663;
-        let x665 = x182 * x660;
-        let x666 = x664 - x665;
-        let x667 = x182 * x182;
-        let x668 = x99 * x99;
-        let x669 = x667 + x668;
-        let x670 = x666 / x669;
-        let x671 = if x230 >= 0.0 { x670 } else { 0.0 };
-        let x672 = x19 * x620;
-        let x673 = x22 * x672;
-        let x674 = x23 * x623;
-        let x675 = x673 + x674;
-        let x676 = x24 * x672;
-        let x677 = x22 * x623;
-        let x678 = x676 + x677;
-        let x679 = -x678;
-        let x680 = -x626;
-        let x681 = x164 * x675;
-        let x682 = x162 * x679;
-        let x683 = x681 + x682;
-        let x684 = x155 * x683;
-        let x685 = x182 * x680;
-        let x686 = x684 - x685;
-        let x687 = x686 / x669;
-        let x688 = if x230 >= 0.0 { x687 } else { 0.0 };
-        let x689 = x19 * x79;
-        let x690 = x22 * x689;
-        let x691 = x23 * x634;
-        let x692 = x690 + x691;
-        let x693 = x24 * x689;
-        let x694 = x22 * x634;
-        let x695 = x693 + x694;
-        let x696 = -x695;
-        let x697 = -x636;
-        let x698 = x164 * x692;
-        let x699 = x162 * x696;
-        let x700 = x698 + x699;
-        let x701 = x155 * x700;
-        let x702 = x182 * x697;
-        let x703 = x701 - x702;
-        let x704 = x703 / x669;
-        let x705 = if x230 >= 0.0 { x704 } else { 0.0 };
-        let x706 = x22 * x99;
-        let x707 = x24 * x99;
-        let x708 = -x707;
-        let x709 = -x644;
-        let x710 = x164 * x706;
-        let x711 = x162 * x708;
-        let x712 = x710 + x711;
-        let x713 = x155 * x712;
-        let x714 = x182 * x709;
-        let x715 = x713 - x714;
-        let x716 = x715 / x669;
-        let x717 = if x230 >= 0.0 { x716 } else { 0.0 };
-        let x718 = x98 * x520;
-        let x719 = x24 * x79;
-        let x720 = x718 + x719;
-        let x721 = -x720;
-        let x722 = x123 * x164;
-        let x723 = x162 * x721;
-        let x724 = x722 + x723;
-        let x725 = x155 * x724;
-        let x726 = x725 / x669;
-        let x727 = if x230 >= 0.0 { x726 } else { 0.0 };
-        let x728 = x120 * x556;
-        let x729 = x154 * x164;
-        let x730 = x728 + x729;
-        let x731 = x155 * x730;
-        let x732 = x731 / x669;
-        let x733 = if x230 >= 0.0 { x732 } else { 0.0 };
-        let x734 = x130 * x225;
-        let x735 = -x734;
-        let x736 = x224 * x296;
-        let x737 = -x736;
-        let x738 = x179 * x179;
-        let x739 = x223 * x223;
+        let x631 = -x630;
+        let x632 = x43 * x631;
+        let x633 = x627 + x632;
+        let x634 = x555 * x633;
+        let x635 = x634 / x578;
+        let x636 = if x82 >= 0.0 { x635 } else { 0.0 };
+        let x637 = x113 * x454;
+        let x638 = x118 * x84;
+        let x639 = x637 + x638;
+        let x640 = x555 * x639;
+        let x641 = x640 / x578;
+        let x642 = if x82 >= 0.0 { x641 } else { 0.0 };
+        let x643 = -x120;
+        let x644 = libm::atan2(x643, x81);
+        let x645 = params.k5;
+        let x646 = x645 * x644;
+        let x647 = -x646;
+        let x648 = x52 * x208;
+        let x649 = x52 * x80;
+        let x650 = x648 + x649;
+        let x651 = x650 / x81;
+        let x652 = x643 * x651;
+        let x653 = -x652;
+        let x654 = x120 * x120;
+        let x655 = x81 * x81;
+        let x656 = x654 + x655;
+        let x657 = x653 / x656;
+        let x658 = x43 * x564;
+        let x659 = x50 * x569;
+        let x660 = x658 + x659;
+        let x661 = -x660;
+        let x662 = x81 * x661;
+        let x663 = x52 * x274;
+        let x664 = x80 * x250;
+        let x665 = x663 + x664;
+        let x666 = x665 / x81;
+        let x667 = x643 * x666;
+        let x668 = x662 - x667;
+        let x669 = x668 / x656;
+        let x670 = x43 * x584;
+        let x671 = x50 * x589;
+        let x672 = x670 + x671;
+        let x673 = -x672;
+        let x674 = x81 * x673;
+        let x675 = x52 * x328;
+        let x676 = x80 * x309;
+        let x677 = x675 + x676;
+        let x678 = x677 / x81;
+        let x679 = x643 * x678;
+        let x680 = x674 - x679;
+        let x681 = x680 / x656;
+        let x682 = x43 * x601;
+        let x683 = x50 * x606;
+        let x684 = x682 + x683;
+        let x685 = -x684;
+        let x686 = x81 * x685;
+        let x687 = x52 * x372;
+        let x688 = x80 * x358;
+        let x689 = x687 + x688;
+        let x690 = x689 / x81;
+        let x691 = x643 * x690;
+        let x692 = x686 - x691;
+        let x693 = x692 / x656;
+        let x694 = x43 * x615;
+        let x695 = x50 * x618;
+        let x696 = x694 + x695;
+        let x697 = -x696;
+        let x698 = x81 * x697;
+        let x699 = x52 * x401;
+        let x700 = x80 * x394;
+        let x701 = x699 + x700;
+        let x702 = x701 / x81;
+        let x703 = x643 * x702;
+        let x704 = x698 - x703;
+        let x705 = x704 / x656;
+        let x706 = x117 * x43;
+        let x707 = x50 * x631;
+        let x708 = x706 + x707;
+        let x709 = -x708;
+        let x710 = x81 * x709;
+        let x711 = x52 * x433;
+        let x712 = x80 * x425;
+        let x713 = x711 + x712;
+        let x714 = x713 / x81;
+        let x715 = x643 * x714;
+        let x716 = x710 - x715;
+        let x717 = x716 / x656;
+        let x718 = -x151;
+        let x719 = x81 * x718;
+        let x720 = x52 * x87;
+        let x721 = x80 * x91;
+        let x722 = x720 + x721;
+        let x723 = x722 / x81;
+        let x724 = x643 * x723;
+        let x725 = x719 - x724;
+        let x726 = x725 / x656;
+        let x727 = x492 * x151;
+        let x728 = -0.612 * x13;
+        let x729 = -0.5723 * x20;
+        let x730 = x30 * 0.163941;
+        let x731 = x729 + x730;
+        let x732 = x728 + x731;
+        let x733 = -0.1157 * x39;
+        let x734 = x732 + x733;
+        let x735 = 0.0922 * x124;
+        let x736 = x734 + x735;
+        let x737 = x124 * x487;
+        let x738 = x736 + x737;
+        let x739 = x124 * x490;
         let x740 = x738 + x739;
-        let x741 = x737 / x740;
-        let x742 = x162 * x655;
-        let x743 = x163 * x659;
-        let x744 = x742 + x743;
-        let x745 = -x744;
-        let x746 = x223 * x745;
-        let x747 = x224 * x369;
-        let x748 = x746 - x747;
-        let x749 = x748 / x740;
-        let x750 = x162 * x675;
-        let x751 = x163 * x679;
+        let x741 = x740 * x87;
+        let x742 = -0.612 * x53;
+        let x743 = -0.5723 * x57;
+        let x744 = 0.163941 * x65;
+        let x745 = x743 + x744;
+        let x746 = x742 + x745;
+        let x747 = -0.1157 * x71;
+        let x748 = x746 + x747;
+        let x749 = 0.0922 * x128;
+        let x750 = x748 + x749;
+        let x751 = x128 * x487;
         let x752 = x750 + x751;
-        let x753 = -x752;
-        let x754 = x223 * x753;
-        let x755 = x224 * x427;
-        let x756 = x754 - x755;
-        let x757 = x756 / x740;
-        let x758 = x162 * x692;
-        let x759 = x163 * x696;
-        let x760 = x758 + x759;
-        let x761 = -x760;
-        let x762 = x223 * x761;
-        let x763 = x224 * x475;
-        let x764 = x762 - x763;
-        let x765 = x764 / x740;
-        let x766 = x162 * x706;
-        let x767 = x163 * x708;
-        let x768 = x766 + x767;
-        let x769 = -x768;
-        let x770 = x223 * x769;
-        let x771 = x224 * x508;
-        let x772 = x770 - x771;
-        let x773 = x772 / x740;
-        let x774 = x123 * x162;
-        let x775 = x163 * x721;
+        let x753 = x128 * x490;
+        let x754 = x752 + x753;
+        let x755 = x754 * x91;
+        let x756 = x741 + x755;
+        let x757 = x727 + x756;
+        let x758 = inputs.v_d;
+        let x759 = if inputs.moving { 1.0 } else { 0.0 };
+        let x760 = x758 * x759;
+        let x761 = -0.612 * x182;
+        let x762 = -0.5723 * x186;
+        let x763 = x10 * 0.163941;
+        let x764 = x762 + x763;
+        let x765 = x761 + x764;
+        let x766 = -0.1157 * x199;
+        let x767 = x765 + x766;
+        let x768 = x96 * x192;
+        let x769 = x10 * x4;
+        let x770 = x768 + x769;
+        let x771 = 0.0922 * x770;
+        let x772 = x767 + x771;
+        let x773 = x487 * x770;
+        let x774 = x772 + x773;
+        let x775 = x490 * x770;
         let x776 = x774 + x775;
-        let x777 = -x776;
-        let x778 = x223 * x777;
-        let x779 = x224 * x544;
-        let x780 = x778 - x779;
-        let x781 = x780 / x740;
-        let x782 = -x182;
-        let x783 = x223 * x782;
-        let x784 = x224 * x566;
-        let x785 = x783 - x784;
-        let x786 = x785 / x740;
-        let x787 = -0.612 * x263;
-        let x788 = -0.5723 * x267;
-        let x789 = x7 * 0.163941;
+        let x777 = x87 * x776;
+        let x778 = x740 * x91;
+        let x779 = x777 + x778;
+        let x780 = x151 * x520;
+        let x781 = -0.612 * x18;
+        let x782 = -0.5723 * x254;
+        let x783 = x781 + x782;
+        let x784 = -0.1157 * x265;
+        let x785 = x783 + x784;
+        let x786 = x96 * x260;
+        let x787 = 0.0922 * x786;
+        let x788 = x785 + x787;
+        let x789 = x487 * x786;
         let x790 = x788 + x789;
-        let x791 = x787 + x790;
-        let x792 = -0.1157 * x276;
-        let x793 = x791 + x792;
-        let x794 = x21 * x273;
-        let x795 = x7 * x19;
+        let x791 = x490 * x786;
+        let x792 = x790 + x791;
+        let x793 = x87 * x792;
+        let x794 = -0.612 * x55;
+        let x795 = -0.5723 * x230;
         let x796 = x794 + x795;
-        let x797 = 0.0922 * x796;
-        let x798 = x793 + x797;
-        let x799 = x124 * x796;
-        let x800 = x798 + x799;
-        let x801 = x125 * x796;
-        let x802 = x800 + x801;
-        let x803 = x170 * x802;
-        let x804 = x159 * x176;
+        let x797 = -0.1157 * x241;
+        let x798 = x796 + x797;
+        let x799 = x96 * x236;
+        let x800 = 0.0922 * x799;
+        let x801 = x798 + x800;
+        let x802 = x487 * x799;
+        let x803 = x801 + x802;
+        let x804 = x490 * x799;
         let x805 = x803 + x804;
-        let x806 = -0.612 * x27;
-        let x807 = -0.612 * x29;
-        let x808 = -0.5723 * x317;
-        let x809 = -0.5723 * x322;
-        let x810 = x806 + x808;
-        let x811 = x807 + x809;
-        let x812 = -0.1157 * x331;
-        let x813 = -0.1157 * x337;
-        let x814 = x810 + x812;
-        let x815 = x811 + x813;
-        let x816 = x21 * x328;
-        let x817 = x21 * x334;
-        let x818 = 0.0922 * x816;
-        let x819 = 0.0922 * x817;
-        let x820 = x814 + x818;
-        let x821 = x815 + x819;
-        let x822 = x124 * x816;
-        let x823 = x124 * x817;
-        let x824 = x820 + x822;
-        let x825 = x821 + x823;
-        let x826 = x125 * x816;
-        let x827 = x125 * x817;
-        let x828 = x824 + x826;
-        let x829 = x825 + x827;
-        let x830 = x170 * x828;
-        let x831 = x176 * x829;
-        let x832 = x182 * x615;
-        let x833 = x830 + x831;
-        let x834 = x832 + x833;
-        let x835 = -0.5723 * x39;
-        let x836 = -0.5723 * x45;
-        let x837 = -0.1157 * x390;
-        let x838 = -0.1157 * x395;
-        let x839 = x835 + x837;
-        let x840 = x836 + x838;
-        let x841 = x21 * x387;
-        let x842 = x21 * x392;
-        let x843 = 0.0922 * x841;
-        let x844 = 0.0922 * x842;
-        let x845 = x839 + x843;
-        let x846 = x840 + x844;
-        let x847 = x124 * x841;
-        let x848 = x124 * x842;
-        let x849 = x845 + x847;
-        let x850 = x846 + x848;
-        let x851 = x125 * x841;
-        let x852 = x125 * x842;
-        let x853 = x849 + x851;
-        let x854 = x850 + x852;
-        let x855 = x170 * x853;
-        let x856 = x176 * x854;
-        let x857 = x182 * x632;
-        let x858 = x855 + x856;
-        let x859 = x857 + x858;
-        let x860 = -0.1157 * x441;
-        let x861 = -0.1157 * x443;
-        let x862 = x21 * x67;
-        let x863 = x21 * x73;
-        let x864 = 0.0922 * x862;
-        let x865 = 0.0922 * x863;
-        let x866 = x860 + x864;
-        let x867 = x861 + x865;
-        let x868 = x124 * x862;
-        let x869 = x124 * x863;
-        let x870 = x866 + x868;
-        let x871 = x867 + x869;
-        let x872 = x125 * x862;
-        let x873 = x125 * x863;
-        let x874 = x870 + x872;
-        let x875 = x871 + x873;
-        let x876 = x170 * x874;
-        let x877 = x176 * x875;
-        let x878 = x182 * x642;
-        let x879 = x876 + x877;
-        let x880 = x878 + x879;
-        let x881 = x64 * x643;
-        let x882 = x8 * x21;
-        let x883 = x881 + x882;
-        let x884 = x70 * x643;
-        let x885 = x21 * x25;
-        let x886 = x884 + x885;
-        let x887 = 0.0922 * x883;
-        let x888 = 0.0922 * x886;
-        let x889 = x124 * x883;
-        let x890 = x124 * x886;
-        let x891 = x887 + x889;
-        let x892 = x888 + x890;
-        let x893 = x125 * x883;
-        let x894 = x125 * x886;
-        let x895 = x891 + x893;
-        let x896 = x892 + x894;
-        let x897 = x170 * x895;
-        let x898 = x176 * x896;
-        let x899 = x182 * x649;
-        let x900 = x897 + x898;
-        let x901 = x899 + x900;
-        let x902 = x167 * x802;
-        let x903 = x159 * x173;
-        let x904 = x902 + x903;
-        let x905 = x167 * x828;
-        let x906 = x173 * x829;
-        let x907 = x179 * x615;
-        let x908 = x905 + x906;
-        let x909 = x907 + x908;
-        let x910 = x167 * x853;
-        let x911 = x173 * x854;
-        let x912 = x179 * x632;
-        let x913 = x910 + x911;
-        let x914 = x912 + x913;
-        let x915 = x167 * x874;
-        let x916 = x173 * x875;
-        let x917 = x179 * x642;
-        let x918 = x915 + x916;
-        let x919 = x917 + x918;
-        let x920 = x167 * x895;
-        let x921 = x173 * x896;
-        let x922 = x179 * x649;
-        let x923 = x920 + x921;
-        let x924 = x922 + x923;
+        let x806 = x91 * x805;
+        let x807 = x793 + x806;
+        let x808 = x780 + x807;
+        let x809 = x151 * x537;
+        let x810 = -0.5723 * x26;
+        let x811 = -0.1157 * x319;
+        let x812 = x810 + x811;
+        let x813 = x96 * x314;
+        let x814 = 0.0922 * x813;
+        let x815 = x812 + x814;
+        let x816 = x487 * x813;
+        let x817 = x815 + x816;
+        let x818 = x490 * x813;
+        let x819 = x817 + x818;
+        let x820 = x87 * x819;
+        let x821 = -0.5723 * x61;
+        let x822 = -0.1157 * x300;
+        let x823 = x821 + x822;
+        let x824 = x96 * x295;
+        let x825 = 0.0922 * x824;
+        let x826 = x823 + x825;
+        let x827 = x487 * x824;
+        let x828 = x826 + x827;
+        let x829 = x490 * x824;
+        let x830 = x828 + x829;
+        let x831 = x91 * x830;
+        let x832 = x820 + x831;
+        let x833 = x809 + x832;
+        let x834 = x151 * x547;
+        let x835 = -0.1157 * x363;
+        let x836 = x96 * x39;
+        let x837 = 0.0922 * x836;
+        let x838 = x835 + x837;
+        let x839 = x487 * x836;
+        let x840 = x838 + x839;
+        let x841 = x490 * x836;
+        let x842 = x840 + x841;
+        let x843 = x87 * x842;
+        let x844 = -0.1157 * x349;
+        let x845 = x96 * x71;
+        let x846 = 0.0922 * x845;
+        let x847 = x844 + x846;
+        let x848 = x487 * x845;
+        let x849 = x847 + x848;
+        let x850 = x490 * x845;
+        let x851 = x849 + x850;
+        let x852 = x91 * x851;
+        let x853 = x843 + x852;
+        let x854 = x834 + x853;
+        let x855 = x151 * x554;
+        let x856 = x28 * x548;
+        let x857 = x30 * x96;
+        let x858 = x856 + x857;
+        let x859 = 0.0922 * x858;
+        let x860 = x487 * x858;
+        let x861 = x859 + x860;
+        let x862 = x490 * x858;
+        let x863 = x861 + x862;
+        let x864 = x87 * x863;
+        let x865 = x63 * x548;
+        let x866 = x96 * x65;
+        let x867 = x865 + x866;
+        let x868 = 0.0922 * x867;
+        let x869 = x487 * x867;
+        let x870 = x868 + x869;
+        let x871 = x490 * x867;
+        let x872 = x870 + x871;
+        let x873 = x91 * x872;
+        let x874 = x864 + x873;
+        let x875 = x855 + x874;
+        let x876 = x492 * x120;
+        let x877 = x740 * x52;
+        let x878 = x754 * x80;
+        let x879 = x877 + x878;
+        let x880 = x876 + x879;
+        let x881 = x880 - x470;
+        let x882 = x52 * x776;
+        let x883 = x740 * x80;
+        let x884 = x882 + x883;
+        let x885 = x120 * x520;
+        let x886 = x52 * x792;
+        let x887 = x80 * x805;
+        let x888 = x886 + x887;
+        let x889 = x885 + x888;
+        let x890 = x120 * x537;
+        let x891 = x52 * x819;
+        let x892 = x80 * x830;
+        let x893 = x891 + x892;
+        let x894 = x890 + x893;
+        let x895 = x120 * x547;
+        let x896 = x52 * x842;
+        let x897 = x80 * x851;
+        let x898 = x896 + x897;
+        let x899 = x895 + x898;
+        let x900 = x120 * x554;
+        let x901 = x52 * x863;
+        let x902 = x80 * x872;
+        let x903 = x901 + x902;
+        let x904 = x900 + x903;
+        let x905 = x9 - -6.283185307179586;
+        let x906 = -x905;
+        let x907 = x9 - 6.283185307179586;
+        let x908 = -x907;
+        let x909 = x11 - -6.283185307179586;
+        let x910 = -x909;
+        let x911 = x11 - 6.283185307179586;
+        let x912 = -x911;
+        let x913 = x7 - -6.283185307179586;
+        let x914 = -x913;
+        let x915 = x7 - 6.283185307179586;
+        let x916 = -x915;
+        let x917 = x5 - -6.283185307179586;
+        let x918 = -x917;
+        let x919 = x5 - 6.283185307179586;
+        let x920 = -x919;
+        let x921 = x3 - -6.283185307179586;
+        let x922 = -x921;
+        let x923 = x3 - 6.283185307179586;
+        let x924 = -x923;
         let x925 = x1 - -6.283185307179586;
         let x926 = -x925;
         let x927 = x1 - 6.283185307179586;
         let x928 = -x927;
-        let x929 = x2 - -6.283185307179586;
-        let x930 = -x929;
-        let x931 = x2 - 6.283185307179586;
+        let x929 = x94 - x176;
+        let x930 = params.l1;
+        let x931 = x930 * x929;
         let x932 = -x931;
-        let x933 = x3 - -6.283185307179586;
-        let x934 = -x933;
-        let x935 = x3 - 6.283185307179586;
-        let x936 = -x935;
-        let x937 = x4 - -6.283185307179586;
+        let x933 = if x174 >= 0.0 { 0.0 } else { 1.0 };
+        let x934 = 1.0 - x933;
+        let x935 = x472 - x148;
+        let x936 = params.l2;
+        let x937 = x936 * x935;
         let x938 = -x937;
-        let x939 = x4 - 6.283185307179586;
-        let x940 = -x939;
-        let x941 = x5 - -6.283185307179586;
-        let x942 = -x941;
-        let x943 = x5 - 6.283185307179586;
-        let x944 = -x943;
-        let x945 = x6 - -6.283185307179586;
-        let x946 = -x945;
-        let x947 = x6 - 6.283185307179586;
-        let x948 = -x947;
-        let fine: bool = f64::is_finite(x237) & f64::is_finite(1.0)
-            & f64::is_finite(x583) & f64::is_finite(x133) & f64::is_finite(x590)
-            & f64::is_finite(x231) & f64::is_finite(x225) & f64::is_finite(0.0)
-            & f64::is_finite(0.0) & f64::is_finite(x1) & f64::is_finite(x2)
-            & f64::is_finite(x3) & f64::is_finite(x4) & f64::is_finite(x5)
-            & f64::is_finite(x6) & f64::is_finite(x578) & f64::is_finite(x587);
+        let x939 = x95 * x95;
+        let x940 = x133 * x133;
+        let x941 = x140 * x140;
+        let x942 = x940 + x941;
+        let x943 = x939 + x942;
+        let x944 = libm::sqrt(x943);
+        let x945 = params.f_max;
+        let x946 = x944 - x945;
+        let x947 = x944 - 5.0;
+        let x948 = 1.0 - x944;
+        let fine: bool = f64::is_finite(x176) & f64::is_finite(1.0)
+            & f64::is_finite(x474) & f64::is_finite(x468) & f64::is_finite(x494)
+            & f64::is_finite(x557) & f64::is_finite(x644) & f64::is_finite(0.0)
+            & f64::is_finite(0.0) & f64::is_finite(x9) & f64::is_finite(x11)
+            & f64::is_finite(x7) & f64::is_finite(x5) & f64::is_finite(x3)
+            & f64::is_finite(x1) & f64::is_finite(x929) & f64::is_finite(x935);
         let fast = 'fast: {
             if !fine {
                 break 'fast None;
@@ -3812,78 +3851,78 @@ impl Controller {
             {
                 break 'fast None;
             }
-            let b0_0 = x312 * d0;
-            let b0_1 = x380 * d1;
-            let b0_2 = x438 * d2;
-            let b0_3 = x486 * d3;
-            let b0_4 = x519 * d4;
-            let b0_5 = x555 * d5;
-            let b0_6 = x577 * d6;
-            let b1_7 = x586 * d7;
-            let b2_1 = x615 * d1;
-            let b2_2 = x632 * d2;
-            let b2_3 = x642 * d3;
-            let b2_4 = x649 * d4;
-            let b3_1 = x671 * d1;
-            let b3_2 = x688 * d2;
-            let b3_3 = x705 * d3;
-            let b3_4 = x717 * d4;
-            let b3_5 = x727 * d5;
-            let b3_6 = x733 * d6;
-            let b4_0 = x741 * d0;
-            let b4_1 = x749 * d1;
-            let b4_2 = x757 * d2;
-            let b4_3 = x765 * d3;
-            let b4_4 = x773 * d4;
-            let b4_5 = x781 * d5;
-            let b4_6 = x786 * d6;
-            let b5_0 = x805 * d0;
-            let b5_1 = x834 * d1;
-            let b5_2 = x859 * d2;
-            let b5_3 = x880 * d3;
-            let b5_4 = x901 * d4;
-            let b6_0 = x904 * d0;
-            let b6_1 = x909 * d1;
-            let b6_2 = x914 * d2;
-            let b6_3 = x919 * d3;
-            let b6_4 = x924 * d4;
+            let b0_0 = x226 * d0;
+            let b0_1 = x290 * d1;
+            let b0_2 = x344 * d2;
+            let b0_3 = x388 * d3;
+            let b0_4 = x417 * d4;
+            let b0_5 = x449 * d5;
+            let b0_6 = x467 * d6;
+            let b1_7 = x478 * d7;
+            let b2_1 = x520 * d1;
+            let b2_2 = x537 * d2;
+            let b2_3 = x547 * d3;
+            let b2_4 = x554 * d4;
+            let b3_1 = x580 * d1;
+            let b3_2 = x597 * d2;
+            let b3_3 = x614 * d3;
+            let b3_4 = x626 * d4;
+            let b3_5 = x636 * d5;
+            let b3_6 = x642 * d6;
+            let b4_0 = x657 * d0;
+            let b4_1 = x669 * d1;
+            let b4_2 = x681 * d2;
+            let b4_3 = x693 * d3;
+            let b4_4 = x705 * d4;
+            let b4_5 = x717 * d5;
+            let b4_6 = x726 * d6;
+            let b5_0 = x779 * d0;
+            let b5_1 = x808 * d1;
+            let b5_2 = x833 * d2;
+            let b5_3 = x854 * d3;
+            let b5_4 = x875 * d4;
+            let b6_0 = x884 * d0;
+            let b6_1 = x889 * d1;
+            let b6_2 = x894 * d2;
+            let b6_3 = x899 * d3;
+            let b6_4 = x904 * d4;
             let b6_7 = -1.0 * d7;
-            let s0_0 = ((b0_0 * x312 + b0_1 * x380) + (b0_2 * x438 + b0_3 * x486))
-                + ((b0_4 * x519 + b0_5 * x555) + b0_6 * x577);
-            let s1_1 = b1_7 * x586;
-            let s2_0 = (b2_1 * x380 + b2_2 * x438) + (b2_3 * x486 + b2_4 * x519);
-            let s2_2 = (b2_1 * x615 + b2_2 * x632) + (b2_3 * x642 + b2_4 * x649);
-            let s3_0 = ((b3_1 * x380 + b3_2 * x438) + b3_3 * x486)
-                + ((b3_4 * x519 + b3_5 * x555) + b3_6 * x577);
-            let s3_2 = (b3_1 * x615 + b3_2 * x632) + (b3_3 * x642 + b3_4 * x649);
-            let s3_3 = ((b3_1 * x671 + b3_2 * x688) + b3_3 * x705)
-                + ((b3_4 * x717 + b3_5 * x727) + b3_6 * x733);
-            let s4_0 = ((b4_0 * x312 + b4_1 * x380) + (b4_2 * x438 + b4_3 * x486))
-                + ((b4_4 * x519 + b4_5 * x555) + b4_6 * x577);
-            let s4_2 = (b4_1 * x615 + b4_2 * x632) + (b4_3 * x642 + b4_4 * x649);
-            let s4_3 = ((b4_1 * x671 + b4_2 * x688) + b4_3 * x705)
-                + ((b4_4 * x717 + b4_5 * x727) + b4_6 * x733);
-            let s4_4 = ((b4_0 * x741 + b4_1 * x749) + (b4_2 * x757 + b4_3 * x765))
-                + ((b4_4 * x773 + b4_5 * x781) + b4_6 * x786);
-            let s5_0 = ((b5_0 * x312 + b5_1 * x380) + b5_2 * x438)
-                + (b5_3 * x486 + b5_4 * x519);
-            let s5_2 = (b5_1 * x615 + b5_2 * x632) + (b5_3 * x642 + b5_4 * x649);
-            let s5_3 = (b5_1 * x671 + b5_2 * x688) + (b5_3 * x705 + b5_4 * x717);
-            let s5_4 = ((b5_0 * x741 + b5_1 * x749) + b5_2 * x757)
-                + (b5_3 * x765 + b5_4 * x773);
-            let s5_5 = ((b5_0 * x805 + b5_1 * x834) + b5_2 * x859)
-                + (b5_3 * x880 + b5_4 * x901);
-            let s6_0 = ((b6_0 * x312 + b6_1 * x380) + b6_2 * x438)
-                + (b6_3 * x486 + b6_4 * x519);
-            let s6_1 = b6_7 * x586;
-            let s6_2 = (b6_1 * x615 + b6_2 * x632) + (b6_3 * x642 + b6_4 * x649);
-            let s6_3 = (b6_1 * x671 + b6_2 * x688) + (b6_3 * x705 + b6_4 * x717);
-            let s6_4 = ((b6_0 * x741 + b6_1 * x749) + b6_2 * x757)
-                + (b6_3 * x765 + b6_4 * x773);
-            let s6_5 = ((b6_0 * x805 + b6_1 * x834) + b6_2 * x859)
-                + (b6_3 * x880 + b6_4 * x901);
-            let s6_6 = ((b6_0 * x904 + b6_1 * x909) + b6_2 * x914)
-                + ((b6_3 * x919 + b6_4 * x924) + b6_7 * -1.0);
+            let s0_0 = ((b0_0 * x226 + b0_1 * x290) + (b0_2 * x344 + b0_3 * x388))
+                + ((b0_4 * x417 + b0_5 * x449) + b0_6 * x467);
+            let s1_1 = b1_7 * x478;
+            let s2_0 = (b2_1 * x290 + b2_2 * x344) + (b2_3 * x388 + b2_4 * x417);
+            let s2_2 = (b2_1 * x520 + b2_2 * x537) + (b2_3 * x547 + b2_4 * x554);
+            let s3_0 = ((b3_1 * x290 + b3_2 * x344) + b3_3 * x388)
+                + ((b3_4 * x417 + b3_5 * x449) + b3_6 * x467);
+            let s3_2 = (b3_1 * x520 + b3_2 * x537) + (b3_3 * x547 + b3_4 * x554);
+            let s3_3 = ((b3_1 * x580 + b3_2 * x597) + b3_3 * x614)
+                + ((b3_4 * x626 + b3_5 * x636) + b3_6 * x642);
+            let s4_0 = ((b4_0 * x226 + b4_1 * x290) + (b4_2 * x344 + b4_3 * x388))
+                + ((b4_4 * x417 + b4_5 * x449) + b4_6 * x467);
+            let s4_2 = (b4_1 * x520 + b4_2 * x537) + (b4_3 * x547 + b4_4 * x554);
+            let s4_3 = ((b4_1 * x580 + b4_2 * x597) + b4_3 * x614)
+                + ((b4_4 * x626 + b4_5 * x636) + b4_6 * x642);
+            let s4_4 = ((b4_0 * x657 + b4_1 * x669) + (b4_2 * x681 + b4_3 * x693))
+                + ((b4_4 * x705 + b4_5 * x717) + b4_6 * x726);
+            let s5_0 = ((b5_0 * x226 + b5_1 * x290) + b5_2 * x344)
+                + (b5_3 * x388 + b5_4 * x417);
+            let s5_2 = (b5_1 * x520 + b5_2 * x537) + (b5_3 * x547 + b5_4 * x554);
+            let s5_3 = (b5_1 * x580 + b5_2 * x597) + (b5_3 * x614 + b5_4 * x626);
+            let s5_4 = ((b5_0 * x657 + b5_1 * x669) + b5_2 * x681)
+                + (b5_3 * x693 + b5_4 * x705);
+            let s5_5 = ((b5_0 * x779 + b5_1 * x808) + b5_2 * x833)
+                + (b5_3 * x854 + b5_4 * x875);
+            let s6_0 = ((b6_0 * x226 + b6_1 * x290) + b6_2 * x344)
+                + (b6_3 * x388 + b6_4 * x417);
+            let s6_1 = b6_7 * x478;
+            let s6_2 = (b6_1 * x520 + b6_2 * x537) + (b6_3 * x547 + b6_4 * x554);
+            let s6_3 = (b6_1 * x580 + b6_2 * x597) + (b6_3 * x614 + b6_4 * x626);
+            let s6_4 = ((b6_0 * x657 + b6_1 * x669) + b6_2 * x681)
+                + (b6_3 * x693 + b6_4 * x705);
+            let s6_5 = ((b6_0 * x779 + b6_1 * x808) + b6_2 * x833)
+                + (b6_3 * x854 + b6_4 * x875);
+            let s6_6 = ((b6_0 * x884 + b6_1 * x889) + b6_2 * x894)
+                + ((b6_3 * x899 + b6_4 * x904) + b6_7 * -1.0);
             let dg0 = s0_0;
             if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                 break 'fast None;
@@ -3971,10 +4010,10 @@ impl Controller {
             let m6_3 = -((l6_3 + l6_4 * m4_3) + l6_5 * m5_3);
             let m6_4 = -(l6_4 + l6_5 * m5_4);
             let m6_5 = -(l6_5);
-            let lo_e0 = x580;
-            let up_e0 = x580;
-            let lo_e1 = x589;
-            let up_e1 = x589;
+            let lo_e0 = x932;
+            let up_e0 = x932;
+            let lo_e1 = x938;
+            let up_e1 = x938;
             let est = {
                 #[allow(dead_code)]
                 #[inline(always)]
@@ -3990,10 +4029,10 @@ impl Controller {
                 {
                     break 'fast None;
                 }
-                let b0_0 = x582 * d0;
-                let b1_1 = x133 * d1;
-                let s0_0 = b0_0 * x582;
-                let s1_1 = b1_1 * x133;
+                let b0_0 = x934 * d0;
+                let b1_1 = x468 * d1;
+                let s0_0 = b0_0 * x934;
+                let s1_1 = b1_1 * x468;
                 let dg0 = s0_0;
                 if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                     break 'fast None;
@@ -4016,29 +4055,36 @@ impl Controller {
                 let wa_1 = za_1 * iv1;
                 let ya_0 = wa_0;
                 let ya_1 = wa_1;
-                let xa_0 = d0 * (x582 * ya_0);
-                let xa_1 = d1 * (x133 * ya_1);
-                let r0 = lo_e0 - (x582 * xa_0);
-                let r1 = lo_e1 - (x133 * xa_1);
-                if !((libm::fabs(r0)
-                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (libm::fabs(lo_e0) + libm::fabs(x582 * xa_0)))
-                    & (libm::fabs(r1)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_e1) + libm::fabs(x133 * xa_1))))
+                let xa_0 = d0 * (x934 * ya_0);
+                let xa_1 = d1 * (x468 * ya_1);
+                let cert_t = iv0 * s0_0 + iv1 * s1_1;
+                let [xb_0, xb_1] = if cert_t
+                    * (22.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+                    <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
                 {
-                    break 'fast None;
-                }
-                let zb_0 = r0;
-                let wb_0 = zb_0 * iv0;
-                let zb_1 = r1;
-                let wb_1 = zb_1 * iv1;
-                let yb_0 = wb_0;
-                let yb_1 = wb_1;
-                let xc_0 = d0 * (x582 * yb_0);
-                let xc_1 = d1 * (x133 * yb_1);
-                let xb_0 = xa_0 + xc_0;
-                let xb_1 = xa_1 + xc_1;
+                    [xa_0, xa_1]
+                } else {
+                    let r0 = lo_e0 - (x934 * xa_0);
+                    let r1 = lo_e1 - (x468 * xa_1);
+                    if !((libm::fabs(r0)
+                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                            * (libm::fabs(lo_e0) + libm::fabs(x934 * xa_0)))
+                        & (libm::fabs(r1)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_e1) + libm::fabs(x468 * xa_1))))
+                    {
+                        break 'fast None;
+                    }
+                    let zb_0 = r0;
+                    let wb_0 = zb_0 * iv0;
+                    let zb_1 = r1;
+                    let wb_1 = zb_1 * iv1;
+                    let yb_0 = wb_0;
+                    let yb_1 = wb_1;
+                    let xc_0 = d0 * (x934 * yb_0);
+                    let xc_1 = d1 * (x468 * yb_1);
+                    [xa_0 + xc_0, xa_1 + xc_1]
+                };
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
                 let xl0 = f64::NEG_INFINITY;
                 let xu0 = f64::INFINITY;
@@ -4084,37 +4130,37 @@ impl Controller {
                 if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
             ];
             let shift_c0 = 1.0 * dhat[0];
-            let shift_c1 = x133 * dhat[1];
-            let lo_c0 = x262;
+            let shift_c1 = x468 * dhat[1];
+            let lo_c0 = x179;
             let lo_c0 = lo_c0 - shift_c0;
-            let up_c0 = x262;
+            let up_c0 = x179;
             let up_c0 = up_c0 - shift_c0;
-            let lo_c1 = x585;
+            let lo_c1 = x477;
             let lo_c1 = lo_c1 - shift_c1;
-            let up_c1 = x585;
+            let up_c1 = x477;
             let up_c1 = up_c1 - shift_c1;
-            let lo_c2 = x592;
-            let up_c2 = x592;
-            let lo_c3 = x651;
-            let up_c3 = x651;
-            let lo_c4 = x735;
-            let up_c4 = x735;
-            let lo_c5 = x250;
-            let up_c5 = x250;
+            let lo_c2 = x497;
+            let up_c2 = x497;
+            let lo_c3 = x560;
+            let up_c3 = x560;
+            let lo_c4 = x647;
+            let up_c4 = x647;
+            let lo_c5 = x760;
+            let up_c5 = x760;
             let lo_c6 = 0.0;
             let up_c6 = 0.0;
-            let lo_c7 = x926;
-            let up_c7 = x928;
-            let lo_c8 = x930;
-            let up_c8 = x932;
-            let lo_c9 = x934;
-            let up_c9 = x936;
-            let lo_c10 = x938;
-            let up_c10 = x940;
-            let lo_c11 = x942;
-            let up_c11 = x944;
-            let lo_c12 = x946;
-            let up_c12 = x948;
+            let lo_c7 = x906;
+            let up_c7 = x908;
+            let lo_c8 = x910;
+            let up_c8 = x912;
+            let lo_c9 = x914;
+            let up_c9 = x916;
+            let lo_c10 = x918;
+            let up_c10 = x920;
+            let lo_c11 = x922;
+            let up_c11 = x924;
+            let lo_c12 = x926;
+            let up_c12 = x928;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 == up_c6
@@ -4157,130 +4203,153 @@ impl Controller {
                 let ya_5 = wa_5 + m6_5 * wa_6;
                 let ya_6 = wa_6;
                 let xa_0 = d0
-                    * ((x312 * ya_0 + x741 * ya_4) + (x805 * ya_5 + x904 * ya_6));
+                    * ((x226 * ya_0 + x657 * ya_4) + (x779 * ya_5 + x884 * ya_6));
                 let xa_1 = d1
-                    * (((x380 * ya_0 + x615 * ya_2) + x671 * ya_3)
-                        + ((x749 * ya_4 + x834 * ya_5) + x909 * ya_6));
+                    * (((x290 * ya_0 + x520 * ya_2) + x580 * ya_3)
+                        + ((x669 * ya_4 + x808 * ya_5) + x889 * ya_6));
                 let xa_2 = d2
-                    * (((x438 * ya_0 + x632 * ya_2) + x688 * ya_3)
-                        + ((x757 * ya_4 + x859 * ya_5) + x914 * ya_6));
+                    * (((x344 * ya_0 + x537 * ya_2) + x597 * ya_3)
+                        + ((x681 * ya_4 + x833 * ya_5) + x894 * ya_6));
                 let xa_3 = d3
-                    * (((x486 * ya_0 + x642 * ya_2) + x705 * ya_3)
-                        + ((x765 * ya_4 + x880 * ya_5) + x919 * ya_6));
+                    * (((x388 * ya_0 + x547 * ya_2) + x614 * ya_3)
+                        + ((x693 * ya_4 + x854 * ya_5) + x899 * ya_6));
                 let xa_4 = d4
-                    * (((x519 * ya_0 + x649 * ya_2) + x717 * ya_3)
-                        + ((x773 * ya_4 + x901 * ya_5) + x924 * ya_6));
-                let xa_5 = d5 * ((x555 * ya_0 + x727 * ya_3) + x781 * ya_4);
-                let xa_6 = d6 * ((x577 * ya_0 + x733 * ya_3) + x786 * ya_4);
-                let xa_7 = d7 * (x586 * ya_1 + -1.0 * ya_6);
-                let r0 = lo_c0
-                    - (((x312 * xa_0 + x380 * xa_1) + (x438 * xa_2 + x486 * xa_3))
-                        + ((x519 * xa_4 + x555 * xa_5) + x577 * xa_6));
-                let r1 = lo_c1 - (x586 * xa_7);
-                let r2 = lo_c2
-                    - ((x615 * xa_1 + x632 * xa_2) + (x642 * xa_3 + x649 * xa_4));
-                let r3 = lo_c3
-                    - (((x671 * xa_1 + x688 * xa_2) + x705 * xa_3)
-                        + ((x717 * xa_4 + x727 * xa_5) + x733 * xa_6));
-                let r4 = lo_c4
-                    - (((x741 * xa_0 + x749 * xa_1) + (x757 * xa_2 + x765 * xa_3))
-                        + ((x773 * xa_4 + x781 * xa_5) + x786 * xa_6));
-                let r5 = lo_c5
-                    - (((x805 * xa_0 + x834 * xa_1) + x859 * xa_2)
-                        + (x880 * xa_3 + x901 * xa_4));
-                let r6 = lo_c6
-                    - (((x904 * xa_0 + x909 * xa_1) + x914 * xa_2)
-                        + ((x919 * xa_3 + x924 * xa_4) + -1.0 * xa_7));
-                if !((libm::fabs(r0)
-                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (((libm::fabs(lo_c0) + libm::fabs(x312 * xa_0))
-                            + (libm::fabs(x380 * xa_1) + libm::fabs(x438 * xa_2)))
-                            + ((libm::fabs(x486 * xa_3) + libm::fabs(x519 * xa_4))
-                                + (libm::fabs(x555 * xa_5) + libm::fabs(x577 * xa_6)))))
-                    & (libm::fabs(r1)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c1) + libm::fabs(x586 * xa_7)))
-                    & (libm::fabs(r2)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c2) + libm::fabs(x615 * xa_1))
-                                + libm::fabs(x632 * xa_2))
-                                + (libm::fabs(x642 * xa_3) + libm::fabs(x649 * xa_4))))
-                    & (libm::fabs(r3)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c3) + libm::fabs(x671 * xa_1))
-                                + (libm::fabs(x688 * xa_2) + libm::fabs(x705 * xa_3)))
-                                + ((libm::fabs(x717 * xa_4) + libm::fabs(x727 * xa_5))
-                                    + libm::fabs(x733 * xa_6))))
-                    & (libm::fabs(r4)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c4) + libm::fabs(x741 * xa_0))
-                                + (libm::fabs(x749 * xa_1) + libm::fabs(x757 * xa_2)))
-                                + ((libm::fabs(x765 * xa_3) + libm::fabs(x773 * xa_4))
-                                    + (libm::fabs(x781 * xa_5) + libm::fabs(x786 * xa_6)))))
-                    & (libm::fabs(r5)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c5) + libm::fabs(x805 * xa_0))
-                                + libm::fabs(x834 * xa_1))
-                                + ((libm::fabs(x859 * xa_2) + libm::fabs(x880 * xa_3))
-                                    + libm::fabs(x901 * xa_4))))
-                    & (libm::fabs(r6)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c6) + libm::fabs(x904 * xa_0))
-                                + (libm::fabs(x909 * xa_1) + libm::fabs(x914 * xa_2)))
-                                + ((libm::fabs(x919 * xa_3) + libm::fabs(x924 * xa_4))
-                                    + libm::fabs(-1.0 * xa_7)))))
+                    * (((x417 * ya_0 + x554 * ya_2) + x626 * ya_3)
+                        + ((x705 * ya_4 + x875 * ya_5) + x904 * ya_6));
+                let xa_5 = d5 * ((x449 * ya_0 + x636 * ya_3) + x717 * ya_4);
+                let xa_6 = d6 * ((x467 * ya_0 + x642 * ya_3) + x726 * ya_4);
+                let xa_7 = d7 * (x478 * ya_1 + -1.0 * ya_6);
+                let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
+                    + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
+                        + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
+                    + ((iv4
+                        * ((s4_4 + s0_0 * (m4_0 * m4_0))
+                            + (s2_2 * (m4_2 * m4_2) + s3_3 * (m4_3 * m4_3)))
+                        + iv5
+                            * (((s5_5 + s0_0 * (m5_0 * m5_0)) + s2_2 * (m5_2 * m5_2))
+                                + (s3_3 * (m5_3 * m5_3) + s4_4 * (m5_4 * m5_4))))
+                        + iv6
+                            * (((s6_6 + s0_0 * (m6_0 * m6_0))
+                                + (s1_1 * (m6_1 * m6_1) + s2_2 * (m6_2 * m6_2)))
+                                + ((s3_3 * (m6_3 * m6_3) + s4_4 * (m6_4 * m6_4))
+                                    + s5_5 * (m6_5 * m6_5))));
+                let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5, xb_6, xb_7] = if cert_t
+                    * (203.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+                    <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
                 {
-                    break 'fast None;
-                }
-                let zb_0 = r0;
-                let wb_0 = zb_0 * iv0;
-                let zb_1 = r1;
-                let wb_1 = zb_1 * iv1;
-                let zb_2 = r2 + m2_0 * r0;
-                let wb_2 = zb_2 * iv2;
-                let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
-                let wb_3 = zb_3 * iv3;
-                let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
-                let wb_4 = zb_4 * iv4;
-                let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
-                let wb_5 = zb_5 * iv5;
-                let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
-                    + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
-                let wb_6 = zb_6 * iv6;
-                let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
-                    + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
-                let yb_1 = wb_1 + m6_1 * wb_6;
-                let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
-                    + (m5_2 * wb_5 + m6_2 * wb_6);
-                let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
-                let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
-                let yb_5 = wb_5 + m6_5 * wb_6;
-                let yb_6 = wb_6;
-                let xc_0 = d0
-                    * ((x312 * yb_0 + x741 * yb_4) + (x805 * yb_5 + x904 * yb_6));
-                let xc_1 = d1
-                    * (((x380 * yb_0 + x615 * yb_2) + x671 * yb_3)
-                        + ((x749 * yb_4 + x834 * yb_5) + x909 * yb_6));
-                let xc_2 = d2
-                    * (((x438 * yb_0 + x632 * yb_2) + x688 * yb_3)
-                        + ((x757 * yb_4 + x859 * yb_5) + x914 * yb_6));
-                let xc_3 = d3
-                    * (((x486 * yb_0 + x642 * yb_2) + x705 * yb_3)
-                        + ((x765 * yb_4 + x880 * yb_5) + x919 * yb_6));
-                let xc_4 = d4
-                    * (((x519 * yb_0 + x649 * yb_2) + x717 * yb_3)
-                        + ((x773 * yb_4 + x901 * yb_5) + x924 * yb_6));
-                let xc_5 = d5 * ((x555 * yb_0 + x727 * yb_3) + x781 * yb_4);
-                let xc_6 = d6 * ((x577 * yb_0 + x733 * yb_3) + x786 * yb_4);
-                let xc_7 = d7 * (x586 * yb_1 + -1.0 * yb_6);
-                let xb_0 = xa_0 + xc_0;
-                let xb_1 = xa_1 + xc_1;
-                let xb_2 = xa_2 + xc_2;
-                let xb_3 = xa_3 + xc_3;
-                let xb_4 = xa_4 + xc_4;
-                let xb_5 = xa_5 + xc_5;
-                let xb_6 = xa_6 + xc_6;
-                let xb_7 = xa_7 + xc_7;
+                    [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6, xa_7]
+                } else {
+                    let r0 = lo_c0
+                        - (((x226 * xa_0 + x290 * xa_1) + (x344 * xa_2 + x388 * xa_3))
+                            + ((x417 * xa_4 + x449 * xa_5) + x467 * xa_6));
+                    let r1 = lo_c1 - (x478 * xa_7);
+                    let r2 = lo_c2
+                        - ((x520 * xa_1 + x537 * xa_2) + (x547 * xa_3 + x554 * xa_4));
+                    let r3 = lo_c3
+                        - (((x580 * xa_1 + x597 * xa_2) + x614 * xa_3)
+                            + ((x626 * xa_4 + x636 * xa_5) + x642 * xa_6));
+                    let r4 = lo_c4
+                        - (((x657 * xa_0 + x669 * xa_1) + (x681 * xa_2 + x693 * xa_3))
+                            + ((x705 * xa_4 + x717 * xa_5) + x726 * xa_6));
+                    let r5 = lo_c5
+                        - (((x779 * xa_0 + x808 * xa_1) + x833 * xa_2)
+                            + (x854 * xa_3 + x875 * xa_4));
+                    let r6 = lo_c6
+                        - (((x884 * xa_0 + x889 * xa_1) + x894 * xa_2)
+                            + ((x899 * xa_3 + x904 * xa_4) + -1.0 * xa_7));
+                    if !((libm::fabs(r0)
+                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                            * (((libm::fabs(lo_c0) + libm::fabs(x226 * xa_0))
+                                + (libm::fabs(x290 * xa_1) + libm::fabs(x344 * xa_2)))
+                                + ((libm::fabs(x388 * xa_3) + libm::fabs(x417 * xa_4))
+                                    + (libm::fabs(x449 * xa_5) + libm::fabs(x467 * xa_6)))))
+                        & (libm::fabs(r1)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c1) + libm::fabs(x478 * xa_7)))
+                        & (libm::fabs(r2)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabs(lo_c2) + libm::fabs(x520 * xa_1))
+                                    + libm::fabs(x537 * xa_2))
+                                    + (libm::fabs(x547 * xa_3) + libm::fabs(x554 * xa_4))))
+                        & (libm::fabs(r3)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabs(lo_c3) + libm::fabs(x580 * xa_1))
+                                    + (libm::fabs(x597 * xa_2) + libm::fabs(x614 * xa_3)))
+                                    + ((libm::fabs(x626 * xa_4) + libm::fabs(x636 * xa_5))
+                                        + libm::fabs(x642 * xa_6))))
+                        & (libm::fabs(r4)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabs(lo_c4) + libm::fabs(x657 * xa_0))
+                                    + (libm::fabs(x669 * xa_1) + libm::fabs(x681 * xa_2)))
+                                    + ((libm::fabs(x693 * xa_3) + libm::fabs(x705 * xa_4))
+                                        + (libm::fabs(x717 * xa_5) + libm::fabs(x726 * xa_6)))))
+                        & (libm::fabs(r5)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabs(lo_c5) + libm::fabs(x779 * xa_0))
+                                    + libm::fabs(x808 * xa_1))
+                                    + ((libm::fabs(x833 * xa_2) + libm::fabs(x854 * xa_3))
+                                        + libm::fabs(x875 * xa_4))))
+                        & (libm::fabs(r6)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (((libm::fabs(lo_c6) + libm::fabs(x884 * xa_0))
+                                    + (libm::fabs(x889 * xa_1) + libm::fabs(x894 * xa_2)))
+                                    + ((libm::fabs(x899 * xa_3) + libm::fabs(x904 * xa_4))
+                                        + libm::fabs(-1.0 * xa_7)))))
+                    {
+                        break 'fast None;
+                    }
+                    let zb_0 = r0;
+                    let wb_0 = zb_0 * iv0;
+                    let zb_1 = r1;
+                    let wb_1 = zb_1 * iv1;
+                    let zb_2 = r2 + m2_0 * r0;
+                    let wb_2 = zb_2 * iv2;
+                    let zb_3 = (r3 + m3_0 * r0) + m3_2 * r2;
+                    let wb_3 = zb_3 * iv3;
+                    let zb_4 = (r4 + m4_0 * r0) + (m4_2 * r2 + m4_3 * r3);
+                    let wb_4 = zb_4 * iv4;
+                    let zb_5 = ((r5 + m5_0 * r0) + m5_2 * r2) + (m5_3 * r3 + m5_4 * r4);
+                    let wb_5 = zb_5 * iv5;
+                    let zb_6 = ((r6 + m6_0 * r0) + (m6_1 * r1 + m6_2 * r2))
+                        + ((m6_3 * r3 + m6_4 * r4) + m6_5 * r5);
+                    let wb_6 = zb_6 * iv6;
+                    let yb_0 = ((wb_0 + m2_0 * wb_2) + m3_0 * wb_3)
+                        + ((m4_0 * wb_4 + m5_0 * wb_5) + m6_0 * wb_6);
+                    let yb_1 = wb_1 + m6_1 * wb_6;
+                    let yb_2 = ((wb_2 + m3_2 * wb_3) + m4_2 * wb_4)
+                        + (m5_2 * wb_5 + m6_2 * wb_6);
+                    let yb_3 = (wb_3 + m4_3 * wb_4) + (m5_3 * wb_5 + m6_3 * wb_6);
+                    let yb_4 = (wb_4 + m5_4 * wb_5) + m6_4 * wb_6;
+                    let yb_5 = wb_5 + m6_5 * wb_6;
+                    let yb_6 = wb_6;
+                    let xc_0 = d0
+                        * ((x226 * yb_0 + x657 * yb_4) + (x779 * yb_5 + x884 * yb_6));
+                    let xc_1 = d1
+                        * (((x290 * yb_0 + x520 * yb_2) + x580 * yb_3)
+                            + ((x669 * yb_4 + x808 * yb_5) + x889 * yb_6));
+                    let xc_2 = d2
+                        * (((x344 * yb_0 + x537 * yb_2) + x597 * yb_3)
+                            + ((x681 * yb_4 + x833 * yb_5) + x894 * yb_6));
+                    let xc_3 = d3
+                        * (((x388 * yb_0 + x547 * yb_2) + x614 * yb_3)
+                            + ((x693 * yb_4 + x854 * yb_5) + x899 * yb_6));
+                    let xc_4 = d4
+                        * (((x417 * yb_0 + x554 * yb_2) + x626 * yb_3)
+                            + ((x705 * yb_4 + x875 * yb_5) + x904 * yb_6));
+                    let xc_5 = d5 * ((x449 * yb_0 + x636 * yb_3) + x717 * yb_4);
+                    let xc_6 = d6 * ((x467 * yb_0 + x642 * yb_3) + x726 * yb_4);
+                    let xc_7 = d7 * (x478 * yb_1 + -1.0 * yb_6);
+                    [
+                        xa_0 + xc_0,
+                        xa_1 + xc_1,
+                        xa_2 + xc_2,
+                        xa_3 + xc_3,
+                        xa_4 + xc_4,
+                        xa_5 + xc_5,
+                        xa_6 + xc_6,
+                        xa_7 + xc_7,
+                    ]
+                };
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1)
                     + libm::fabs(xb_2) + libm::fabs(xb_3) + libm::fabs(xb_4)
                     + libm::fabs(xb_5) + libm::fabs(xb_6) + libm::fabs(xb_7);
@@ -4480,9 +4549,9 @@ impl Controller {
         };
         let (est, dhat, sol) = fast?;
         let (task_errors, prediction_errors, events, named) = (
-            [x237, x583, x590, x231, x225, 0.0, 0.0, x1, x2, x3, x4, x5, x6],
-            [x578, x587],
-            [x258 > 0.0, x259 > 0.0, x260 > 0.0],
+            [x176, x474, x494, x557, x644, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
+            [x929, x935],
+            [x946 > 0.0, x947 > 0.0, x948 > 0.0],
             [],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);
@@ -4857,97 +4926,97 @@ impl Controller {
         let state = self.state;
         let r: [[f64; 3]; 3] = match sensor {
             0 => {
-                let x0 = inputs.q[0];
-                let x1 = inputs.q[1];
-                let x2 = inputs.q[2];
-                let x3 = inputs.q[3];
-                let x4 = inputs.q[4];
-                let x5 = inputs.q[5];
-                let (x7, x6) = tfa_runtime::real::libm::sincos(x0);
-                let (x9, x8) = tfa_runtime::real::libm::sincos(x1);
-                let x10 = -x9;
-                let (x12, x11) = tfa_runtime::real::libm::sincos(x2);
-                let x13 = -x12;
-                let (x15, x14) = tfa_runtime::real::libm::sincos(x3);
+                let x0 = inputs.q[5];
+                let (x34, x1) = tfa_runtime::real::libm::sincos(x0);
+                let x2 = inputs.q[4];
+                let (x30, x3) = tfa_runtime::real::libm::sincos(x2);
+                let x4 = inputs.q[3];
+                let (x21, x5) = tfa_runtime::real::libm::sincos(x4);
+                let x6 = inputs.q[2];
+                let (x14, x7) = tfa_runtime::real::libm::sincos(x6);
+                let x8 = inputs.q[0];
+                let (x29, x9) = tfa_runtime::real::libm::sincos(x8);
+                let x10 = inputs.q[1];
+                let (x15, x11) = tfa_runtime::real::libm::sincos(x10);
+                let x12 = x9 * x11;
+                let x13 = x7 * x12;
                 let x16 = -x15;
-                let (x18, x17) = tfa_runtime::real::libm::sincos(x4);
-                let x19 = -x18;
-                let (x21, x20) = tfa_runtime::real::libm::sincos(x5);
-                let x22 = -x21;
-                let x23 = -x6;
-                let x24 = x6 * x8;
-                let x25 = x6 * x10;
-                let x26 = x7 * x8;
-                let x27 = x7 * x10;
-                let x28 = x11 * x24;
-                let x29 = x12 * x25;
-                let x30 = x28 + x29;
-                let x31 = x13 * x24;
-                let x32 = x11 * x25;
-                let x33 = x31 + x32;
-                let x34 = x11 * x26;
-                let x35 = x12 * x27;
-                let x36 = x34 + x35;
-                let x37 = x13 * x26;
-                let x38 = x11 * x27;
-                let x39 = x37 + x38;
-                let x40 = x9 * x11;
-                let x41 = x8 * x12;
-                let x42 = x40 + x41;
-                let x43 = x9 * x13;
-                let x44 = x8 * x11;
-                let x45 = x43 + x44;
-                let x46 = x14 * x30;
-                let x47 = x15 * x33;
+                let x17 = x9 * x16;
+                let x18 = x14 * x17;
+                let x19 = x13 + x18;
+                let x20 = x5 * x19;
+                let x22 = -x14;
+                let x23 = x22 * x12;
+                let x24 = x7 * x17;
+                let x25 = x23 + x24;
+                let x26 = x21 * x25;
+                let x27 = x20 + x26;
+                let x28 = x3 * x27;
+                let x31 = x29 * x30;
+                let x32 = x28 + x31;
+                let x33 = x1 * x32;
+                let x35 = -x21;
+                let x36 = x35 * x19;
+                let x37 = x5 * x25;
+                let x38 = x36 + x37;
+                let x39 = x34 * x38;
+                let x40 = x33 + x39;
+                let x41 = -x34;
+                let x42 = x41 * x32;
+                let x43 = x1 * x38;
+                let x44 = x42 + x43;
+                let x45 = -x30;
+                let x46 = x45 * x27;
+                let x47 = x29 * x3;
                 let x48 = x46 + x47;
-                let x49 = x16 * x30;
-                let x50 = x14 * x33;
-                let x51 = x49 + x50;
-                let x52 = x14 * x36;
-                let x53 = x15 * x39;
-                let x54 = x52 + x53;
-                let x55 = x16 * x36;
-                let x56 = x14 * x39;
+                let x49 = x29 * x11;
+                let x50 = x7 * x49;
+                let x51 = x29 * x16;
+                let x52 = x14 * x51;
+                let x53 = x50 + x52;
+                let x54 = x5 * x53;
+                let x55 = x22 * x49;
+                let x56 = x7 * x51;
                 let x57 = x55 + x56;
-                let x58 = x14 * x42;
-                let x59 = x15 * x45;
-                let x60 = x58 + x59;
-                let x61 = x16 * x42;
-                let x62 = x14 * x45;
-                let x63 = x61 + x62;
-                let x64 = x17 * x48;
-                let x65 = x7 * x18;
-                let x66 = x64 + x65;
-                let x67 = x19 * x48;
-                let x68 = x7 * x17;
-                let x69 = x67 + x68;
-                let x70 = x17 * x54;
-                let x71 = x18 * x23;
+                let x58 = x21 * x57;
+                let x59 = x54 + x58;
+                let x60 = x3 * x59;
+                let x61 = -x9;
+                let x62 = x30 * x61;
+                let x63 = x60 + x62;
+                let x64 = x1 * x63;
+                let x65 = x35 * x53;
+                let x66 = x5 * x57;
+                let x67 = x65 + x66;
+                let x68 = x34 * x67;
+                let x69 = x64 + x68;
+                let x70 = x41 * x63;
+                let x71 = x1 * x67;
                 let x72 = x70 + x71;
-                let x73 = x19 * x54;
-                let x74 = x17 * x23;
+                let x73 = x45 * x59;
+                let x74 = x3 * x61;
                 let x75 = x73 + x74;
-                let x76 = x17 * x60;
-                let x77 = x19 * x60;
-                let x78 = x20 * x66;
-                let x79 = x21 * x51;
-                let x80 = x78 + x79;
-                let x81 = x22 * x66;
-                let x82 = x20 * x51;
-                let x83 = x81 + x82;
-                let x84 = x20 * x72;
-                let x85 = x21 * x57;
-                let x86 = x84 + x85;
-                let x87 = x22 * x72;
-                let x88 = x20 * x57;
+                let x76 = x15 * x7;
+                let x77 = x11 * x14;
+                let x78 = x76 + x77;
+                let x79 = x5 * x78;
+                let x80 = x15 * x22;
+                let x81 = x11 * x7;
+                let x82 = x80 + x81;
+                let x83 = x21 * x82;
+                let x84 = x79 + x83;
+                let x85 = x3 * x84;
+                let x86 = x1 * x85;
+                let x87 = x35 * x78;
+                let x88 = x5 * x82;
                 let x89 = x87 + x88;
-                let x90 = x20 * x76;
-                let x91 = x21 * x63;
-                let x92 = x90 + x91;
-                let x93 = x22 * x76;
-                let x94 = x20 * x63;
-                let x95 = x93 + x94;
-                [[x80, x83, x69], [x86, x89, x75], [x92, x95, x77]]
+                let x90 = x34 * x89;
+                let x91 = x86 + x90;
+                let x92 = x41 * x85;
+                let x93 = x1 * x89;
+                let x94 = x92 + x93;
+                let x95 = x45 * x84;
+                [[x40, x44, x48], [x69, x72, x75], [x91, x94, x95]]
             }
             _ => return None,
         };

@@ -638,63 +638,74 @@ fn fast_controller(
         let xa_3 = d3 * (p.a[3][3] * ya_3);
         let xa_4 = d4 * (p.a[4][4] * ya_4);
         let xa_5 = d5 * (p.a[5][5] * ya_5);
-        let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
-        let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
-        let r2 = p.row_lower[2] - (p.a[2][2] * xa_2);
-        let r3 = p.row_lower[3] - (p.a[3][3] * xa_3);
-        let r4 = p.row_lower[4] - (p.a[4][4] * xa_4);
-        let r5 = p.row_lower[5] - (p.a[5][5] * xa_5);
-        if !((libm::fabs(r0)
-            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)))
-            & (libm::fabs(r1)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1)))
-            & (libm::fabs(r2)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2)))
-            & (libm::fabs(r3)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3)))
-            & (libm::fabs(r4)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4)))
-            & (libm::fabs(r5)
-                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                    * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5))))
+        let cert_t = ((iv0 * s0_0 + iv1 * s1_1) + iv2 * s2_2)
+            + ((iv3 * s3_3 + iv4 * s4_4) + iv5 * s5_5);
+        let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5] = if cert_t
+            * (138.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+            <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
         {
-            return None;
-        }
-        let zb_0 = r0;
-        let wb_0 = zb_0 * iv0;
-        let zb_1 = r1;
-        let wb_1 = zb_1 * iv1;
-        let zb_2 = r2;
-        let wb_2 = zb_2 * iv2;
-        let zb_3 = r3;
-        let wb_3 = zb_3 * iv3;
-        let zb_4 = r4;
-        let wb_4 = zb_4 * iv4;
-        let zb_5 = r5;
-        let wb_5 = zb_5 * iv5;
-        let yb_0 = wb_0;
-        let yb_1 = wb_1;
-        let yb_2 = wb_2;
-        let yb_3 = wb_3;
-        let yb_4 = wb_4;
-        let yb_5 = wb_5;
-        let xc_0 = d0 * (p.a[0][0] * yb_0);
-        let xc_1 = d1 * (p.a[1][1] * yb_1);
-        let xc_2 = d2 * (p.a[2][2] * yb_2);
-        let xc_3 = d3 * (p.a[3][3] * yb_3);
-        let xc_4 = d4 * (p.a[4][4] * yb_4);
-        let xc_5 = d5 * (p.a[5][5] * yb_5);
-        let xb_0 = xa_0 + xc_0;
-        let xb_1 = xa_1 + xc_1;
-        let xb_2 = xa_2 + xc_2;
-        let xb_3 = xa_3 + xc_3;
-        let xb_4 = xa_4 + xc_4;
-        let xb_5 = xa_5 + xc_5;
+            [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5]
+        } else {
+            let r0 = p.row_lower[0] - (p.a[0][0] * xa_0);
+            let r1 = p.row_lower[1] - (p.a[1][1] * xa_1);
+            let r2 = p.row_lower[2] - (p.a[2][2] * xa_2);
+            let r3 = p.row_lower[3] - (p.a[3][3] * xa_3);
+            let r4 = p.row_lower[4] - (p.a[4][4] * xa_4);
+            let r5 = p.row_lower[5] - (p.a[5][5] * xa_5);
+            if !((libm::fabs(r0)
+                <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                    * (libm::fabs(p.row_lower[0]) + libm::fabs(p.a[0][0] * xa_0)))
+                & (libm::fabs(r1)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[1]) + libm::fabs(p.a[1][1] * xa_1)))
+                & (libm::fabs(r2)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[2]) + libm::fabs(p.a[2][2] * xa_2)))
+                & (libm::fabs(r3)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[3]) + libm::fabs(p.a[3][3] * xa_3)))
+                & (libm::fabs(r4)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[4]) + libm::fabs(p.a[4][4] * xa_4)))
+                & (libm::fabs(r5)
+                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                        * (libm::fabs(p.row_lower[5]) + libm::fabs(p.a[5][5] * xa_5))))
+            {
+                return None;
+            }
+            let zb_0 = r0;
+            let wb_0 = zb_0 * iv0;
+            let zb_1 = r1;
+            let wb_1 = zb_1 * iv1;
+            let zb_2 = r2;
+            let wb_2 = zb_2 * iv2;
+            let zb_3 = r3;
+            let wb_3 = zb_3 * iv3;
+            let zb_4 = r4;
+            let wb_4 = zb_4 * iv4;
+            let zb_5 = r5;
+            let wb_5 = zb_5 * iv5;
+            let yb_0 = wb_0;
+            let yb_1 = wb_1;
+            let yb_2 = wb_2;
+            let yb_3 = wb_3;
+            let yb_4 = wb_4;
+            let yb_5 = wb_5;
+            let xc_0 = d0 * (p.a[0][0] * yb_0);
+            let xc_1 = d1 * (p.a[1][1] * yb_1);
+            let xc_2 = d2 * (p.a[2][2] * yb_2);
+            let xc_3 = d3 * (p.a[3][3] * yb_3);
+            let xc_4 = d4 * (p.a[4][4] * yb_4);
+            let xc_5 = d5 * (p.a[5][5] * yb_5);
+            [
+                xa_0 + xc_0,
+                xa_1 + xc_1,
+                xa_2 + xc_2,
+                xa_3 + xc_3,
+                xa_4 + xc_4,
+                xa_5 + xc_5,
+            ]
+        };
         let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1) + libm::fabs(xb_2)
             + libm::fabs(xb_3) + libm::fabs(xb_4) + libm::fabs(xb_5);
         let xl0 = p.x_lower[0];
@@ -1078,174 +1089,172 @@ impl Controller {
         let state = &self.state;
         let params = &self.params;
         let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincos(x0);
-        let (x9, x8) = tfa_runtime::real::libm::sincos(x1);
+        let x1 = inputs.goal_shoulder_pan;
+        let x2 = x0 - x1;
+        let x3 = params.k;
+        let x4 = x3 * x2;
+        let x5 = -x4;
+        let x6 = inputs.q[1];
+        let x7 = inputs.goal_shoulder_lift;
+        let x8 = x6 - x7;
+        let x9 = x3 * x8;
         let x10 = -x9;
-        let (x12, x11) = tfa_runtime::real::libm::sincos(x2);
-        let x13 = -x12;
-        let (x15, x14) = tfa_runtime::real::libm::sincos(x3);
-        let x16 = -x15;
-        let (x18, x17) = tfa_runtime::real::libm::sincos(x4);
-        let x19 = -x18;
-        let x20 = -x6;
-        let x21 = x6 * x8;
-        let x22 = x6 * x10;
-        let x23 = x7 * x8;
-        let x24 = x7 * x10;
-        let x25 = -0.612 * x21;
-        let x26 = -0.612 * x23;
-        let x27 = x9 * -0.612;
-        let x28 = 0.1273 + x27;
-        let x29 = x11 * x21;
-        let x30 = x12 * x22;
-        let x31 = x29 + x30;
-        let x32 = x13 * x21;
-        let x33 = x11 * x22;
-        let x34 = x32 + x33;
-        let x35 = x11 * x23;
-        let x36 = x12 * x24;
-        let x37 = x35 + x36;
-        let x38 = x13 * x23;
-        let x39 = x11 * x24;
-        let x40 = x38 + x39;
-        let x41 = x9 * x11;
-        let x42 = x8 * x12;
-        let x43 = x41 + x42;
-        let x44 = x9 * x13;
-        let x45 = x8 * x11;
-        let x46 = x44 + x45;
-        let x47 = -0.5723 * x31;
-        let x48 = x7 * 0.163941;
-        let x49 = x47 + x48;
-        let x50 = -0.5723 * x37;
-        let x51 = 0.163941 * x20;
-        let x52 = x50 + x51;
-        let x53 = -0.5723 * x43;
-        let x54 = x25 + x49;
-        let x55 = x26 + x52;
-        let x56 = x28 + x53;
-        let x57 = x14 * x31;
-        let x58 = x15 * x34;
+        let x11 = inputs.q[2];
+        let x12 = inputs.goal_elbow;
+        let x13 = x11 - x12;
+        let x14 = x3 * x13;
+        let x15 = -x14;
+        let x16 = inputs.q[3];
+        let x17 = inputs.goal_wrist_1;
+        let x18 = x16 - x17;
+        let x19 = x3 * x18;
+        let x20 = -x19;
+        let x21 = inputs.q[4];
+        let x22 = inputs.goal_wrist_2;
+        let x23 = x21 - x22;
+        let x24 = x3 * x23;
+        let x25 = -x24;
+        let x26 = inputs.q[5];
+        let x27 = inputs.goal_wrist_3;
+        let x28 = x26 - x27;
+        let x29 = x3 * x28;
+        let x30 = -x29;
+        let x31 = x0 - -6.283185307179586;
+        let x32 = -x31;
+        let x33 = x0 - 6.283185307179586;
+        let x34 = -x33;
+        let x35 = x6 - -6.283185307179586;
+        let x36 = -x35;
+        let x37 = x6 - 6.283185307179586;
+        let x38 = -x37;
+        let x39 = x11 - -6.283185307179586;
+        let x40 = -x39;
+        let x41 = x11 - 6.283185307179586;
+        let x42 = -x41;
+        let x43 = x16 - -6.283185307179586;
+        let x44 = -x43;
+        let x45 = x16 - 6.283185307179586;
+        let x46 = -x45;
+        let x47 = x21 - -6.283185307179586;
+        let x48 = -x47;
+        let x49 = x21 - 6.283185307179586;
+        let x50 = -x49;
+        let x51 = x26 - -6.283185307179586;
+        let x52 = -x51;
+        let x53 = x26 - 6.283185307179586;
+        let x54 = -x53;
+        let x55 = x2 * x2;
+        let x56 = x8 * x8;
+        let x57 = x55 + x56;
+        let x58 = x13 * x13;
         let x59 = x57 + x58;
-        let x60 = x16 * x31;
-        let x61 = x14 * x34;
-        let x62 = x60 + x61;
-        let x63 = x14 * x37;
-        let x64 = x15 * x40;
+        let x60 = x18 * x18;
+        let x61 = x59 + x60;
+        let x62 = x23 * x23;
+        let x63 = x61 + x62;
+        let x64 = x28 * x28;
         let x65 = x63 + x64;
-        let x66 = x16 * x37;
-        let x67 = x14 * x40;
-        let x68 = x66 + x67;
-        let x69 = x14 * x43;
-        let x70 = x15 * x46;
-        let x71 = x69 + x70;
-        let x72 = x16 * x43;
-        let x73 = x14 * x46;
-        let x74 = x72 + x73;
-        let x75 = -0.1157 * x62;
-        let x76 = -0.1157 * x68;
-        let x77 = -0.1157 * x74;
-        let x78 = x54 + x75;
-        let x79 = x55 + x76;
-        let x80 = x56 + x77;
-        let x81 = x19 * x59;
-        let x82 = x7 * x17;
-        let x83 = x81 + x82;
-        let x84 = x19 * x65;
-        let x85 = x17 * x20;
-        let x86 = x84 + x85;
-        let x87 = x19 * x71;
-        let x88 = 0.0922 * x83;
-        let x89 = 0.0922 * x86;
-        let x90 = 0.0922 * x87;
-        let x91 = x78 + x88;
-        let x92 = x79 + x89;
-        let x93 = x80 + x90;
-        let x94 = params.k;
-        let x95 = inputs.goal_shoulder_pan;
-        let x96 = inputs.goal_shoulder_lift;
-        let x97 = inputs.goal_elbow;
-        let x98 = inputs.goal_wrist_1;
-        let x99 = inputs.goal_wrist_2;
-        let x100 = inputs.goal_wrist_3;
-        let x101 = x0 - x95;
-        let x102 = x1 - x96;
-        let x103 = x2 - x97;
-        let x104 = x3 - x98;
-        let x105 = x4 - x99;
-        let x106 = x5 - x100;
-        let x107 = x101 * x101;
-        let x108 = x102 * x102;
-        let x109 = x107 + x108;
-        let x110 = x103 * x103;
-        let x111 = x109 + x110;
-        let x112 = x104 * x104;
-        let x113 = x111 + x112;
-        let x114 = x105 * x105;
-        let x115 = x113 + x114;
-        let x116 = x106 * x106;
-        let x117 = x115 + x116;
-        let x118 = libm::sqrt(x117);
-        let x119 = 1e-6 - x117;
-        let x120 = x94 * x101;
-        let x121 = -x120;
-        let x122 = x94 * x102;
-        let x123 = -x122;
-        let x124 = x94 * x103;
-        let x125 = -x124;
-        let x126 = x94 * x104;
-        let x127 = -x126;
-        let x128 = x94 * x105;
-        let x129 = -x128;
-        let x130 = x94 * x106;
-        let x131 = -x130;
-        let x132 = x0 - -6.283185307179586;
-        let x133 = -x132;
-        let x134 = x0 - 6.283185307179586;
-        let x135 = -x134;
-        let x136 = x1 - -6.283185307179586;
-        let x137 = -x136;
-        let x138 = x1 - 6.283185307179586;
-        let x139 = -x138;
-        let x140 = x2 - -6.283185307179586;
-        let x141 = -x140;
-        let x142 = x2 - 6.283185307179586;
-        let x143 = -x142;
-        let x144 = x3 - -6.283185307179586;
-        let x145 = -x144;
-        let x146 = x3 - 6.283185307179586;
-        let x147 = -x146;
-        let x148 = x4 - -6.283185307179586;
-        let x149 = -x148;
-        let x150 = x4 - 6.283185307179586;
-        let x151 = -x150;
-        let x152 = x5 - -6.283185307179586;
-        let x153 = -x152;
-        let x154 = x5 - 6.283185307179586;
-        let x155 = -x154;
-        let fine: bool = f64::is_finite(x101) & ((x121) < f64::INFINITY)
-            & ((x121) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x102)
-            & ((x123) < f64::INFINITY) & ((x123) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x103) & ((x125) < f64::INFINITY)
-            & ((x125) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x104)
-            & ((x127) < f64::INFINITY) & ((x127) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x105) & ((x129) < f64::INFINITY)
-            & ((x129) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x106)
-            & ((x131) < f64::INFINITY) & ((x131) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x0) & ((x133) < f64::INFINITY)
-            & ((x135) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x1)
-            & ((x137) < f64::INFINITY) & ((x139) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x2) & ((x141) < f64::INFINITY)
-            & ((x143) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x3)
-            & ((x145) < f64::INFINITY) & ((x147) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x4) & ((x149) < f64::INFINITY)
-            & ((x151) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x5)
-            & ((x153) < f64::INFINITY) & ((x155) > f64::NEG_INFINITY)
+        let x66 = 1e-6 - x65;
+        let (x80, x67) = tfa_runtime::real::libm::sincos(x0);
+        let (x74, x68) = tfa_runtime::real::libm::sincos(x6);
+        let x69 = x67 * x68;
+        let x70 = -0.612 * x69;
+        let (x73, x71) = tfa_runtime::real::libm::sincos(x11);
+        let x72 = x71 * x69;
+        let x75 = -x74;
+        let x76 = x67 * x75;
+        let x77 = x73 * x76;
+        let x78 = x72 + x77;
+        let x79 = -0.5723 * x78;
+        let x81 = x80 * 0.163941;
+        let x82 = x79 + x81;
+        let x83 = x70 + x82;
+        let (x84, x87) = tfa_runtime::real::libm::sincos(x16);
+        let x85 = -x84;
+        let x86 = x85 * x78;
+        let x88 = -x73;
+        let x89 = x88 * x69;
+        let x90 = x71 * x76;
+        let x91 = x89 + x90;
+        let x92 = x87 * x91;
+        let x93 = x86 + x92;
+        let x94 = -0.1157 * x93;
+        let x95 = x83 + x94;
+        let (x96, x102) = tfa_runtime::real::libm::sincos(x21);
+        let x97 = -x96;
+        let x98 = x87 * x78;
+        let x99 = x84 * x91;
+        let x100 = x98 + x99;
+        let x101 = x97 * x100;
+        let x103 = x80 * x102;
+        let x104 = x101 + x103;
+        let x105 = 0.0922 * x104;
+        let x106 = x95 + x105;
+        let x107 = x80 * x68;
+        let x108 = -0.612 * x107;
+        let x109 = x71 * x107;
+        let x110 = x80 * x75;
+        let x111 = x73 * x110;
+        let x112 = x109 + x111;
+        let x113 = -0.5723 * x112;
+        let x114 = -x67;
+        let x115 = 0.163941 * x114;
+        let x116 = x113 + x115;
+        let x117 = x108 + x116;
+        let x118 = x85 * x112;
+        let x119 = x88 * x107;
+        let x120 = x71 * x110;
+        let x121 = x119 + x120;
+        let x122 = x87 * x121;
+        let x123 = x118 + x122;
+        let x124 = -0.1157 * x123;
+        let x125 = x117 + x124;
+        let x126 = x87 * x112;
+        let x127 = x84 * x121;
+        let x128 = x126 + x127;
+        let x129 = x97 * x128;
+        let x130 = x102 * x114;
+        let x131 = x129 + x130;
+        let x132 = 0.0922 * x131;
+        let x133 = x125 + x132;
+        let x134 = x74 * -0.612;
+        let x135 = 0.1273 + x134;
+        let x136 = x74 * x71;
+        let x137 = x68 * x73;
+        let x138 = x136 + x137;
+        let x139 = -0.5723 * x138;
+        let x140 = x135 + x139;
+        let x141 = x85 * x138;
+        let x142 = x74 * x88;
+        let x143 = x68 * x71;
+        let x144 = x142 + x143;
+        let x145 = x87 * x144;
+        let x146 = x141 + x145;
+        let x147 = -0.1157 * x146;
+        let x148 = x140 + x147;
+        let x149 = x87 * x138;
+        let x150 = x84 * x144;
+        let x151 = x149 + x150;
+        let x152 = x97 * x151;
+        let x153 = 0.0922 * x152;
+        let x154 = x148 + x153;
+        let x155 = libm::sqrt(x65);
+        let fine: bool = f64::is_finite(x2) & ((x5) < f64::INFINITY)
+            & ((x5) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x8)
+            & ((x10) < f64::INFINITY) & ((x10) > f64::NEG_INFINITY) & f64::is_finite(1.0)
+            & f64::is_finite(x13) & ((x15) < f64::INFINITY) & ((x15) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x18) & ((x20) < f64::INFINITY)
+            & ((x20) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x23)
+            & ((x25) < f64::INFINITY) & ((x25) > f64::NEG_INFINITY) & f64::is_finite(1.0)
+            & f64::is_finite(x28) & ((x30) < f64::INFINITY) & ((x30) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x0) & ((x32) < f64::INFINITY)
+            & ((x34) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x6)
+            & ((x36) < f64::INFINITY) & ((x38) > f64::NEG_INFINITY) & f64::is_finite(1.0)
+            & f64::is_finite(x11) & ((x40) < f64::INFINITY) & ((x42) > f64::NEG_INFINITY)
+            & f64::is_finite(1.0) & f64::is_finite(x16) & ((x44) < f64::INFINITY)
+            & ((x46) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x21)
+            & ((x48) < f64::INFINITY) & ((x50) > f64::NEG_INFINITY) & f64::is_finite(1.0)
+            & f64::is_finite(x26) & ((x52) < f64::INFINITY) & ((x54) > f64::NEG_INFINITY)
             & f64::is_finite(1.0);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
@@ -1258,77 +1267,77 @@ impl Controller {
             events: [false; N_MONITORS],
             named: [0.0; N_NAMED_OUTPUTS],
         };
-        ev.task_errors[0] = x101;
-        ev.task_values[0] = x101;
-        ev.controller.row_lower[0] = x121;
-        ev.controller.row_upper[0] = x121;
+        ev.task_errors[0] = x2;
+        ev.task_values[0] = x2;
+        ev.controller.row_lower[0] = x5;
+        ev.controller.row_upper[0] = x5;
         ev.controller.a[0][0] = 1.0;
-        ev.task_errors[1] = x102;
-        ev.task_values[1] = x102;
-        ev.controller.row_lower[1] = x123;
-        ev.controller.row_upper[1] = x123;
+        ev.task_errors[1] = x8;
+        ev.task_values[1] = x8;
+        ev.controller.row_lower[1] = x10;
+        ev.controller.row_upper[1] = x10;
         ev.controller.a[1][1] = 1.0;
-        ev.task_errors[2] = x103;
-        ev.task_values[2] = x103;
-        ev.controller.row_lower[2] = x125;
-        ev.controller.row_upper[2] = x125;
+        ev.task_errors[2] = x13;
+        ev.task_values[2] = x13;
+        ev.controller.row_lower[2] = x15;
+        ev.controller.row_upper[2] = x15;
         ev.controller.a[2][2] = 1.0;
-        ev.task_errors[3] = x104;
-        ev.task_values[3] = x104;
-        ev.controller.row_lower[3] = x127;
-        ev.controller.row_upper[3] = x127;
+        ev.task_errors[3] = x18;
+        ev.task_values[3] = x18;
+        ev.controller.row_lower[3] = x20;
+        ev.controller.row_upper[3] = x20;
         ev.controller.a[3][3] = 1.0;
-        ev.task_errors[4] = x105;
-        ev.task_values[4] = x105;
-        ev.controller.row_lower[4] = x129;
-        ev.controller.row_upper[4] = x129;
+        ev.task_errors[4] = x23;
+        ev.task_values[4] = x23;
+        ev.controller.row_lower[4] = x25;
+        ev.controller.row_upper[4] = x25;
         ev.controller.a[4][4] = 1.0;
-        ev.task_errors[5] = x106;
-        ev.task_values[5] = x106;
-        ev.controller.row_lower[5] = x131;
-        ev.controller.row_upper[5] = x131;
+        ev.task_errors[5] = x28;
+        ev.task_values[5] = x28;
+        ev.controller.row_lower[5] = x30;
+        ev.controller.row_upper[5] = x30;
         ev.controller.a[5][5] = 1.0;
         ev.task_errors[6] = x0;
         ev.task_values[6] = x0;
-        ev.controller.row_lower[6] = x133;
-        ev.controller.row_upper[6] = x135;
+        ev.controller.row_lower[6] = x32;
+        ev.controller.row_upper[6] = x34;
         ev.controller.relaxable[6] = false;
         ev.controller.a[6][0] = 1.0;
-        ev.task_errors[7] = x1;
-        ev.task_values[7] = x1;
-        ev.controller.row_lower[7] = x137;
-        ev.controller.row_upper[7] = x139;
+        ev.task_errors[7] = x6;
+        ev.task_values[7] = x6;
+        ev.controller.row_lower[7] = x36;
+        ev.controller.row_upper[7] = x38;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][1] = 1.0;
-        ev.task_errors[8] = x2;
-        ev.task_values[8] = x2;
-        ev.controller.row_lower[8] = x141;
-        ev.controller.row_upper[8] = x143;
+        ev.task_errors[8] = x11;
+        ev.task_values[8] = x11;
+        ev.controller.row_lower[8] = x40;
+        ev.controller.row_upper[8] = x42;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][2] = 1.0;
-        ev.task_errors[9] = x3;
-        ev.task_values[9] = x3;
-        ev.controller.row_lower[9] = x145;
-        ev.controller.row_upper[9] = x147;
+        ev.task_errors[9] = x16;
+        ev.task_values[9] = x16;
+        ev.controller.row_lower[9] = x44;
+        ev.controller.row_upper[9] = x46;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][3] = 1.0;
-        ev.task_errors[10] = x4;
-        ev.task_values[10] = x4;
-        ev.controller.row_lower[10] = x149;
-        ev.controller.row_upper[10] = x151;
+        ev.task_errors[10] = x21;
+        ev.task_values[10] = x21;
+        ev.controller.row_lower[10] = x48;
+        ev.controller.row_upper[10] = x50;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][4] = 1.0;
-        ev.task_errors[11] = x5;
-        ev.task_values[11] = x5;
-        ev.controller.row_lower[11] = x153;
-        ev.controller.row_upper[11] = x155;
+        ev.task_errors[11] = x26;
+        ev.task_values[11] = x26;
+        ev.controller.row_lower[11] = x52;
+        ev.controller.row_upper[11] = x54;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][5] = 1.0;
-        ev.events[0] = x119 > 0.0;
-        ev.named[0] = x91;
-        ev.named[1] = x92;
-        ev.named[2] = x93;
-        ev.named[3] = x118;
+        ev.events[0] = x66 > 0.0;
+        ev.named[0] = x106;
+        ev.named[1] = x133;
+        ev.named[2] = x154;
+        ev.named[3] = x155;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -1376,161 +1385,160 @@ impl Controller {
         let state = &self.state;
         let params = &self.params;
         let x0 = inputs.q[0];
-        let x1 = inputs.q[1];
-        let x2 = inputs.q[2];
-        let x3 = inputs.q[3];
-        let x4 = inputs.q[4];
-        let x5 = inputs.q[5];
-        let (x7, x6) = tfa_runtime::real::libm::sincos(x0);
-        let (x9, x8) = tfa_runtime::real::libm::sincos(x1);
+        let x1 = inputs.goal_shoulder_pan;
+        let x2 = x0 - x1;
+        let x3 = params.k;
+        let x4 = x3 * x2;
+        let x5 = -x4;
+        let x6 = inputs.q[1];
+        let x7 = inputs.goal_shoulder_lift;
+        let x8 = x6 - x7;
+        let x9 = x3 * x8;
         let x10 = -x9;
-        let (x12, x11) = tfa_runtime::real::libm::sincos(x2);
-        let x13 = -x12;
-        let (x15, x14) = tfa_runtime::real::libm::sincos(x3);
-        let x16 = -x15;
-        let (x18, x17) = tfa_runtime::real::libm::sincos(x4);
-        let x19 = -x18;
-        let x20 = -x6;
-        let x21 = x6 * x8;
-        let x22 = x6 * x10;
-        let x23 = x7 * x8;
-        let x24 = x7 * x10;
-        let x25 = -0.612 * x21;
-        let x26 = -0.612 * x23;
-        let x27 = x9 * -0.612;
-        let x28 = 0.1273 + x27;
-        let x29 = x11 * x21;
-        let x30 = x12 * x22;
-        let x31 = x29 + x30;
-        let x32 = x13 * x21;
-        let x33 = x11 * x22;
-        let x34 = x32 + x33;
-        let x35 = x11 * x23;
-        let x36 = x12 * x24;
-        let x37 = x35 + x36;
-        let x38 = x13 * x23;
-        let x39 = x11 * x24;
-        let x40 = x38 + x39;
-        let x41 = x9 * x11;
-        let x42 = x8 * x12;
-        let x43 = x41 + x42;
-        let x44 = x9 * x13;
-        let x45 = x8 * x11;
-        let x46 = x44 + x45;
-        let x47 = -0.5723 * x31;
-        let x48 = x7 * 0.163941;
-        let x49 = x47 + x48;
-        let x50 = -0.5723 * x37;
-        let x51 = 0.163941 * x20;
-        let x52 = x50 + x51;
-        let x53 = -0.5723 * x43;
-        let x54 = x25 + x49;
-        let x55 = x26 + x52;
-        let x56 = x28 + x53;
-        let x57 = x14 * x31;
-        let x58 = x15 * x34;
+        let x11 = inputs.q[2];
+        let x12 = inputs.goal_elbow;
+        let x13 = x11 - x12;
+        let x14 = x3 * x13;
+        let x15 = -x14;
+        let x16 = inputs.q[3];
+        let x17 = inputs.goal_wrist_1;
+        let x18 = x16 - x17;
+        let x19 = x3 * x18;
+        let x20 = -x19;
+        let x21 = inputs.q[4];
+        let x22 = inputs.goal_wrist_2;
+        let x23 = x21 - x22;
+        let x24 = x3 * x23;
+        let x25 = -x24;
+        let x26 = inputs.q[5];
+        let x27 = inputs.goal_wrist_3;
+        let x28 = x26 - x27;
+        let x29 = x3 * x28;
+        let x30 = -x29;
+        let x31 = x0 - -6.283185307179586;
+        let x32 = -x31;
+        let x33 = x0 - 6.283185307179586;
+        let x34 = -x33;
+        let x35 = x6 - -6.283185307179586;
+        let x36 = -x35;
+        let x37 = x6 - 6.283185307179586;
+        let x38 = -x37;
+        let x39 = x11 - -6.283185307179586;
+        let x40 = -x39;
+        let x41 = x11 - 6.283185307179586;
+        let x42 = -x41;
+        let x43 = x16 - -6.283185307179586;
+        let x44 = -x43;
+        let x45 = x16 - 6.283185307179586;
+        let x46 = -x45;
+        let x47 = x21 - -6.283185307179586;
+        let x48 = -x47;
+        let x49 = x21 - 6.283185307179586;
+        let x50 = -x49;
+        let x51 = x26 - -6.283185307179586;
+        let x52 = -x51;
+        let x53 = x26 - 6.283185307179586;
+        let x54 = -x53;
+        let x55 = x2 * x2;
+        let x56 = x8 * x8;
+        let x57 = x55 + x56;
+        let x58 = x13 * x13;
         let x59 = x57 + x58;
-        let x60 = x16 * x31;
-        let x61 = x14 * x34;
-        let x62 = x60 + x61;
-        let x63 = x14 * x37;
-        let x64 = x15 * x40;
+        let x60 = x18 * x18;
+        let x61 = x59 + x60;
+        let x62 = x23 * x23;
+        let x63 = x61 + x62;
+        let x64 = x28 * x28;
         let x65 = x63 + x64;
-        let x66 = x16 * x37;
-        let x67 = x14 * x40;
-        let x68 = x66 + x67;
-        let x69 = x14 * x43;
-        let x70 = x15 * x46;
-        let x71 = x69 + x70;
-        let x72 = x16 * x43;
-        let x73 = x14 * x46;
-        let x74 = x72 + x73;
-        let x75 = -0.1157 * x62;
-        let x76 = -0.1157 * x68;
-        let x77 = -0.1157 * x74;
-        let x78 = x54 + x75;
-        let x79 = x55 + x76;
-        let x80 = x56 + x77;
-        let x81 = x19 * x59;
-        let x82 = x7 * x17;
-        let x83 = x81 + x82;
-        let x84 = x19 * x65;
-        let x85 = x17 * x20;
-        let x86 = x84 + x85;
-        let x87 = x19 * x71;
-        let x88 = 0.0922 * x83;
-        let x89 = 0.0922 * x86;
-        let x90 = 0.0922 * x87;
-        let x91 = x78 + x88;
-        let x92 = x79 + x89;
-        let x93 = x80 + x90;
-        let x94 = params.k;
-        let x95 = inputs.goal_shoulder_pan;
-        let x96 = inputs.goal_shoulder_lift;
-        let x97 = inputs.goal_elbow;
-        let x98 = inputs.goal_wrist_1;
-        let x99 = inputs.goal_wrist_2;
-        let x100 = inputs.goal_wrist_3;
-        let x101 = x0 - x95;
-        let x102 = x1 - x96;
-        let x103 = x2 - x97;
-        let x104 = x3 - x98;
-        let x105 = x4 - x99;
-        let x106 = x5 - x100;
-        let x107 = x101 * x101;
-        let x108 = x102 * x102;
-        let x109 = x107 + x108;
-        let x110 = x103 * x103;
-        let x111 = x109 + x110;
-        let x112 = x104 * x104;
-        let x113 = x111 + x112;
-        let x114 = x105 * x105;
-        let x115 = x113 + x114;
-        let x116 = x106 * x106;
-        let x117 = x115 + x116;
-        let x118 = libm::sqrt(x117);
-        let x119 = 1e-6 - x117;
-        let x120 = x94 * x101;
-        let x121 = -x120;
-        let x122 = x94 * x102;
-        let x123 = -x122;
-        let x124 = x94 * x103;
-        let x125 = -x124;
-        let x126 = x94 * x104;
-        let x127 = -x126;
-        let x128 = x94 * x105;
-        let x129 = -x128;
-        let x130 = x94 * x106;
-        let x131 = -x130;
-        let x132 = x0 - -6.283185307179586;
-        let x133 = -x132;
-        let x134 = x0 - 6.283185307179586;
-        let x135 = -x134;
-        let x136 = x1 - -6.283185307179586;
-        let x137 = -x136;
-        let x138 = x1 - 6.283185307179586;
-        let x139 = -x138;
-        let x140 = x2 - -6.283185307179586;
-        let x141 = -x140;
-        let x142 = x2 - 6.283185307179586;
-        let x143 = -x142;
-        let x144 = x3 - -6.283185307179586;
-        let x145 = -x144;
-        let x146 = x3 - 6.283185307179586;
-        let x147 = -x146;
-        let x148 = x4 - -6.283185307179586;
-        let x149 = -x148;
-        let x150 = x4 - 6.283185307179586;
-        let x151 = -x150;
-        let x152 = x5 - -6.283185307179586;
-        let x153 = -x152;
-        let x154 = x5 - 6.283185307179586;
-        let x155 = -x154;
-        let fine: bool = f64::is_finite(x101) & f64::is_finite(x102)
-            & f64::is_finite(x103) & f64::is_finite(x104) & f64::is_finite(x105)
-            & f64::is_finite(x106) & f64::is_finite(x0) & f64::is_finite(x1)
-            & f64::is_finite(x2) & f64::is_finite(x3) & f64::is_finite(x4)
-            & f64::is_finite(x5);
+        let x66 = 1e-6 - x65;
+        let (x80, x67) = tfa_runtime::real::libm::sincos(x0);
+        let (x74, x68) = tfa_runtime::real::libm::sincos(x6);
+        let x69 = x67 * x68;
+        let x70 = -0.612 * x69;
+        let (x73, x71) = tfa_runtime::real::libm::sincos(x11);
+        let x72 = x71 * x69;
+        let x75 = -x74;
+        let x76 = x67 * x75;
+        let x77 = x73 * x76;
+        let x78 = x72 + x77;
+        let x79 = -0.5723 * x78;
+        let x81 = x80 * 0.163941;
+        let x82 = x79 + x81;
+        let x83 = x70 + x82;
+        let (x84, x87) = tfa_runtime::real::libm::sincos(x16);
+        let x85 = -x84;
+        let x86 = x85 * x78;
+        let x88 = -x73;
+        let x89 = x88 * x69;
+        let x90 = x71 * x76;
+        let x91 = x89 + x90;
+        let x92 = x87 * x91;
+        let x93 = x86 + x92;
+        let x94 = -0.1157 * x93;
+        let x95 = x83 + x94;
+        let (x96, x102) = tfa_runtime::real::libm::sincos(x21);
+        let x97 = -x96;
+        let x98 = x87 * x78;
+        let x99 = x84 * x91;
+        let x100 = x98 + x99;
+        let x101 = x97 * x100;
+        let x103 = x80 * x102;
+        let x104 = x101 + x103;
+        let x105 = 0.0922 * x104;
+        let x106 = x95 + x105;
+        let x107 = x80 * x68;
+        let x108 = -0.612 * x107;
+        let x109 = x71 * x107;
+        let x110 = x80 * x75;
+        let x111 = x73 * x110;
+        let x112 = x109 + x111;
+        let x113 = -0.5723 * x112;
+        let x114 = -x67;
+        let x115 = 0.163941 * x114;
+        let x116 = x113 + x115;
+        let x117 = x108 + x116;
+        let x118 = x85 * x112;
+        let x119 = x88 * x107;
+        let x120 = x71 * x110;
+        let x121 = x119 + x120;
+        let x122 = x87 * x121;
+        let x123 = x118 + x122;
+        let x124 = -0.1157 * x123;
+        let x125 = x117 + x124;
+        let x126 = x87 * x112;
+        let x127 = x84 * x121;
+        let x128 = x126 + x127;
+        let x129 = x97 * x128;
+        let x130 = x102 * x114;
+        let x131 = x129 + x130;
+        let x132 = 0.0922 * x131;
+        let x133 = x125 + x132;
+        let x134 = x74 * -0.612;
+        let x135 = 0.1273 + x134;
+        let x136 = x74 * x71;
+        let x137 = x68 * x73;
+        let x138 = x136 + x137;
+        let x139 = -0.5723 * x138;
+        let x140 = x135 + x139;
+        let x141 = x85 * x138;
+        let x142 = x74 * x88;
+        let x143 = x68 * x71;
+        let x144 = x142 + x143;
+        let x145 = x87 * x144;
+        let x146 = x141 + x145;
+        let x147 = -0.1157 * x146;
+        let x148 = x140 + x147;
+        let x149 = x87 * x138;
+        let x150 = x84 * x144;
+        let x151 = x149 + x150;
+        let x152 = x97 * x151;
+        let x153 = 0.0922 * x152;
+        let x154 = x148 + x153;
+        let x155 = libm::sqrt(x65);
+        let fine: bool = f64::is_finite(x2) & f64::is_finite(x8) & f64::is_finite(x13)
+            & f64::is_finite(x18) & f64::is_finite(x23) & f64::is_finite(x28)
+            & f64::is_finite(x0) & f64::is_finite(x6) & f64::is_finite(x11)
+            & f64::is_finite(x16) & f64::is_finite(x21) & f64::is_finite(x26);
         let fast = 'fast: {
             if !fine {
                 break 'fast None;
@@ -1631,30 +1639,30 @@ impl Controller {
             };
             let xhat_u_dot = est.x;
             let dhat: [f64; N_U] = [];
-            let lo_c0 = x121;
-            let up_c0 = x121;
-            let lo_c1 = x123;
-            let up_c1 = x123;
-            let lo_c2 = x125;
-            let up_c2 = x125;
-            let lo_c3 = x127;
-            let up_c3 = x127;
-            let lo_c4 = x129;
-            let up_c4 = x129;
-            let lo_c5 = x131;
-            let up_c5 = x131;
-            let lo_c6 = x133;
-            let up_c6 = x135;
-            let lo_c7 = x137;
-            let up_c7 = x139;
-            let lo_c8 = x141;
-            let up_c8 = x143;
-            let lo_c9 = x145;
-            let up_c9 = x147;
-            let lo_c10 = x149;
-            let up_c10 = x151;
-            let lo_c11 = x153;
-            let up_c11 = x155;
+            let lo_c0 = x5;
+            let up_c0 = x5;
+            let lo_c1 = x10;
+            let up_c1 = x10;
+            let lo_c2 = x15;
+            let up_c2 = x15;
+            let lo_c3 = x20;
+            let up_c3 = x20;
+            let lo_c4 = x25;
+            let up_c4 = x25;
+            let lo_c5 = x30;
+            let up_c5 = x30;
+            let lo_c6 = x32;
+            let up_c6 = x34;
+            let lo_c7 = x36;
+            let up_c7 = x38;
+            let lo_c8 = x40;
+            let up_c8 = x42;
+            let lo_c9 = x44;
+            let up_c9 = x46;
+            let lo_c10 = x48;
+            let up_c10 = x50;
+            let lo_c11 = x52;
+            let up_c11 = x54;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 < up_c6 && lo_c7 < up_c7
@@ -1692,63 +1700,74 @@ impl Controller {
                 let xa_3 = d3 * (1.0 * ya_3);
                 let xa_4 = d4 * (1.0 * ya_4);
                 let xa_5 = d5 * (1.0 * ya_5);
-                let r0 = lo_c0 - (1.0 * xa_0);
-                let r1 = lo_c1 - (1.0 * xa_1);
-                let r2 = lo_c2 - (1.0 * xa_2);
-                let r3 = lo_c3 - (1.0 * xa_3);
-                let r4 = lo_c4 - (1.0 * xa_4);
-                let r5 = lo_c5 - (1.0 * xa_5);
-                if !((libm::fabs(r0)
-                    <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                        * (libm::fabs(lo_c0) + libm::fabs(1.0 * xa_0)))
-                    & (libm::fabs(r1)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c1) + libm::fabs(1.0 * xa_1)))
-                    & (libm::fabs(r2)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c2) + libm::fabs(1.0 * xa_2)))
-                    & (libm::fabs(r3)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c3) + libm::fabs(1.0 * xa_3)))
-                    & (libm::fabs(r4)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c4) + libm::fabs(1.0 * xa_4)))
-                    & (libm::fabs(r5)
-                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_c5) + libm::fabs(1.0 * xa_5))))
+                let cert_t = ((iv0 * s0_0 + iv1 * s1_1) + iv2 * s2_2)
+                    + ((iv3 * s3_3 + iv4 * s4_4) + iv5 * s5_5);
+                let [xb_0, xb_1, xb_2, xb_3, xb_4, xb_5] = if cert_t
+                    * (138.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
+                    <= <f64 as tfa_runtime::real::Real>::SEMINORMAL_TOL
                 {
-                    break 'fast None;
-                }
-                let zb_0 = r0;
-                let wb_0 = zb_0 * iv0;
-                let zb_1 = r1;
-                let wb_1 = zb_1 * iv1;
-                let zb_2 = r2;
-                let wb_2 = zb_2 * iv2;
-                let zb_3 = r3;
-                let wb_3 = zb_3 * iv3;
-                let zb_4 = r4;
-                let wb_4 = zb_4 * iv4;
-                let zb_5 = r5;
-                let wb_5 = zb_5 * iv5;
-                let yb_0 = wb_0;
-                let yb_1 = wb_1;
-                let yb_2 = wb_2;
-                let yb_3 = wb_3;
-                let yb_4 = wb_4;
-                let yb_5 = wb_5;
-                let xc_0 = d0 * (1.0 * yb_0);
-                let xc_1 = d1 * (1.0 * yb_1);
-                let xc_2 = d2 * (1.0 * yb_2);
-                let xc_3 = d3 * (1.0 * yb_3);
-                let xc_4 = d4 * (1.0 * yb_4);
-                let xc_5 = d5 * (1.0 * yb_5);
-                let xb_0 = xa_0 + xc_0;
-                let xb_1 = xa_1 + xc_1;
-                let xb_2 = xa_2 + xc_2;
-                let xb_3 = xa_3 + xc_3;
-                let xb_4 = xa_4 + xc_4;
-                let xb_5 = xa_5 + xc_5;
+                    [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5]
+                } else {
+                    let r0 = lo_c0 - (1.0 * xa_0);
+                    let r1 = lo_c1 - (1.0 * xa_1);
+                    let r2 = lo_c2 - (1.0 * xa_2);
+                    let r3 = lo_c3 - (1.0 * xa_3);
+                    let r4 = lo_c4 - (1.0 * xa_4);
+                    let r5 = lo_c5 - (1.0 * xa_5);
+                    if !((libm::fabs(r0)
+                        <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                            * (libm::fabs(lo_c0) + libm::fabs(1.0 * xa_0)))
+                        & (libm::fabs(r1)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c1) + libm::fabs(1.0 * xa_1)))
+                        & (libm::fabs(r2)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c2) + libm::fabs(1.0 * xa_2)))
+                        & (libm::fabs(r3)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c3) + libm::fabs(1.0 * xa_3)))
+                        & (libm::fabs(r4)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c4) + libm::fabs(1.0 * xa_4)))
+                        & (libm::fabs(r5)
+                            <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
+                                * (libm::fabs(lo_c5) + libm::fabs(1.0 * xa_5))))
+                    {
+                        break 'fast None;
+                    }
+                    let zb_0 = r0;
+                    let wb_0 = zb_0 * iv0;
+                    let zb_1 = r1;
+                    let wb_1 = zb_1 * iv1;
+                    let zb_2 = r2;
+                    let wb_2 = zb_2 * iv2;
+                    let zb_3 = r3;
+                    let wb_3 = zb_3 * iv3;
+                    let zb_4 = r4;
+                    let wb_4 = zb_4 * iv4;
+                    let zb_5 = r5;
+                    let wb_5 = zb_5 * iv5;
+                    let yb_0 = wb_0;
+                    let yb_1 = wb_1;
+                    let yb_2 = wb_2;
+                    let yb_3 = wb_3;
+                    let yb_4 = wb_4;
+                    let yb_5 = wb_5;
+                    let xc_0 = d0 * (1.0 * yb_0);
+                    let xc_1 = d1 * (1.0 * yb_1);
+                    let xc_2 = d2 * (1.0 * yb_2);
+                    let xc_3 = d3 * (1.0 * yb_3);
+                    let xc_4 = d4 * (1.0 * yb_4);
+                    let xc_5 = d5 * (1.0 * yb_5);
+                    [
+                        xa_0 + xc_0,
+                        xa_1 + xc_1,
+                        xa_2 + xc_2,
+                        xa_3 + xc_3,
+                        xa_4 + xc_4,
+                        xa_5 + xc_5,
+                    ]
+                };
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1)
                     + libm::fabs(xb_2) + libm::fabs(xb_3) + libm::fabs(xb_4)
                     + libm::fabs(xb_5);
@@ -1922,10 +1941,10 @@ impl Controller {
         };
         let (est, dhat, sol) = fast?;
         let (task_errors, prediction_errors, events, named) = (
-            [x101, x102, x103, x104, x105, x106, x0, x1, x2, x3, x4, x5],
+            [x2, x8, x13, x18, x23, x28, x0, x6, x11, x16, x21, x26],
             [],
-            [x119 > 0.0],
-            [x91, x92, x93, x118],
+            [x66 > 0.0],
+            [x106, x133, x154, x155],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);
         let xhat_u_dot = est.x;

@@ -18,210 +18,210 @@
 #[inline]
 pub fn pose_jacobian(x: &[f64; 6]) -> [f64; 48] {
     let x0 = x[0];
-    let x1 = x[1];
-    let x2 = x[2];
-    let x3 = x[3];
-    let x4 = x[4];
-    let x5 = x[5];
-    let (x7, x6) = ::tfa_runtime::real::libm::sincos(x0);
-    let (x9, x8) = ::tfa_runtime::real::libm::sincos(x1);
-    let x10 = -x9;
-    let (x12, x11) = ::tfa_runtime::real::libm::sincos(x2);
-    let x13 = -x12;
-    let (x15, x14) = ::tfa_runtime::real::libm::sincos(x3);
-    let x16 = -x15;
-    let (x18, x17) = ::tfa_runtime::real::libm::sincos(x4);
-    let x19 = -x18;
-    let (x21, x20) = ::tfa_runtime::real::libm::sincos(x5);
+    let (x16, x1) = ::tfa_runtime::real::libm::sincos(x0);
+    let x2 = x[1];
+    let (x10, x3) = ::tfa_runtime::real::libm::sincos(x2);
+    let x4 = x1 * x3;
+    let x5 = -0.612 * x4;
+    let x6 = x[2];
+    let (x9, x7) = ::tfa_runtime::real::libm::sincos(x6);
+    let x8 = x7 * x4;
+    let x11 = -x10;
+    let x12 = x1 * x11;
+    let x13 = x9 * x12;
+    let x14 = x8 + x13;
+    let x15 = -0.5723 * x14;
+    let x17 = x16 * 0.163941;
+    let x18 = x15 + x17;
+    let x19 = x5 + x18;
+    let x20 = x[3];
+    let (x21, x24) = ::tfa_runtime::real::libm::sincos(x20);
     let x22 = -x21;
-    let x23 = -x6;
-    let x24 = x6 * x8;
-    let x25 = x6 * x10;
-    let x26 = x7 * x8;
-    let x27 = x7 * x10;
-    let x28 = -0.612 * x24;
-    let x29 = -0.612 * x26;
-    let x30 = x9 * -0.612;
-    let x31 = 0.1273 + x30;
-    let x32 = x11 * x24;
-    let x33 = x12 * x25;
-    let x34 = x32 + x33;
-    let x35 = x13 * x24;
-    let x36 = x11 * x25;
-    let x37 = x35 + x36;
-    let x38 = x11 * x26;
-    let x39 = x12 * x27;
-    let x40 = x38 + x39;
-    let x41 = x13 * x26;
-    let x42 = x11 * x27;
-    let x43 = x41 + x42;
-    let x44 = x9 * x11;
-    let x45 = x8 * x12;
-    let x46 = x44 + x45;
-    let x47 = x9 * x13;
-    let x48 = x8 * x11;
-    let x49 = x47 + x48;
-    let x50 = -0.5723 * x34;
-    let x51 = x7 * 0.163941;
-    let x52 = x50 + x51;
-    let x53 = -0.5723 * x40;
-    let x54 = 0.163941 * x23;
-    let x55 = x53 + x54;
-    let x56 = -0.5723 * x46;
-    let x57 = x28 + x52;
-    let x58 = x29 + x55;
-    let x59 = x31 + x56;
-    let x60 = x14 * x34;
-    let x61 = x15 * x37;
-    let x62 = x60 + x61;
-    let x63 = x16 * x34;
-    let x64 = x14 * x37;
-    let x65 = x63 + x64;
-    let x66 = x14 * x40;
-    let x67 = x15 * x43;
-    let x68 = x66 + x67;
-    let x69 = x16 * x40;
-    let x70 = x14 * x43;
-    let x71 = x69 + x70;
-    let x72 = x14 * x46;
-    let x73 = x15 * x49;
-    let x74 = x72 + x73;
-    let x75 = x16 * x46;
-    let x76 = x14 * x49;
-    let x77 = x75 + x76;
-    let x78 = -x65;
-    let x79 = -x71;
-    let x80 = -x77;
-    let x81 = -0.1157 * x65;
-    let x82 = -0.1157 * x71;
-    let x83 = -0.1157 * x77;
-    let x84 = x57 + x81;
-    let x85 = x58 + x82;
-    let x86 = x59 + x83;
-    let x87 = x17 * x62;
-    let x88 = x7 * x18;
+    let x23 = x22 * x14;
+    let x25 = -x9;
+    let x26 = x25 * x4;
+    let x27 = x7 * x12;
+    let x28 = x26 + x27;
+    let x29 = x24 * x28;
+    let x30 = x23 + x29;
+    let x31 = -0.1157 * x30;
+    let x32 = x19 + x31;
+    let x33 = x[4];
+    let (x34, x40) = ::tfa_runtime::real::libm::sincos(x33);
+    let x35 = -x34;
+    let x36 = x24 * x14;
+    let x37 = x21 * x28;
+    let x38 = x36 + x37;
+    let x39 = x35 * x38;
+    let x41 = x16 * x40;
+    let x42 = x39 + x41;
+    let x43 = 0.0922 * x42;
+    let x44 = x32 + x43;
+    let x45 = x16 * x3;
+    let x46 = -0.612 * x45;
+    let x47 = x7 * x45;
+    let x48 = x16 * x11;
+    let x49 = x9 * x48;
+    let x50 = x47 + x49;
+    let x51 = -0.5723 * x50;
+    let x52 = -x1;
+    let x53 = 0.163941 * x52;
+    let x54 = x51 + x53;
+    let x55 = x46 + x54;
+    let x56 = x22 * x50;
+    let x57 = x25 * x45;
+    let x58 = x7 * x48;
+    let x59 = x57 + x58;
+    let x60 = x24 * x59;
+    let x61 = x56 + x60;
+    let x62 = -0.1157 * x61;
+    let x63 = x55 + x62;
+    let x64 = x24 * x50;
+    let x65 = x21 * x59;
+    let x66 = x64 + x65;
+    let x67 = x35 * x66;
+    let x68 = x40 * x52;
+    let x69 = x67 + x68;
+    let x70 = 0.0922 * x69;
+    let x71 = x63 + x70;
+    let x72 = x10 * -0.612;
+    let x73 = 0.1273 + x72;
+    let x74 = x10 * x7;
+    let x75 = x3 * x9;
+    let x76 = x74 + x75;
+    let x77 = -0.5723 * x76;
+    let x78 = x73 + x77;
+    let x79 = x22 * x76;
+    let x80 = x10 * x25;
+    let x81 = x3 * x7;
+    let x82 = x80 + x81;
+    let x83 = x24 * x82;
+    let x84 = x79 + x83;
+    let x85 = -0.1157 * x84;
+    let x86 = x78 + x85;
+    let x87 = x24 * x76;
+    let x88 = x21 * x82;
     let x89 = x87 + x88;
-    let x90 = x19 * x62;
-    let x91 = x7 * x17;
-    let x92 = x90 + x91;
-    let x93 = x17 * x68;
-    let x94 = x18 * x23;
-    let x95 = x93 + x94;
-    let x96 = x19 * x68;
-    let x97 = x17 * x23;
-    let x98 = x96 + x97;
-    let x99 = x17 * x74;
-    let x100 = x19 * x74;
-    let x101 = 0.0922 * x92;
-    let x102 = 0.0922 * x98;
-    let x103 = 0.0922 * x100;
-    let x104 = x84 + x101;
-    let x105 = x85 + x102;
-    let x106 = x86 + x103;
-    let x107 = x20 * x89;
-    let x108 = x21 * x65;
-    let x109 = x107 + x108;
-    let x110 = x22 * x89;
-    let x111 = x20 * x65;
-    let x112 = x110 + x111;
-    let x113 = x20 * x95;
-    let x114 = x21 * x71;
-    let x115 = x113 + x114;
-    let x116 = x22 * x95;
-    let x117 = x20 * x71;
+    let x90 = x35 * x89;
+    let x91 = 0.0922 * x90;
+    let x92 = x86 + x91;
+    let x93 = x[5];
+    let (x99, x94) = ::tfa_runtime::real::libm::sincos(x93);
+    let x95 = x40 * x38;
+    let x96 = x16 * x34;
+    let x97 = x95 + x96;
+    let x98 = x94 * x97;
+    let x100 = x99 * x30;
+    let x101 = x98 + x100;
+    let x102 = -x99;
+    let x103 = x102 * x97;
+    let x104 = x94 * x30;
+    let x105 = x103 + x104;
+    let x106 = x40 * x66;
+    let x107 = x34 * x52;
+    let x108 = x106 + x107;
+    let x109 = x94 * x108;
+    let x110 = x99 * x61;
+    let x111 = x109 + x110;
+    let x112 = x102 * x108;
+    let x113 = x94 * x61;
+    let x114 = x112 + x113;
+    let x115 = x40 * x89;
+    let x116 = x94 * x115;
+    let x117 = x99 * x84;
     let x118 = x116 + x117;
-    let x119 = x20 * x99;
-    let x120 = x21 * x77;
+    let x119 = x102 * x115;
+    let x120 = x94 * x84;
     let x121 = x119 + x120;
-    let x122 = x22 * x99;
-    let x123 = x20 * x77;
-    let x124 = x122 + x123;
-    let x125 = x106 - 0.1273;
-    let x126 = -x105;
-    let x127 = x23 * x125;
-    let x128 = x7 * x125;
-    let x129 = -x128;
-    let x130 = x7 * x105;
-    let x131 = x23 * x104;
-    let x132 = x130 - x131;
-    let x133 = x104 - x28;
-    let x134 = x105 - x29;
-    let x135 = x106 - x31;
-    let x136 = x23 * x135;
-    let x137 = x7 * x135;
-    let x138 = -x137;
-    let x139 = x7 * x134;
-    let x140 = x23 * x133;
-    let x141 = x139 - x140;
-    let x142 = x104 - x57;
-    let x143 = x105 - x58;
-    let x144 = x106 - x59;
-    let x145 = x23 * x144;
-    let x146 = x7 * x144;
-    let x147 = -x146;
-    let x148 = x7 * x143;
-    let x149 = x23 * x142;
-    let x150 = x148 - x149;
-    let x151 = x104 - x84;
-    let x152 = x105 - x85;
-    let x153 = x106 - x86;
-    let x154 = x79 * x153;
-    let x155 = x80 * x152;
-    let x156 = x154 - x155;
-    let x157 = x80 * x151;
-    let x158 = x78 * x153;
-    let x159 = x157 - x158;
-    let x160 = x78 * x152;
-    let x161 = x79 * x151;
+    let x122 = -x71;
+    let x123 = x92 - 0.1273;
+    let x124 = x52 * x123;
+    let x125 = x92 - x73;
+    let x126 = x52 * x125;
+    let x127 = x92 - x78;
+    let x128 = x52 * x127;
+    let x129 = -x61;
+    let x130 = x92 - x86;
+    let x131 = x129 * x130;
+    let x132 = -x84;
+    let x133 = x71 - x63;
+    let x134 = x132 * x133;
+    let x135 = x131 - x134;
+    let x136 = x16 * x123;
+    let x137 = -x136;
+    let x138 = x16 * x125;
+    let x139 = -x138;
+    let x140 = x16 * x127;
+    let x141 = -x140;
+    let x142 = x44 - x32;
+    let x143 = x132 * x142;
+    let x144 = -x30;
+    let x145 = x144 * x130;
+    let x146 = x143 - x145;
+    let x147 = x16 * x71;
+    let x148 = x52 * x44;
+    let x149 = x147 - x148;
+    let x150 = x71 - x46;
+    let x151 = x16 * x150;
+    let x152 = x44 - x5;
+    let x153 = x52 * x152;
+    let x154 = x151 - x153;
+    let x155 = x71 - x55;
+    let x156 = x16 * x155;
+    let x157 = x44 - x19;
+    let x158 = x52 * x157;
+    let x159 = x156 - x158;
+    let x160 = x144 * x133;
+    let x161 = x129 * x142;
     let x162 = x160 - x161;
     [
-        x104,
-        x105,
-        x106,
-        x109,
-        x112,
+        x44,
+        x71,
         x92,
-        x115,
+        x101,
+        x105,
+        x42,
+        x111,
+        x114,
+        x69,
         x118,
-        x98,
         x121,
+        x90,
+        x122,
         x124,
-        x100,
         x126,
-        x127,
-        x136,
-        x145,
-        x156,
+        x128,
+        x135,
         0.0,
-        x104,
-        x129,
-        x138,
-        x147,
-        x159,
-        0.0,
-        0.0,
-        x132,
+        x44,
+        x137,
+        x139,
         x141,
-        x150,
+        x146,
+        0.0,
+        0.0,
+        x149,
+        x154,
+        x159,
         x162,
         0.0,
         0.0,
-        x7,
-        x7,
-        x7,
-        x78,
-        x92,
+        x16,
+        x16,
+        x16,
+        x144,
+        x42,
         0.0,
-        x23,
-        x23,
-        x23,
-        x79,
-        x98,
+        x52,
+        x52,
+        x52,
+        x129,
+        x69,
         1.0,
         0.0,
         0.0,
         0.0,
-        x80,
-        x100,
+        x132,
+        x90,
     ]
 }

@@ -91,6 +91,13 @@ pub trait Real:
     /// conditioning of about 1e2 in the contour task; one refinement step
     /// follows).
     const SCHUR_RESIDUAL_TOL: Self;
+    /// Fast path: the equality solution is served without refinement
+    /// where the first-order bound on its relative error (the conditioning
+    /// of the rows, from the factors, times the rounding of the solve) is
+    /// at most this (`1e-12`, `1e-5`); elsewhere its residual is tested
+    /// against [`SCHUR_RESIDUAL_TOL`](Real::SCHUR_RESIDUAL_TOL) and one
+    /// refinement step follows.
+    const SEMINORMAL_TOL: Self;
     /// Activity reporting: a side is active within this, relative (`1e-7`,
     /// `1e-4`).
     const ACTIVE_TOL: Self;
@@ -152,6 +159,7 @@ impl Real for f64 {
     const RELAX_WEIGHT: Self = 1e6;
     const SCHUR_PIVOT_TOL: Self = 1e-8;
     const SCHUR_RESIDUAL_TOL: Self = 1e-9;
+    const SEMINORMAL_TOL: Self = 1e-12;
     const ACTIVE_TOL: Self = 1e-7;
     const RELAXED_TOL: Self = 1e-5;
 
@@ -220,6 +228,7 @@ impl Real for f32 {
     const RELAX_WEIGHT: Self = 1e4;
     const SCHUR_PIVOT_TOL: Self = 1e-4;
     const SCHUR_RESIDUAL_TOL: Self = 1e-3;
+    const SEMINORMAL_TOL: Self = 1e-5;
     const ACTIVE_TOL: Self = 1e-4;
     const RELAXED_TOL: Self = 1e-3;
 

@@ -142,6 +142,112 @@ mod contour_scenario2 {
         assert!(ctl_seen.declined_active >= 100, "{ctl_seen:?}");
     }
 
+    /// The certificate that lets the specialized solve serve its first
+    /// (seminormal) solution without refinement, at 4000 random states on
+    /// both sides of its limit. `t`, the trace of the inverse of the rows'
+    /// Schur complement scaled to a unit diagonal, is computed here
+    /// independently (nalgebra); the reference solution is an SVD solve
+    /// refined three times. Where `c u t <= SEMINORMAL_TOL` (`c = 203` for
+    /// these 7 equality rows of at most 8 shared entries, see
+    /// `tfa_codegen`'s `Factor::certificate`; `u` the unit roundoff) the
+    /// error of `x`, relative in `‖R^½ x‖` with the soft rows' slacks, is
+    /// within `c u t`; elsewhere (refined) within `SEMINORMAL_TOL` too.
+    /// Both kinds of state occur often.
+    #[test]
+    fn an_unrefined_solution_is_within_its_certified_error() {
+        use nalgebra::{DMatrix, DVector};
+        use tfa_runtime::real::Real;
+        let u = 0.5 * f64::EPSILON;
+        let c = 203.0;
+        let tol = <f64 as Real>::SEMINORMAL_TOL;
+        let mut r = ChaCha8Rng::seed_from_u64(16);
+        let q0 = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
+        let (mut certified, mut refined) = (0, 0);
+        let (mut worst_ratio, mut worst_refined) = (0.0f64, 0.0f64);
+        for _ in 0..4000 {
+            let mut ctl = Controller::new();
+            ctl.state.x_v = [r.random_range(-0.5..0.5), r.random_range(-0.005..0.005)];
+            ctl.state.xhat_u = [
+                core::f64::consts::FRAC_PI_2 + r.random_range(-0.5..0.5),
+                r.random_range(0.0..0.008),
+            ];
+            let inputs = Inputs {
+                q: core::array::from_fn(|j| q0[j] + r.random_range(-0.3..0.3)),
+                dt: 0.005,
+                f_d: r.random_range(5.0..15.0),
+                v_d: r.random_range(0.0..0.05),
+                f_s: [
+                    r.random_range(2.0..20.0),
+                    r.random_range(-3.0..3.0),
+                    r.random_range(-3.0..3.0),
+                ],
+                moving: true,
+                ..Inputs::DEFAULT
+            };
+            let Ok(ev) = ctl.evaluate(&inputs) else {
+                continue;
+            };
+            let p = ev.controller;
+            let Some(fast) = fast_controller(&p) else {
+                continue;
+            };
+            // [A R^-1/2, -W^-1/2 on the soft rows' slacks] x~ = b.
+            let eq: Vec<usize> = (0..M_C)
+                .filter(|&i| p.row_lower[i] == p.row_upper[i])
+                .collect();
+            let soft: Vec<usize> = eq.iter().copied().filter(|&i| !p.hard[i]).collect();
+            let mut at = DMatrix::<f64>::zeros(eq.len(), N_C + soft.len());
+            let mut b = DVector::<f64>::zeros(eq.len());
+            for (k, &i) in eq.iter().enumerate() {
+                for j in 0..N_C {
+                    at[(k, j)] = p.a[i][j] / p.reg[j].sqrt();
+                }
+                if let Some(s) = soft.iter().position(|&x| x == i) {
+                    at[(k, N_C + s)] = -1.0 / p.weight[i].sqrt();
+                }
+                b[k] = p.row_lower[i];
+            }
+            let s = &at * at.transpose();
+            let s_inv = s
+                .clone()
+                .try_inverse()
+                .expect("S regular where the fast path serves");
+            let t: f64 = (0..eq.len()).map(|k| s[(k, k)] * s_inv[(k, k)]).sum();
+            let svd = at.clone().svd(true, true);
+            let mut reference = svd.solve(&b, 0.0).unwrap();
+            for _ in 0..3 {
+                let res = &b - &at * &reference;
+                reference += svd.solve(&res, 0.0).unwrap();
+            }
+            // The slacks of the fast solution from its x.
+            let mut scaled = reference.clone();
+            for j in 0..N_C {
+                scaled[j] = fast.x[j] * p.reg[j].sqrt();
+            }
+            for (sk, &i) in soft.iter().enumerate() {
+                let ax: f64 = (0..N_C).map(|j| p.a[i][j] * fast.x[j]).sum();
+                scaled[N_C + sk] = (ax - p.row_lower[i]) * p.weight[i].sqrt();
+            }
+            let err = (&scaled - &reference).norm() / reference.norm();
+            if c * u * t <= tol {
+                certified += 1;
+                worst_ratio = worst_ratio.max(err / (c * u * t));
+            } else {
+                refined += 1;
+                worst_refined = worst_refined.max(err);
+            }
+        }
+        println!(
+            "certificate: {certified} states unrefined, error at most {worst_ratio:.3} of its bound; {refined} refined, error at most {worst_refined:.1e}"
+        );
+        assert!(
+            certified >= 500 && refined >= 500,
+            "{certified} / {refined}"
+        );
+        assert!(worst_ratio <= 1.0, "{worst_ratio}");
+        assert!(worst_refined <= tol, "{worst_refined:e}");
+    }
+
     /// A bound or an inequality side moved to the solution's value plus a
     /// fraction of `solver::side_activity`'s margin (`ACTIVE_TOL ·
     /// max(|side|, ‖a_i‖∞)`), on both sides of it: the fast path's quick

@@ -152,9 +152,10 @@ impl Body {
         symbol: &dyn Fn(SymId) -> TokenStream,
         chunking: Option<&Chunking<'_>>,
     ) -> Body {
-        // Operation nodes in order (children first); constants and
-        // `make_constant` resolve to what they stand for.
-        let cone = g.cone(outputs);
+        // Operation nodes in order (children first, depth first from the
+        // outputs: each value computed near its use, fewer live at once);
+        // constants and `make_constant` resolve to what they stand for.
+        let cone = g.cone_depth_first(outputs);
         let mut alias: Vec<Option<Id>> = vec![None; g.len()];
         let mut ops: Vec<Id> = Vec::new();
         for &id in &cone {

@@ -7,10 +7,14 @@
 //! complement `S = A R⁻¹ Aᵀ + diag(1/w_soft)` of the equality-constrained
 //! least-squares problem (`R = diag(reg)`; a soft row's slack `s = -y/w`
 //! eliminated), factors it as `L D Lᵀ` (see [`Factor`]), solves
-//! `S y = b`, sets `x = R⁻¹ Aᵀ y` and refines once against the residual —
-//! every product a structural zero makes vanish skipped, every index a
-//! constant. It is the range-space method of the runtime solver's fast
-//! path ([`tfa_runtime::solver::solve`], step 1; Cholesky there) without
+//! `S y = b` and sets `x = R⁻¹ Aᵀ y` — every product a structural zero
+//! makes vanish skipped, every index a constant. That `x` is served as it
+//! is where the rows' conditioning, bounded from the factors, certifies
+//! it to `SEMINORMAL_TOL` relative ([`Factor::certificate`]); otherwise
+//! its residual is tested and it is refined once against `A` itself (the
+//! corrected seminormal equations, as accurate as a QR solve). It is the
+//! range-space method of the runtime solver's fast path
+//! ([`tfa_runtime::solver::solve`], step 1; Cholesky there) without
 //! its equilibration (power-of-two row scaling commutes with rounding), its
 //! slack variables and its loops. The same code is emitted twice: as the
 //! functions `fast_controller` and `fast_estimator` on a `Problem`, and
@@ -23,7 +27,8 @@
 //! bound that is an equality now but was not at generation, a soft weight
 //! that is not finite and positive, a regularization the runtime solver
 //! would floor, a Cholesky pivot below `SCHUR_PIVOT_TOL` of its diagonal,
-//! a residual above `SCHUR_RESIDUAL_TOL` after the first solve, or a
+//! where refinement is needed a residual above `SCHUR_RESIDUAL_TOL` after
+//! the first solve, or a
 //! non-finite result; and, after the solve, wherever some other side or
 //! bound does not hold by the general solver's rule (`FEASIBLE_TOL`
 //! relative on the equilibrated row: the general solver would make it
@@ -324,6 +329,23 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
         }
     };
     x_from(&mut body, "a", "a");
+    // Served as it is where the first-order bound on its error is below
+    // `SEMINORMAL_TOL` (see [`Factor::certificate`]); refined once
+    // otherwise.
+    let terms = (0..m)
+        .flat_map(|k| (0..=k).map(move |l| (k, l)))
+        .map(|(k, l)| {
+            pattern[k].iter().filter(|j| pattern[l].contains(j)).count()
+                + usize::from(k == l && soft[k])
+        })
+        .max()
+        .unwrap_or(1);
+    let certified = if m == 0 {
+        TokenStream::new()
+    } else {
+        f.certificate(&mut body, terms)
+    };
+    let mut refine = TokenStream::new();
     // Residual of each row against the runtime solver's tolerance: row `k`
     // of `S y = b` is `a_k x + y_k / w_k = b_k` (a soft row's slack is
     // `s = -y_k / w_k` in `a_k x - s = b_k`).
@@ -346,7 +368,7 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
         let mut abs: Vec<TokenStream> = vec![quote!(libm::fabs(#bk))];
         abs.extend(prods.iter().map(|t| quote!(libm::fabs(#t))));
         let (sum, abs) = (tree_sum(prods), tree_sum(abs));
-        body.extend(quote!(let #r = #bk - (#sum);));
+        refine.extend(quote!(let #r = #bk - (#sum);));
         checks.push(quote! {
             libm::fabs(#r) <= <f64 as ::tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL * (#abs)
         });
@@ -358,10 +380,10 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
         } else {
             quote!(#((#checks))&*)
         };
-        body.extend(quote!(if !(#all) { #decline; }));
+        refine.extend(quote!(if !(#all) { #decline; }));
     }
     f.solve(
-        &mut body,
+        &mut refine,
         &|k| {
             let r = format_ident!("r{}", k);
             quote!(#r)
@@ -372,15 +394,19 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
     // (`y_a + y_b`) it would be lost where `x` is a small difference of
     // large multipliers (soft rows pulling against each other over a small
     // regularization), which is what refinement is for.
-    x_from(&mut body, "b", "c");
-    for j in 0..n {
-        let (xa, xc, xb) = (
-            format_ident!("xa_{}", j),
-            format_ident!("xc_{}", j),
-            format_ident!("xb_{}", j),
-        );
-        body.extend(quote!(let #xb = #xa + #xc;));
-    }
+    x_from(&mut refine, "b", "c");
+    let name = |tag: &str, j: usize| format_ident!("x{}_{}", tag, j);
+    let xb: Vec<Ident> = (0..n).map(|j| name("b", j)).collect();
+    let xa: Vec<Ident> = (0..n).map(|j| name("a", j)).collect();
+    let xc: Vec<Ident> = (0..n).map(|j| name("c", j)).collect();
+    body.extend(if m == 0 {
+        // No row: nothing to refine.
+        quote!(#(let #xb = #xa;)*)
+    } else if n == 0 {
+        quote!(if !(#certified) { #refine })
+    } else {
+        quote!(let [#(#xb),*] = if #certified { [#(#xa),*] } else { #refine [#(#xa + #xc),*] };)
+    });
     body.extend(acceptance(g, set, n, &eq, src));
     Some(Block { pre, post: body })
 }
@@ -515,6 +541,49 @@ fn factor(s_nz: &[Vec<bool>], body: &mut TokenStream, decline: &TokenStream) -> 
 }
 
 impl Factor {
+    /// Emits `cert_t`, the trace of `Ŝ⁻¹` for `Ŝ = Δ S Δ` (`Δ` the
+    /// diagonal that makes `Ŝ`'s diagonal 1): `Σ_k s_kk (S⁻¹)_kk`, with
+    /// `(S⁻¹)_kk = Σ_{i≥k} X_ik² / D_i` from the factors (`X = L⁻¹`,
+    /// `X_kk = 1`); returns the test that the solution needs no refinement.
+    ///
+    /// `cert_t` bounds `‖Ŝ⁻¹‖₂` from above (by at most `m` times). To first
+    /// order the seminormal solution `x = R⁻¹ Aᵀ S⁻¹ b` has a relative
+    /// error (in the norm `‖R^½ x‖` with the soft rows' slacks) of at most
+    /// `‖Δ E Δ‖₂ ‖Ŝ⁻¹‖₂`, where `E` is the rounding in `S` and its
+    /// factors: entries of `Δ E Δ` below `(p + 2) u` from forming `S`
+    /// (products and pairwise sums of at most `2^p` terms) and
+    /// `3 (m + 1) u` from the factorization and the two products with `X`
+    /// (`u` the unit roundoff), so `‖Δ E Δ‖₂ ≤ m (p + 3 m + 5) u`. The test
+    /// is that bound times `cert_t` at most `SEMINORMAL_TOL`. Where it
+    /// holds, refinement would change `x` by less; elsewhere the rows are
+    /// conditioned enough to need it.
+    fn certificate(&self, body: &mut TokenStream, terms: usize) -> TokenStream {
+        let m = self.m;
+        let mut sum = Vec::new();
+        for i in 0..m {
+            let (iv, sii) = (format_ident!("iv{}", i), format_ident!("s{}_{}", i, i));
+            let mut inner = vec![quote!(#sii)];
+            for k in (0..i).filter(|&k| self.x_nz[i][k]) {
+                let (skk, x) = (format_ident!("s{}_{}", k, k), format_ident!("m{}_{}", i, k));
+                inner.push(quote!(#skk * (#x * #x)));
+            }
+            sum.push(if inner.len() == 1 {
+                quote!(#iv * #sii)
+            } else {
+                let inner = tree_sum(inner);
+                quote!(#iv * (#inner))
+            });
+        }
+        let t = tree_sum(sum);
+        body.extend(quote!(let cert_t = #t;));
+        let p = terms.next_power_of_two().trailing_zeros() as usize;
+        let c = (m * (p + 3 * m + 5)) as f64;
+        let c = proc_macro2::Literal::f64_unsuffixed(c);
+        quote! {
+            cert_t * (#c * (0.5 * <f64 as ::tfa_runtime::real::Real>::EPSILON)) <= <f64 as ::tfa_runtime::real::Real>::SEMINORMAL_TOL
+        }
+    }
+
     /// Emits `y{tag}_{k}`, the solution of `S y = r` (`r(k)` the right-hand
     /// side's entries): `z = X r`, `w = D⁻¹ z`, `y = Xᵀ w`.
     fn solve(&self, body: &mut TokenStream, r: &dyn Fn(usize) -> TokenStream, tag: &str) {

@@ -494,6 +494,53 @@ impl Graph {
         ch.into_iter().take(n)
     }
 
+    /// Every node that `roots` depend on (roots included), children before
+    /// parents, in the order a depth-first walk from `roots` (in their
+    /// order, children in theirs) finishes them: what one root needs comes
+    /// together, close to where it is used, instead of spread in the order
+    /// the nodes were made.
+    ///
+    /// ```
+    /// use tfa_codegen::expr::{Graph, SymbolKind};
+    /// let mut g = Graph::new();
+    /// let a = g.symbol("a", SymbolKind::Joint, None).unwrap();
+    /// let b = g.symbol("b", SymbolKind::Joint, None).unwrap();
+    /// let (a, b) = (g.sym(a), g.sym(b));
+    /// let (sa, sb) = (g.sin(a), g.sin(b));
+    /// let (ca, cb) = (g.cos(a), g.cos(b));
+    /// let (x, y) = (g.mul(sb, cb), g.mul(sa, ca));
+    /// assert_eq!(g.cone_depth_first(&[x, y]), [b, sb, cb, x, a, sa, ca, y]);
+    /// ```
+    pub fn cone_depth_first(&self, roots: &[Id]) -> Vec<Id> {
+        let mut done = vec![false; self.nodes.len()];
+        let mut out = Vec::new();
+        // (node, its children already pushed)
+        let mut stack: Vec<(Id, bool)> = Vec::new();
+        for &root in roots {
+            stack.push((root, false));
+            while let Some((id, expanded)) = stack.pop() {
+                if done[id.index()] {
+                    continue;
+                }
+                if expanded {
+                    done[id.index()] = true;
+                    out.push(id);
+                    continue;
+                }
+                stack.push((id, true));
+                let children: Vec<Id> = self.children(id).collect();
+                stack.extend(
+                    children
+                        .into_iter()
+                        .rev()
+                        .filter(|c| !done[c.index()])
+                        .map(|c| (c, false)),
+                );
+            }
+        }
+        out
+    }
+
     /// Every node that `roots` depend on (roots included), in increasing id
     /// order: children before parents.
     pub fn cone(&self, roots: &[Id]) -> Vec<Id> {
