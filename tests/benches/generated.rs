@@ -588,7 +588,8 @@ fn machine_code(nm: &str, module: &str) -> String {
 }
 
 /// The CasADi anchor's medians (ns) from `benches/casadi/run.sh`, run by
-/// this binary after its own timings (same run, same machine).
+/// this binary after its own timings (same run, same machine), in
+/// [`ANCHOR_ROUNDS`] rounds, each followed by tfa's timings.
 struct Anchor {
     version: String,
     /// tcp position, rotation and 6x6 geometric Jacobian (`ur10_geo`).
@@ -599,9 +600,13 @@ struct Anchor {
     /// Cholesky least-squares solve (hand-written C).
     full_tick: f64,
     /// tfa's UR10 pose + Jacobian and contour tick, timed right after
-    /// this anchor run ([`adjacent_timings`]).
+    /// each anchor round ([`adjacent_timings`]).
     tfa_ur10: f64,
     tfa_tick: f64,
+    /// Per round, tfa / anchor for the pose + J and for the tick: the
+    /// ratio printed is the median of these, with their range.
+    ur10_ratios: Vec<f64>,
+    tick_ratios: Vec<f64>,
 }
 
 /// The anchor's C compiler flags: as the issue's anchor (for the machine),
@@ -609,8 +614,31 @@ struct Anchor {
 /// targets (like for like with this bench's default build).
 const ANCHOR_BUILDS: [(&str, &str); 2] = [("-O3 -march=native", "native"), ("-O3", "baseline")];
 
+/// Rounds of (anchor run, tfa run) per anchor build. This machine's speed
+/// drifts by tens of percent between two runs a second apart; the median
+/// of the per-round ratios is what survives that, not one pair.
+const ANCHOR_ROUNDS: usize = 7;
+
+fn median_of(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The median (ns) of `work` in the anchor's `RESULT|version|work|median|..`
+/// lines.
+fn anchor_result(text: &str, work: &str) -> Result<f64, String> {
+    text.lines()
+        .filter_map(|l| l.strip_prefix("RESULT|"))
+        .map(|l| l.split('|').collect::<Vec<_>>())
+        .find(|f| f.len() >= 3 && f[1].contains(work))
+        .and_then(|f| f[2].trim().parse().ok())
+        .ok_or_else(|| format!("no RESULT line for {work} in the anchor's output"))
+}
+
 /// Builds and runs the CasADi anchor (needs python3 with casadi and numpy,
-/// and gcc); `Err` says why it was skipped.
+/// and gcc), then runs its two built programs again for the other rounds;
+/// `Err` says why it was skipped.
 fn run_anchor(cflags: &str, tag: &str) -> Result<Anchor, String> {
     use std::process::Command;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/casadi");
@@ -634,27 +662,57 @@ fn run_anchor(cflags: &str, tag: &str) -> Result<Anchor, String> {
             String::from_utf8_lossy(&out.stderr).trim()
         ));
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let mut version = String::new();
-    let median = |work: &str| -> Result<f64, String> {
-        text.lines()
-            .filter_map(|l| l.strip_prefix("RESULT|"))
-            .map(|l| l.split('|').collect::<Vec<_>>())
-            .find(|f| f.len() >= 3 && f[1].contains(work))
-            .and_then(|f| f[2].trim().parse().ok())
-            .ok_or_else(|| format!("no RESULT line for {work} in the anchor's output"))
+    let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let version = text
+        .lines()
+        .find_map(|l| l.strip_prefix("RESULT|"))
+        .and_then(|l| l.split('|').next())
+        .unwrap_or_default()
+        .to_owned();
+    // The same programs again, pinned as run.sh pins them.
+    let pinned = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2)
+        && Command::new("taskset").arg("-V").output().is_ok();
+    let rerun = |program: &str| -> Result<String, String> {
+        let path = build.join(program);
+        let mut cmd = if pinned {
+            let mut c = Command::new("taskset");
+            c.args(["-c", "1"]).arg(&path);
+            c
+        } else {
+            Command::new(&path)
+        };
+        let out = cmd
+            .args(["31", "20000"])
+            .output()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        if !out.status.success() {
+            return Err(format!("{} failed", path.display()));
+        }
+        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
     };
-    if let Some(l) = text.lines().find_map(|l| l.strip_prefix("RESULT|")) {
-        version = l.split('|').next().unwrap_or_default().to_owned();
+    let (mut ur10, mut rows, mut tick, mut t_ur10, mut t_tick) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for round in 0..ANCHOR_ROUNDS {
+        if round > 0 {
+            text = rerun("casadi_bench")? + &rerun("contour_bench")?;
+        }
+        ur10.push(anchor_result(&text, "(ur10_geo)")?);
+        rows.push(anchor_result(&text, "(contour_rows)")?);
+        tick.push(anchor_result(&text, "full contour tick")?);
+        let (a, b) = adjacent_timings();
+        t_ur10.push(a);
+        t_tick.push(b);
     }
-    let (tfa_ur10, tfa_tick) = adjacent_timings();
+    let ratios = |t: &[f64], a: &[f64]| t.iter().zip(a).map(|(t, a)| t / a).collect::<Vec<_>>();
     Ok(Anchor {
         version,
-        ur10_geo: median("(ur10_geo)")?,
-        contour_rows: median("(contour_rows)")?,
-        full_tick: median("full contour tick")?,
-        tfa_ur10,
-        tfa_tick,
+        ur10_geo: median_of(&ur10),
+        contour_rows: median_of(&rows),
+        full_tick: median_of(&tick),
+        tfa_ur10: median_of(&t_ur10),
+        tfa_tick: median_of(&t_tick),
+        ur10_ratios: ratios(&t_ur10, &ur10),
+        tick_ratios: ratios(&t_tick, &tick),
     })
 }
 
@@ -693,8 +751,9 @@ fn print_summary(fig: &Figures, anchors: Option<&[Result<Anchor, String>]>) {
         let native_here = cfg!(target_feature = "avx2");
         println!(
             "Against the CasADi anchor (benches/casadi, run by this binary now, pinned with taskset -c 1 \
-             when there are 2 cores), once per C build;\ntfa timed again right after each anchor run \
-             (this binary: {}):",
+             when there are 2 cores), per C build in {ANCHOR_ROUNDS} rounds of an anchor run then tfa timed \
+             again;\nmedians over the rounds, the ratio the median of the rounds' ratios (their range in \
+             brackets; this binary: {}):",
             if native_here {
                 "built with AVX2 enabled (target-cpu), like for like with -march=native"
             } else {
@@ -716,20 +775,25 @@ fn print_summary(fig: &Figures, anchors: Option<&[Result<Anchor, String>]>) {
             } else {
                 ""
             };
+            let range = |r: &[f64]| {
+                let lo = r.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                format!("{:.2} ({lo:.2} .. {hi:.2})", median_of(r))
+            };
             println!(
-                "| UR10 pose + 6x6 geometric Jacobian | {}{like} | {} | {} (ur10_geo) | {:.2} |",
+                "| UR10 pose + 6x6 geometric Jacobian | {}{like} | {} | {} (ur10_geo) | {} |",
                 a.version,
                 fmt_ns(a.tfa_ur10),
                 fmt_ns(a.ur10_geo),
-                a.tfa_ur10 / a.ur10_geo
+                range(&a.ur10_ratios)
             );
             println!(
-                "| full contour tick, scenario 2 | {}{like} | {} | {} (rows {} + 2x2 estimator + 8x8 Cholesky) | {:.2} |",
+                "| full contour tick, scenario 2 | {}{like} | {} | {} (rows {} + 2x2 estimator + 8x8 Cholesky) | {} |",
                 a.version,
                 fmt_ns(a.tfa_tick),
                 fmt_ns(a.full_tick),
                 fmt_ns(a.contour_rows),
-                a.tfa_tick / a.full_tick
+                range(&a.tick_ratios)
             );
         }
         println!();

@@ -142,23 +142,68 @@ mod contour_scenario2 {
         assert!(ctl_seen.declined_active >= 100, "{ctl_seen:?}");
     }
 
+    /// `t`, the trace of the inverse of the equality rows' Schur complement
+    /// scaled to a unit diagonal (computed here with nalgebra, independently
+    /// of the generated code), and the relative error of `x` from `p`'s
+    /// exact solution in the norm `‖R^½ x‖` with the soft rows' slacks (the
+    /// reference an SVD solve refined three times).
+    fn certificate_and_error(
+        p: &tfa_runtime::solver::Problem<N_C, M_C>,
+        x: &[f64; N_C],
+    ) -> (f64, f64) {
+        use nalgebra::{DMatrix, DVector};
+        // [A R^-1/2, -W^-1/2 on the soft rows' slacks] x~ = b.
+        let eq: Vec<usize> = (0..M_C)
+            .filter(|&i| p.row_lower[i] == p.row_upper[i])
+            .collect();
+        let soft: Vec<usize> = eq.iter().copied().filter(|&i| !p.hard[i]).collect();
+        let mut at = DMatrix::<f64>::zeros(eq.len(), N_C + soft.len());
+        let mut b = DVector::<f64>::zeros(eq.len());
+        for (k, &i) in eq.iter().enumerate() {
+            for j in 0..N_C {
+                at[(k, j)] = p.a[i][j] / p.reg[j].sqrt();
+            }
+            if let Some(s) = soft.iter().position(|&x| x == i) {
+                at[(k, N_C + s)] = -1.0 / p.weight[i].sqrt();
+            }
+            b[k] = p.row_lower[i];
+        }
+        let s = &at * at.transpose();
+        let s_inv = s
+            .clone()
+            .try_inverse()
+            .expect("S regular where the fast path serves");
+        let t: f64 = (0..eq.len()).map(|k| s[(k, k)] * s_inv[(k, k)]).sum();
+        let svd = at.clone().svd(true, true);
+        let mut reference = svd.solve(&b, 0.0).unwrap();
+        for _ in 0..3 {
+            let res = &b - &at * &reference;
+            reference += svd.solve(&res, 0.0).unwrap();
+        }
+        // The slacks of `x` from `x`.
+        let mut scaled = reference.clone();
+        for j in 0..N_C {
+            scaled[j] = x[j] * p.reg[j].sqrt();
+        }
+        for (sk, &i) in soft.iter().enumerate() {
+            let ax: f64 = (0..N_C).map(|j| p.a[i][j] * x[j]).sum();
+            scaled[N_C + sk] = (ax - p.row_lower[i]) * p.weight[i].sqrt();
+        }
+        (t, (&scaled - &reference).norm() / reference.norm())
+    }
+
     /// The certificate that lets the specialized solve serve its first
     /// (seminormal) solution without refinement, at 4000 random states on
-    /// both sides of its limit. `t`, the trace of the inverse of the rows'
-    /// Schur complement scaled to a unit diagonal, is computed here
-    /// independently (nalgebra); the reference solution is an SVD solve
-    /// refined three times. Where `c u t <= SEMINORMAL_TOL` (`c = 203` for
-    /// these 7 equality rows of at most 8 shared entries, see
-    /// `tfa_codegen`'s `Factor::certificate`; `u` the unit roundoff) the
-    /// error of `x`, relative in `‖R^½ x‖` with the soft rows' slacks, is
+    /// both sides of its limit, and at the benchmark's state. Where
+    /// `c u t <= SEMINORMAL_TOL` (`c = 203` for these 7 equality rows of
+    /// at most 8 shared entries, see `tfa_codegen`'s
+    /// `Factor::certificate`; `u` the unit roundoff) the error of `x` is
     /// within `c u t`; elsewhere (refined) within `SEMINORMAL_TOL` too.
-    /// Both kinds of state occur often.
+    /// Both kinds of state occur often; the benchmark's is certified.
     #[test]
     fn an_unrefined_solution_is_within_its_certified_error() {
-        use nalgebra::{DMatrix, DVector};
         use tfa_runtime::real::Real;
-        let u = 0.5 * f64::EPSILON;
-        let c = 203.0;
+        let bound = |t: f64| 203.0 * (0.5 * f64::EPSILON) * t;
         let tol = <f64 as Real>::SEMINORMAL_TOL;
         let mut r = ChaCha8Rng::seed_from_u64(16);
         let q0 = [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
@@ -191,54 +236,30 @@ mod contour_scenario2 {
             let Some(fast) = fast_controller(&p) else {
                 continue;
             };
-            // [A R^-1/2, -W^-1/2 on the soft rows' slacks] x~ = b.
-            let eq: Vec<usize> = (0..M_C)
-                .filter(|&i| p.row_lower[i] == p.row_upper[i])
-                .collect();
-            let soft: Vec<usize> = eq.iter().copied().filter(|&i| !p.hard[i]).collect();
-            let mut at = DMatrix::<f64>::zeros(eq.len(), N_C + soft.len());
-            let mut b = DVector::<f64>::zeros(eq.len());
-            for (k, &i) in eq.iter().enumerate() {
-                for j in 0..N_C {
-                    at[(k, j)] = p.a[i][j] / p.reg[j].sqrt();
-                }
-                if let Some(s) = soft.iter().position(|&x| x == i) {
-                    at[(k, N_C + s)] = -1.0 / p.weight[i].sqrt();
-                }
-                b[k] = p.row_lower[i];
-            }
-            let s = &at * at.transpose();
-            let s_inv = s
-                .clone()
-                .try_inverse()
-                .expect("S regular where the fast path serves");
-            let t: f64 = (0..eq.len()).map(|k| s[(k, k)] * s_inv[(k, k)]).sum();
-            let svd = at.clone().svd(true, true);
-            let mut reference = svd.solve(&b, 0.0).unwrap();
-            for _ in 0..3 {
-                let res = &b - &at * &reference;
-                reference += svd.solve(&res, 0.0).unwrap();
-            }
-            // The slacks of the fast solution from its x.
-            let mut scaled = reference.clone();
-            for j in 0..N_C {
-                scaled[j] = fast.x[j] * p.reg[j].sqrt();
-            }
-            for (sk, &i) in soft.iter().enumerate() {
-                let ax: f64 = (0..N_C).map(|j| p.a[i][j] * fast.x[j]).sum();
-                scaled[N_C + sk] = (ax - p.row_lower[i]) * p.weight[i].sqrt();
-            }
-            let err = (&scaled - &reference).norm() / reference.norm();
-            if c * u * t <= tol {
+            let (t, err) = certificate_and_error(&p, &fast.x);
+            if bound(t) <= tol {
                 certified += 1;
-                worst_ratio = worst_ratio.max(err / (c * u * t));
+                worst_ratio = worst_ratio.max(err / bound(t));
             } else {
                 refined += 1;
                 worst_refined = worst_refined.max(err);
             }
         }
+        // The benchmark's state (`tests/benches/generated.rs`).
+        let inputs = Inputs {
+            q: q0,
+            dt: 0.005,
+            f_s: [9.0, 1.0, 0.0],
+            reject_d1: true,
+            reject_d2: true,
+            ..Inputs::DEFAULT
+        };
+        let p = Controller::new().evaluate(&inputs).unwrap().controller;
+        let fast = fast_controller(&p).expect("the benchmark's state is served");
+        let (t_bench, err_bench) = certificate_and_error(&p, &fast.x);
         println!(
-            "certificate: {certified} states unrefined, error at most {worst_ratio:.3} of its bound; {refined} refined, error at most {worst_refined:.1e}"
+            "certificate: {certified} states unrefined, error at most {worst_ratio:.3} of its bound; {refined} refined, error at most {worst_refined:.1e}; benchmark state t = {t_bench:.1}, bound {:.1e}, error {err_bench:.1e}",
+            bound(t_bench)
         );
         assert!(
             certified >= 500 && refined >= 500,
@@ -246,6 +267,11 @@ mod contour_scenario2 {
         );
         assert!(worst_ratio <= 1.0, "{worst_ratio}");
         assert!(worst_refined <= tol, "{worst_refined:e}");
+        assert!(
+            bound(t_bench) <= tol,
+            "benchmark state not certified: t = {t_bench}"
+        );
+        assert!(err_bench <= bound(t_bench), "{err_bench:e}");
     }
 
     /// A bound or an inequality side moved to the solution's value plus a
