@@ -555,8 +555,8 @@ impl Factor {
     /// `3 (m + 1) u` from the factorization and the two products with `X`
     /// (`u` the unit roundoff), so `‖Δ E Δ‖₂ ≤ m (p + 3 m + 5) u`. The test
     /// is that bound times `cert_t` at most `SEMINORMAL_TOL`. Where it
-    /// holds, refinement would change `x` by less; elsewhere the rows are
-    /// conditioned enough to need it.
+    /// holds, refinement would change `x` by less than that; elsewhere the
+    /// rows may be conditioned badly enough to need it.
     fn certificate(&self, body: &mut TokenStream, terms: usize) -> TokenStream {
         let m = self.m;
         let mut sum = Vec::new();
