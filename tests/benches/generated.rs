@@ -211,7 +211,7 @@ fn quick_ns(budget: Duration, mut f: impl FnMut()) -> f64 {
     for _ in 0..batch {
         f();
     }
-    let mut samples: Vec<f64> = (0..batches)
+    let samples: Vec<f64> = (0..batches)
         .map(|_| {
             let t = Instant::now();
             for _ in 0..batch {
@@ -220,8 +220,7 @@ fn quick_ns(budget: Duration, mut f: impl FnMut()) -> f64 {
             t.elapsed().as_nanos() as f64 / batch as f64
         })
         .collect();
-    samples.sort_by(f64::total_cmp);
-    samples[samples.len() / 2]
+    median_of(&samples)
 }
 
 fn fmt_ns(ns: f64) -> String {
@@ -650,51 +649,37 @@ fn run_anchor(cflags: &str, tag: &str) -> Result<Anchor, String> {
         return Err("python3 cannot import casadi and numpy (pip install casadi numpy)".into());
     }
     let build = std::env::temp_dir().join(format!("tfa-casadi-anchor-{tag}"));
-    let out = Command::new("bash")
-        .arg(dir.join("run.sh"))
-        .env("ANCHOR_BUILD", &build)
-        .env("CFLAGS", cflags)
-        .output()
-        .map_err(|e| format!("bash: {e}"))?;
-    if !out.status.success() {
-        return Err(format!(
-            "benches/casadi/run.sh failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ));
-    }
-    let mut text = String::from_utf8_lossy(&out.stdout).into_owned();
+    // The first round builds the anchor, the others run it again (as
+    // run.sh runs and pins it).
+    let run = |run_only: bool| -> Result<String, String> {
+        let mut cmd = Command::new("bash");
+        cmd.arg(dir.join("run.sh"))
+            .env("ANCHOR_BUILD", &build)
+            .env("CFLAGS", cflags);
+        if run_only {
+            cmd.env("RUN_ONLY", "1");
+        }
+        let out = cmd.output().map_err(|e| format!("bash: {e}"))?;
+        if !out.status.success() {
+            return Err(format!(
+                "benches/casadi/run.sh failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
+        }
+        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    let mut text = run(false)?;
     let version = text
         .lines()
         .find_map(|l| l.strip_prefix("RESULT|"))
         .and_then(|l| l.split('|').next())
         .unwrap_or_default()
         .to_owned();
-    // The same programs again, pinned as run.sh pins them.
-    let pinned = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2)
-        && Command::new("taskset").arg("-V").output().is_ok();
-    let rerun = |program: &str| -> Result<String, String> {
-        let path = build.join(program);
-        let mut cmd = if pinned {
-            let mut c = Command::new("taskset");
-            c.args(["-c", "1"]).arg(&path);
-            c
-        } else {
-            Command::new(&path)
-        };
-        let out = cmd
-            .args(["31", "20000"])
-            .output()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        if !out.status.success() {
-            return Err(format!("{} failed", path.display()));
-        }
-        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
-    };
     let (mut ur10, mut rows, mut tick, mut t_ur10, mut t_tick) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for round in 0..ANCHOR_ROUNDS {
         if round > 0 {
-            text = rerun("casadi_bench")? + &rerun("contour_bench")?;
+            text = run(true)?;
         }
         ur10.push(anchor_result(&text, "(ur10_geo)")?);
         rows.push(anchor_result(&text, "(contour_rows)")?);

@@ -275,7 +275,9 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
         }
     }
     // S = B Aᵀ + diag(1/w), lower triangle; `None` for a structural zero.
+    // `longest`: the most terms of one entry (the certificate's rounding).
     let mut s_nz = vec![vec![false; m]; m];
+    let mut longest = 1;
     for k in 0..m {
         for l in 0..=k {
             let mut terms: Vec<TokenStream> = pattern[k]
@@ -294,6 +296,7 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
             if terms.is_empty() {
                 continue;
             }
+            longest = longest.max(terms.len());
             s_nz[k][l] = true;
             let s = format_ident!("s{}_{}", k, l);
             let sum = tree_sum(terms);
@@ -332,18 +335,10 @@ pub(super) fn fast_block(g: &Graph, set: &RowSet, n: usize, src: &Source<'_>) ->
     // Served as it is where the first-order bound on its error is below
     // `SEMINORMAL_TOL` (see [`Factor::certificate`]); refined once
     // otherwise.
-    let terms = (0..m)
-        .flat_map(|k| (0..=k).map(move |l| (k, l)))
-        .map(|(k, l)| {
-            pattern[k].iter().filter(|j| pattern[l].contains(j)).count()
-                + usize::from(k == l && soft[k])
-        })
-        .max()
-        .unwrap_or(1);
     let certified = if m == 0 {
         TokenStream::new()
     } else {
-        f.certificate(&mut body, terms)
+        f.certificate(&mut body, longest)
     };
     let mut refine = TokenStream::new();
     // Residual of each row against the runtime solver's tolerance: row `k`
