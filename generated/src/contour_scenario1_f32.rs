@@ -2615,11 +2615,11 @@ impl Controller {
     #[inline(never)]
     pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
         match self.step_fused(inputs) {
-            Some(result) => result,
-            None => self.step_general(inputs),
+            Err(Error::Declined) => self.step_general(inputs),
+            result => result,
         }
     }
-    /// The common tick: the evaluation with the specialized solves fused into it (no `Problem` built); `None` where one declines.
+    /// The common tick: the evaluation with the specialized solves fused into it (no `Problem` built); `Err(Error::Declined)` where one declines.
     #[allow(
         clippy::neg_cmp_op_on_partial_ord,
         clippy::nonminimal_bool,
@@ -2629,10 +2629,8 @@ impl Controller {
         clippy::overly_complex_bool_expr
     )]
     #[inline(never)]
-    fn step_fused(&mut self, inputs: &Inputs) -> Option<Result<Outputs, Error>> {
-        if let Err(e) = self.check(inputs) {
-            return Some(Err(e));
-        }
+    fn step_fused(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
+        self.check(inputs)?;
         let state = &self.state;
         let params = &self.params;
         let x0 = state.xhat_u[0];
@@ -4130,7 +4128,9 @@ impl Controller {
             };
             Some((est, dhat, sol))
         };
-        let (est, dhat, sol) = fast?;
+        let Some((est, dhat, sol)) = fast else {
+            return Err(Error::Declined);
+        };
         let (task_errors, prediction_errors, events, named) = (
             [x153, x351, x371, x434, x490, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
             [x756, x762],
@@ -4174,7 +4174,7 @@ impl Controller {
         self.state.t += dt;
         out.x_v = self.state.x_v;
         out.xhat_u = self.state.xhat_u;
-        Some(Ok(out))
+        Ok(out)
     }
     /// The tick where a specialized solve declines (a side or bound active, a row disabled, a value not finite): [`Controller::evaluate`], then the solves on the `Evaluation`.
     #[cold]

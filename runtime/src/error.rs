@@ -93,6 +93,13 @@ pub enum Error {
         /// Index of its uncertainty (into `UNCERTAINTY_NAMES`).
         uncertainty: usize,
     },
+    /// Internal to generated controllers, never returned by `step`: the
+    /// tick's specialized solve declined it (a side or bound active, a
+    /// value not finite, the conditioning too poor), and `step` runs the
+    /// general solve instead. It lets the common tick return `step`'s own
+    /// type, so that its outputs are written in place rather than copied
+    /// out of an `Option`.
+    Declined,
 }
 
 /// The name lists an [`Error`]'s indices refer to, for
@@ -151,6 +158,7 @@ impl fmt::Display for Error {
                 f,
                 "the disturbance model of uncertainty #{uncertainty} has a non-finite gain (from its frequency or pole)"
             ),
+            Error::Declined => f.write_str("the specialized solve declined the tick (internal)"),
         }
     }
 }

@@ -686,7 +686,8 @@ fn on_infeasible(
 
 /// The body of the private `step_fused`: the evaluation's `let`s, then
 /// the common tick fused ([`fused_solves`]: no `Problem` built); outputs,
-/// integration (`Some`), or `None` where a specialized solve declines.
+/// integration (`Ok`), or `Err(Error::Declined)` where a specialized solve
+/// declines.
 fn step_body(s: &Shape, ev: &EvaluationBody) -> TokenStream {
     let lets = &ev.lets;
     // What the fused solves do not test themselves (see `Checks`).
@@ -694,18 +695,18 @@ fn step_body(s: &Shape, ev: &EvaluationBody) -> TokenStream {
     let fused = &ev.fused;
     let model_lets = &ev.model_lets;
     let [task_errors, prediction_errors, events, named] = &ev.direct_outputs;
-    let tail = step_tail(s, &quote!(Some(Ok(out))));
+    let tail = step_tail(s, &quote!(Ok(out)));
     quote! {
-        if let Err(e) = self.check(inputs) {
-            return Some(Err(e));
-        }
+        self.check(inputs)?;
         let state = &self.state;
         let params = &self.params;
         #lets
         #fine
         #model_lets
         #fused
-        let (est, dhat, sol) = fast?;
+        let Some((est, dhat, sol)) = fast else {
+            return Err(Error::Declined);
+        };
         let (task_errors, prediction_errors, events, named) = (#task_errors, #prediction_errors, #events, #named);
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);
         #tail
@@ -1042,21 +1043,23 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, O
             #[doc = " One tick: evaluate, solve the estimator (eq. 20), then the controller (eq. 15) with disturbance rejection, integrate (eq. 3 and 16). No allocation, no panic; on error the state is unchanged."]
             // Its own function (the no-panic check walks the call graph
             // from it); the two paths in two others, so that the stack of
-            // the fallback does not come on top of the common tick's.
+            // the fallback does not come on top of the common tick's. The
+            // common tick returns this type (`Error::Declined` where it
+            // declines), so that it writes its outputs in place.
             #[inline(never)]
             pub fn step(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
                 match self.step_fused(inputs) {
-                    Some(result) => result,
-                    None => self.step_general(inputs),
+                    Err(Error::Declined) => self.step_general(inputs),
+                    result => result,
                 }
             }
 
-            #[doc = " The common tick: the evaluation with the specialized solves fused into it (no `Problem` built); `None` where one declines."]
+            #[doc = " The common tick: the evaluation with the specialized solves fused into it (no `Problem` built); `Err(Error::Declined)` where one declines."]
             // The fused solves: NaN-aware negated comparisons, and
             // coefficients and bounds that are literals or constants here.
             #[allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool, clippy::neg_multiply, clippy::identity_op, clippy::eq_op, clippy::overly_complex_bool_expr)]
             #[inline(never)]
-            fn step_fused(&mut self, inputs: &Inputs) -> Option<Result<Outputs, Error>> {
+            fn step_fused(&mut self, inputs: &Inputs) -> Result<Outputs, Error> {
                 #step
             }
 
