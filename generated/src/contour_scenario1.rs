@@ -505,10 +505,10 @@ impl Params {
         let x4 = self.k3;
         let x5 = self.k4;
         let x6 = self.k5;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0)
-            & (x1 > 0.0) & f64::is_finite(x1) & (x2 > 0.0) & f64::is_finite(x2)
-            & (x3 > 0.0) & f64::is_finite(x3) & (x4 > 0.0) & f64::is_finite(x4)
-            & (x5 > 0.0) & f64::is_finite(x5) & (x6 > 0.0) & f64::is_finite(x6)
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f64::INFINITY)
+            & (x1 > 0.0) & (x1 < f64::INFINITY) & (x2 > 0.0) & (x2 < f64::INFINITY)
+            & (x3 > 0.0) & (x3 < f64::INFINITY) & (x4 > 0.0) & (x4 < f64::INFINITY)
+            & (x5 > 0.0) & (x5 < f64::INFINITY) & (x6 > 0.0) & (x6 < f64::INFINITY)
         {
             return Ok(());
         }
@@ -1629,7 +1629,7 @@ impl Controller {
     /// Checks every input, state and parameter for finiteness, and the gains and weights that depend on parameters ([`Params::check`]).
     #[inline]
     pub fn check(&self, inputs: &Inputs) -> Result<(), Error> {
-        if !(inputs.dt.is_finite() && inputs.dt > 0.0) {
+        if !(inputs.dt > 0.0 && inputs.dt < f64::INFINITY) {
             return Err(Error::TimeStep);
         }
         let values: [f64; N_CHECKED] = [
@@ -2430,39 +2430,72 @@ impl Controller {
         let x773 = x771 - x772;
         let x774 = x771 - 5.0;
         let x775 = 1.0 - x771;
-        let fine: bool = f64::is_finite(x153) & ((x156) < f64::INFINITY)
-            & ((x156) > f64::NEG_INFINITY) & f64::is_finite(x191) & f64::is_finite(x241)
-            & f64::is_finite(x281) & f64::is_finite(x311) & f64::is_finite(x326)
-            & f64::is_finite(x344) & f64::is_finite(1.0) & f64::is_finite(x351)
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[
+                x153,
+                x191,
+                x241,
+                x281,
+                x311,
+                x326,
+                x344,
+                x351,
+                x355,
+                x345,
+                x371,
+                x397,
+                x414,
+                x424,
+                x431,
+                x434,
+                x451,
+                x462,
+                x473,
+                x481,
+                x488,
+                x490,
+                x502,
+                x514,
+                x526,
+                x538,
+                x548,
+                x553,
+                x606,
+                x635,
+                x660,
+                x681,
+                x702,
+                x711,
+                x716,
+                x721,
+                x726,
+                x731,
+                x9,
+                x11,
+                x7,
+                x5,
+                x3,
+                x1,
+                x756,
+                x761,
+                x762,
+                x345,
+            ],
+        ) & ((x156) < f64::INFINITY) & ((x156) > f64::NEG_INFINITY)
             & ((x354) < f64::INFINITY) & ((x354) > f64::NEG_INFINITY)
-            & f64::is_finite(x355) & f64::is_finite(x345) & f64::is_finite(x371)
             & ((x374) < f64::INFINITY) & ((x374) > f64::NEG_INFINITY)
-            & f64::is_finite(x397) & f64::is_finite(x414) & f64::is_finite(x424)
-            & f64::is_finite(x431) & f64::is_finite(x434) & ((x437) < f64::INFINITY)
-            & ((x437) > f64::NEG_INFINITY) & f64::is_finite(x451) & f64::is_finite(x462)
-            & f64::is_finite(x473) & f64::is_finite(x481) & f64::is_finite(x488)
-            & f64::is_finite(x490) & ((x493) < f64::INFINITY)
-            & ((x493) > f64::NEG_INFINITY) & f64::is_finite(x502) & f64::is_finite(x514)
-            & f64::is_finite(x526) & f64::is_finite(x538) & f64::is_finite(x548)
-            & f64::is_finite(x553) & f64::is_finite(0.0) & ((x587) < f64::INFINITY)
-            & ((x587) > f64::NEG_INFINITY) & f64::is_finite(x606) & f64::is_finite(x635)
-            & f64::is_finite(x660) & f64::is_finite(x681) & f64::is_finite(x702)
-            & f64::is_finite(0.0) & ((0.0) < f64::INFINITY) & ((0.0) > f64::NEG_INFINITY)
-            & f64::is_finite(x711) & f64::is_finite(x716) & f64::is_finite(x721)
-            & f64::is_finite(x726) & f64::is_finite(x731) & f64::is_finite(-1.0)
-            & f64::is_finite(x9) & ((x733) < f64::INFINITY)
-            & ((x735) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x11)
+            & ((x437) < f64::INFINITY) & ((x437) > f64::NEG_INFINITY)
+            & ((x493) < f64::INFINITY) & ((x493) > f64::NEG_INFINITY)
+            & ((x587) < f64::INFINITY) & ((x587) > f64::NEG_INFINITY)
+            & ((0.0) < f64::INFINITY) & ((0.0) > f64::NEG_INFINITY)
+            & ((x733) < f64::INFINITY) & ((x735) > f64::NEG_INFINITY)
             & ((x737) < f64::INFINITY) & ((x739) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x7) & ((x741) < f64::INFINITY)
-            & ((x743) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x5)
+            & ((x741) < f64::INFINITY) & ((x743) > f64::NEG_INFINITY)
             & ((x745) < f64::INFINITY) & ((x747) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x3) & ((x749) < f64::INFINITY)
-            & ((x751) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x1)
+            & ((x749) < f64::INFINITY) & ((x751) > f64::NEG_INFINITY)
             & ((x753) < f64::INFINITY) & ((x755) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x756) & ((x759) < f64::INFINITY)
-            & ((x759) > f64::NEG_INFINITY) & f64::is_finite(x761) & f64::is_finite(x762)
-            & ((x765) < f64::INFINITY) & ((x765) > f64::NEG_INFINITY)
-            & f64::is_finite(x345);
+            & ((x759) < f64::INFINITY) & ((x759) > f64::NEG_INFINITY)
+            & ((x765) < f64::INFINITY) & ((x765) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -3400,12 +3433,9 @@ impl Controller {
         let x773 = x771 - x772;
         let x774 = x771 - 5.0;
         let x775 = 1.0 - x771;
-        let fine: bool = f64::is_finite(x153) & f64::is_finite(1.0)
-            & f64::is_finite(x351) & f64::is_finite(x345) & f64::is_finite(x371)
-            & f64::is_finite(x434) & f64::is_finite(x490) & f64::is_finite(0.0)
-            & f64::is_finite(0.0) & f64::is_finite(x9) & f64::is_finite(x11)
-            & f64::is_finite(x7) & f64::is_finite(x5) & f64::is_finite(x3)
-            & f64::is_finite(x1) & f64::is_finite(x756) & f64::is_finite(x762);
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[x153, x351, x345, x371, x434, x490, x9, x11, x7, x5, x3, x1, x756, x762],
+        );
         let fast = 'fast: {
             if !fine {
                 break 'fast None;

@@ -505,10 +505,10 @@ impl Params {
         let x4 = self.k3;
         let x5 = self.k4;
         let x6 = self.k5;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f32::is_finite(x0)
-            & (x1 > 0.0) & f32::is_finite(x1) & (x2 > 0.0) & f32::is_finite(x2)
-            & (x3 > 0.0) & f32::is_finite(x3) & (x4 > 0.0) & f32::is_finite(x4)
-            & (x5 > 0.0) & f32::is_finite(x5) & (x6 > 0.0) & f32::is_finite(x6)
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f32::INFINITY)
+            & (x1 > 0.0) & (x1 < f32::INFINITY) & (x2 > 0.0) & (x2 < f32::INFINITY)
+            & (x3 > 0.0) & (x3 < f32::INFINITY) & (x4 > 0.0) & (x4 < f32::INFINITY)
+            & (x5 > 0.0) & (x5 < f32::INFINITY) & (x6 > 0.0) & (x6 < f32::INFINITY)
         {
             return Ok(());
         }
@@ -1632,7 +1632,7 @@ impl Controller {
     /// Checks every input, state and parameter for finiteness, and the gains and weights that depend on parameters ([`Params::check`]).
     #[inline]
     pub fn check(&self, inputs: &Inputs) -> Result<(), Error> {
-        if !(inputs.dt.is_finite() && inputs.dt > 0.0) {
+        if !(inputs.dt > 0.0 && inputs.dt < f32::INFINITY) {
             return Err(Error::TimeStep);
         }
         let values: [f32; N_CHECKED] = [
@@ -2433,39 +2433,72 @@ impl Controller {
         let x773 = x771 - x772;
         let x774 = x771 - 5.0;
         let x775 = 1.0 - x771;
-        let fine: bool = f32::is_finite(x153) & ((x156) < f32::INFINITY)
-            & ((x156) > f32::NEG_INFINITY) & f32::is_finite(x191) & f32::is_finite(x241)
-            & f32::is_finite(x281) & f32::is_finite(x311) & f32::is_finite(x326)
-            & f32::is_finite(x344) & f32::is_finite(1.0) & f32::is_finite(x351)
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[
+                x153,
+                x191,
+                x241,
+                x281,
+                x311,
+                x326,
+                x344,
+                x351,
+                x355,
+                x345,
+                x371,
+                x397,
+                x414,
+                x424,
+                x431,
+                x434,
+                x451,
+                x462,
+                x473,
+                x481,
+                x488,
+                x490,
+                x502,
+                x514,
+                x526,
+                x538,
+                x548,
+                x553,
+                x606,
+                x635,
+                x660,
+                x681,
+                x702,
+                x711,
+                x716,
+                x721,
+                x726,
+                x731,
+                x9,
+                x11,
+                x7,
+                x5,
+                x3,
+                x1,
+                x756,
+                x761,
+                x762,
+                x345,
+            ],
+        ) & ((x156) < f32::INFINITY) & ((x156) > f32::NEG_INFINITY)
             & ((x354) < f32::INFINITY) & ((x354) > f32::NEG_INFINITY)
-            & f32::is_finite(x355) & f32::is_finite(x345) & f32::is_finite(x371)
             & ((x374) < f32::INFINITY) & ((x374) > f32::NEG_INFINITY)
-            & f32::is_finite(x397) & f32::is_finite(x414) & f32::is_finite(x424)
-            & f32::is_finite(x431) & f32::is_finite(x434) & ((x437) < f32::INFINITY)
-            & ((x437) > f32::NEG_INFINITY) & f32::is_finite(x451) & f32::is_finite(x462)
-            & f32::is_finite(x473) & f32::is_finite(x481) & f32::is_finite(x488)
-            & f32::is_finite(x490) & ((x493) < f32::INFINITY)
-            & ((x493) > f32::NEG_INFINITY) & f32::is_finite(x502) & f32::is_finite(x514)
-            & f32::is_finite(x526) & f32::is_finite(x538) & f32::is_finite(x548)
-            & f32::is_finite(x553) & f32::is_finite(0.0) & ((x587) < f32::INFINITY)
-            & ((x587) > f32::NEG_INFINITY) & f32::is_finite(x606) & f32::is_finite(x635)
-            & f32::is_finite(x660) & f32::is_finite(x681) & f32::is_finite(x702)
-            & f32::is_finite(0.0) & ((0.0) < f32::INFINITY) & ((0.0) > f32::NEG_INFINITY)
-            & f32::is_finite(x711) & f32::is_finite(x716) & f32::is_finite(x721)
-            & f32::is_finite(x726) & f32::is_finite(x731) & f32::is_finite(-1.0)
-            & f32::is_finite(x9) & ((x733) < f32::INFINITY)
-            & ((x735) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x11)
+            & ((x437) < f32::INFINITY) & ((x437) > f32::NEG_INFINITY)
+            & ((x493) < f32::INFINITY) & ((x493) > f32::NEG_INFINITY)
+            & ((x587) < f32::INFINITY) & ((x587) > f32::NEG_INFINITY)
+            & ((0.0) < f32::INFINITY) & ((0.0) > f32::NEG_INFINITY)
+            & ((x733) < f32::INFINITY) & ((x735) > f32::NEG_INFINITY)
             & ((x737) < f32::INFINITY) & ((x739) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x7) & ((x741) < f32::INFINITY)
-            & ((x743) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x5)
+            & ((x741) < f32::INFINITY) & ((x743) > f32::NEG_INFINITY)
             & ((x745) < f32::INFINITY) & ((x747) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x3) & ((x749) < f32::INFINITY)
-            & ((x751) > f32::NEG_INFINITY) & f32::is_finite(1.0) & f32::is_finite(x1)
+            & ((x749) < f32::INFINITY) & ((x751) > f32::NEG_INFINITY)
             & ((x753) < f32::INFINITY) & ((x755) > f32::NEG_INFINITY)
-            & f32::is_finite(1.0) & f32::is_finite(x756) & ((x759) < f32::INFINITY)
-            & ((x759) > f32::NEG_INFINITY) & f32::is_finite(x761) & f32::is_finite(x762)
-            & ((x765) < f32::INFINITY) & ((x765) > f32::NEG_INFINITY)
-            & f32::is_finite(x345);
+            & ((x759) < f32::INFINITY) & ((x759) > f32::NEG_INFINITY)
+            & ((x765) < f32::INFINITY) & ((x765) > f32::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -3403,12 +3436,9 @@ impl Controller {
         let x773 = x771 - x772;
         let x774 = x771 - 5.0;
         let x775 = 1.0 - x771;
-        let fine: bool = f32::is_finite(x153) & f32::is_finite(1.0)
-            & f32::is_finite(x351) & f32::is_finite(x345) & f32::is_finite(x371)
-            & f32::is_finite(x434) & f32::is_finite(x490) & f32::is_finite(0.0)
-            & f32::is_finite(0.0) & f32::is_finite(x9) & f32::is_finite(x11)
-            & f32::is_finite(x7) & f32::is_finite(x5) & f32::is_finite(x3)
-            & f32::is_finite(x1) & f32::is_finite(x756) & f32::is_finite(x762);
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[x153, x351, x345, x371, x434, x490, x9, x11, x7, x5, x3, x1, x756, x762],
+        );
         let fast = 'fast: {
             if !fine {
                 break 'fast None;

@@ -518,10 +518,10 @@ impl Params {
         let x4 = self.k3;
         let x5 = self.k4;
         let x6 = self.k5;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0)
-            & (x1 > 0.0) & f64::is_finite(x1) & (x2 > 0.0) & f64::is_finite(x2)
-            & (x3 > 0.0) & f64::is_finite(x3) & (x4 > 0.0) & f64::is_finite(x4)
-            & (x5 > 0.0) & f64::is_finite(x5) & (x6 > 0.0) & f64::is_finite(x6)
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f64::INFINITY)
+            & (x1 > 0.0) & (x1 < f64::INFINITY) & (x2 > 0.0) & (x2 < f64::INFINITY)
+            & (x3 > 0.0) & (x3 < f64::INFINITY) & (x4 > 0.0) & (x4 < f64::INFINITY)
+            & (x5 > 0.0) & (x5 < f64::INFINITY) & (x6 > 0.0) & (x6 < f64::INFINITY)
         {
             return Ok(());
         }
@@ -1677,7 +1677,7 @@ impl Controller {
     /// Checks every input, state and parameter for finiteness, and the gains and weights that depend on parameters ([`Params::check`]).
     #[inline]
     pub fn check(&self, inputs: &Inputs) -> Result<(), Error> {
-        if !(inputs.dt.is_finite() && inputs.dt > 0.0) {
+        if !(inputs.dt > 0.0 && inputs.dt < f64::INFINITY) {
             return Err(Error::TimeStep);
         }
         let values: [f64; N_CHECKED] = [
@@ -2651,41 +2651,75 @@ impl Controller {
         let x946 = x944 - x945;
         let x947 = x944 - 5.0;
         let x948 = 1.0 - x944;
-        let fine: bool = f64::is_finite(x176) & ((x179) < f64::INFINITY)
-            & ((x179) > f64::NEG_INFINITY) & f64::is_finite(x226) & f64::is_finite(x290)
-            & f64::is_finite(x344) & f64::is_finite(x388) & f64::is_finite(x417)
-            & f64::is_finite(x449) & f64::is_finite(x467) & f64::is_finite(1.0)
-            & f64::is_finite(x474) & ((x477) < f64::INFINITY)
-            & ((x477) > f64::NEG_INFINITY) & f64::is_finite(x478) & f64::is_finite(x468)
-            & f64::is_finite(x494) & ((x497) < f64::INFINITY)
-            & ((x497) > f64::NEG_INFINITY) & f64::is_finite(x520) & f64::is_finite(x537)
-            & f64::is_finite(x547) & f64::is_finite(x554) & f64::is_finite(x557)
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[
+                x176,
+                x226,
+                x290,
+                x344,
+                x388,
+                x417,
+                x449,
+                x467,
+                x474,
+                x478,
+                x468,
+                x494,
+                x520,
+                x537,
+                x547,
+                x554,
+                x557,
+                x580,
+                x597,
+                x614,
+                x626,
+                x636,
+                x642,
+                x644,
+                x657,
+                x669,
+                x681,
+                x693,
+                x705,
+                x717,
+                x726,
+                x779,
+                x808,
+                x833,
+                x854,
+                x875,
+                x884,
+                x889,
+                x894,
+                x899,
+                x904,
+                x9,
+                x11,
+                x7,
+                x5,
+                x3,
+                x1,
+                x929,
+                x934,
+                x935,
+                x468,
+            ],
+        ) & ((x179) < f64::INFINITY) & ((x179) > f64::NEG_INFINITY)
+            & ((x477) < f64::INFINITY) & ((x477) > f64::NEG_INFINITY)
+            & ((x497) < f64::INFINITY) & ((x497) > f64::NEG_INFINITY)
             & ((x560) < f64::INFINITY) & ((x560) > f64::NEG_INFINITY)
-            & f64::is_finite(x580) & f64::is_finite(x597) & f64::is_finite(x614)
-            & f64::is_finite(x626) & f64::is_finite(x636) & f64::is_finite(x642)
-            & f64::is_finite(x644) & ((x647) < f64::INFINITY)
-            & ((x647) > f64::NEG_INFINITY) & f64::is_finite(x657) & f64::is_finite(x669)
-            & f64::is_finite(x681) & f64::is_finite(x693) & f64::is_finite(x705)
-            & f64::is_finite(x717) & f64::is_finite(x726) & f64::is_finite(0.0)
+            & ((x647) < f64::INFINITY) & ((x647) > f64::NEG_INFINITY)
             & ((x760) < f64::INFINITY) & ((x760) > f64::NEG_INFINITY)
-            & f64::is_finite(x779) & f64::is_finite(x808) & f64::is_finite(x833)
-            & f64::is_finite(x854) & f64::is_finite(x875) & f64::is_finite(0.0)
             & ((0.0) < f64::INFINITY) & ((0.0) > f64::NEG_INFINITY)
-            & f64::is_finite(x884) & f64::is_finite(x889) & f64::is_finite(x894)
-            & f64::is_finite(x899) & f64::is_finite(x904) & f64::is_finite(-1.0)
-            & f64::is_finite(x9) & ((x906) < f64::INFINITY)
-            & ((x908) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x11)
+            & ((x906) < f64::INFINITY) & ((x908) > f64::NEG_INFINITY)
             & ((x910) < f64::INFINITY) & ((x912) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x7) & ((x914) < f64::INFINITY)
-            & ((x916) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x5)
+            & ((x914) < f64::INFINITY) & ((x916) > f64::NEG_INFINITY)
             & ((x918) < f64::INFINITY) & ((x920) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x3) & ((x922) < f64::INFINITY)
-            & ((x924) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x1)
+            & ((x922) < f64::INFINITY) & ((x924) > f64::NEG_INFINITY)
             & ((x926) < f64::INFINITY) & ((x928) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x929) & ((x932) < f64::INFINITY)
-            & ((x932) > f64::NEG_INFINITY) & f64::is_finite(x934) & f64::is_finite(x935)
-            & ((x938) < f64::INFINITY) & ((x938) > f64::NEG_INFINITY)
-            & f64::is_finite(x468);
+            & ((x932) < f64::INFINITY) & ((x932) > f64::NEG_INFINITY)
+            & ((x938) < f64::INFINITY) & ((x938) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -3798,12 +3832,9 @@ impl Controller {
         let x946 = x944 - x945;
         let x947 = x944 - 5.0;
         let x948 = 1.0 - x944;
-        let fine: bool = f64::is_finite(x176) & f64::is_finite(1.0)
-            & f64::is_finite(x474) & f64::is_finite(x468) & f64::is_finite(x494)
-            & f64::is_finite(x557) & f64::is_finite(x644) & f64::is_finite(0.0)
-            & f64::is_finite(0.0) & f64::is_finite(x9) & f64::is_finite(x11)
-            & f64::is_finite(x7) & f64::is_finite(x5) & f64::is_finite(x3)
-            & f64::is_finite(x1) & f64::is_finite(x929) & f64::is_finite(x935);
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[x176, x474, x468, x494, x557, x644, x9, x11, x7, x5, x3, x1, x929, x935],
+        );
         let fast = 'fast: {
             if !fine {
                 break 'fast None;

@@ -361,7 +361,7 @@ impl Params {
     pub fn check(&self) -> Result<(), Error> {
         let values = self.to_array();
         let x0 = self.k;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & f64::is_finite(x0) {
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f64::INFINITY) {
             return Ok(());
         }
         for (i, v) in values.iter().enumerate() {
@@ -1059,7 +1059,7 @@ impl Controller {
     /// Checks every input, state and parameter for finiteness, and the gains and weights that depend on parameters ([`Params::check`]).
     #[inline]
     pub fn check(&self, inputs: &Inputs) -> Result<(), Error> {
-        if !(inputs.dt.is_finite() && inputs.dt > 0.0) {
+        if !(inputs.dt > 0.0 && inputs.dt < f64::INFINITY) {
             return Err(Error::TimeStep);
         }
         let values: [f64; N_CHECKED] = [
@@ -1239,23 +1239,20 @@ impl Controller {
         let x153 = 0.0922 * x152;
         let x154 = x148 + x153;
         let x155 = libm::sqrt(x65);
-        let fine: bool = f64::is_finite(x2) & ((x5) < f64::INFINITY)
-            & ((x5) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x8)
-            & ((x10) < f64::INFINITY) & ((x10) > f64::NEG_INFINITY) & f64::is_finite(1.0)
-            & f64::is_finite(x13) & ((x15) < f64::INFINITY) & ((x15) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x18) & ((x20) < f64::INFINITY)
-            & ((x20) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x23)
-            & ((x25) < f64::INFINITY) & ((x25) > f64::NEG_INFINITY) & f64::is_finite(1.0)
-            & f64::is_finite(x28) & ((x30) < f64::INFINITY) & ((x30) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x0) & ((x32) < f64::INFINITY)
-            & ((x34) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x6)
-            & ((x36) < f64::INFINITY) & ((x38) > f64::NEG_INFINITY) & f64::is_finite(1.0)
-            & f64::is_finite(x11) & ((x40) < f64::INFINITY) & ((x42) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0) & f64::is_finite(x16) & ((x44) < f64::INFINITY)
-            & ((x46) > f64::NEG_INFINITY) & f64::is_finite(1.0) & f64::is_finite(x21)
-            & ((x48) < f64::INFINITY) & ((x50) > f64::NEG_INFINITY) & f64::is_finite(1.0)
-            & f64::is_finite(x26) & ((x52) < f64::INFINITY) & ((x54) > f64::NEG_INFINITY)
-            & f64::is_finite(1.0);
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[x2, x8, x13, x18, x23, x28, x0, x6, x11, x16, x21, x26],
+        ) & ((x5) < f64::INFINITY) & ((x5) > f64::NEG_INFINITY) & ((x10) < f64::INFINITY)
+            & ((x10) > f64::NEG_INFINITY) & ((x15) < f64::INFINITY)
+            & ((x15) > f64::NEG_INFINITY) & ((x20) < f64::INFINITY)
+            & ((x20) > f64::NEG_INFINITY) & ((x25) < f64::INFINITY)
+            & ((x25) > f64::NEG_INFINITY) & ((x30) < f64::INFINITY)
+            & ((x30) > f64::NEG_INFINITY) & ((x32) < f64::INFINITY)
+            & ((x34) > f64::NEG_INFINITY) & ((x36) < f64::INFINITY)
+            & ((x38) > f64::NEG_INFINITY) & ((x40) < f64::INFINITY)
+            & ((x42) > f64::NEG_INFINITY) & ((x44) < f64::INFINITY)
+            & ((x46) > f64::NEG_INFINITY) & ((x48) < f64::INFINITY)
+            & ((x50) > f64::NEG_INFINITY) & ((x52) < f64::INFINITY)
+            & ((x54) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -1533,10 +1530,9 @@ impl Controller {
         let x153 = 0.0922 * x152;
         let x154 = x148 + x153;
         let x155 = libm::sqrt(x65);
-        let fine: bool = f64::is_finite(x2) & f64::is_finite(x8) & f64::is_finite(x13)
-            & f64::is_finite(x18) & f64::is_finite(x23) & f64::is_finite(x28)
-            & f64::is_finite(x0) & f64::is_finite(x6) & f64::is_finite(x11)
-            & f64::is_finite(x16) & f64::is_finite(x21) & f64::is_finite(x26);
+        let fine: bool = tfa_runtime::eval::all_finite(
+            &[x2, x8, x13, x18, x23, x28, x0, x6, x11, x16, x21, x26],
+        );
         let fast = 'fast: {
             if !fine {
                 break 'fast None;

@@ -131,7 +131,12 @@ mod contour_scenario2 {
                         assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "state {n}");
                     }
                 }
-                Err(_) => assert!(general.status.infeasible, "state {n}"),
+                // (Never `Error::Declined`: where the specialized solve
+                // declines, `step` runs the general one.)
+                Err(e) => assert!(
+                    general.status.infeasible && matches!(e, tfa_runtime::Error::Infeasible { .. }),
+                    "state {n}: {e}"
+                ),
             }
         }
         println!("contour_scenario2, 2000 states: estimator {est:?}; controller {ctl_seen:?}");

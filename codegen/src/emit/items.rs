@@ -369,7 +369,7 @@ pub(super) fn params(s: &Shape) -> TokenStream {
     // The same tests without a branch each, for the common case.
     let check_all = param_checks.iter().map(|c| {
         let v = check_body.expr(c.node);
-        quote!(& (#v > 0.0) & f64::is_finite(#v))
+        quote!(& (#v > 0.0) & (#v < f64::INFINITY))
     });
     quote! {
         #[doc = " Parameters: constants with defaults that may be changed at run time."]

@@ -10,7 +10,7 @@ use super::module::lit_usize;
 use super::ops::OpCount;
 use super::shape::Shape;
 use crate::dual::RowSet;
-use crate::expr::{Id, SymId};
+use crate::expr::{Graph, Id, SymId};
 use crate::task::Priority;
 
 /// The straight-line evaluation of every row, bound, weight, Jacobian
@@ -20,10 +20,10 @@ pub(super) struct EvaluationBody {
     lets: TokenStream,
     /// Every value written into the rows, as a check that it is valid
     /// (finite; a side not the wrong infinity).
-    checks: Vec<TokenStream>,
+    checks: CheckList,
     /// The subset of `checks` the fused specialized solves do not make on
     /// their own (see [`Checks`]).
-    fused_checks: Vec<TokenStream>,
+    fused_checks: CheckList,
     /// Assignments of the controller rows into `ev`.
     fill_controller: TokenStream,
     /// Assignments of the estimator rows into `ev`.
@@ -237,17 +237,43 @@ fn fused_model_gains(s: &Shape, body: &Body) -> TokenStream {
 /// `∓∞`).
 #[derive(Default)]
 struct Checks {
-    all: Vec<TokenStream>,
-    uncovered: Vec<TokenStream>,
+    all: CheckList,
+    uncovered: CheckList,
 }
 
 impl Checks {
+    /// `value` must be finite (a constant is decided here).
+    fn finite(&mut self, g: &Graph, body: &Body, value: Id, covered: bool) {
+        match g.as_const(value) {
+            Some(c) if c.is_finite() => {}
+            Some(_) => self.push(quote!(false), covered),
+            None => {
+                let v = body.expr(value);
+                if !covered {
+                    self.uncovered.finite.push(v.clone());
+                }
+                self.all.finite.push(v);
+            }
+        }
+    }
+
+    /// Any other test (a side not `+∞` or not `-∞`).
     fn push(&mut self, check: TokenStream, covered: bool) {
         if !covered {
-            self.uncovered.push(check.clone());
+            self.uncovered.other.push(check.clone());
         }
-        self.all.push(check);
+        self.all.other.push(check);
     }
+}
+
+/// One set of checks: values that must be finite, tested together with
+/// [`all_finite`](tfa_runtime::eval::all_finite) (a product with zero and
+/// a sum each, which the compiler vectorizes, rather than a bit test and
+/// a branch each), and other tests.
+#[derive(Default, Clone)]
+struct CheckList {
+    finite: Vec<TokenStream>,
+    other: Vec<TokenStream>,
 }
 
 /// Assignments of the rows of `set`: errors, values, sides, soft weights,
@@ -275,7 +301,7 @@ fn fill_rows(
         let e = body.expr(set.error[i]);
         let y = body.expr(set.value[i]);
         ts.extend(quote!(#errors[#ii] = #e; #values[#ii] = #y;));
-        checks.push(quote!(f64::is_finite(#e)), false);
+        checks.finite(g, body, set.error[i], false);
         if let Some(lo) = set.lower[i] {
             let lo = body.expr(lo);
             checks.push(quote!(((#lo) < f64::INFINITY)), !switched);
@@ -298,8 +324,8 @@ fn fill_rows(
             });
         }
         if let Priority::Soft(w) = set.rows[i].priority {
+            checks.finite(g, body, w, has_side);
             let w = body.expr(w);
-            checks.push(quote!(f64::is_finite(#w)), has_side);
             ts.extend(quote!(#p.hard[#ii] = false; #p.weight[#ii] = #w;));
         }
         if !set.rows[i].relaxable {
@@ -311,8 +337,8 @@ fn fill_rows(
             }
             *nonzeros += 1;
             let jj = lit_usize(j);
+            checks.finite(g, body, a, has_side);
             let a = body.expr(a);
-            checks.push(quote!(f64::is_finite(#a)), has_side);
             ts.extend(quote!(#p.a[#ii][#jj] = #a;));
         }
         if let Some(ju) = &ju {
@@ -321,8 +347,8 @@ fn fill_rows(
                     continue;
                 }
                 let kk = lit_usize(k);
+                checks.finite(g, body, a, false);
                 let a = body.expr(a);
-                checks.push(quote!(f64::is_finite(#a)), false);
                 ts.extend(quote!(#ju[#ii][#kk] = #a;));
             }
         }
@@ -574,11 +600,17 @@ fn dhat_items(s: &Shape) -> Vec<TokenStream> {
 
 /// `let fine: bool`: every value written into the rows valid, in one pass
 /// (the entries not written are the valid constants of `Problem::new`).
-fn fine_let(checks: &[TokenStream]) -> TokenStream {
-    let fine = if checks.is_empty() {
+fn fine_let(checks: &CheckList) -> TokenStream {
+    let mut parts = Vec::new();
+    if !checks.finite.is_empty() {
+        let finite = &checks.finite;
+        parts.push(quote!(::tfa_runtime::eval::all_finite(&[#(#finite),*])));
+    }
+    parts.extend(checks.other.iter().cloned());
+    let fine = if parts.is_empty() {
         quote!(true)
     } else {
-        quote!(#(#checks)&*)
+        quote!(#(#parts)&*)
     };
     quote!(let fine: bool = #fine;)
 }
@@ -1022,7 +1054,8 @@ pub(super) fn controller_impl(s: &Shape, ev: &EvaluationBody) -> (TokenStream, O
             #[doc = " Checks every input, state and parameter for finiteness, and the gains and weights that depend on parameters ([`Params::check`])."]
             #[inline]
             pub fn check(&self, inputs: &Inputs) -> Result<(), Error> {
-                if !(inputs.dt.is_finite() && inputs.dt > 0.0) {
+                // (Two comparisons, false for NaN, rather than a bit test.)
+                if !(inputs.dt > 0.0 && inputs.dt < f64::INFINITY) {
                     return Err(Error::TimeStep);
                 }
                 let values: [f64; N_CHECKED] = [#(#checked_exprs),*];
