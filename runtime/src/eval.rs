@@ -97,7 +97,9 @@ pub fn positive<T: Real>(value: T, index: usize, check: usize) -> Result<(), Err
 /// Whether every value is finite, without a test and branch per value:
 /// `0·v` is `±0` for a finite `v` and NaN for an infinite or NaN one, and
 /// a sum with a NaN term is NaN (four running sums, so the additions need
-/// not wait for each other).
+/// not wait for each other; the compiler vectorizes them). Where `T` is
+/// computed in software ([`Real::SOFT_FLOAT`]), the values' exponent bits
+/// are tested instead, an integer operation each.
 ///
 /// ```
 /// use tfa_runtime::eval::all_finite;
@@ -109,6 +111,9 @@ pub fn positive<T: Real>(value: T, index: usize, check: usize) -> Result<(), Err
 #[inline(always)]
 #[must_use]
 pub fn all_finite<T: Real, const N: usize>(values: &[T; N]) -> bool {
+    if T::SOFT_FLOAT {
+        return values.iter().fold(true, |all, v| all & v.is_finite());
+    }
     let mut z = [T::ZERO; 4];
     for (k, v) in values.iter().enumerate() {
         z[k % 4] += T::ZERO * *v;

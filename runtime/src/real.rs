@@ -106,6 +106,11 @@ pub trait Real:
     /// compromise misses by at [`RELAX_WEIGHT`](Real::RELAX_WEIGHT)); see
     /// [`crate::eval::RELAXED_TOL`].
     const RELAXED_TOL: Self;
+    /// Whether this target computes in `Self` in software (no FPU for it:
+    /// `f64` on 32-bit Arm, `f32` on Arm without a hard-float ABI), where a
+    /// test of the exponent bits is far cheaper than a multiplication; see
+    /// [`crate::eval::all_finite`].
+    const SOFT_FLOAT: bool;
 
     /// `√self` (libm's `sqrt` / `sqrtf`).
     #[must_use]
@@ -162,6 +167,7 @@ impl Real for f64 {
     const SEMINORMAL_TOL: Self = 1e-12;
     const ACTIVE_TOL: Self = 1e-7;
     const RELAXED_TOL: Self = 1e-5;
+    const SOFT_FLOAT: bool = cfg!(target_arch = "arm");
 
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -231,6 +237,7 @@ impl Real for f32 {
     const SEMINORMAL_TOL: Self = 1e-5;
     const ACTIVE_TOL: Self = 1e-4;
     const RELAXED_TOL: Self = 1e-3;
+    const SOFT_FLOAT: bool = cfg!(all(target_arch = "arm", not(target_abi = "eabihf")));
 
     #[inline(always)]
     fn sqrt(self) -> Self {
