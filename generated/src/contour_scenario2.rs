@@ -832,40 +832,42 @@ fn fast_controller(
     let iv1 = 1.0 / dg1;
     let u2_0 = s2_0;
     let l2_0 = u2_0 * iv0;
-    let dg2 = s2_2 - (l2_0 * u2_0);
+    let dg2 = s2_2 - (u2_0 * u2_0) * iv0;
     if !(dg2 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s2_2) {
         return None;
     }
     let iv2 = 1.0 / dg2;
     let u3_0 = s3_0;
     let l3_0 = u3_0 * iv0;
-    let u3_2 = s3_2 - (l3_0 * u2_0);
+    let u3_2 = s3_2 - l3_0 * u2_0;
     let l3_2 = u3_2 * iv2;
-    let dg3 = s3_3 - (l3_0 * u3_0 + l3_2 * u3_2);
+    let dg3 = (s3_3 - ((u3_0 * u3_0) * iv0)) - (u3_2 * u3_2) * iv2;
     if !(dg3 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s3_3) {
         return None;
     }
     let iv3 = 1.0 / dg3;
     let u4_0 = s4_0;
     let l4_0 = u4_0 * iv0;
-    let u4_2 = s4_2 - (l4_0 * u2_0);
+    let u4_2 = s4_2 - l4_0 * u2_0;
     let l4_2 = u4_2 * iv2;
-    let u4_3 = s4_3 - (l4_0 * u3_0 + l4_2 * u3_2);
+    let u4_3 = (s4_3 - (l4_0 * u3_0)) - l4_2 * u3_2;
     let l4_3 = u4_3 * iv3;
-    let dg4 = s4_4 - ((l4_0 * u4_0 + l4_2 * u4_2) + l4_3 * u4_3);
+    let dg4 = (s4_4 - ((u4_0 * u4_0) * iv0 + (u4_2 * u4_2) * iv2)) - (u4_3 * u4_3) * iv3;
     if !(dg4 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s4_4) {
         return None;
     }
     let iv4 = 1.0 / dg4;
     let u5_0 = s5_0;
     let l5_0 = u5_0 * iv0;
-    let u5_2 = s5_2 - (l5_0 * u2_0);
+    let u5_2 = s5_2 - l5_0 * u2_0;
     let l5_2 = u5_2 * iv2;
-    let u5_3 = s5_3 - (l5_0 * u3_0 + l5_2 * u3_2);
+    let u5_3 = (s5_3 - (l5_0 * u3_0)) - l5_2 * u3_2;
     let l5_3 = u5_3 * iv3;
-    let u5_4 = s5_4 - ((l5_0 * u4_0 + l5_2 * u4_2) + l5_3 * u4_3);
+    let u5_4 = (s5_4 - (l5_0 * u4_0 + l5_2 * u4_2)) - l5_3 * u4_3;
     let l5_4 = u5_4 * iv4;
-    let dg5 = s5_5 - ((l5_0 * u5_0 + l5_2 * u5_2) + (l5_3 * u5_3 + l5_4 * u5_4));
+    let dg5 = (s5_5
+        - (((u5_0 * u5_0) * iv0 + (u5_2 * u5_2) * iv2) + (u5_3 * u5_3) * iv3))
+        - (u5_4 * u5_4) * iv4;
     if !(dg5 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s5_5) {
         return None;
     }
@@ -874,17 +876,17 @@ fn fast_controller(
     let l6_0 = u6_0 * iv0;
     let u6_1 = s6_1;
     let l6_1 = u6_1 * iv1;
-    let u6_2 = s6_2 - (l6_0 * u2_0);
+    let u6_2 = s6_2 - l6_0 * u2_0;
     let l6_2 = u6_2 * iv2;
-    let u6_3 = s6_3 - (l6_0 * u3_0 + l6_2 * u3_2);
+    let u6_3 = (s6_3 - (l6_0 * u3_0)) - l6_2 * u3_2;
     let l6_3 = u6_3 * iv3;
-    let u6_4 = s6_4 - ((l6_0 * u4_0 + l6_2 * u4_2) + l6_3 * u4_3);
+    let u6_4 = (s6_4 - (l6_0 * u4_0 + l6_2 * u4_2)) - l6_3 * u4_3;
     let l6_4 = u6_4 * iv4;
-    let u6_5 = s6_5 - ((l6_0 * u5_0 + l6_2 * u5_2) + (l6_3 * u5_3 + l6_4 * u5_4));
+    let u6_5 = (s6_5 - ((l6_0 * u5_0 + l6_2 * u5_2) + l6_3 * u5_3)) - l6_4 * u5_4;
     let l6_5 = u6_5 * iv5;
-    let dg6 = s6_6
-        - (((l6_0 * u6_0 + l6_1 * u6_1) + l6_2 * u6_2)
-            + ((l6_3 * u6_3 + l6_4 * u6_4) + l6_5 * u6_5));
+    let dg6 = (s6_6
+        - ((((u6_0 * u6_0) * iv0 + (u6_1 * u6_1) * iv1) + (u6_2 * u6_2) * iv2)
+            + ((u6_3 * u6_3) * iv3 + (u6_4 * u6_4) * iv4))) - (u6_5 * u6_5) * iv5;
     if !(dg6 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s6_6) {
         return None;
     }
@@ -3964,40 +3966,43 @@ impl Controller {
             let iv1 = 1.0 / dg1;
             let u2_0 = s2_0;
             let l2_0 = u2_0 * iv0;
-            let dg2 = s2_2 - (l2_0 * u2_0);
+            let dg2 = s2_2 - (u2_0 * u2_0) * iv0;
             if !(dg2 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s2_2) {
                 break 'fast None;
             }
             let iv2 = 1.0 / dg2;
             let u3_0 = s3_0;
             let l3_0 = u3_0 * iv0;
-            let u3_2 = s3_2 - (l3_0 * u2_0);
+            let u3_2 = s3_2 - l3_0 * u2_0;
             let l3_2 = u3_2 * iv2;
-            let dg3 = s3_3 - (l3_0 * u3_0 + l3_2 * u3_2);
+            let dg3 = (s3_3 - ((u3_0 * u3_0) * iv0)) - (u3_2 * u3_2) * iv2;
             if !(dg3 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s3_3) {
                 break 'fast None;
             }
             let iv3 = 1.0 / dg3;
             let u4_0 = s4_0;
             let l4_0 = u4_0 * iv0;
-            let u4_2 = s4_2 - (l4_0 * u2_0);
+            let u4_2 = s4_2 - l4_0 * u2_0;
             let l4_2 = u4_2 * iv2;
-            let u4_3 = s4_3 - (l4_0 * u3_0 + l4_2 * u3_2);
+            let u4_3 = (s4_3 - (l4_0 * u3_0)) - l4_2 * u3_2;
             let l4_3 = u4_3 * iv3;
-            let dg4 = s4_4 - ((l4_0 * u4_0 + l4_2 * u4_2) + l4_3 * u4_3);
+            let dg4 = (s4_4 - ((u4_0 * u4_0) * iv0 + (u4_2 * u4_2) * iv2))
+                - (u4_3 * u4_3) * iv3;
             if !(dg4 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s4_4) {
                 break 'fast None;
             }
             let iv4 = 1.0 / dg4;
             let u5_0 = s5_0;
             let l5_0 = u5_0 * iv0;
-            let u5_2 = s5_2 - (l5_0 * u2_0);
+            let u5_2 = s5_2 - l5_0 * u2_0;
             let l5_2 = u5_2 * iv2;
-            let u5_3 = s5_3 - (l5_0 * u3_0 + l5_2 * u3_2);
+            let u5_3 = (s5_3 - (l5_0 * u3_0)) - l5_2 * u3_2;
             let l5_3 = u5_3 * iv3;
-            let u5_4 = s5_4 - ((l5_0 * u4_0 + l5_2 * u4_2) + l5_3 * u4_3);
+            let u5_4 = (s5_4 - (l5_0 * u4_0 + l5_2 * u4_2)) - l5_3 * u4_3;
             let l5_4 = u5_4 * iv4;
-            let dg5 = s5_5 - ((l5_0 * u5_0 + l5_2 * u5_2) + (l5_3 * u5_3 + l5_4 * u5_4));
+            let dg5 = (s5_5
+                - (((u5_0 * u5_0) * iv0 + (u5_2 * u5_2) * iv2) + (u5_3 * u5_3) * iv3))
+                - (u5_4 * u5_4) * iv4;
             if !(dg5 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s5_5) {
                 break 'fast None;
             }
@@ -4006,18 +4011,19 @@ impl Controller {
             let l6_0 = u6_0 * iv0;
             let u6_1 = s6_1;
             let l6_1 = u6_1 * iv1;
-            let u6_2 = s6_2 - (l6_0 * u2_0);
+            let u6_2 = s6_2 - l6_0 * u2_0;
             let l6_2 = u6_2 * iv2;
-            let u6_3 = s6_3 - (l6_0 * u3_0 + l6_2 * u3_2);
+            let u6_3 = (s6_3 - (l6_0 * u3_0)) - l6_2 * u3_2;
             let l6_3 = u6_3 * iv3;
-            let u6_4 = s6_4 - ((l6_0 * u4_0 + l6_2 * u4_2) + l6_3 * u4_3);
+            let u6_4 = (s6_4 - (l6_0 * u4_0 + l6_2 * u4_2)) - l6_3 * u4_3;
             let l6_4 = u6_4 * iv4;
-            let u6_5 = s6_5
-                - ((l6_0 * u5_0 + l6_2 * u5_2) + (l6_3 * u5_3 + l6_4 * u5_4));
+            let u6_5 = (s6_5 - ((l6_0 * u5_0 + l6_2 * u5_2) + l6_3 * u5_3))
+                - l6_4 * u5_4;
             let l6_5 = u6_5 * iv5;
-            let dg6 = s6_6
-                - (((l6_0 * u6_0 + l6_1 * u6_1) + l6_2 * u6_2)
-                    + ((l6_3 * u6_3 + l6_4 * u6_4) + l6_5 * u6_5));
+            let dg6 = (s6_6
+                - ((((u6_0 * u6_0) * iv0 + (u6_1 * u6_1) * iv1) + (u6_2 * u6_2) * iv2)
+                    + ((u6_3 * u6_3) * iv3 + (u6_4 * u6_4) * iv4)))
+                - (u6_5 * u6_5) * iv5;
             if !(dg6 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s6_6) {
                 break 'fast None;
             }

@@ -429,6 +429,22 @@ fn tree_sum(terms: Vec<TokenStream>) -> TokenStream {
     half(&terms, true)
 }
 
+/// `s - Σ terms`, the terms in the order their inputs become ready (each
+/// reads the pivot of its index): the last one, which reads the newest
+/// pivot, is subtracted last, after the others' balanced sum, so that
+/// the chain of dependent steps through the pivots has one subtraction
+/// per step here.
+fn latest_last(s: TokenStream, mut terms: Vec<TokenStream>) -> TokenStream {
+    match terms.pop() {
+        None => s,
+        Some(last) if terms.is_empty() => quote!(#s - #last),
+        Some(last) => {
+            let rest = tree_sum(terms);
+            quote!((#s - (#rest)) - #last)
+        }
+    }
+}
+
 /// The factorization `S = L D Lᵀ` (`L` unit lower triangular, with the
 /// symbolic fill known here) and the inverse `X = L⁻¹`, emitted as `let`s:
 /// `l{k}_{q}`, `iv{k} = 1 / D_k`, `m{i}_{k}` (`X`'s entries below the
@@ -459,7 +475,7 @@ fn factor(s_nz: &[Vec<bool>], body: &mut TokenStream, decline: &TokenStream) -> 
             }
             l_nz[k][l] = true;
             // u_kl = L_kl D_l = s_kl - Σ_q L_kq u_lq.
-            let mut sub: Vec<TokenStream> = inner
+            let sub: Vec<TokenStream> = inner
                 .iter()
                 .map(|&q| {
                     let (x, y) = (format_ident!("l{}_{}", k, q), format_ident!("u{}_{}", l, q));
@@ -477,32 +493,28 @@ fn factor(s_nz: &[Vec<bool>], body: &mut TokenStream, decline: &TokenStream) -> 
                 format_ident!("l{}_{}", k, l),
                 format_ident!("iv{}", l),
             );
-            if sub.is_empty() {
-                body.extend(quote!(let #u = #s;));
-            } else {
-                let sum = tree_sum(std::mem::take(&mut sub));
-                body.extend(quote!(let #u = #s - (#sum);));
-            }
+            let value = latest_last(s, sub);
+            body.extend(quote!(let #u = #value;));
             body.extend(quote!(let #lk = #u * #iv;));
         }
         if !s_nz[k][k] {
             return None;
         }
         let skk = format_ident!("s{}_{}", k, k);
+        // L_kq u_kq as u_kq² / D_q: the square is ready before the pivot
+        // `iv_q`, so the newest pivot's term costs one multiplication and
+        // the subtraction (not two multiplications and a sum tree) on the
+        // chain from pivot to pivot.
         let sub: Vec<TokenStream> = (0..k)
             .filter(|&q| l_nz[k][q])
             .map(|q| {
-                let (x, y) = (format_ident!("l{}_{}", k, q), format_ident!("u{}_{}", k, q));
-                quote!(#x * #y)
+                let (u, iv) = (format_ident!("u{}_{}", k, q), format_ident!("iv{}", q));
+                quote!((#u * #u) * #iv)
             })
             .collect();
         let (dg, iv) = (format_ident!("dg{}", k), format_ident!("iv{}", k));
-        if sub.is_empty() {
-            body.extend(quote!(let #dg = #skk;));
-        } else {
-            let sum = tree_sum(sub);
-            body.extend(quote!(let #dg = #skk - (#sum);));
-        }
+        let dg_value = latest_last(quote!(#skk), sub);
+        body.extend(quote!(let #dg = #dg_value;));
         body.extend(quote! {
             if !(#dg > <f64 as ::tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * #skk) { #decline; }
             let #iv = 1.0 / #dg;
