@@ -2438,6 +2438,7 @@ impl Controller {
         let fine: bool = tfa_runtime::eval::all_finite(
             &[
                 x153,
+                x156,
                 x191,
                 x241,
                 x281,
@@ -2445,26 +2446,31 @@ impl Controller {
                 x326,
                 x344,
                 x351,
+                x354,
                 x355,
                 x345,
                 x371,
+                x374,
                 x397,
                 x414,
                 x424,
                 x431,
                 x434,
+                x437,
                 x451,
                 x462,
                 x473,
                 x481,
                 x488,
                 x490,
+                x493,
                 x502,
                 x514,
                 x526,
                 x538,
                 x548,
                 x553,
+                x587,
                 x606,
                 x635,
                 x660,
@@ -2482,25 +2488,17 @@ impl Controller {
                 x3,
                 x1,
                 x756,
+                x759,
                 x761,
                 x762,
-                x345,
+                x765,
             ],
-        ) & ((x156) < f32::INFINITY) & ((x156) > f32::NEG_INFINITY)
-            & ((x354) < f32::INFINITY) & ((x354) > f32::NEG_INFINITY)
-            & ((x374) < f32::INFINITY) & ((x374) > f32::NEG_INFINITY)
-            & ((x437) < f32::INFINITY) & ((x437) > f32::NEG_INFINITY)
-            & ((x493) < f32::INFINITY) & ((x493) > f32::NEG_INFINITY)
-            & ((x587) < f32::INFINITY) & ((x587) > f32::NEG_INFINITY)
-            & ((0.0) < f32::INFINITY) & ((0.0) > f32::NEG_INFINITY)
-            & ((x733) < f32::INFINITY) & ((x735) > f32::NEG_INFINITY)
+        ) & ((x733) < f32::INFINITY) & ((x735) > f32::NEG_INFINITY)
             & ((x737) < f32::INFINITY) & ((x739) > f32::NEG_INFINITY)
             & ((x741) < f32::INFINITY) & ((x743) > f32::NEG_INFINITY)
             & ((x745) < f32::INFINITY) & ((x747) > f32::NEG_INFINITY)
             & ((x749) < f32::INFINITY) & ((x751) > f32::NEG_INFINITY)
-            & ((x753) < f32::INFINITY) & ((x755) > f32::NEG_INFINITY)
-            & ((x759) < f32::INFINITY) & ((x759) > f32::NEG_INFINITY)
-            & ((x765) < f32::INFINITY) & ((x765) > f32::NEG_INFINITY);
+            & ((x753) < f32::INFINITY) & ((x755) > f32::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],

@@ -2649,6 +2649,7 @@ impl Controller {
         let fine: bool = tfa_runtime::eval::all_finite(
             &[
                 x176,
+                x179,
                 x226,
                 x290,
                 x344,
@@ -2657,14 +2658,17 @@ impl Controller {
                 x449,
                 x467,
                 x474,
+                x477,
                 x478,
                 x468,
                 x494,
+                x497,
                 x520,
                 x537,
                 x547,
                 x554,
                 x557,
+                x560,
                 x580,
                 x597,
                 x614,
@@ -2672,6 +2676,7 @@ impl Controller {
                 x636,
                 x642,
                 x644,
+                x647,
                 x657,
                 x669,
                 x681,
@@ -2679,6 +2684,7 @@ impl Controller {
                 x705,
                 x717,
                 x726,
+                x760,
                 x779,
                 x808,
                 x833,
@@ -2696,25 +2702,17 @@ impl Controller {
                 x3,
                 x1,
                 x929,
+                x932,
                 x934,
                 x935,
-                x468,
+                x938,
             ],
-        ) & ((x179) < f32::INFINITY) & ((x179) > f32::NEG_INFINITY)
-            & ((x477) < f32::INFINITY) & ((x477) > f32::NEG_INFINITY)
-            & ((x497) < f32::INFINITY) & ((x497) > f32::NEG_INFINITY)
-            & ((x560) < f32::INFINITY) & ((x560) > f32::NEG_INFINITY)
-            & ((x647) < f32::INFINITY) & ((x647) > f32::NEG_INFINITY)
-            & ((x760) < f32::INFINITY) & ((x760) > f32::NEG_INFINITY)
-            & ((0.0) < f32::INFINITY) & ((0.0) > f32::NEG_INFINITY)
-            & ((x906) < f32::INFINITY) & ((x908) > f32::NEG_INFINITY)
+        ) & ((x906) < f32::INFINITY) & ((x908) > f32::NEG_INFINITY)
             & ((x910) < f32::INFINITY) & ((x912) > f32::NEG_INFINITY)
             & ((x914) < f32::INFINITY) & ((x916) > f32::NEG_INFINITY)
             & ((x918) < f32::INFINITY) & ((x920) > f32::NEG_INFINITY)
             & ((x922) < f32::INFINITY) & ((x924) > f32::NEG_INFINITY)
-            & ((x926) < f32::INFINITY) & ((x928) > f32::NEG_INFINITY)
-            & ((x932) < f32::INFINITY) & ((x932) > f32::NEG_INFINITY)
-            & ((x938) < f32::INFINITY) & ((x938) > f32::NEG_INFINITY);
+            & ((x926) < f32::INFINITY) & ((x928) > f32::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],

@@ -1240,19 +1240,32 @@ impl Controller {
         let x154 = x148 + x153;
         let x155 = libm::sqrt(x65);
         let fine: bool = tfa_runtime::eval::all_finite(
-            &[x2, x8, x13, x18, x23, x28, x0, x6, x11, x16, x21, x26],
-        ) & ((x5) < f64::INFINITY) & ((x5) > f64::NEG_INFINITY) & ((x10) < f64::INFINITY)
-            & ((x10) > f64::NEG_INFINITY) & ((x15) < f64::INFINITY)
-            & ((x15) > f64::NEG_INFINITY) & ((x20) < f64::INFINITY)
-            & ((x20) > f64::NEG_INFINITY) & ((x25) < f64::INFINITY)
-            & ((x25) > f64::NEG_INFINITY) & ((x30) < f64::INFINITY)
-            & ((x30) > f64::NEG_INFINITY) & ((x32) < f64::INFINITY)
-            & ((x34) > f64::NEG_INFINITY) & ((x36) < f64::INFINITY)
-            & ((x38) > f64::NEG_INFINITY) & ((x40) < f64::INFINITY)
-            & ((x42) > f64::NEG_INFINITY) & ((x44) < f64::INFINITY)
-            & ((x46) > f64::NEG_INFINITY) & ((x48) < f64::INFINITY)
-            & ((x50) > f64::NEG_INFINITY) & ((x52) < f64::INFINITY)
-            & ((x54) > f64::NEG_INFINITY);
+            &[
+                x2,
+                x5,
+                x8,
+                x10,
+                x13,
+                x15,
+                x18,
+                x20,
+                x23,
+                x25,
+                x28,
+                x30,
+                x0,
+                x6,
+                x11,
+                x16,
+                x21,
+                x26,
+            ],
+        ) & ((x32) < f64::INFINITY) & ((x34) > f64::NEG_INFINITY)
+            & ((x36) < f64::INFINITY) & ((x38) > f64::NEG_INFINITY)
+            & ((x40) < f64::INFINITY) & ((x42) > f64::NEG_INFINITY)
+            & ((x44) < f64::INFINITY) & ((x46) > f64::NEG_INFINITY)
+            & ((x48) < f64::INFINITY) & ((x50) > f64::NEG_INFINITY)
+            & ((x52) < f64::INFINITY) & ((x54) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],

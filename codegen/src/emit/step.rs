@@ -242,17 +242,17 @@ struct Checks {
 }
 
 impl Checks {
-    /// `value` must be finite (a constant is decided here).
+    /// `value` must be finite (a constant is decided here; a value already
+    /// in a list is not added again).
     fn finite(&mut self, g: &Graph, body: &Body, value: Id, covered: bool) {
         match g.as_const(value) {
             Some(c) if c.is_finite() => {}
             Some(_) => self.push(quote!(false), covered),
             None => {
-                let v = body.expr(value);
                 if !covered {
-                    self.uncovered.finite.push(v.clone());
+                    self.uncovered.add_finite(body, value);
                 }
-                self.all.finite.push(v);
+                self.all.add_finite(body, value);
             }
         }
     }
@@ -272,8 +272,16 @@ impl Checks {
 /// a branch each), and other tests.
 #[derive(Default, Clone)]
 struct CheckList {
-    finite: Vec<TokenStream>,
+    finite: Vec<(Id, TokenStream)>,
     other: Vec<TokenStream>,
+}
+
+impl CheckList {
+    fn add_finite(&mut self, body: &Body, value: Id) {
+        if !self.finite.iter().any(|&(id, _)| id == value) {
+            self.finite.push((value, body.expr(value)));
+        }
+    }
 }
 
 /// Assignments of the rows of `set`: errors, values, sides, soft weights,
@@ -302,14 +310,24 @@ fn fill_rows(
         let y = body.expr(set.value[i]);
         ts.extend(quote!(#errors[#ii] = #e; #values[#ii] = #y;));
         checks.finite(g, body, set.error[i], false);
+        // An equality row's one side is both: below +∞ and above -∞ is
+        // finite.
+        let equality = set.lower[i].is_some() && set.lower[i] == set.upper[i];
         if let Some(lo) = set.lower[i] {
+            if equality {
+                checks.finite(g, body, lo, !switched);
+            }
             let lo = body.expr(lo);
-            checks.push(quote!(((#lo) < f64::INFINITY)), !switched);
+            if !equality {
+                checks.push(quote!(((#lo) < f64::INFINITY)), !switched);
+            }
             ts.extend(quote!(#p.row_lower[#ii] = #lo;));
         }
         if let Some(hi) = set.upper[i] {
             let hi = body.expr(hi);
-            checks.push(quote!(((#hi) > f64::NEG_INFINITY)), !switched);
+            if !equality {
+                checks.push(quote!(((#hi) > f64::NEG_INFINITY)), !switched);
+            }
             ts.extend(quote!(#p.row_upper[#ii] = #hi;));
         }
         if let Some(on) = set.enabled[i] {
@@ -603,7 +621,7 @@ fn dhat_items(s: &Shape) -> Vec<TokenStream> {
 fn fine_let(checks: &CheckList) -> TokenStream {
     let mut parts = Vec::new();
     if !checks.finite.is_empty() {
-        let finite = &checks.finite;
+        let finite = checks.finite.iter().map(|(_, v)| v);
         parts.push(quote!(::tfa_runtime::eval::all_finite(&[#(#finite),*])));
     }
     parts.extend(checks.other.iter().cloned());
