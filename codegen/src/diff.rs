@@ -7,9 +7,15 @@
 //! constant 0, and the rewrite rules of [`Graph`] make products with it
 //! vanish, so structural zeros never become nodes. Results are memoized in
 //! the graph, and derivative nodes are ordinary hash-consed nodes, so they
-//! share with the original expression and with each other (a kinematic
-//! chain of `n` joints gives a pose plus full Jacobian of `O(n^2)` nodes,
-//! never exponential growth).
+//! share with the original expression and with each other.
+//!
+//! A node whose derivative is known in closed form can have it recorded
+//! before any sweep (`seed_derivative`); the sweep then stops there. The
+//! link poses of [`crate::kinematics::Kinematics::frame`] are recorded so:
+//! differentiating the chain of compositions itself gives a pose plus full
+//! Jacobian of `O(n^2)` nodes for `n` joints (each joint's derivative
+//! redoes the compositions below it), the recorded `dR = [z]x R`,
+//! `dp = z x (p - o)` give `O(n)`.
 //!
 //! Rules of note: `d conditional(c, a, b) = conditional(c, da, db)` (the
 //! condition is not differentiated), `d make_constant(a) = 0`,
@@ -56,6 +62,38 @@ impl Graph {
             .collect()
     }
 
+    /// Records `d` as the partial derivative of `f` with respect to `wrt`,
+    /// for a node whose derivative is known in closed form (a link pose's
+    /// entries from the kinematic structure, see
+    /// [`crate::kinematics::Kinematics::frame`]). Later sweeps take it as
+    /// given and do not differentiate `f`'s operands. Returns whether it was
+    /// recorded: a constant or a symbol keeps its own rule, and a derivative
+    /// already known (perhaps built upon) is never replaced.
+    ///
+    /// `d` must equal the derivative of `f` wherever `f` is defined; the
+    /// caller owns that.
+    pub(crate) fn seed_derivative(&mut self, f: Id, wrt: SymId, d: Id) -> bool {
+        if matches!(self.node(f), Node::Const(_) | Node::Sym(_))
+            || self.derivatives.contains_key(&(f, wrt))
+        {
+            return false;
+        }
+        self.derivatives.insert((f, wrt), d);
+        true
+    }
+
+    /// The symbols in the cone of `f`: those its derivative with respect
+    /// to is not structurally zero.
+    pub(crate) fn symbols_of(&self, f: Id) -> Vec<SymId> {
+        self.cone(&[f])
+            .into_iter()
+            .filter_map(|id| match self.node(id) {
+                Node::Sym(s) => Some(*s),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn cached_derivative(&mut self, f: Id, wrt: SymId) -> Id {
         match self.derivatives.get(&(f, wrt)) {
             Some(&d) => d,
@@ -76,13 +114,33 @@ impl Graph {
             return;
         }
         let zero = self.constant(0.0);
-        for id in self.cone(roots) {
-            if self.derivatives.contains_key(&(id, wrt)) {
-                continue;
-            }
+        for id in self.unknown_cone(roots, wrt) {
             let d = self.derivative_of_node(id, wrt, zero);
             self.derivatives.insert((id, wrt), d);
         }
+    }
+
+    /// The nodes of the cone of `roots` whose derivative with respect to
+    /// `wrt` is not known yet, children first; the walk does not go below
+    /// a node whose derivative is known (computed or seeded), so a seeded
+    /// link pose's chain is never differentiated.
+    fn unknown_cone(&self, roots: &[Id], wrt: SymId) -> Vec<Id> {
+        let mut seen = vec![false; self.len()];
+        let mut stack: Vec<Id> = roots.to_vec();
+        let mut out = Vec::new();
+        while let Some(id) = stack.pop() {
+            if std::mem::replace(&mut seen[id.index()], true)
+                || self.derivatives.contains_key(&(id, wrt))
+            {
+                continue;
+            }
+            out.push(id);
+            stack.extend(self.children(id));
+        }
+        // Ids are made children first, so increasing ids are an order in
+        // which every operand comes before its user.
+        out.sort_unstable();
+        out
     }
 
     fn d(&self, id: Id, wrt: SymId, zero: Id) -> Id {
@@ -365,6 +423,33 @@ mod tests {
         let j = g.jacobian(&[p, s], &[q]);
         assert_eq!(j[0][0], d1);
         assert_eq!(j[1][0], c, "d sin = cos reuses the existing cos node");
+    }
+
+    #[test]
+    fn a_recorded_derivative_is_used_and_its_operands_not_differentiated() {
+        let mut g = Graph::new();
+        let q = g.symbol("q", SymbolKind::Joint, None).unwrap();
+        let qn = g.sym(q);
+        let s = g.sin(qn);
+        let c = g.cos(qn);
+        let one = g.constant(1.0);
+        // Constants and symbols keep their own rules.
+        assert!(!g.seed_derivative(one, q, c));
+        assert!(!g.seed_derivative(qn, q, c));
+        // s * s recorded as 2 s c (its derivative), then used above it.
+        let ss = g.mul(s, s);
+        let two = g.constant(2.0);
+        let sc = g.mul(s, c);
+        let d = g.mul(two, sc);
+        assert!(g.seed_derivative(ss, q, d));
+        assert!(!g.seed_derivative(ss, q, one), "never replaced");
+        let f = g.exp(ss);
+        let df = g.derivative(f, q);
+        assert_eq!(df, g.mul(f, d));
+        // The sweep did not go below the recorded node.
+        assert!(!g.derivatives.contains_key(&(s, q)));
+        assert_eq!(g.symbols_of(ss), vec![q]);
+        assert!(g.symbols_of(one).is_empty());
     }
 
     #[test]

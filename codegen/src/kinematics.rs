@@ -215,8 +215,79 @@ impl Kinematics {
 
     /// The pose of link `of` expressed in link `base` (`base_T_of`), built
     /// through their common ancestor.
+    ///
+    /// Its derivatives with respect to the joints are known from the
+    /// kinematic structure, and are recorded in `g` with the frame: a
+    /// revolute joint with axis `z` through `o` (both in `base`) moves the
+    /// rotation by `dR = [z]x R` and the origin by `z x (p - o)`, a
+    /// prismatic one the origin by `z`. So a row built on this frame is
+    /// differentiated from the frame's entries up, at a cost per joint of a
+    /// few products per entry it uses, instead of through the whole chain
+    /// of compositions (which grows with the joints below it). An entry
+    /// that does not depend on a joint keeps its structural zero.
     pub fn frame(&self, g: &mut Graph, of: LinkIdx, base: LinkIdx) -> Frame {
-        self.frame_and_joints(g, of, base, false).0
+        let (f, joints) = self.frame_and_joints(g, of, base, true);
+        self.seed_derivatives(g, &f, &joints);
+        f
+    }
+
+    /// Records the derivatives of `f`'s entries with respect to every
+    /// joint symbol (see [`Kinematics::frame`]).
+    fn seed_derivatives(&self, g: &mut Graph, f: &Frame, joints: &[(JointIdx, Frame, f64)]) {
+        let mut entries = f.pos.0.to_vec();
+        for row in &f.rot.0 {
+            entries.extend_from_slice(row);
+        }
+        let n = self.actuated.len();
+        // Per column: the derivative of each entry, summed over the joints
+        // that move with it (a joint and its mimics).
+        let mut d: Vec<Option<Vec<Id>>> = vec![None; n];
+        for (j, jf, sign) in joints {
+            let Some((col, factor)) = self.column[j.index()] else {
+                continue;
+            };
+            let (kind, axis) = self.axes[j.index()];
+            let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
+            let z = jf.rot.apply(g, &a);
+            let mut de = Vec::with_capacity(12);
+            match kind {
+                JointKind::Revolute | JointKind::Continuous => {
+                    let r = f.pos.sub(g, &jf.pos);
+                    de.extend_from_slice(&z.cross(g, &r).0);
+                    let cols: [Vector3; 3] = std::array::from_fn(|c| f.rot.col(c));
+                    let dcols = cols.map(|c| z.cross(g, &c));
+                    for row in 0..3 {
+                        for dc in &dcols {
+                            de.push(dc.0[row]);
+                        }
+                    }
+                }
+                JointKind::Prismatic => {
+                    de.extend_from_slice(&z.0);
+                    let zero = g.constant(0.0);
+                    de.extend_from_slice(&[zero; 9]);
+                }
+                JointKind::Fixed => continue,
+            }
+            d[col] = Some(match d[col].take() {
+                None => de,
+                Some(prev) => prev.iter().zip(&de).map(|(&p, &e)| g.add(p, e)).collect(),
+            });
+        }
+        let depends: Vec<Vec<SymId>> = entries.iter().map(|&e| g.symbols_of(e)).collect();
+        for (col, de) in d.into_iter().enumerate() {
+            let (Some(de), Some(&(_, s))) = (de, self.actuated.get(col)) else {
+                continue;
+            };
+            for ((&e, &de), on) in entries.iter().zip(&de).zip(&depends) {
+                // An entry that does not depend on the joint keeps the
+                // structural zero the forward sweep gives it (the closed
+                // form would be a zero only in value).
+                if on.contains(&s) {
+                    g.seed_derivative(e, s, de);
+                }
+            }
+        }
     }
 
     /// The parent link of `link` (itself for the root).
@@ -277,7 +348,9 @@ impl Kinematics {
             let mut joints = Vec::with_capacity(path.len());
             for j in path {
                 let jf = f.compose(g, &self.origins[j.index()]);
-                joints.push((*j, jf));
+                if self.column[j.index()].is_some() {
+                    joints.push((*j, jf));
+                }
                 f = jf.compose(g, &self.motions[j.index()]);
             }
             (f, joints)
@@ -372,4 +445,99 @@ pub fn geometric_jacobian(g: &mut Graph, frame: &Frame, wrt: &[SymId]) -> [Vec<I
         rows[5].push(wz);
     }
     rows
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::Kinematics;
+    use crate::expr::{Graph, Id};
+    use crate::tape::Tape;
+    use crate::urdf::Robot;
+
+    /// A base joint about z, a prismatic one, a joint about y on an offset
+    /// origin, a mimic of it and a tilted one: every case of the recorded
+    /// derivatives.
+    const ARM: &str = r#"<robot name="r">
+      <link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+      <link name="e"/><link name="f"/>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+        <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+        <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+      <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/>
+        <origin xyz="0.1 0 0" rpy="0.2 0 0"/><axis xyz="1 0 0"/>
+        <limit lower="-1" upper="1" velocity="1" effort="1"/></joint>
+      <joint name="j3" type="revolute"><parent link="c"/><child link="d"/>
+        <origin xyz="0.4 0.1 0" rpy="0 0.3 0.1"/><axis xyz="0 1 0"/>
+        <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+      <joint name="j4" type="revolute"><parent link="d"/><child link="e"/>
+        <origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>
+        <mimic joint="j3" multiplier="-0.5" offset="0.1"/>
+        <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+      <joint name="j5" type="continuous"><parent link="e"/><child link="f"/>
+        <origin xyz="0.1 0.2 0.3" rpy="0.4 0.5 0.6"/><axis xyz="0.6 0 0.8"/></joint>
+    </robot>"#;
+
+    fn entries(f: &crate::geom::Frame) -> Vec<Id> {
+        let mut e = f.pos.0.to_vec();
+        for row in &f.rot.0 {
+            e.extend_from_slice(row);
+        }
+        e
+    }
+
+    /// The recorded derivatives of a frame equal those of differentiating
+    /// its chain of compositions (both directions through the tree), the
+    /// structural zeros stay, and over the whole chain the Jacobian has
+    /// fewer nodes.
+    #[test]
+    fn recorded_frame_derivatives_equal_the_differentiated_chain() {
+        let robot = Robot::from_urdf_str(ARM, "arm.urdf").unwrap();
+        for (of, base) in [("f", "a"), ("a", "f"), ("f", "c"), ("b", "e")] {
+            let (of, base) = (robot.link(of).unwrap(), robot.link(base).unwrap());
+            let mut seeded = Graph::new();
+            let ks = Kinematics::new(&mut seeded, &robot).unwrap();
+            let fs = ks.frame(&mut seeded, of, base);
+            let mut plain = Graph::new();
+            let kp = Kinematics::new(&mut plain, &robot).unwrap();
+            let fp = kp.frame_and_joints(&mut plain, of, base, false).0;
+            let (es, ep) = (entries(&fs), entries(&fp));
+            let js = seeded.jacobian(&es, &ks.joint_symbols());
+            let jp = plain.jacobian(&ep, &kp.joint_symbols());
+            let zero_s = seeded.constant(0.0);
+            let zero_p = plain.constant(0.0);
+            for (rs, rp) in js.iter().zip(&jp) {
+                for (&s, &p) in rs.iter().zip(rp) {
+                    assert_eq!(s == zero_s, p == zero_p, "a structural zero differs");
+                }
+            }
+            let flat_s: Vec<Id> = js.concat();
+            let flat_p: Vec<Id> = jp.concat();
+            // Over the whole five-joint chain the recorded form is smaller
+            // (389 against 469 nodes down, 550 against 613 up); over three
+            // joints seen from above it is not (185 against 159), so no bound is
+            // held there.
+            if base == robot.root() || of == robot.root() {
+                assert!(seeded.cone(&flat_s).len() < plain.cone(&flat_p).len());
+            }
+            let mut ts = Tape::compile(&seeded, &flat_s);
+            let mut tp = Tape::compile(&plain, &flat_p);
+            let mut out_s = vec![0.0; flat_s.len()];
+            let mut out_p = vec![0.0; flat_p.len()];
+            for k in 0..50 {
+                let q: Vec<f64> = (0..ks.joints().len())
+                    .map(|i| ((k * 7 + i * 3) as f64 * 0.37).sin() * 2.5)
+                    .collect();
+                // Symbols are the time, then the joints, in both graphs.
+                let mut sym = vec![0.0];
+                sym.extend_from_slice(&q);
+                ts.eval(&sym, &mut out_s).unwrap();
+                tp.eval(&sym, &mut out_p).unwrap();
+                for (s, p) in out_s.iter().zip(&out_p) {
+                    assert!((s - p).abs() <= 1e-14, "{s} vs {p}");
+                }
+            }
+        }
+    }
 }

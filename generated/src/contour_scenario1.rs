@@ -1813,689 +1813,475 @@ impl Controller {
         let x154 = params.k1;
         let x155 = x154 * x153;
         let x156 = -x155;
-        let x157 = -x30;
-        let x158 = x157 * x12;
-        let x159 = x8 * x158;
-        let x160 = x157 * x17;
-        let x161 = x15 * x160;
-        let x162 = x159 + x161;
-        let x163 = x6 * x162;
-        let x164 = x23 * x158;
-        let x165 = x8 * x160;
-        let x166 = x164 + x165;
-        let x167 = x22 * x166;
-        let x168 = x163 + x167;
-        let x169 = x4 * x168;
-        let x170 = x10 * x31;
-        let x171 = x169 + x170;
-        let x172 = x2 * x171;
-        let x173 = x36 * x162;
-        let x174 = x6 * x166;
-        let x175 = x173 + x174;
-        let x176 = x35 * x175;
-        let x177 = x172 + x176;
-        let x178 = x62 * x177;
-        let x179 = x110 - x178;
-        let x180 = x179 / x112;
-        let x181 = x66 * x171;
-        let x182 = x2 * x175;
-        let x183 = x181 + x182;
-        let x184 = x73 * x183;
-        let x185 = x184 - x142;
-        let x186 = x69 * x69;
-        let x187 = x72 * x72;
-        let x188 = x186 + x187;
-        let x189 = x185 / x188;
-        let x190 = if x64 >= 0.0 { x180 } else { x189 };
-        let x191 = -x190;
-        let x192 = -x12;
-        let x193 = x30 * x192;
-        let x194 = x15 * x193;
-        let x195 = x49 + x194;
-        let x196 = x6 * x195;
-        let x197 = x23 * x44;
-        let x198 = x8 * x193;
-        let x199 = x197 + x198;
-        let x200 = x22 * x199;
-        let x201 = x196 + x200;
-        let x202 = x4 * x201;
-        let x203 = x2 * x202;
-        let x204 = x36 * x195;
-        let x205 = x6 * x199;
-        let x206 = x204 + x205;
-        let x207 = x35 * x206;
-        let x208 = x203 + x207;
-        let x209 = x41 * x208;
-        let x210 = x10 * x192;
-        let x211 = x15 * x210;
-        let x212 = x25 + x211;
-        let x213 = x6 * x212;
-        let x214 = x23 * x18;
-        let x215 = x8 * x210;
-        let x216 = x214 + x215;
-        let x217 = x22 * x216;
-        let x218 = x213 + x217;
-        let x219 = x4 * x218;
-        let x220 = x2 * x219;
-        let x221 = x36 * x212;
-        let x222 = x6 * x216;
-        let x223 = x221 + x222;
-        let x224 = x35 * x223;
-        let x225 = x220 + x224;
-        let x226 = x62 * x225;
-        let x227 = x209 - x226;
-        let x228 = x227 / x112;
-        let x229 = x66 * x219;
-        let x230 = x2 * x223;
-        let x231 = x229 + x230;
-        let x232 = x73 * x231;
-        let x233 = x66 * x202;
-        let x234 = x2 * x206;
-        let x235 = x233 + x234;
-        let x236 = -x235;
-        let x237 = x69 * x236;
-        let x238 = x232 - x237;
-        let x239 = x238 / x188;
-        let x240 = if x64 >= 0.0 { x228 } else { x239 };
+        let x157 = -x62;
+        let x158 = x62 * x157;
+        let x159 = x110 - x158;
+        let x160 = x159 / x112;
+        let x161 = x72 * x72;
+        let x162 = x161 - x142;
+        let x163 = x69 * x69;
+        let x164 = x161 + x163;
+        let x165 = x162 / x164;
+        let x166 = if x64 >= 0.0 { x160 } else { x165 };
+        let x167 = -x166;
+        let x168 = x30 * x95;
+        let x169 = -x168;
+        let x170 = x41 * x169;
+        let x171 = x54 * x95;
+        let x172 = x62 * x171;
+        let x173 = x170 - x172;
+        let x174 = x173 / x112;
+        let x175 = x54 * x118;
+        let x176 = x73 * x175;
+        let x177 = x30 * x118;
+        let x178 = x69 * x177;
+        let x179 = x176 - x178;
+        let x180 = x179 / x164;
+        let x181 = if x64 >= 0.0 { x174 } else { x180 };
+        let x182 = -x181;
+        let x183 = -x93;
+        let x184 = x183 * x41;
+        let x185 = -x39;
+        let x186 = x185 * x95;
+        let x187 = x184 - x186;
+        let x188 = x41 * x187;
+        let x189 = -x60;
+        let x190 = x189 * x95;
+        let x191 = x183 * x62;
+        let x192 = x190 - x191;
+        let x193 = x62 * x192;
+        let x194 = x188 - x193;
+        let x195 = x194 / x112;
+        let x196 = x189 * x118;
+        let x197 = x183 * x72;
+        let x198 = x196 - x197;
+        let x199 = x73 * x198;
+        let x200 = x183 * x69;
+        let x201 = x185 * x118;
+        let x202 = x200 - x201;
+        let x203 = -x202;
+        let x204 = x69 * x203;
+        let x205 = x199 - x204;
+        let x206 = x205 / x164;
+        let x207 = if x64 >= 0.0 { x195 } else { x206 };
+        let x208 = -x207;
+        let x209 = x88 * x41;
+        let x210 = x99 * x95;
+        let x211 = x209 - x210;
+        let x212 = x41 * x211;
+        let x213 = x103 * x95;
+        let x214 = x88 * x62;
+        let x215 = x213 - x214;
+        let x216 = x62 * x215;
+        let x217 = x212 - x216;
+        let x218 = x217 / x112;
+        let x219 = x103 * x118;
+        let x220 = x88 * x72;
+        let x221 = x219 - x220;
+        let x222 = x73 * x221;
+        let x223 = x88 * x69;
+        let x224 = x99 * x118;
+        let x225 = x223 - x224;
+        let x226 = -x225;
+        let x227 = x69 * x226;
+        let x228 = x222 - x227;
+        let x229 = x228 / x164;
+        let x230 = if x64 >= 0.0 { x218 } else { x229 };
+        let x231 = -x230;
+        let x232 = params.k_stiff;
+        let x233 = state.xhat_u[1];
+        let x234 = state.x_v[0];
+        let x235 = x233 - x234;
+        let x236 = x232 * x235;
+        let x237 = inputs.f_d;
+        let x238 = x126 - x237;
+        let x239 = params.k2;
+        let x240 = x239 * x238;
         let x241 = -x240;
-        let x242 = -x8;
-        let x243 = x42 * x242;
-        let x244 = x197 + x243;
-        let x245 = x22 * x244;
-        let x246 = x59 + x245;
-        let x247 = x4 * x246;
-        let x248 = x2 * x247;
-        let x249 = x36 * x50;
-        let x250 = x6 * x244;
-        let x251 = x249 + x250;
-        let x252 = x35 * x251;
-        let x253 = x248 + x252;
-        let x254 = x41 * x253;
-        let x255 = x13 * x242;
-        let x256 = x214 + x255;
-        let x257 = x22 * x256;
-        let x258 = x38 + x257;
-        let x259 = x4 * x258;
-        let x260 = x2 * x259;
-        let x261 = x36 * x26;
-        let x262 = x6 * x256;
-        let x263 = x261 + x262;
-        let x264 = x35 * x263;
-        let x265 = x260 + x264;
-        let x266 = x62 * x265;
-        let x267 = x254 - x266;
-        let x268 = x267 / x112;
-        let x269 = x66 * x259;
-        let x270 = x2 * x263;
-        let x271 = x269 + x270;
-        let x272 = x73 * x271;
-        let x273 = x66 * x247;
-        let x274 = x2 * x251;
+        let x242 = -x232;
+        let x243 = x16 * -0.612;
+        let x244 = 0.1273 + x243;
+        let x245 = -0.5723 * x81;
+        let x246 = x244 + x245;
+        let x247 = -0.1157 * x93;
+        let x248 = x246 + x247;
+        let x249 = 0.0922 * x88;
+        let x250 = x248 + x249;
+        let x251 = params.sensor_offset;
+        let x252 = x88 * x251;
+        let x253 = x250 + x252;
+        let x254 = params.tool_length;
+        let x255 = x88 * x254;
+        let x256 = x253 + x255;
+        let x257 = params.p_z_c;
+        let x258 = x256 - x257;
+        let x259 = params.k3;
+        let x260 = x259 * x258;
+        let x261 = -x260;
+        let x262 = -0.612 * x42;
+        let x263 = -0.5723 * x46;
+        let x264 = 0.163941 * x54;
+        let x265 = x263 + x264;
+        let x266 = x262 + x265;
+        let x267 = -0.1157 * x60;
+        let x268 = x266 + x267;
+        let x269 = 0.0922 * x103;
+        let x270 = x268 + x269;
+        let x271 = x30 * x270;
+        let x272 = -0.612 * x13;
+        let x273 = -0.5723 * x20;
+        let x274 = x30 * 0.163941;
         let x275 = x273 + x274;
-        let x276 = -x275;
-        let x277 = x69 * x276;
-        let x278 = x272 - x277;
-        let x279 = x278 / x188;
-        let x280 = if x64 >= 0.0 { x268 } else { x279 };
-        let x281 = -x280;
-        let x282 = x4 * x60;
-        let x283 = x2 * x282;
-        let x284 = -x6;
-        let x285 = x46 * x284;
-        let x286 = x249 + x285;
-        let x287 = x35 * x286;
-        let x288 = x283 + x287;
-        let x289 = x41 * x288;
-        let x290 = x4 * x39;
-        let x291 = x2 * x290;
-        let x292 = x20 * x284;
-        let x293 = x261 + x292;
-        let x294 = x35 * x293;
-        let x295 = x291 + x294;
-        let x296 = x62 * x295;
-        let x297 = x289 - x296;
-        let x298 = x297 / x112;
-        let x299 = x66 * x290;
-        let x300 = x2 * x293;
-        let x301 = x299 + x300;
-        let x302 = x73 * x301;
-        let x303 = x66 * x282;
-        let x304 = x2 * x286;
-        let x305 = x303 + x304;
-        let x306 = -x305;
-        let x307 = x69 * x306;
-        let x308 = x302 - x307;
-        let x309 = x308 / x188;
-        let x310 = if x64 >= 0.0 { x298 } else { x309 };
-        let x311 = -x310;
-        let x312 = x2 * x103;
-        let x313 = x41 * x312;
-        let x314 = x2 * x99;
-        let x315 = x62 * x314;
-        let x316 = x313 - x315;
-        let x317 = x316 / x112;
-        let x318 = x66 * x99;
-        let x319 = x73 * x318;
-        let x320 = x66 * x103;
+        let x276 = x272 + x275;
+        let x277 = -0.1157 * x39;
+        let x278 = x276 + x277;
+        let x279 = 0.0922 * x99;
+        let x280 = x278 + x279;
+        let x281 = x54 * x280;
+        let x282 = x271 - x281;
+        let x283 = x30 * x103;
+        let x284 = x54 * x99;
+        let x285 = x283 - x284;
+        let x286 = x251 * x285;
+        let x287 = x282 + x286;
+        let x288 = x254 * x285;
+        let x289 = x287 + x288;
+        let x290 = x270 - x262;
+        let x291 = x30 * x290;
+        let x292 = x280 - x272;
+        let x293 = x54 * x292;
+        let x294 = x291 - x293;
+        let x295 = x294 + x286;
+        let x296 = x288 + x295;
+        let x297 = x270 - x266;
+        let x298 = x30 * x297;
+        let x299 = x280 - x276;
+        let x300 = x54 * x299;
+        let x301 = x298 - x300;
+        let x302 = x301 + x286;
+        let x303 = x288 + x302;
+        let x304 = x270 - x268;
+        let x305 = x185 * x304;
+        let x306 = x280 - x278;
+        let x307 = x189 * x306;
+        let x308 = x305 - x307;
+        let x309 = x185 * x103;
+        let x310 = x189 * x99;
+        let x311 = x309 - x310;
+        let x312 = x251 * x311;
+        let x313 = x308 + x312;
+        let x314 = x254 * x311;
+        let x315 = x313 + x314;
+        let x316 = -x88;
+        let x317 = libm::atan2(x127, x316);
+        let x318 = if x64 >= 0.0 { x317 } else { 0.0 };
+        let x319 = params.k4;
+        let x320 = x319 * x318;
         let x321 = -x320;
-        let x322 = x69 * x321;
-        let x323 = x319 - x322;
-        let x324 = x323 / x188;
-        let x325 = if x64 >= 0.0 { x317 } else { x324 };
-        let x326 = -x325;
-        let x327 = x41 * x72;
-        let x328 = x69 * x62;
-        let x329 = x327 - x328;
-        let x330 = x329 / x112;
-        let x331 = -x2;
-        let x332 = x33 * x331;
-        let x333 = x66 * x39;
-        let x334 = x332 + x333;
-        let x335 = x73 * x334;
-        let x336 = x56 * x331;
-        let x337 = x66 * x60;
-        let x338 = x336 + x337;
-        let x339 = -x338;
-        let x340 = x69 * x339;
-        let x341 = x335 - x340;
-        let x342 = x341 / x188;
-        let x343 = if x64 >= 0.0 { x330 } else { x342 };
-        let x344 = -x343;
-        let x345 = params.k_stiff;
-        let x346 = state.xhat_u[1];
-        let x347 = state.x_v[0];
-        let x348 = x346 - x347;
-        let x349 = x345 * x348;
-        let x350 = inputs.f_d;
-        let x351 = x126 - x350;
-        let x352 = params.k2;
-        let x353 = x352 * x351;
-        let x354 = -x353;
-        let x355 = -x345;
-        let x356 = x16 * -0.612;
-        let x357 = 0.1273 + x356;
-        let x358 = -0.5723 * x81;
+        let x322 = x30 * x72;
+        let x323 = x54 * x69;
+        let x324 = x322 - x323;
+        let x325 = -x324;
+        let x326 = x316 * x325;
+        let x327 = -x285;
+        let x328 = x127 * x327;
+        let x329 = x326 - x328;
+        let x330 = x118 * x118;
+        let x331 = x88 * x88;
+        let x332 = x330 + x331;
+        let x333 = x329 / x332;
+        let x334 = if x64 >= 0.0 { x333 } else { 0.0 };
+        let x335 = x185 * x72;
+        let x336 = x189 * x69;
+        let x337 = x335 - x336;
+        let x338 = -x337;
+        let x339 = x316 * x338;
+        let x340 = -x311;
+        let x341 = x127 * x340;
+        let x342 = x339 - x341;
+        let x343 = x342 / x332;
+        let x344 = if x64 >= 0.0 { x343 } else { 0.0 };
+        let x345 = x99 * x72;
+        let x346 = x103 * x69;
+        let x347 = x345 - x346;
+        let x348 = -x347;
+        let x349 = x316 * x348;
+        let x350 = x349 / x332;
+        let x351 = if x64 >= 0.0 { x350 } else { 0.0 };
+        let x352 = -x95;
+        let x353 = libm::atan2(x352, x63);
+        let x354 = params.k5;
+        let x355 = x354 * x353;
+        let x356 = -x355;
+        let x357 = x41 * x157;
+        let x358 = x41 * x62;
         let x359 = x357 + x358;
-        let x360 = -0.1157 * x93;
-        let x361 = x359 + x360;
-        let x362 = 0.0922 * x88;
-        let x363 = x361 + x362;
-        let x364 = params.sensor_offset;
-        let x365 = x88 * x364;
-        let x366 = x363 + x365;
-        let x367 = params.tool_length;
-        let x368 = x88 * x367;
-        let x369 = x366 + x368;
-        let x370 = params.p_z_c;
-        let x371 = x369 - x370;
-        let x372 = params.k3;
-        let x373 = x372 * x371;
-        let x374 = -x373;
-        let x375 = x12 * -0.612;
-        let x376 = x17 * x15;
-        let x377 = x84 + x376;
-        let x378 = -0.5723 * x377;
-        let x379 = x375 + x378;
-        let x380 = x36 * x377;
-        let x381 = x12 * x23;
-        let x382 = x17 * x8;
-        let x383 = x381 + x382;
-        let x384 = x6 * x383;
-        let x385 = x380 + x384;
-        let x386 = -0.1157 * x385;
-        let x387 = x379 + x386;
-        let x388 = x6 * x377;
-        let x389 = x22 * x383;
-        let x390 = x388 + x389;
-        let x391 = x78 * x390;
-        let x392 = 0.0922 * x391;
-        let x393 = x387 + x392;
-        let x394 = x364 * x391;
-        let x395 = x393 + x394;
-        let x396 = x367 * x391;
+        let x360 = x359 / x63;
+        let x361 = x352 * x360;
+        let x362 = -x361;
+        let x363 = x63 * x63;
+        let x364 = x109 + x363;
+        let x365 = x362 / x364;
+        let x366 = x30 * x62;
+        let x367 = x54 * x41;
+        let x368 = x366 - x367;
+        let x369 = -x368;
+        let x370 = x63 * x369;
+        let x371 = x41 * x171;
+        let x372 = x62 * x169;
+        let x373 = x371 + x372;
+        let x374 = x373 / x63;
+        let x375 = x352 * x374;
+        let x376 = x370 - x375;
+        let x377 = x376 / x364;
+        let x378 = x185 * x62;
+        let x379 = x189 * x41;
+        let x380 = x378 - x379;
+        let x381 = -x380;
+        let x382 = x63 * x381;
+        let x383 = x41 * x192;
+        let x384 = x62 * x187;
+        let x385 = x383 + x384;
+        let x386 = x385 / x63;
+        let x387 = x352 * x386;
+        let x388 = x382 - x387;
+        let x389 = x388 / x364;
+        let x390 = x99 * x62;
+        let x391 = x103 * x41;
+        let x392 = x390 - x391;
+        let x393 = -x392;
+        let x394 = x63 * x393;
+        let x395 = x41 * x215;
+        let x396 = x62 * x211;
         let x397 = x395 + x396;
-        let x398 = -0.5723 * x85;
-        let x399 = x36 * x85;
-        let x400 = x16 * x242;
-        let x401 = x381 + x400;
-        let x402 = x6 * x401;
-        let x403 = x399 + x402;
-        let x404 = -0.1157 * x403;
-        let x405 = x398 + x404;
-        let x406 = x22 * x401;
-        let x407 = x92 + x406;
-        let x408 = x78 * x407;
-        let x409 = 0.0922 * x408;
-        let x410 = x405 + x409;
-        let x411 = x364 * x408;
-        let x412 = x410 + x411;
-        let x413 = x367 * x408;
-        let x414 = x412 + x413;
-        let x415 = x81 * x284;
-        let x416 = x399 + x415;
-        let x417 = -0.1157 * x416;
-        let x418 = x78 * x93;
-        let x419 = 0.0922 * x418;
-        let x420 = x417 + x419;
-        let x421 = x364 * x418;
+        let x398 = x397 / x63;
+        let x399 = x352 * x398;
+        let x400 = x394 - x399;
+        let x401 = x400 / x364;
+        let x402 = x256 * x127;
+        let x403 = x99 * x251;
+        let x404 = x280 + x403;
+        let x405 = x99 * x254;
+        let x406 = x404 + x405;
+        let x407 = x406 * x129;
+        let x408 = x103 * x251;
+        let x409 = x270 + x408;
+        let x410 = x103 * x254;
+        let x411 = x409 + x410;
+        let x412 = x411 * x73;
+        let x413 = x407 + x412;
+        let x414 = x402 + x413;
+        let x415 = inputs.v_d;
+        let x416 = if inputs.moving { 1.0 } else { 0.0 };
+        let x417 = x415 * x416;
+        let x418 = -x103;
+        let x419 = x251 * x418;
+        let x420 = x419 - x270;
+        let x421 = x254 * x418;
         let x422 = x420 + x421;
-        let x423 = x367 * x418;
-        let x424 = x422 + x423;
-        let x425 = -x4;
-        let x426 = x87 * x425;
-        let x427 = 0.0922 * x426;
-        let x428 = x364 * x426;
-        let x429 = x427 + x428;
-        let x430 = x367 * x426;
-        let x431 = x429 + x430;
-        let x432 = -x88;
-        let x433 = libm::atan2(x127, x432);
-        let x434 = if x64 >= 0.0 { x433 } else { 0.0 };
-        let x435 = params.k4;
-        let x436 = x435 * x434;
-        let x437 = -x436;
-        let x438 = x4 * x390;
-        let x439 = x66 * x438;
-        let x440 = x2 * x385;
+        let x423 = x129 * x422;
+        let x424 = x406 * x73;
+        let x425 = x423 + x424;
+        let x426 = x127 * x289;
+        let x427 = x250 - 0.1273;
+        let x428 = x54 * x427;
+        let x429 = x54 * x88;
+        let x430 = x251 * x429;
+        let x431 = x428 + x430;
+        let x432 = x254 * x429;
+        let x433 = x431 + x432;
+        let x434 = x129 * x433;
+        let x435 = x30 * x88;
+        let x436 = -x435;
+        let x437 = x251 * x436;
+        let x438 = x30 * x427;
+        let x439 = x437 - x438;
+        let x440 = x254 * x436;
         let x441 = x439 + x440;
-        let x442 = -x441;
-        let x443 = x432 * x442;
-        let x444 = -x391;
-        let x445 = x127 * x444;
-        let x446 = x443 - x445;
-        let x447 = x118 * x118;
-        let x448 = x88 * x88;
-        let x449 = x447 + x448;
-        let x450 = x446 / x449;
-        let x451 = if x64 >= 0.0 { x450 } else { 0.0 };
-        let x452 = x4 * x407;
-        let x453 = x66 * x452;
-        let x454 = x2 * x403;
-        let x455 = x453 + x454;
-        let x456 = -x455;
-        let x457 = x432 * x456;
-        let x458 = -x408;
-        let x459 = x127 * x458;
-        let x460 = x457 - x459;
-        let x461 = x460 / x449;
-        let x462 = if x64 >= 0.0 { x461 } else { 0.0 };
-        let x463 = x4 * x93;
-        let x464 = x66 * x463;
-        let x465 = x2 * x416;
-        let x466 = x464 + x465;
-        let x467 = -x466;
-        let x468 = x432 * x467;
-        let x469 = -x418;
-        let x470 = x127 * x469;
-        let x471 = x468 - x470;
-        let x472 = x471 / x449;
-        let x473 = if x64 >= 0.0 { x472 } else { 0.0 };
-        let x474 = x66 * x88;
-        let x475 = -x474;
-        let x476 = x432 * x475;
-        let x477 = -x426;
-        let x478 = x127 * x477;
-        let x479 = x476 - x478;
-        let x480 = x479 / x449;
-        let x481 = if x64 >= 0.0 { x480 } else { 0.0 };
-        let x482 = x89 * x331;
-        let x483 = x66 * x93;
-        let x484 = x482 + x483;
-        let x485 = -x484;
-        let x486 = x432 * x485;
-        let x487 = x486 / x449;
-        let x488 = if x64 >= 0.0 { x487 } else { 0.0 };
-        let x489 = -x95;
-        let x490 = libm::atan2(x489, x63);
-        let x491 = params.k5;
-        let x492 = x491 * x490;
-        let x493 = -x492;
-        let x494 = x41 * x177;
-        let x495 = x41 * x62;
-        let x496 = x494 + x495;
-        let x497 = x496 / x63;
-        let x498 = x489 * x497;
-        let x499 = -x498;
-        let x500 = x63 * x63;
-        let x501 = x109 + x500;
-        let x502 = x499 / x501;
-        let x503 = x2 * x438;
-        let x504 = x35 * x385;
-        let x505 = x503 + x504;
-        let x506 = -x505;
-        let x507 = x63 * x506;
-        let x508 = x41 * x225;
-        let x509 = x62 * x208;
-        let x510 = x508 + x509;
-        let x511 = x510 / x63;
-        let x512 = x489 * x511;
-        let x513 = x507 - x512;
-        let x514 = x513 / x501;
-        let x515 = x2 * x452;
-        let x516 = x35 * x403;
+        let x442 = x73 * x441;
+        let x443 = x434 + x442;
+        let x444 = x426 + x443;
+        let x445 = x127 * x296;
+        let x446 = x250 - x244;
+        let x447 = x54 * x446;
+        let x448 = x447 + x430;
+        let x449 = x432 + x448;
+        let x450 = x129 * x449;
+        let x451 = x30 * x446;
+        let x452 = x437 - x451;
+        let x453 = x440 + x452;
+        let x454 = x73 * x453;
+        let x455 = x450 + x454;
+        let x456 = x445 + x455;
+        let x457 = x127 * x303;
+        let x458 = x250 - x246;
+        let x459 = x54 * x458;
+        let x460 = x459 + x430;
+        let x461 = x432 + x460;
+        let x462 = x129 * x461;
+        let x463 = x30 * x458;
+        let x464 = x437 - x463;
+        let x465 = x440 + x464;
+        let x466 = x73 * x465;
+        let x467 = x462 + x466;
+        let x468 = x457 + x467;
+        let x469 = x127 * x315;
+        let x470 = x250 - x248;
+        let x471 = x189 * x470;
+        let x472 = x183 * x304;
+        let x473 = x471 - x472;
+        let x474 = x189 * x88;
+        let x475 = x183 * x103;
+        let x476 = x474 - x475;
+        let x477 = x251 * x476;
+        let x478 = x473 + x477;
+        let x479 = x254 * x476;
+        let x480 = x478 + x479;
+        let x481 = x129 * x480;
+        let x482 = x183 * x306;
+        let x483 = x185 * x470;
+        let x484 = x482 - x483;
+        let x485 = x183 * x99;
+        let x486 = x185 * x88;
+        let x487 = x485 - x486;
+        let x488 = x251 * x487;
+        let x489 = x484 + x488;
+        let x490 = x254 * x487;
+        let x491 = x489 + x490;
+        let x492 = x73 * x491;
+        let x493 = x481 + x492;
+        let x494 = x469 + x493;
+        let x495 = x256 * x95;
+        let x496 = x406 * x41;
+        let x497 = x411 * x62;
+        let x498 = x496 + x497;
+        let x499 = x495 + x498;
+        let x500 = x499 - x234;
+        let x501 = x41 * x422;
+        let x502 = x406 * x62;
+        let x503 = x501 + x502;
+        let x504 = x95 * x289;
+        let x505 = x41 * x433;
+        let x506 = x62 * x441;
+        let x507 = x505 + x506;
+        let x508 = x504 + x507;
+        let x509 = x95 * x296;
+        let x510 = x41 * x449;
+        let x511 = x62 * x453;
+        let x512 = x510 + x511;
+        let x513 = x509 + x512;
+        let x514 = x95 * x303;
+        let x515 = x41 * x461;
+        let x516 = x62 * x465;
         let x517 = x515 + x516;
-        let x518 = -x517;
-        let x519 = x63 * x518;
-        let x520 = x41 * x265;
-        let x521 = x62 * x253;
+        let x518 = x514 + x517;
+        let x519 = x95 * x315;
+        let x520 = x41 * x480;
+        let x521 = x62 * x491;
         let x522 = x520 + x521;
-        let x523 = x522 / x63;
-        let x524 = x489 * x523;
-        let x525 = x519 - x524;
-        let x526 = x525 / x501;
-        let x527 = x2 * x463;
-        let x528 = x35 * x416;
-        let x529 = x527 + x528;
-        let x530 = -x529;
-        let x531 = x63 * x530;
-        let x532 = x41 * x295;
-        let x533 = x62 * x288;
-        let x534 = x532 + x533;
-        let x535 = x534 / x63;
-        let x536 = x489 * x535;
-        let x537 = x531 - x536;
-        let x538 = x537 / x501;
-        let x539 = x2 * x88;
-        let x540 = -x539;
-        let x541 = x63 * x540;
-        let x542 = x41 * x314;
-        let x543 = x62 * x312;
-        let x544 = x542 + x543;
-        let x545 = x544 / x63;
-        let x546 = x489 * x545;
-        let x547 = x541 - x546;
-        let x548 = x547 / x501;
-        let x549 = x127 * x63;
-        let x550 = x122 / x63;
-        let x551 = x489 * x550;
-        let x552 = x549 - x551;
-        let x553 = x552 / x501;
-        let x554 = x369 * x127;
-        let x555 = -0.612 * x13;
-        let x556 = -0.5723 * x20;
-        let x557 = x30 * 0.163941;
-        let x558 = x556 + x557;
-        let x559 = x555 + x558;
-        let x560 = -0.1157 * x39;
+        let x523 = x519 + x522;
+        let x524 = x9 - -6.283185307179586;
+        let x525 = -x524;
+        let x526 = x9 - 6.283185307179586;
+        let x527 = -x526;
+        let x528 = x11 - -6.283185307179586;
+        let x529 = -x528;
+        let x530 = x11 - 6.283185307179586;
+        let x531 = -x530;
+        let x532 = x7 - -6.283185307179586;
+        let x533 = -x532;
+        let x534 = x7 - 6.283185307179586;
+        let x535 = -x534;
+        let x536 = x5 - -6.283185307179586;
+        let x537 = -x536;
+        let x538 = x5 - 6.283185307179586;
+        let x539 = -x538;
+        let x540 = x3 - -6.283185307179586;
+        let x541 = -x540;
+        let x542 = x3 - 6.283185307179586;
+        let x543 = -x542;
+        let x544 = x1 - -6.283185307179586;
+        let x545 = -x544;
+        let x546 = x1 - 6.283185307179586;
+        let x547 = -x546;
+        let x548 = x76 - x153;
+        let x549 = params.l1;
+        let x550 = x549 * x548;
+        let x551 = -x550;
+        let x552 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x553 = 1.0 - x552;
+        let x554 = x236 - x126;
+        let x555 = params.l2;
+        let x556 = x555 * x554;
+        let x557 = -x556;
+        let x558 = x77 * x77;
+        let x559 = x108 * x108;
+        let x560 = x115 * x115;
         let x561 = x559 + x560;
-        let x562 = 0.0922 * x99;
-        let x563 = x561 + x562;
-        let x564 = x99 * x364;
-        let x565 = x563 + x564;
-        let x566 = x99 * x367;
-        let x567 = x565 + x566;
-        let x568 = x567 * x129;
-        let x569 = -0.612 * x42;
-        let x570 = -0.5723 * x46;
-        let x571 = 0.163941 * x54;
-        let x572 = x570 + x571;
-        let x573 = x569 + x572;
-        let x574 = -0.1157 * x60;
-        let x575 = x573 + x574;
-        let x576 = 0.0922 * x103;
-        let x577 = x575 + x576;
-        let x578 = x103 * x364;
-        let x579 = x577 + x578;
-        let x580 = x103 * x367;
-        let x581 = x579 + x580;
-        let x582 = x581 * x73;
-        let x583 = x568 + x582;
-        let x584 = x554 + x583;
-        let x585 = inputs.v_d;
-        let x586 = if inputs.moving { 1.0 } else { 0.0 };
-        let x587 = x585 * x586;
-        let x588 = -0.612 * x158;
-        let x589 = -0.5723 * x162;
-        let x590 = x10 * 0.163941;
-        let x591 = x589 + x590;
-        let x592 = x588 + x591;
-        let x593 = -0.1157 * x175;
-        let x594 = x592 + x593;
-        let x595 = x78 * x168;
-        let x596 = x10 * x4;
-        let x597 = x595 + x596;
-        let x598 = 0.0922 * x597;
-        let x599 = x594 + x598;
-        let x600 = x364 * x597;
-        let x601 = x599 + x600;
-        let x602 = x367 * x597;
-        let x603 = x601 + x602;
-        let x604 = x129 * x603;
-        let x605 = x567 * x73;
-        let x606 = x604 + x605;
-        let x607 = x127 * x397;
-        let x608 = -0.612 * x18;
-        let x609 = -0.5723 * x212;
-        let x610 = x608 + x609;
-        let x611 = -0.1157 * x223;
-        let x612 = x610 + x611;
-        let x613 = x78 * x218;
-        let x614 = 0.0922 * x613;
-        let x615 = x612 + x614;
-        let x616 = x364 * x613;
-        let x617 = x615 + x616;
-        let x618 = x367 * x613;
-        let x619 = x617 + x618;
-        let x620 = x129 * x619;
-        let x621 = -0.612 * x44;
-        let x622 = -0.5723 * x195;
-        let x623 = x621 + x622;
-        let x624 = -0.1157 * x206;
-        let x625 = x623 + x624;
-        let x626 = x78 * x201;
-        let x627 = 0.0922 * x626;
-        let x628 = x625 + x627;
-        let x629 = x364 * x626;
-        let x630 = x628 + x629;
-        let x631 = x367 * x626;
-        let x632 = x630 + x631;
-        let x633 = x73 * x632;
-        let x634 = x620 + x633;
-        let x635 = x607 + x634;
-        let x636 = x127 * x414;
-        let x637 = -0.5723 * x26;
-        let x638 = -0.1157 * x263;
-        let x639 = x637 + x638;
-        let x640 = x78 * x258;
-        let x641 = 0.0922 * x640;
-        let x642 = x639 + x641;
-        let x643 = x364 * x640;
-        let x644 = x642 + x643;
-        let x645 = x367 * x640;
-        let x646 = x644 + x645;
-        let x647 = x129 * x646;
-        let x648 = -0.5723 * x50;
-        let x649 = -0.1157 * x251;
-        let x650 = x648 + x649;
-        let x651 = x78 * x246;
-        let x652 = 0.0922 * x651;
-        let x653 = x650 + x652;
-        let x654 = x364 * x651;
-        let x655 = x653 + x654;
-        let x656 = x367 * x651;
-        let x657 = x655 + x656;
-        let x658 = x73 * x657;
-        let x659 = x647 + x658;
-        let x660 = x636 + x659;
-        let x661 = x127 * x424;
-        let x662 = -0.1157 * x293;
-        let x663 = x78 * x39;
-        let x664 = 0.0922 * x663;
-        let x665 = x662 + x664;
-        let x666 = x364 * x663;
-        let x667 = x665 + x666;
-        let x668 = x367 * x663;
-        let x669 = x667 + x668;
-        let x670 = x129 * x669;
-        let x671 = -0.1157 * x286;
-        let x672 = x78 * x60;
-        let x673 = 0.0922 * x672;
-        let x674 = x671 + x673;
-        let x675 = x364 * x672;
-        let x676 = x674 + x675;
-        let x677 = x367 * x672;
-        let x678 = x676 + x677;
-        let x679 = x73 * x678;
-        let x680 = x670 + x679;
-        let x681 = x661 + x680;
-        let x682 = x127 * x431;
-        let x683 = x28 * x425;
-        let x684 = x30 * x78;
-        let x685 = x683 + x684;
-        let x686 = 0.0922 * x685;
-        let x687 = x364 * x685;
-        let x688 = x686 + x687;
-        let x689 = x367 * x685;
-        let x690 = x688 + x689;
-        let x691 = x129 * x690;
-        let x692 = x52 * x425;
-        let x693 = x78 * x54;
-        let x694 = x692 + x693;
-        let x695 = 0.0922 * x694;
-        let x696 = x364 * x694;
-        let x697 = x695 + x696;
-        let x698 = x367 * x694;
-        let x699 = x697 + x698;
-        let x700 = x73 * x699;
-        let x701 = x691 + x700;
-        let x702 = x682 + x701;
-        let x703 = x369 * x95;
-        let x704 = x567 * x41;
-        let x705 = x581 * x62;
-        let x706 = x704 + x705;
-        let x707 = x703 + x706;
-        let x708 = x707 - x347;
-        let x709 = x41 * x603;
-        let x710 = x567 * x62;
-        let x711 = x709 + x710;
-        let x712 = x95 * x397;
-        let x713 = x41 * x619;
-        let x714 = x62 * x632;
-        let x715 = x713 + x714;
-        let x716 = x712 + x715;
-        let x717 = x95 * x414;
-        let x718 = x41 * x646;
-        let x719 = x62 * x657;
-        let x720 = x718 + x719;
-        let x721 = x717 + x720;
-        let x722 = x95 * x424;
-        let x723 = x41 * x669;
-        let x724 = x62 * x678;
-        let x725 = x723 + x724;
-        let x726 = x722 + x725;
-        let x727 = x95 * x431;
-        let x728 = x41 * x690;
-        let x729 = x62 * x699;
-        let x730 = x728 + x729;
-        let x731 = x727 + x730;
-        let x732 = x9 - -6.283185307179586;
-        let x733 = -x732;
-        let x734 = x9 - 6.283185307179586;
-        let x735 = -x734;
-        let x736 = x11 - -6.283185307179586;
-        let x737 = -x736;
-        let x738 = x11 - 6.283185307179586;
-        let x739 = -x738;
-        let x740 = x7 - -6.283185307179586;
-        let x741 = -x740;
-        let x742 = x7 - 6.283185307179586;
-        let x743 = -x742;
-        let x744 = x5 - -6.283185307179586;
-        let x745 = -x744;
-        let x746 = x5 - 6.283185307179586;
-        let x747 = -x746;
-        let x748 = x3 - -6.283185307179586;
-        let x749 = -x748;
-        let x750 = x3 - 6.283185307179586;
-        let x751 = -x750;
-        let x752 = x1 - -6.283185307179586;
-        let x753 = -x752;
-        let x754 = x1 - 6.283185307179586;
-        let x755 = -x754;
-        let x756 = x76 - x153;
-        let x757 = params.l1;
-        let x758 = x757 * x756;
-        let x759 = -x758;
-        let x760 = if x151 >= 0.0 { 0.0 } else { 1.0 };
-        let x761 = 1.0 - x760;
-        let x762 = x349 - x126;
-        let x763 = params.l2;
-        let x764 = x763 * x762;
-        let x765 = -x764;
-        let x766 = x77 * x77;
-        let x767 = x108 * x108;
-        let x768 = x115 * x115;
-        let x769 = x767 + x768;
-        let x770 = x766 + x769;
-        let x771 = libm::sqrt(x770);
-        let x772 = params.f_max;
-        let x773 = x771 - x772;
-        let x774 = x771 - 5.0;
-        let x775 = 1.0 - x771;
+        let x562 = x558 + x561;
+        let x563 = libm::sqrt(x562);
+        let x564 = params.f_max;
+        let x565 = x563 - x564;
+        let x566 = x563 - 5.0;
+        let x567 = 1.0 - x563;
         let fine: bool = tfa_runtime::eval::all_finite(
             &[
                 x153,
                 x156,
-                x191,
+                x167,
+                x182,
+                x208,
+                x231,
+                x238,
                 x241,
-                x281,
-                x311,
-                x326,
+                x242,
+                x232,
+                x258,
+                x261,
+                x289,
+                x296,
+                x303,
+                x315,
+                x318,
+                x321,
+                x334,
                 x344,
                 x351,
-                x354,
-                x355,
-                x345,
-                x371,
-                x374,
-                x397,
-                x414,
-                x424,
-                x431,
-                x434,
-                x437,
-                x451,
-                x462,
-                x473,
-                x481,
-                x488,
-                x490,
-                x493,
-                x502,
-                x514,
-                x526,
-                x538,
-                x548,
-                x553,
-                x587,
-                x606,
-                x635,
-                x660,
-                x681,
-                x702,
-                x711,
-                x716,
-                x721,
-                x726,
-                x731,
+                x353,
+                x356,
+                x365,
+                x377,
+                x389,
+                x401,
+                x417,
+                x425,
+                x444,
+                x456,
+                x468,
+                x494,
+                x503,
+                x508,
+                x513,
+                x518,
+                x523,
                 x9,
                 x11,
                 x7,
                 x5,
                 x3,
                 x1,
-                x756,
-                x759,
-                x761,
-                x762,
-                x765,
+                x548,
+                x551,
+                x553,
+                x554,
+                x557,
             ],
-        ) & ((x733) < f64::INFINITY) & ((x735) > f64::NEG_INFINITY)
-            & ((x737) < f64::INFINITY) & ((x739) > f64::NEG_INFINITY)
-            & ((x741) < f64::INFINITY) & ((x743) > f64::NEG_INFINITY)
-            & ((x745) < f64::INFINITY) & ((x747) > f64::NEG_INFINITY)
-            & ((x749) < f64::INFINITY) & ((x751) > f64::NEG_INFINITY)
-            & ((x753) < f64::INFINITY) & ((x755) > f64::NEG_INFINITY);
+        ) & ((x525) < f64::INFINITY) & ((x527) > f64::NEG_INFINITY)
+            & ((x529) < f64::INFINITY) & ((x531) > f64::NEG_INFINITY)
+            & ((x533) < f64::INFINITY) & ((x535) > f64::NEG_INFINITY)
+            & ((x537) < f64::INFINITY) & ((x539) > f64::NEG_INFINITY)
+            & ((x541) < f64::INFINITY) & ((x543) > f64::NEG_INFINITY)
+            & ((x545) < f64::INFINITY) & ((x547) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -2511,114 +2297,114 @@ impl Controller {
         ev.task_values[0] = x76;
         ev.controller.row_lower[0] = x156;
         ev.controller.row_upper[0] = x156;
-        ev.controller.a[0][0] = x191;
-        ev.controller.a[0][1] = x241;
-        ev.controller.a[0][2] = x281;
-        ev.controller.a[0][3] = x311;
-        ev.controller.a[0][4] = x326;
-        ev.controller.a[0][5] = x344;
+        ev.controller.a[0][0] = x167;
+        ev.controller.a[0][1] = x182;
+        ev.controller.a[0][2] = x182;
+        ev.controller.a[0][3] = x182;
+        ev.controller.a[0][4] = x208;
+        ev.controller.a[0][5] = x231;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x351;
-        ev.task_values[1] = x349;
-        ev.controller.row_lower[1] = x354;
-        ev.controller.row_upper[1] = x354;
-        ev.controller.a[1][6] = x355;
-        ev.j_u[1][1] = x345;
-        ev.task_errors[2] = x371;
-        ev.task_values[2] = x369;
-        ev.controller.row_lower[2] = x374;
-        ev.controller.row_upper[2] = x374;
-        ev.controller.a[2][1] = x397;
-        ev.controller.a[2][2] = x414;
-        ev.controller.a[2][3] = x424;
-        ev.controller.a[2][4] = x431;
-        ev.task_errors[3] = x434;
-        ev.task_values[3] = x434;
-        ev.controller.row_lower[3] = x437;
-        ev.controller.row_upper[3] = x437;
-        ev.controller.a[3][1] = x451;
-        ev.controller.a[3][2] = x462;
-        ev.controller.a[3][3] = x473;
-        ev.controller.a[3][4] = x481;
-        ev.controller.a[3][5] = x488;
-        ev.task_errors[4] = x490;
-        ev.task_values[4] = x490;
-        ev.controller.row_lower[4] = x493;
-        ev.controller.row_upper[4] = x493;
-        ev.controller.a[4][0] = x502;
-        ev.controller.a[4][1] = x514;
-        ev.controller.a[4][2] = x526;
-        ev.controller.a[4][3] = x538;
-        ev.controller.a[4][4] = x548;
-        ev.controller.a[4][5] = x553;
+        ev.task_errors[1] = x238;
+        ev.task_values[1] = x236;
+        ev.controller.row_lower[1] = x241;
+        ev.controller.row_upper[1] = x241;
+        ev.controller.a[1][6] = x242;
+        ev.j_u[1][1] = x232;
+        ev.task_errors[2] = x258;
+        ev.task_values[2] = x256;
+        ev.controller.row_lower[2] = x261;
+        ev.controller.row_upper[2] = x261;
+        ev.controller.a[2][1] = x289;
+        ev.controller.a[2][2] = x296;
+        ev.controller.a[2][3] = x303;
+        ev.controller.a[2][4] = x315;
+        ev.task_errors[3] = x318;
+        ev.task_values[3] = x318;
+        ev.controller.row_lower[3] = x321;
+        ev.controller.row_upper[3] = x321;
+        ev.controller.a[3][1] = x334;
+        ev.controller.a[3][2] = x334;
+        ev.controller.a[3][3] = x334;
+        ev.controller.a[3][4] = x344;
+        ev.controller.a[3][5] = x351;
+        ev.task_errors[4] = x353;
+        ev.task_values[4] = x353;
+        ev.controller.row_lower[4] = x356;
+        ev.controller.row_upper[4] = x356;
+        ev.controller.a[4][0] = x365;
+        ev.controller.a[4][1] = x377;
+        ev.controller.a[4][2] = x377;
+        ev.controller.a[4][3] = x377;
+        ev.controller.a[4][4] = x389;
+        ev.controller.a[4][5] = x401;
         ev.task_errors[5] = 0.0;
-        ev.task_values[5] = x584;
-        ev.controller.row_lower[5] = x587;
-        ev.controller.row_upper[5] = x587;
-        ev.controller.a[5][0] = x606;
-        ev.controller.a[5][1] = x635;
-        ev.controller.a[5][2] = x660;
-        ev.controller.a[5][3] = x681;
-        ev.controller.a[5][4] = x702;
+        ev.task_values[5] = x414;
+        ev.controller.row_lower[5] = x417;
+        ev.controller.row_upper[5] = x417;
+        ev.controller.a[5][0] = x425;
+        ev.controller.a[5][1] = x444;
+        ev.controller.a[5][2] = x456;
+        ev.controller.a[5][3] = x468;
+        ev.controller.a[5][4] = x494;
         ev.task_errors[6] = 0.0;
-        ev.task_values[6] = x708;
+        ev.task_values[6] = x500;
         ev.controller.row_lower[6] = 0.0;
         ev.controller.row_upper[6] = 0.0;
-        ev.controller.a[6][0] = x711;
-        ev.controller.a[6][1] = x716;
-        ev.controller.a[6][2] = x721;
-        ev.controller.a[6][3] = x726;
-        ev.controller.a[6][4] = x731;
+        ev.controller.a[6][0] = x503;
+        ev.controller.a[6][1] = x508;
+        ev.controller.a[6][2] = x513;
+        ev.controller.a[6][3] = x518;
+        ev.controller.a[6][4] = x523;
         ev.controller.a[6][6] = -1.0;
         ev.task_errors[7] = x9;
         ev.task_values[7] = x9;
-        ev.controller.row_lower[7] = x733;
-        ev.controller.row_upper[7] = x735;
+        ev.controller.row_lower[7] = x525;
+        ev.controller.row_upper[7] = x527;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x11;
         ev.task_values[8] = x11;
-        ev.controller.row_lower[8] = x737;
-        ev.controller.row_upper[8] = x739;
+        ev.controller.row_lower[8] = x529;
+        ev.controller.row_upper[8] = x531;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x7;
         ev.task_values[9] = x7;
-        ev.controller.row_lower[9] = x741;
-        ev.controller.row_upper[9] = x743;
+        ev.controller.row_lower[9] = x533;
+        ev.controller.row_upper[9] = x535;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x5;
         ev.task_values[10] = x5;
-        ev.controller.row_lower[10] = x745;
-        ev.controller.row_upper[10] = x747;
+        ev.controller.row_lower[10] = x537;
+        ev.controller.row_upper[10] = x539;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x3;
         ev.task_values[11] = x3;
-        ev.controller.row_lower[11] = x749;
-        ev.controller.row_upper[11] = x751;
+        ev.controller.row_lower[11] = x541;
+        ev.controller.row_upper[11] = x543;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x1;
         ev.task_values[12] = x1;
-        ev.controller.row_lower[12] = x753;
-        ev.controller.row_upper[12] = x755;
+        ev.controller.row_lower[12] = x545;
+        ev.controller.row_upper[12] = x547;
         ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x756;
+        ev.prediction_errors[0] = x548;
         ev.predictions[0] = x76;
-        ev.estimator.row_lower[0] = x759;
-        ev.estimator.row_upper[0] = x759;
-        ev.estimator.a[0][0] = x761;
-        ev.prediction_errors[1] = x762;
-        ev.predictions[1] = x349;
-        ev.estimator.row_lower[1] = x765;
-        ev.estimator.row_upper[1] = x765;
-        ev.estimator.a[1][1] = x345;
-        ev.events[0] = x773 > 0.0;
-        ev.events[1] = x774 > 0.0;
-        ev.events[2] = x775 > 0.0;
+        ev.estimator.row_lower[0] = x551;
+        ev.estimator.row_upper[0] = x551;
+        ev.estimator.a[0][0] = x553;
+        ev.prediction_errors[1] = x554;
+        ev.predictions[1] = x236;
+        ev.estimator.row_lower[1] = x557;
+        ev.estimator.row_upper[1] = x557;
+        ev.estimator.a[1][1] = x232;
+        ev.events[0] = x565 > 0.0;
+        ev.events[1] = x566 > 0.0;
+        ev.events[2] = x567 > 0.0;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -2814,627 +2600,419 @@ impl Controller {
         let x154 = params.k1;
         let x155 = x154 * x153;
         let x156 = -x155;
-        let x157 = -x30;
-        let x158 = x157 * x12;
-        let x159 = x8 * x158;
-        let x160 = x157 * x17;
-        let x161 = x15 * x160;
-        let x162 = x159 + x161;
-        let x163 = x6 * x162;
-        let x164 = x23 * x158;
-        let x165 = x8 * x160;
-        let x166 = x164 + x165;
-        let x167 = x22 * x166;
-        let x168 = x163 + x167;
-        let x169 = x4 * x168;
-        let x170 = x10 * x31;
-        let x171 = x169 + x170;
-        let x172 = x2 * x171;
-        let x173 = x36 * x162;
-        let x174 = x6 * x166;
-        let x175 = x173 + x174;
-        let x176 = x35 * x175;
-        let x177 = x172 + x176;
-        let x178 = x62 * x177;
-        let x179 = x110 - x178;
-        let x180 = x179 / x112;
-        let x181 = x66 * x171;
-        let x182 = x2 * x175;
-        let x183 = x181 + x182;
-        let x184 = x73 * x183;
-        let x185 = x184 - x142;
-        let x186 = x69 * x69;
-        let x187 = x72 * x72;
-        let x188 = x186 + x187;
-        let x189 = x185 / x188;
-        let x190 = if x64 >= 0.0 { x180 } else { x189 };
-        let x191 = -x190;
-        let x192 = -x12;
-        let x193 = x30 * x192;
-        let x194 = x15 * x193;
-        let x195 = x49 + x194;
-        let x196 = x6 * x195;
-        let x197 = x23 * x44;
-        let x198 = x8 * x193;
-        let x199 = x197 + x198;
-        let x200 = x22 * x199;
-        let x201 = x196 + x200;
-        let x202 = x4 * x201;
-        let x203 = x2 * x202;
-        let x204 = x36 * x195;
-        let x205 = x6 * x199;
-        let x206 = x204 + x205;
-        let x207 = x35 * x206;
-        let x208 = x203 + x207;
-        let x209 = x41 * x208;
-        let x210 = x10 * x192;
-        let x211 = x15 * x210;
-        let x212 = x25 + x211;
-        let x213 = x6 * x212;
-        let x214 = x23 * x18;
-        let x215 = x8 * x210;
-        let x216 = x214 + x215;
-        let x217 = x22 * x216;
-        let x218 = x213 + x217;
-        let x219 = x4 * x218;
-        let x220 = x2 * x219;
-        let x221 = x36 * x212;
-        let x222 = x6 * x216;
-        let x223 = x221 + x222;
-        let x224 = x35 * x223;
-        let x225 = x220 + x224;
-        let x226 = x62 * x225;
-        let x227 = x209 - x226;
-        let x228 = x227 / x112;
-        let x229 = x66 * x219;
-        let x230 = x2 * x223;
-        let x231 = x229 + x230;
-        let x232 = x73 * x231;
-        let x233 = x66 * x202;
-        let x234 = x2 * x206;
-        let x235 = x233 + x234;
-        let x236 = -x235;
-        let x237 = x69 * x236;
-        let x238 = x232 - x237;
-        let x239 = x238 / x188;
-        let x240 = if x64 >= 0.0 { x228 } else { x239 };
+        let x157 = -x62;
+        let x158 = x62 * x157;
+        let x159 = x110 - x158;
+        let x160 = x159 / x112;
+        let x161 = x72 * x72;
+        let x162 = x161 - x142;
+        let x163 = x69 * x69;
+        let x164 = x161 + x163;
+        let x165 = x162 / x164;
+        let x166 = if x64 >= 0.0 { x160 } else { x165 };
+        let x167 = -x166;
+        let x168 = x30 * x95;
+        let x169 = -x168;
+        let x170 = x41 * x169;
+        let x171 = x54 * x95;
+        let x172 = x62 * x171;
+        let x173 = x170 - x172;
+        let x174 = x173 / x112;
+        let x175 = x54 * x118;
+        let x176 = x73 * x175;
+        let x177 = x30 * x118;
+        let x178 = x69 * x177;
+        let x179 = x176 - x178;
+        let x180 = x179 / x164;
+        let x181 = if x64 >= 0.0 { x174 } else { x180 };
+        let x182 = -x181;
+        let x183 = -x93;
+        let x184 = x183 * x41;
+        let x185 = -x39;
+        let x186 = x185 * x95;
+        let x187 = x184 - x186;
+        let x188 = x41 * x187;
+        let x189 = -x60;
+        let x190 = x189 * x95;
+        let x191 = x183 * x62;
+        let x192 = x190 - x191;
+        let x193 = x62 * x192;
+        let x194 = x188 - x193;
+        let x195 = x194 / x112;
+        let x196 = x189 * x118;
+        let x197 = x183 * x72;
+        let x198 = x196 - x197;
+        let x199 = x73 * x198;
+        let x200 = x183 * x69;
+        let x201 = x185 * x118;
+        let x202 = x200 - x201;
+        let x203 = -x202;
+        let x204 = x69 * x203;
+        let x205 = x199 - x204;
+        let x206 = x205 / x164;
+        let x207 = if x64 >= 0.0 { x195 } else { x206 };
+        let x208 = -x207;
+        let x209 = x88 * x41;
+        let x210 = x99 * x95;
+        let x211 = x209 - x210;
+        let x212 = x41 * x211;
+        let x213 = x103 * x95;
+        let x214 = x88 * x62;
+        let x215 = x213 - x214;
+        let x216 = x62 * x215;
+        let x217 = x212 - x216;
+        let x218 = x217 / x112;
+        let x219 = x103 * x118;
+        let x220 = x88 * x72;
+        let x221 = x219 - x220;
+        let x222 = x73 * x221;
+        let x223 = x88 * x69;
+        let x224 = x99 * x118;
+        let x225 = x223 - x224;
+        let x226 = -x225;
+        let x227 = x69 * x226;
+        let x228 = x222 - x227;
+        let x229 = x228 / x164;
+        let x230 = if x64 >= 0.0 { x218 } else { x229 };
+        let x231 = -x230;
+        let x232 = params.k_stiff;
+        let x233 = state.xhat_u[1];
+        let x234 = state.x_v[0];
+        let x235 = x233 - x234;
+        let x236 = x232 * x235;
+        let x237 = inputs.f_d;
+        let x238 = x126 - x237;
+        let x239 = params.k2;
+        let x240 = x239 * x238;
         let x241 = -x240;
-        let x242 = -x8;
-        let x243 = x42 * x242;
-        let x244 = x197 + x243;
-        let x245 = x22 * x244;
-        let x246 = x59 + x245;
-        let x247 = x4 * x246;
-        let x248 = x2 * x247;
-        let x249 = x36 * x50;
-        let x250 = x6 * x244;
-        let x251 = x249 + x250;
-        let x252 = x35 * x251;
-        let x253 = x248 + x252;
-        let x254 = x41 * x253;
-        let x255 = x13 * x242;
-        let x256 = x214 + x255;
-        let x257 = x22 * x256;
-        let x258 = x38 + x257;
-        let x259 = x4 * x258;
-        let x260 = x2 * x259;
-        let x261 = x36 * x26;
-        let x262 = x6 * x256;
-        let x263 = x261 + x262;
-        let x264 = x35 * x263;
-        let x265 = x260 + x264;
-        let x266 = x62 * x265;
-        let x267 = x254 - x266;
-        let x268 = x267 / x112;
-        let x269 = x66 * x259;
-        let x270 = x2 * x263;
-        let x271 = x269 + x270;
-        let x272 = x73 * x271;
-        let x273 = x66 * x247;
-        let x274 = x2 * x251;
+        let x242 = -x232;
+        let x243 = x16 * -0.612;
+        let x244 = 0.1273 + x243;
+        let x245 = -0.5723 * x81;
+        let x246 = x244 + x245;
+        let x247 = -0.1157 * x93;
+        let x248 = x246 + x247;
+        let x249 = 0.0922 * x88;
+        let x250 = x248 + x249;
+        let x251 = params.sensor_offset;
+        let x252 = x88 * x251;
+        let x253 = x250 + x252;
+        let x254 = params.tool_length;
+        let x255 = x88 * x254;
+        let x256 = x253 + x255;
+        let x257 = params.p_z_c;
+        let x258 = x256 - x257;
+        let x259 = params.k3;
+        let x260 = x259 * x258;
+        let x261 = -x260;
+        let x262 = -0.612 * x42;
+        let x263 = -0.5723 * x46;
+        let x264 = 0.163941 * x54;
+        let x265 = x263 + x264;
+        let x266 = x262 + x265;
+        let x267 = -0.1157 * x60;
+        let x268 = x266 + x267;
+        let x269 = 0.0922 * x103;
+        let x270 = x268 + x269;
+        let x271 = x30 * x270;
+        let x272 = -0.612 * x13;
+        let x273 = -0.5723 * x20;
+        let x274 = x30 * 0.163941;
         let x275 = x273 + x274;
-        let x276 = -x275;
-        let x277 = x69 * x276;
-        let x278 = x272 - x277;
-        let x279 = x278 / x188;
-        let x280 = if x64 >= 0.0 { x268 } else { x279 };
-        let x281 = -x280;
-        let x282 = x4 * x60;
-        let x283 = x2 * x282;
-        let x284 = -x6;
-        let x285 = x46 * x284;
-        let x286 = x249 + x285;
-        let x287 = x35 * x286;
-        let x288 = x283 + x287;
-        let x289 = x41 * x288;
-        let x290 = x4 * x39;
-        let x291 = x2 * x290;
-        let x292 = x20 * x284;
-        let x293 = x261 + x292;
-        let x294 = x35 * x293;
-        let x295 = x291 + x294;
-        let x296 = x62 * x295;
-        let x297 = x289 - x296;
-        let x298 = x297 / x112;
-        let x299 = x66 * x290;
-        let x300 = x2 * x293;
-        let x301 = x299 + x300;
-        let x302 = x73 * x301;
-        let x303 = x66 * x282;
-        let x304 = x2 * x286;
-        let x305 = x303 + x304;
-        let x306 = -x305;
-        let x307 = x69 * x306;
-        let x308 = x302 - x307;
-        let x309 = x308 / x188;
-        let x310 = if x64 >= 0.0 { x298 } else { x309 };
-        let x311 = -x310;
-        let x312 = x2 * x103;
-        let x313 = x41 * x312;
-        let x314 = x2 * x99;
-        let x315 = x62 * x314;
-        let x316 = x313 - x315;
-        let x317 = x316 / x112;
-        let x318 = x66 * x99;
-        let x319 = x73 * x318;
-        let x320 = x66 * x103;
+        let x276 = x272 + x275;
+        let x277 = -0.1157 * x39;
+        let x278 = x276 + x277;
+        let x279 = 0.0922 * x99;
+        let x280 = x278 + x279;
+        let x281 = x54 * x280;
+        let x282 = x271 - x281;
+        let x283 = x30 * x103;
+        let x284 = x54 * x99;
+        let x285 = x283 - x284;
+        let x286 = x251 * x285;
+        let x287 = x282 + x286;
+        let x288 = x254 * x285;
+        let x289 = x287 + x288;
+        let x290 = x270 - x262;
+        let x291 = x30 * x290;
+        let x292 = x280 - x272;
+        let x293 = x54 * x292;
+        let x294 = x291 - x293;
+        let x295 = x294 + x286;
+        let x296 = x288 + x295;
+        let x297 = x270 - x266;
+        let x298 = x30 * x297;
+        let x299 = x280 - x276;
+        let x300 = x54 * x299;
+        let x301 = x298 - x300;
+        let x302 = x301 + x286;
+        let x303 = x288 + x302;
+        let x304 = x270 - x268;
+        let x305 = x185 * x304;
+        let x306 = x280 - x278;
+        let x307 = x189 * x306;
+        let x308 = x305 - x307;
+        let x309 = x185 * x103;
+        let x310 = x189 * x99;
+        let x311 = x309 - x310;
+        let x312 = x251 * x311;
+        let x313 = x308 + x312;
+        let x314 = x254 * x311;
+        let x315 = x313 + x314;
+        let x316 = -x88;
+        let x317 = libm::atan2(x127, x316);
+        let x318 = if x64 >= 0.0 { x317 } else { 0.0 };
+        let x319 = params.k4;
+        let x320 = x319 * x318;
         let x321 = -x320;
-        let x322 = x69 * x321;
-        let x323 = x319 - x322;
-        let x324 = x323 / x188;
-        let x325 = if x64 >= 0.0 { x317 } else { x324 };
-        let x326 = -x325;
-        let x327 = x41 * x72;
-        let x328 = x69 * x62;
-        let x329 = x327 - x328;
-        let x330 = x329 / x112;
-        let x331 = -x2;
-        let x332 = x33 * x331;
-        let x333 = x66 * x39;
-        let x334 = x332 + x333;
-        let x335 = x73 * x334;
-        let x336 = x56 * x331;
-        let x337 = x66 * x60;
-        let x338 = x336 + x337;
-        let x339 = -x338;
-        let x340 = x69 * x339;
-        let x341 = x335 - x340;
-        let x342 = x341 / x188;
-        let x343 = if x64 >= 0.0 { x330 } else { x342 };
-        let x344 = -x343;
-        let x345 = params.k_stiff;
-        let x346 = state.xhat_u[1];
-        let x347 = state.x_v[0];
-        let x348 = x346 - x347;
-        let x349 = x345 * x348;
-        let x350 = inputs.f_d;
-        let x351 = x126 - x350;
-        let x352 = params.k2;
-        let x353 = x352 * x351;
-        let x354 = -x353;
-        let x355 = -x345;
-        let x356 = x16 * -0.612;
-        let x357 = 0.1273 + x356;
-        let x358 = -0.5723 * x81;
+        let x322 = x30 * x72;
+        let x323 = x54 * x69;
+        let x324 = x322 - x323;
+        let x325 = -x324;
+        let x326 = x316 * x325;
+        let x327 = -x285;
+        let x328 = x127 * x327;
+        let x329 = x326 - x328;
+        let x330 = x118 * x118;
+        let x331 = x88 * x88;
+        let x332 = x330 + x331;
+        let x333 = x329 / x332;
+        let x334 = if x64 >= 0.0 { x333 } else { 0.0 };
+        let x335 = x185 * x72;
+        let x336 = x189 * x69;
+        let x337 = x335 - x336;
+        let x338 = -x337;
+        let x339 = x316 * x338;
+        let x340 = -x311;
+        let x341 = x127 * x340;
+        let x342 = x339 - x341;
+        let x343 = x342 / x332;
+        let x344 = if x64 >= 0.0 { x343 } else { 0.0 };
+        let x345 = x99 * x72;
+        let x346 = x103 * x69;
+        let x347 = x345 - x346;
+        let x348 = -x347;
+        let x349 = x316 * x348;
+        let x350 = x349 / x332;
+        let x351 = if x64 >= 0.0 { x350 } else { 0.0 };
+        let x352 = -x95;
+        let x353 = libm::atan2(x352, x63);
+        let x354 = params.k5;
+        let x355 = x354 * x353;
+        let x356 = -x355;
+        let x357 = x41 * x157;
+        let x358 = x41 * x62;
         let x359 = x357 + x358;
-        let x360 = -0.1157 * x93;
-        let x361 = x359 + x360;
-        let x362 = 0.0922 * x88;
-        let x363 = x361 + x362;
-        let x364 = params.sensor_offset;
-        let x365 = x88 * x364;
-        let x366 = x363 + x365;
-        let x367 = params.tool_length;
-        let x368 = x88 * x367;
-        let x369 = x366 + x368;
-        let x370 = params.p_z_c;
-        let x371 = x369 - x370;
-        let x372 = params.k3;
-        let x373 = x372 * x371;
-        let x374 = -x373;
-        let x375 = x12 * -0.612;
-        let x376 = x17 * x15;
-        let x377 = x84 + x376;
-        let x378 = -0.5723 * x377;
-        let x379 = x375 + x378;
-        let x380 = x36 * x377;
-        let x381 = x12 * x23;
-        let x382 = x17 * x8;
-        let x383 = x381 + x382;
-        let x384 = x6 * x383;
-        let x385 = x380 + x384;
-        let x386 = -0.1157 * x385;
-        let x387 = x379 + x386;
-        let x388 = x6 * x377;
-        let x389 = x22 * x383;
-        let x390 = x388 + x389;
-        let x391 = x78 * x390;
-        let x392 = 0.0922 * x391;
-        let x393 = x387 + x392;
-        let x394 = x364 * x391;
-        let x395 = x393 + x394;
-        let x396 = x367 * x391;
+        let x360 = x359 / x63;
+        let x361 = x352 * x360;
+        let x362 = -x361;
+        let x363 = x63 * x63;
+        let x364 = x109 + x363;
+        let x365 = x362 / x364;
+        let x366 = x30 * x62;
+        let x367 = x54 * x41;
+        let x368 = x366 - x367;
+        let x369 = -x368;
+        let x370 = x63 * x369;
+        let x371 = x41 * x171;
+        let x372 = x62 * x169;
+        let x373 = x371 + x372;
+        let x374 = x373 / x63;
+        let x375 = x352 * x374;
+        let x376 = x370 - x375;
+        let x377 = x376 / x364;
+        let x378 = x185 * x62;
+        let x379 = x189 * x41;
+        let x380 = x378 - x379;
+        let x381 = -x380;
+        let x382 = x63 * x381;
+        let x383 = x41 * x192;
+        let x384 = x62 * x187;
+        let x385 = x383 + x384;
+        let x386 = x385 / x63;
+        let x387 = x352 * x386;
+        let x388 = x382 - x387;
+        let x389 = x388 / x364;
+        let x390 = x99 * x62;
+        let x391 = x103 * x41;
+        let x392 = x390 - x391;
+        let x393 = -x392;
+        let x394 = x63 * x393;
+        let x395 = x41 * x215;
+        let x396 = x62 * x211;
         let x397 = x395 + x396;
-        let x398 = -0.5723 * x85;
-        let x399 = x36 * x85;
-        let x400 = x16 * x242;
-        let x401 = x381 + x400;
-        let x402 = x6 * x401;
-        let x403 = x399 + x402;
-        let x404 = -0.1157 * x403;
-        let x405 = x398 + x404;
-        let x406 = x22 * x401;
-        let x407 = x92 + x406;
-        let x408 = x78 * x407;
-        let x409 = 0.0922 * x408;
-        let x410 = x405 + x409;
-        let x411 = x364 * x408;
-        let x412 = x410 + x411;
-        let x413 = x367 * x408;
-        let x414 = x412 + x413;
-        let x415 = x81 * x284;
-        let x416 = x399 + x415;
-        let x417 = -0.1157 * x416;
-        let x418 = x78 * x93;
-        let x419 = 0.0922 * x418;
-        let x420 = x417 + x419;
-        let x421 = x364 * x418;
+        let x398 = x397 / x63;
+        let x399 = x352 * x398;
+        let x400 = x394 - x399;
+        let x401 = x400 / x364;
+        let x402 = x256 * x127;
+        let x403 = x99 * x251;
+        let x404 = x280 + x403;
+        let x405 = x99 * x254;
+        let x406 = x404 + x405;
+        let x407 = x406 * x129;
+        let x408 = x103 * x251;
+        let x409 = x270 + x408;
+        let x410 = x103 * x254;
+        let x411 = x409 + x410;
+        let x412 = x411 * x73;
+        let x413 = x407 + x412;
+        let x414 = x402 + x413;
+        let x415 = inputs.v_d;
+        let x416 = if inputs.moving { 1.0 } else { 0.0 };
+        let x417 = x415 * x416;
+        let x418 = -x103;
+        let x419 = x251 * x418;
+        let x420 = x419 - x270;
+        let x421 = x254 * x418;
         let x422 = x420 + x421;
-        let x423 = x367 * x418;
-        let x424 = x422 + x423;
-        let x425 = -x4;
-        let x426 = x87 * x425;
-        let x427 = 0.0922 * x426;
-        let x428 = x364 * x426;
-        let x429 = x427 + x428;
-        let x430 = x367 * x426;
-        let x431 = x429 + x430;
-        let x432 = -x88;
-        let x433 = libm::atan2(x127, x432);
-        let x434 = if x64 >= 0.0 { x433 } else { 0.0 };
-        let x435 = params.k4;
-        let x436 = x435 * x434;
-        let x437 = -x436;
-        let x438 = x4 * x390;
-        let x439 = x66 * x438;
-        let x440 = x2 * x385;
+        let x423 = x129 * x422;
+        let x424 = x406 * x73;
+        let x425 = x423 + x424;
+        let x426 = x127 * x289;
+        let x427 = x250 - 0.1273;
+        let x428 = x54 * x427;
+        let x429 = x54 * x88;
+        let x430 = x251 * x429;
+        let x431 = x428 + x430;
+        let x432 = x254 * x429;
+        let x433 = x431 + x432;
+        let x434 = x129 * x433;
+        let x435 = x30 * x88;
+        let x436 = -x435;
+        let x437 = x251 * x436;
+        let x438 = x30 * x427;
+        let x439 = x437 - x438;
+        let x440 = x254 * x436;
         let x441 = x439 + x440;
-        let x442 = -x441;
-        let x443 = x432 * x442;
-        let x444 = -x391;
-        let x445 = x127 * x444;
-        let x446 = x443 - x445;
-        let x447 = x118 * x118;
-        let x448 = x88 * x88;
-        let x449 = x447 + x448;
-        let x450 = x446 / x449;
-        let x451 = if x64 >= 0.0 { x450 } else { 0.0 };
-        let x452 = x4 * x407;
-        let x453 = x66 * x452;
-        let x454 = x2 * x403;
-        let x455 = x453 + x454;
-        let x456 = -x455;
-        let x457 = x432 * x456;
-        let x458 = -x408;
-        let x459 = x127 * x458;
-        let x460 = x457 - x459;
-        let x461 = x460 / x449;
-        let x462 = if x64 >= 0.0 { x461 } else { 0.0 };
-        let x463 = x4 * x93;
-        let x464 = x66 * x463;
-        let x465 = x2 * x416;
-        let x466 = x464 + x465;
-        let x467 = -x466;
-        let x468 = x432 * x467;
-        let x469 = -x418;
-        let x470 = x127 * x469;
-        let x471 = x468 - x470;
-        let x472 = x471 / x449;
-        let x473 = if x64 >= 0.0 { x472 } else { 0.0 };
-        let x474 = x66 * x88;
-        let x475 = -x474;
-        let x476 = x432 * x475;
-        let x477 = -x426;
-        let x478 = x127 * x477;
-        let x479 = x476 - x478;
-        let x480 = x479 / x449;
-        let x481 = if x64 >= 0.0 { x480 } else { 0.0 };
-        let x482 = x89 * x331;
-        let x483 = x66 * x93;
-        let x484 = x482 + x483;
-        let x485 = -x484;
-        let x486 = x432 * x485;
-        let x487 = x486 / x449;
-        let x488 = if x64 >= 0.0 { x487 } else { 0.0 };
-        let x489 = -x95;
-        let x490 = libm::atan2(x489, x63);
-        let x491 = params.k5;
-        let x492 = x491 * x490;
-        let x493 = -x492;
-        let x494 = x41 * x177;
-        let x495 = x41 * x62;
-        let x496 = x494 + x495;
-        let x497 = x496 / x63;
-        let x498 = x489 * x497;
-        let x499 = -x498;
-        let x500 = x63 * x63;
-        let x501 = x109 + x500;
-        let x502 = x499 / x501;
-        let x503 = x2 * x438;
-        let x504 = x35 * x385;
-        let x505 = x503 + x504;
-        let x506 = -x505;
-        let x507 = x63 * x506;
-        let x508 = x41 * x225;
-        let x509 = x62 * x208;
-        let x510 = x508 + x509;
-        let x511 = x510 / x63;
-        let x512 = x489 * x511;
-        let x513 = x507 - x512;
-        let x514 = x513 / x501;
-        let x515 = x2 * x452;
-        let x516 = x35 * x403;
+        let x442 = x73 * x441;
+        let x443 = x434 + x442;
+        let x444 = x426 + x443;
+        let x445 = x127 * x296;
+        let x446 = x250 - x244;
+        let x447 = x54 * x446;
+        let x448 = x447 + x430;
+        let x449 = x432 + x448;
+        let x450 = x129 * x449;
+        let x451 = x30 * x446;
+        let x452 = x437 - x451;
+        let x453 = x440 + x452;
+        let x454 = x73 * x453;
+        let x455 = x450 + x454;
+        let x456 = x445 + x455;
+        let x457 = x127 * x303;
+        let x458 = x250 - x246;
+        let x459 = x54 * x458;
+        let x460 = x459 + x430;
+        let x461 = x432 + x460;
+        let x462 = x129 * x461;
+        let x463 = x30 * x458;
+        let x464 = x437 - x463;
+        let x465 = x440 + x464;
+        let x466 = x73 * x465;
+        let x467 = x462 + x466;
+        let x468 = x457 + x467;
+        let x469 = x127 * x315;
+        let x470 = x250 - x248;
+        let x471 = x189 * x470;
+        let x472 = x183 * x304;
+        let x473 = x471 - x472;
+        let x474 = x189 * x88;
+        let x475 = x183 * x103;
+        let x476 = x474 - x475;
+        let x477 = x251 * x476;
+        let x478 = x473 + x477;
+        let x479 = x254 * x476;
+        let x480 = x478 + x479;
+        let x481 = x129 * x480;
+        let x482 = x183 * x306;
+        let x483 = x185 * x470;
+        let x484 = x482 - x483;
+        let x485 = x183 * x99;
+        let x486 = x185 * x88;
+        let x487 = x485 - x486;
+        let x488 = x251 * x487;
+        let x489 = x484 + x488;
+        let x490 = x254 * x487;
+        let x491 = x489 + x490;
+        let x492 = x73 * x491;
+        let x493 = x481 + x492;
+        let x494 = x469 + x493;
+        let x495 = x256 * x95;
+        let x496 = x406 * x41;
+        let x497 = x411 * x62;
+        let x498 = x496 + x497;
+        let x499 = x495 + x498;
+        let x500 = x499 - x234;
+        let x501 = x41 * x422;
+        let x502 = x406 * x62;
+        let x503 = x501 + x502;
+        let x504 = x95 * x289;
+        let x505 = x41 * x433;
+        let x506 = x62 * x441;
+        let x507 = x505 + x506;
+        let x508 = x504 + x507;
+        let x509 = x95 * x296;
+        let x510 = x41 * x449;
+        let x511 = x62 * x453;
+        let x512 = x510 + x511;
+        let x513 = x509 + x512;
+        let x514 = x95 * x303;
+        let x515 = x41 * x461;
+        let x516 = x62 * x465;
         let x517 = x515 + x516;
-        let x518 = -x517;
-        let x519 = x63 * x518;
-        let x520 = x41 * x265;
-        let x521 = x62 * x253;
+        let x518 = x514 + x517;
+        let x519 = x95 * x315;
+        let x520 = x41 * x480;
+        let x521 = x62 * x491;
         let x522 = x520 + x521;
-        let x523 = x522 / x63;
-        let x524 = x489 * x523;
-        let x525 = x519 - x524;
-        let x526 = x525 / x501;
-        let x527 = x2 * x463;
-        let x528 = x35 * x416;
-        let x529 = x527 + x528;
-        let x530 = -x529;
-        let x531 = x63 * x530;
-        let x532 = x41 * x295;
-        let x533 = x62 * x288;
-        let x534 = x532 + x533;
-        let x535 = x534 / x63;
-        let x536 = x489 * x535;
-        let x537 = x531 - x536;
-        let x538 = x537 / x501;
-        let x539 = x2 * x88;
-        let x540 = -x539;
-        let x541 = x63 * x540;
-        let x542 = x41 * x314;
-        let x543 = x62 * x312;
-        let x544 = x542 + x543;
-        let x545 = x544 / x63;
-        let x546 = x489 * x545;
-        let x547 = x541 - x546;
-        let x548 = x547 / x501;
-        let x549 = x127 * x63;
-        let x550 = x122 / x63;
-        let x551 = x489 * x550;
-        let x552 = x549 - x551;
-        let x553 = x552 / x501;
-        let x554 = x369 * x127;
-        let x555 = -0.612 * x13;
-        let x556 = -0.5723 * x20;
-        let x557 = x30 * 0.163941;
-        let x558 = x556 + x557;
-        let x559 = x555 + x558;
-        let x560 = -0.1157 * x39;
+        let x523 = x519 + x522;
+        let x524 = x9 - -6.283185307179586;
+        let x525 = -x524;
+        let x526 = x9 - 6.283185307179586;
+        let x527 = -x526;
+        let x528 = x11 - -6.283185307179586;
+        let x529 = -x528;
+        let x530 = x11 - 6.283185307179586;
+        let x531 = -x530;
+        let x532 = x7 - -6.283185307179586;
+        let x533 = -x532;
+        let x534 = x7 - 6.283185307179586;
+        let x535 = -x534;
+        let x536 = x5 - -6.283185307179586;
+        let x537 = -x536;
+        let x538 = x5 - 6.283185307179586;
+        let x539 = -x538;
+        let x540 = x3 - -6.283185307179586;
+        let x541 = -x540;
+        let x542 = x3 - 6.283185307179586;
+        let x543 = -x542;
+        let x544 = x1 - -6.283185307179586;
+        let x545 = -x544;
+        let x546 = x1 - 6.283185307179586;
+        let x547 = -x546;
+        let x548 = x76 - x153;
+        let x549 = params.l1;
+        let x550 = x549 * x548;
+        let x551 = -x550;
+        let x552 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x553 = 1.0 - x552;
+        let x554 = x236 - x126;
+        let x555 = params.l2;
+        let x556 = x555 * x554;
+        let x557 = -x556;
+        let x558 = x77 * x77;
+        let x559 = x108 * x108;
+        let x560 = x115 * x115;
         let x561 = x559 + x560;
-        let x562 = 0.0922 * x99;
-        let x563 = x561 + x562;
-        let x564 = x99 * x364;
-        let x565 = x563 + x564;
-        let x566 = x99 * x367;
-        let x567 = x565 + x566;
-        let x568 = x567 * x129;
-        let x569 = -0.612 * x42;
-        let x570 = -0.5723 * x46;
-        let x571 = 0.163941 * x54;
-        let x572 = x570 + x571;
-        let x573 = x569 + x572;
-        let x574 = -0.1157 * x60;
-        let x575 = x573 + x574;
-        let x576 = 0.0922 * x103;
-        let x577 = x575 + x576;
-        let x578 = x103 * x364;
-        let x579 = x577 + x578;
-        let x580 = x103 * x367;
-        let x581 = x579 + x580;
-        let x582 = x581 * x73;
-        let x583 = x568 + x582;
-        let x584 = x554 + x583;
-        let x585 = inputs.v_d;
-        let x586 = if inputs.moving { 1.0 } else { 0.0 };
-        let x587 = x585 * x586;
-        let x588 = -0.612 * x158;
-        let x589 = -0.5723 * x162;
-        let x590 = x10 * 0.163941;
-        let x591 = x589 + x590;
-        let x592 = x588 + x591;
-        let x593 = -0.1157 * x175;
-        let x594 = x592 + x593;
-        let x595 = x78 * x168;
-        let x596 = x10 * x4;
-        let x597 = x595 + x596;
-        let x598 = 0.0922 * x597;
-        let x599 = x594 + x598;
-        let x600 = x364 * x597;
-        let x601 = x599 + x600;
-        let x602 = x367 * x597;
-        let x603 = x601 + x602;
-        let x604 = x129 * x603;
-        let x605 = x567 * x73;
-        let x606 = x604 + x605;
-        let x607 = x127 * x397;
-        let x608 = -0.612 * x18;
-        let x609 = -0.5723 * x212;
-        let x610 = x608 + x609;
-        let x611 = -0.1157 * x223;
-        let x612 = x610 + x611;
-        let x613 = x78 * x218;
-        let x614 = 0.0922 * x613;
-        let x615 = x612 + x614;
-        let x616 = x364 * x613;
-        let x617 = x615 + x616;
-        let x618 = x367 * x613;
-        let x619 = x617 + x618;
-        let x620 = x129 * x619;
-        let x621 = -0.612 * x44;
-        let x622 = -0.5723 * x195;
-        let x623 = x621 + x622;
-        let x624 = -0.1157 * x206;
-        let x625 = x623 + x624;
-        let x626 = x78 * x201;
-        let x627 = 0.0922 * x626;
-        let x628 = x625 + x627;
-        let x629 = x364 * x626;
-        let x630 = x628 + x629;
-        let x631 = x367 * x626;
-        let x632 = x630 + x631;
-        let x633 = x73 * x632;
-        let x634 = x620 + x633;
-        let x635 = x607 + x634;
-        let x636 = x127 * x414;
-        let x637 = -0.5723 * x26;
-        let x638 = -0.1157 * x263;
-        let x639 = x637 + x638;
-        let x640 = x78 * x258;
-        let x641 = 0.0922 * x640;
-        let x642 = x639 + x641;
-        let x643 = x364 * x640;
-        let x644 = x642 + x643;
-        let x645 = x367 * x640;
-        let x646 = x644 + x645;
-        let x647 = x129 * x646;
-        let x648 = -0.5723 * x50;
-        let x649 = -0.1157 * x251;
-        let x650 = x648 + x649;
-        let x651 = x78 * x246;
-        let x652 = 0.0922 * x651;
-        let x653 = x650 + x652;
-        let x654 = x364 * x651;
-        let x655 = x653 + x654;
-        let x656 = x367 * x651;
-        let x657 = x655 + x656;
-        let x658 = x73 * x657;
-        let x659 = x647 + x658;
-        let x660 = x636 + x659;
-        let x661 = x127 * x424;
-        let x662 = -0.1157 * x293;
-        let x663 = x78 * x39;
-        let x664 = 0.0922 * x663;
-        let x665 = x662 + x664;
-        let x666 = x364 * x663;
-        let x667 = x665 + x666;
-        let x668 = x367 * x663;
-        let x669 = x667 + x668;
-        let x670 = x129 * x669;
-        let x671 = -0.1157 * x286;
-        let x672 = x78 * x60;
-        let x673 = 0.0922 * x672;
-        let x674 = x671 + x673;
-        let x675 = x364 * x672;
-        let x676 = x674 + x675;
-        let x677 = x367 * x672;
-        let x678 = x676 + x677;
-        let x679 = x73 * x678;
-        let x680 = x670 + x679;
-        let x681 = x661 + x680;
-        let x682 = x127 * x431;
-        let x683 = x28 * x425;
-        let x684 = x30 * x78;
-        let x685 = x683 + x684;
-        let x686 = 0.0922 * x685;
-        let x687 = x364 * x685;
-        let x688 = x686 + x687;
-        let x689 = x367 * x685;
-        let x690 = x688 + x689;
-        let x691 = x129 * x690;
-        let x692 = x52 * x425;
-        let x693 = x78 * x54;
-        let x694 = x692 + x693;
-        let x695 = 0.0922 * x694;
-        let x696 = x364 * x694;
-        let x697 = x695 + x696;
-        let x698 = x367 * x694;
-        let x699 = x697 + x698;
-        let x700 = x73 * x699;
-        let x701 = x691 + x700;
-        let x702 = x682 + x701;
-        let x703 = x369 * x95;
-        let x704 = x567 * x41;
-        let x705 = x581 * x62;
-        let x706 = x704 + x705;
-        let x707 = x703 + x706;
-        let x708 = x707 - x347;
-        let x709 = x41 * x603;
-        let x710 = x567 * x62;
-        let x711 = x709 + x710;
-        let x712 = x95 * x397;
-        let x713 = x41 * x619;
-        let x714 = x62 * x632;
-        let x715 = x713 + x714;
-        let x716 = x712 + x715;
-        let x717 = x95 * x414;
-        let x718 = x41 * x646;
-        let x719 = x62 * x657;
-        let x720 = x718 + x719;
-        let x721 = x717 + x720;
-        let x722 = x95 * x424;
-        let x723 = x41 * x669;
-        let x724 = x62 * x678;
-        let x725 = x723 + x724;
-        let x726 = x722 + x725;
-        let x727 = x95 * x431;
-        let x728 = x41 * x690;
-        let x729 = x62 * x699;
-        let x730 = x728 + x729;
-        let x731 = x727 + x730;
-        let x732 = x9 - -6.283185307179586;
-        let x733 = -x732;
-        let x734 = x9 - 6.283185307179586;
-        let x735 = -x734;
-        let x736 = x11 - -6.283185307179586;
-        let x737 = -x736;
-        let x738 = x11 - 6.283185307179586;
-        let x739 = -x738;
-        let x740 = x7 - -6.283185307179586;
-        let x741 = -x740;
-        let x742 = x7 - 6.283185307179586;
-        let x743 = -x742;
-        let x744 = x5 - -6.283185307179586;
-        let x745 = -x744;
-        let x746 = x5 - 6.283185307179586;
-        let x747 = -x746;
-        let x748 = x3 - -6.283185307179586;
-        let x749 = -x748;
-        let x750 = x3 - 6.283185307179586;
-        let x751 = -x750;
-        let x752 = x1 - -6.283185307179586;
-        let x753 = -x752;
-        let x754 = x1 - 6.283185307179586;
-        let x755 = -x754;
-        let x756 = x76 - x153;
-        let x757 = params.l1;
-        let x758 = x757 * x756;
-        let x759 = -x758;
-        let x760 = if x151 >= 0.0 { 0.0 } else { 1.0 };
-        let x761 = 1.0 - x760;
-        let x762 = x349 - x126;
-        let x763 = params.l2;
-        let x764 = x763 * x762;
-        let x765 = -x764;
-        let x766 = x77 * x77;
-        let x767 = x108 * x108;
-        let x768 = x115 * x115;
-        let x769 = x767 + x768;
-        let x770 = x766 + x769;
-        let x771 = libm::sqrt(x770);
-        let x772 = params.f_max;
-        let x773 = x771 - x772;
-        let x774 = x771 - 5.0;
-        let x775 = 1.0 - x771;
+        let x562 = x558 + x561;
+        let x563 = libm::sqrt(x562);
+        let x564 = params.f_max;
+        let x565 = x563 - x564;
+        let x566 = x563 - 5.0;
+        let x567 = 1.0 - x563;
         let fine: bool = tfa_runtime::eval::all_finite(
-            &[x153, x351, x345, x371, x434, x490, x9, x11, x7, x5, x3, x1, x756, x762],
+            &[x153, x238, x232, x258, x318, x353, x9, x11, x7, x5, x3, x1, x548, x554],
         );
         let fast = 'fast: {
             if !fine {
@@ -3476,75 +3054,75 @@ impl Controller {
             {
                 break 'fast None;
             }
-            let b0_0 = x191 * d0;
-            let b0_1 = x241 * d1;
-            let b0_2 = x281 * d2;
-            let b0_3 = x311 * d3;
-            let b0_4 = x326 * d4;
-            let b0_5 = x344 * d5;
-            let b1_6 = x355 * d6;
-            let b2_1 = x397 * d1;
-            let b2_2 = x414 * d2;
-            let b2_3 = x424 * d3;
-            let b2_4 = x431 * d4;
-            let b3_1 = x451 * d1;
-            let b3_2 = x462 * d2;
-            let b3_3 = x473 * d3;
-            let b3_4 = x481 * d4;
-            let b3_5 = x488 * d5;
-            let b4_0 = x502 * d0;
-            let b4_1 = x514 * d1;
-            let b4_2 = x526 * d2;
-            let b4_3 = x538 * d3;
-            let b4_4 = x548 * d4;
-            let b4_5 = x553 * d5;
-            let b5_0 = x606 * d0;
-            let b5_1 = x635 * d1;
-            let b5_2 = x660 * d2;
-            let b5_3 = x681 * d3;
-            let b5_4 = x702 * d4;
-            let b6_0 = x711 * d0;
-            let b6_1 = x716 * d1;
-            let b6_2 = x721 * d2;
-            let b6_3 = x726 * d3;
-            let b6_4 = x731 * d4;
+            let b0_0 = x167 * d0;
+            let b0_1 = x182 * d1;
+            let b0_2 = x182 * d2;
+            let b0_3 = x182 * d3;
+            let b0_4 = x208 * d4;
+            let b0_5 = x231 * d5;
+            let b1_6 = x242 * d6;
+            let b2_1 = x289 * d1;
+            let b2_2 = x296 * d2;
+            let b2_3 = x303 * d3;
+            let b2_4 = x315 * d4;
+            let b3_1 = x334 * d1;
+            let b3_2 = x334 * d2;
+            let b3_3 = x334 * d3;
+            let b3_4 = x344 * d4;
+            let b3_5 = x351 * d5;
+            let b4_0 = x365 * d0;
+            let b4_1 = x377 * d1;
+            let b4_2 = x377 * d2;
+            let b4_3 = x377 * d3;
+            let b4_4 = x389 * d4;
+            let b4_5 = x401 * d5;
+            let b5_0 = x425 * d0;
+            let b5_1 = x444 * d1;
+            let b5_2 = x456 * d2;
+            let b5_3 = x468 * d3;
+            let b5_4 = x494 * d4;
+            let b6_0 = x503 * d0;
+            let b6_1 = x508 * d1;
+            let b6_2 = x513 * d2;
+            let b6_3 = x518 * d3;
+            let b6_4 = x523 * d4;
             let b6_6 = -1.0 * d6;
-            let s0_0 = ((b0_0 * x191 + b0_1 * x241) + b0_2 * x281)
-                + ((b0_3 * x311 + b0_4 * x326) + b0_5 * x344);
-            let s1_1 = b1_6 * x355;
-            let s2_0 = (b2_1 * x241 + b2_2 * x281) + (b2_3 * x311 + b2_4 * x326);
-            let s2_2 = (b2_1 * x397 + b2_2 * x414) + (b2_3 * x424 + b2_4 * x431);
-            let s3_0 = ((b3_1 * x241 + b3_2 * x281) + b3_3 * x311)
-                + (b3_4 * x326 + b3_5 * x344);
-            let s3_2 = (b3_1 * x397 + b3_2 * x414) + (b3_3 * x424 + b3_4 * x431);
-            let s3_3 = ((b3_1 * x451 + b3_2 * x462) + b3_3 * x473)
-                + (b3_4 * x481 + b3_5 * x488);
-            let s4_0 = ((b4_0 * x191 + b4_1 * x241) + b4_2 * x281)
-                + ((b4_3 * x311 + b4_4 * x326) + b4_5 * x344);
-            let s4_2 = (b4_1 * x397 + b4_2 * x414) + (b4_3 * x424 + b4_4 * x431);
-            let s4_3 = ((b4_1 * x451 + b4_2 * x462) + b4_3 * x473)
-                + (b4_4 * x481 + b4_5 * x488);
-            let s4_4 = ((b4_0 * x502 + b4_1 * x514) + b4_2 * x526)
-                + ((b4_3 * x538 + b4_4 * x548) + b4_5 * x553);
-            let s5_0 = ((b5_0 * x191 + b5_1 * x241) + b5_2 * x281)
-                + (b5_3 * x311 + b5_4 * x326);
-            let s5_2 = (b5_1 * x397 + b5_2 * x414) + (b5_3 * x424 + b5_4 * x431);
-            let s5_3 = (b5_1 * x451 + b5_2 * x462) + (b5_3 * x473 + b5_4 * x481);
-            let s5_4 = ((b5_0 * x502 + b5_1 * x514) + b5_2 * x526)
-                + (b5_3 * x538 + b5_4 * x548);
-            let s5_5 = ((b5_0 * x606 + b5_1 * x635) + b5_2 * x660)
-                + (b5_3 * x681 + b5_4 * x702);
-            let s6_0 = ((b6_0 * x191 + b6_1 * x241) + b6_2 * x281)
-                + (b6_3 * x311 + b6_4 * x326);
-            let s6_1 = b6_6 * x355;
-            let s6_2 = (b6_1 * x397 + b6_2 * x414) + (b6_3 * x424 + b6_4 * x431);
-            let s6_3 = (b6_1 * x451 + b6_2 * x462) + (b6_3 * x473 + b6_4 * x481);
-            let s6_4 = ((b6_0 * x502 + b6_1 * x514) + b6_2 * x526)
-                + (b6_3 * x538 + b6_4 * x548);
-            let s6_5 = ((b6_0 * x606 + b6_1 * x635) + b6_2 * x660)
-                + (b6_3 * x681 + b6_4 * x702);
-            let s6_6 = ((b6_0 * x711 + b6_1 * x716) + b6_2 * x721)
-                + ((b6_3 * x726 + b6_4 * x731) + b6_6 * -1.0);
+            let s0_0 = ((b0_0 * x167 + b0_1 * x182) + b0_2 * x182)
+                + ((b0_3 * x182 + b0_4 * x208) + b0_5 * x231);
+            let s1_1 = b1_6 * x242;
+            let s2_0 = (b2_1 * x182 + b2_2 * x182) + (b2_3 * x182 + b2_4 * x208);
+            let s2_2 = (b2_1 * x289 + b2_2 * x296) + (b2_3 * x303 + b2_4 * x315);
+            let s3_0 = ((b3_1 * x182 + b3_2 * x182) + b3_3 * x182)
+                + (b3_4 * x208 + b3_5 * x231);
+            let s3_2 = (b3_1 * x289 + b3_2 * x296) + (b3_3 * x303 + b3_4 * x315);
+            let s3_3 = ((b3_1 * x334 + b3_2 * x334) + b3_3 * x334)
+                + (b3_4 * x344 + b3_5 * x351);
+            let s4_0 = ((b4_0 * x167 + b4_1 * x182) + b4_2 * x182)
+                + ((b4_3 * x182 + b4_4 * x208) + b4_5 * x231);
+            let s4_2 = (b4_1 * x289 + b4_2 * x296) + (b4_3 * x303 + b4_4 * x315);
+            let s4_3 = ((b4_1 * x334 + b4_2 * x334) + b4_3 * x334)
+                + (b4_4 * x344 + b4_5 * x351);
+            let s4_4 = ((b4_0 * x365 + b4_1 * x377) + b4_2 * x377)
+                + ((b4_3 * x377 + b4_4 * x389) + b4_5 * x401);
+            let s5_0 = ((b5_0 * x167 + b5_1 * x182) + b5_2 * x182)
+                + (b5_3 * x182 + b5_4 * x208);
+            let s5_2 = (b5_1 * x289 + b5_2 * x296) + (b5_3 * x303 + b5_4 * x315);
+            let s5_3 = (b5_1 * x334 + b5_2 * x334) + (b5_3 * x334 + b5_4 * x344);
+            let s5_4 = ((b5_0 * x365 + b5_1 * x377) + b5_2 * x377)
+                + (b5_3 * x377 + b5_4 * x389);
+            let s5_5 = ((b5_0 * x425 + b5_1 * x444) + b5_2 * x456)
+                + (b5_3 * x468 + b5_4 * x494);
+            let s6_0 = ((b6_0 * x167 + b6_1 * x182) + b6_2 * x182)
+                + (b6_3 * x182 + b6_4 * x208);
+            let s6_1 = b6_6 * x242;
+            let s6_2 = (b6_1 * x289 + b6_2 * x296) + (b6_3 * x303 + b6_4 * x315);
+            let s6_3 = (b6_1 * x334 + b6_2 * x334) + (b6_3 * x334 + b6_4 * x344);
+            let s6_4 = ((b6_0 * x365 + b6_1 * x377) + b6_2 * x377)
+                + (b6_3 * x377 + b6_4 * x389);
+            let s6_5 = ((b6_0 * x425 + b6_1 * x444) + b6_2 * x456)
+                + (b6_3 * x468 + b6_4 * x494);
+            let s6_6 = ((b6_0 * x503 + b6_1 * x508) + b6_2 * x513)
+                + ((b6_3 * x518 + b6_4 * x523) + b6_6 * -1.0);
             let dg0 = s0_0;
             if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                 break 'fast None;
@@ -3636,10 +3214,10 @@ impl Controller {
             let m6_3 = -((l6_3 + l6_4 * m4_3) + l6_5 * m5_3);
             let m6_4 = -(l6_4 + l6_5 * m5_4);
             let m6_5 = -(l6_5);
-            let lo_e0 = x759;
-            let up_e0 = x759;
-            let lo_e1 = x765;
-            let up_e1 = x765;
+            let lo_e0 = x551;
+            let up_e0 = x551;
+            let lo_e1 = x557;
+            let up_e1 = x557;
             let est = {
                 #[allow(dead_code)]
                 #[inline(always)]
@@ -3655,10 +3233,10 @@ impl Controller {
                 {
                     break 'fast None;
                 }
-                let b0_0 = x761 * d0;
-                let b1_1 = x345 * d1;
-                let s0_0 = b0_0 * x761;
-                let s1_1 = b1_1 * x345;
+                let b0_0 = x553 * d0;
+                let b1_1 = x232 * d1;
+                let s0_0 = b0_0 * x553;
+                let s1_1 = b1_1 * x232;
                 let dg0 = s0_0;
                 if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                     break 'fast None;
@@ -3681,8 +3259,8 @@ impl Controller {
                 let wa_1 = za_1 * iv1;
                 let ya_0 = wa_0;
                 let ya_1 = wa_1;
-                let xa_0 = d0 * (x761 * ya_0);
-                let xa_1 = d1 * (x345 * ya_1);
+                let xa_0 = d0 * (x553 * ya_0);
+                let xa_1 = d1 * (x232 * ya_1);
                 let cert_t = iv0 * s0_0 + iv1 * s1_1;
                 let [xb_0, xb_1] = if cert_t
                     * (22.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
@@ -3690,14 +3268,14 @@ impl Controller {
                 {
                     [xa_0, xa_1]
                 } else {
-                    let r0 = lo_e0 - (x761 * xa_0);
-                    let r1 = lo_e1 - (x345 * xa_1);
+                    let r0 = lo_e0 - (x553 * xa_0);
+                    let r1 = lo_e1 - (x232 * xa_1);
                     if !((libm::fabs(r0)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_e0) + libm::fabs(x761 * xa_0)))
+                            * (libm::fabs(lo_e0) + libm::fabs(x553 * xa_0)))
                         & (libm::fabs(r1)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabs(lo_e1) + libm::fabs(x345 * xa_1))))
+                                * (libm::fabs(lo_e1) + libm::fabs(x232 * xa_1))))
                     {
                         break 'fast None;
                     }
@@ -3707,8 +3285,8 @@ impl Controller {
                     let wb_1 = zb_1 * iv1;
                     let yb_0 = wb_0;
                     let yb_1 = wb_1;
-                    let xc_0 = d0 * (x761 * yb_0);
-                    let xc_1 = d1 * (x345 * yb_1);
+                    let xc_0 = d0 * (x553 * yb_0);
+                    let xc_1 = d1 * (x232 * yb_1);
                     [xa_0 + xc_0, xa_1 + xc_1]
                 };
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
@@ -3756,37 +3334,37 @@ impl Controller {
                 if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
             ];
             let shift_c0 = 1.0 * dhat[0];
-            let shift_c1 = x345 * dhat[1];
+            let shift_c1 = x232 * dhat[1];
             let lo_c0 = x156;
             let lo_c0 = lo_c0 - shift_c0;
             let up_c0 = x156;
             let up_c0 = up_c0 - shift_c0;
-            let lo_c1 = x354;
+            let lo_c1 = x241;
             let lo_c1 = lo_c1 - shift_c1;
-            let up_c1 = x354;
+            let up_c1 = x241;
             let up_c1 = up_c1 - shift_c1;
-            let lo_c2 = x374;
-            let up_c2 = x374;
-            let lo_c3 = x437;
-            let up_c3 = x437;
-            let lo_c4 = x493;
-            let up_c4 = x493;
-            let lo_c5 = x587;
-            let up_c5 = x587;
+            let lo_c2 = x261;
+            let up_c2 = x261;
+            let lo_c3 = x321;
+            let up_c3 = x321;
+            let lo_c4 = x356;
+            let up_c4 = x356;
+            let lo_c5 = x417;
+            let up_c5 = x417;
             let lo_c6 = 0.0;
             let up_c6 = 0.0;
-            let lo_c7 = x733;
-            let up_c7 = x735;
-            let lo_c8 = x737;
-            let up_c8 = x739;
-            let lo_c9 = x741;
-            let up_c9 = x743;
-            let lo_c10 = x745;
-            let up_c10 = x747;
-            let lo_c11 = x749;
-            let up_c11 = x751;
-            let lo_c12 = x753;
-            let up_c12 = x755;
+            let lo_c7 = x525;
+            let up_c7 = x527;
+            let lo_c8 = x529;
+            let up_c8 = x531;
+            let lo_c9 = x533;
+            let up_c9 = x535;
+            let lo_c10 = x537;
+            let up_c10 = x539;
+            let lo_c11 = x541;
+            let up_c11 = x543;
+            let lo_c12 = x545;
+            let up_c12 = x547;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 == up_c6
@@ -3828,21 +3406,21 @@ impl Controller {
                 let ya_5 = wa_5 + m6_5 * wa_6;
                 let ya_6 = wa_6;
                 let xa_0 = d0
-                    * ((x191 * ya_0 + x502 * ya_4) + (x606 * ya_5 + x711 * ya_6));
+                    * ((x167 * ya_0 + x365 * ya_4) + (x425 * ya_5 + x503 * ya_6));
                 let xa_1 = d1
-                    * (((x241 * ya_0 + x397 * ya_2) + x451 * ya_3)
-                        + ((x514 * ya_4 + x635 * ya_5) + x716 * ya_6));
+                    * (((x182 * ya_0 + x289 * ya_2) + x334 * ya_3)
+                        + ((x377 * ya_4 + x444 * ya_5) + x508 * ya_6));
                 let xa_2 = d2
-                    * (((x281 * ya_0 + x414 * ya_2) + x462 * ya_3)
-                        + ((x526 * ya_4 + x660 * ya_5) + x721 * ya_6));
+                    * (((x182 * ya_0 + x296 * ya_2) + x334 * ya_3)
+                        + ((x377 * ya_4 + x456 * ya_5) + x513 * ya_6));
                 let xa_3 = d3
-                    * (((x311 * ya_0 + x424 * ya_2) + x473 * ya_3)
-                        + ((x538 * ya_4 + x681 * ya_5) + x726 * ya_6));
+                    * (((x182 * ya_0 + x303 * ya_2) + x334 * ya_3)
+                        + ((x377 * ya_4 + x468 * ya_5) + x518 * ya_6));
                 let xa_4 = d4
-                    * (((x326 * ya_0 + x431 * ya_2) + x481 * ya_3)
-                        + ((x548 * ya_4 + x702 * ya_5) + x731 * ya_6));
-                let xa_5 = d5 * ((x344 * ya_0 + x488 * ya_3) + x553 * ya_4);
-                let xa_6 = d6 * (x355 * ya_1 + -1.0 * ya_6);
+                    * (((x208 * ya_0 + x315 * ya_2) + x344 * ya_3)
+                        + ((x389 * ya_4 + x494 * ya_5) + x523 * ya_6));
+                let xa_5 = d5 * ((x231 * ya_0 + x351 * ya_3) + x401 * ya_4);
+                let xa_6 = d6 * (x242 * ya_1 + -1.0 * ya_6);
                 let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
                     + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
                         + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
@@ -3864,60 +3442,60 @@ impl Controller {
                     [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6]
                 } else {
                     let r0 = lo_c0
-                        - (((x191 * xa_0 + x241 * xa_1) + x281 * xa_2)
-                            + ((x311 * xa_3 + x326 * xa_4) + x344 * xa_5));
-                    let r1 = lo_c1 - (x355 * xa_6);
+                        - (((x167 * xa_0 + x182 * xa_1) + x182 * xa_2)
+                            + ((x182 * xa_3 + x208 * xa_4) + x231 * xa_5));
+                    let r1 = lo_c1 - (x242 * xa_6);
                     let r2 = lo_c2
-                        - ((x397 * xa_1 + x414 * xa_2) + (x424 * xa_3 + x431 * xa_4));
+                        - ((x289 * xa_1 + x296 * xa_2) + (x303 * xa_3 + x315 * xa_4));
                     let r3 = lo_c3
-                        - (((x451 * xa_1 + x462 * xa_2) + x473 * xa_3)
-                            + (x481 * xa_4 + x488 * xa_5));
+                        - (((x334 * xa_1 + x334 * xa_2) + x334 * xa_3)
+                            + (x344 * xa_4 + x351 * xa_5));
                     let r4 = lo_c4
-                        - (((x502 * xa_0 + x514 * xa_1) + x526 * xa_2)
-                            + ((x538 * xa_3 + x548 * xa_4) + x553 * xa_5));
+                        - (((x365 * xa_0 + x377 * xa_1) + x377 * xa_2)
+                            + ((x377 * xa_3 + x389 * xa_4) + x401 * xa_5));
                     let r5 = lo_c5
-                        - (((x606 * xa_0 + x635 * xa_1) + x660 * xa_2)
-                            + (x681 * xa_3 + x702 * xa_4));
+                        - (((x425 * xa_0 + x444 * xa_1) + x456 * xa_2)
+                            + (x468 * xa_3 + x494 * xa_4));
                     let r6 = lo_c6
-                        - (((x711 * xa_0 + x716 * xa_1) + x721 * xa_2)
-                            + ((x726 * xa_3 + x731 * xa_4) + -1.0 * xa_6));
+                        - (((x503 * xa_0 + x508 * xa_1) + x513 * xa_2)
+                            + ((x518 * xa_3 + x523 * xa_4) + -1.0 * xa_6));
                     if !((libm::fabs(r0)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabs(lo_c0) + libm::fabs(x191 * xa_0))
-                                + (libm::fabs(x241 * xa_1) + libm::fabs(x281 * xa_2)))
-                                + ((libm::fabs(x311 * xa_3) + libm::fabs(x326 * xa_4))
-                                    + libm::fabs(x344 * xa_5))))
+                            * (((libm::fabs(lo_c0) + libm::fabs(x167 * xa_0))
+                                + (libm::fabs(x182 * xa_1) + libm::fabs(x182 * xa_2)))
+                                + ((libm::fabs(x182 * xa_3) + libm::fabs(x208 * xa_4))
+                                    + libm::fabs(x231 * xa_5))))
                         & (libm::fabs(r1)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabs(lo_c1) + libm::fabs(x355 * xa_6)))
+                                * (libm::fabs(lo_c1) + libm::fabs(x242 * xa_6)))
                         & (libm::fabs(r2)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c2) + libm::fabs(x397 * xa_1))
-                                    + libm::fabs(x414 * xa_2))
-                                    + (libm::fabs(x424 * xa_3) + libm::fabs(x431 * xa_4))))
+                                * (((libm::fabs(lo_c2) + libm::fabs(x289 * xa_1))
+                                    + libm::fabs(x296 * xa_2))
+                                    + (libm::fabs(x303 * xa_3) + libm::fabs(x315 * xa_4))))
                         & (libm::fabs(r3)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c3) + libm::fabs(x451 * xa_1))
-                                    + libm::fabs(x462 * xa_2))
-                                    + ((libm::fabs(x473 * xa_3) + libm::fabs(x481 * xa_4))
-                                        + libm::fabs(x488 * xa_5))))
+                                * (((libm::fabs(lo_c3) + libm::fabs(x334 * xa_1))
+                                    + libm::fabs(x334 * xa_2))
+                                    + ((libm::fabs(x334 * xa_3) + libm::fabs(x344 * xa_4))
+                                        + libm::fabs(x351 * xa_5))))
                         & (libm::fabs(r4)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c4) + libm::fabs(x502 * xa_0))
-                                    + (libm::fabs(x514 * xa_1) + libm::fabs(x526 * xa_2)))
-                                    + ((libm::fabs(x538 * xa_3) + libm::fabs(x548 * xa_4))
-                                        + libm::fabs(x553 * xa_5))))
+                                * (((libm::fabs(lo_c4) + libm::fabs(x365 * xa_0))
+                                    + (libm::fabs(x377 * xa_1) + libm::fabs(x377 * xa_2)))
+                                    + ((libm::fabs(x377 * xa_3) + libm::fabs(x389 * xa_4))
+                                        + libm::fabs(x401 * xa_5))))
                         & (libm::fabs(r5)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c5) + libm::fabs(x606 * xa_0))
-                                    + libm::fabs(x635 * xa_1))
-                                    + ((libm::fabs(x660 * xa_2) + libm::fabs(x681 * xa_3))
-                                        + libm::fabs(x702 * xa_4))))
+                                * (((libm::fabs(lo_c5) + libm::fabs(x425 * xa_0))
+                                    + libm::fabs(x444 * xa_1))
+                                    + ((libm::fabs(x456 * xa_2) + libm::fabs(x468 * xa_3))
+                                        + libm::fabs(x494 * xa_4))))
                         & (libm::fabs(r6)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c6) + libm::fabs(x711 * xa_0))
-                                    + (libm::fabs(x716 * xa_1) + libm::fabs(x721 * xa_2)))
-                                    + ((libm::fabs(x726 * xa_3) + libm::fabs(x731 * xa_4))
+                                * (((libm::fabs(lo_c6) + libm::fabs(x503 * xa_0))
+                                    + (libm::fabs(x508 * xa_1) + libm::fabs(x513 * xa_2)))
+                                    + ((libm::fabs(x518 * xa_3) + libm::fabs(x523 * xa_4))
                                         + libm::fabs(-1.0 * xa_6)))))
                     {
                         break 'fast None;
@@ -3947,21 +3525,21 @@ impl Controller {
                     let yb_5 = wb_5 + m6_5 * wb_6;
                     let yb_6 = wb_6;
                     let xc_0 = d0
-                        * ((x191 * yb_0 + x502 * yb_4) + (x606 * yb_5 + x711 * yb_6));
+                        * ((x167 * yb_0 + x365 * yb_4) + (x425 * yb_5 + x503 * yb_6));
                     let xc_1 = d1
-                        * (((x241 * yb_0 + x397 * yb_2) + x451 * yb_3)
-                            + ((x514 * yb_4 + x635 * yb_5) + x716 * yb_6));
+                        * (((x182 * yb_0 + x289 * yb_2) + x334 * yb_3)
+                            + ((x377 * yb_4 + x444 * yb_5) + x508 * yb_6));
                     let xc_2 = d2
-                        * (((x281 * yb_0 + x414 * yb_2) + x462 * yb_3)
-                            + ((x526 * yb_4 + x660 * yb_5) + x721 * yb_6));
+                        * (((x182 * yb_0 + x296 * yb_2) + x334 * yb_3)
+                            + ((x377 * yb_4 + x456 * yb_5) + x513 * yb_6));
                     let xc_3 = d3
-                        * (((x311 * yb_0 + x424 * yb_2) + x473 * yb_3)
-                            + ((x538 * yb_4 + x681 * yb_5) + x726 * yb_6));
+                        * (((x182 * yb_0 + x303 * yb_2) + x334 * yb_3)
+                            + ((x377 * yb_4 + x468 * yb_5) + x518 * yb_6));
                     let xc_4 = d4
-                        * (((x326 * yb_0 + x431 * yb_2) + x481 * yb_3)
-                            + ((x548 * yb_4 + x702 * yb_5) + x731 * yb_6));
-                    let xc_5 = d5 * ((x344 * yb_0 + x488 * yb_3) + x553 * yb_4);
-                    let xc_6 = d6 * (x355 * yb_1 + -1.0 * yb_6);
+                        * (((x208 * yb_0 + x315 * yb_2) + x344 * yb_3)
+                            + ((x389 * yb_4 + x494 * yb_5) + x523 * yb_6));
+                    let xc_5 = d5 * ((x231 * yb_0 + x351 * yb_3) + x401 * yb_4);
+                    let xc_6 = d6 * (x242 * yb_1 + -1.0 * yb_6);
                     [
                         xa_0 + xc_0,
                         xa_1 + xc_1,
@@ -4163,9 +3741,9 @@ impl Controller {
             return Err(Error::Declined);
         };
         let (task_errors, prediction_errors, events, named) = (
-            [x153, x351, x371, x434, x490, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
-            [x756, x762],
-            [x773 > 0.0, x774 > 0.0, x775 > 0.0],
+            [x153, x238, x258, x318, x353, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
+            [x548, x554],
+            [x565 > 0.0, x566 > 0.0, x567 > 0.0],
             [],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);

@@ -1,5 +1,7 @@
-//! Node counts of pose plus full Jacobian grow about quadratically with the
-//! number of joints of a serial chain (no exponential blow-up).
+//! Node counts of pose plus full Jacobian grow linearly with the number of
+//! joints of a serial chain: the pose's derivatives come from the kinematic
+//! structure (a few products per joint and entry), not from differentiating
+//! the chain of compositions (which grew quadratically).
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -11,10 +13,10 @@ use tfa_codegen::urdf::Robot;
 use tfa_tests::{SymbolicPose, chain_urdf, numeric_geometric_jacobian, rng, uniform};
 
 #[test]
-fn pose_and_jacobian_grow_at_most_quadratically() {
+fn pose_and_jacobian_grow_linearly() {
     let sizes = [6usize, 12, 24, 48];
     let mut counts = Vec::new();
-    println!("joints | cone nodes | tape length | nodes / joints^2");
+    println!("joints | cone nodes | tape length | nodes / joints");
     for &n in &sizes {
         let text = chain_urdf(n, 100 + n as u64);
         let robot = Robot::from_urdf_str(&text, "chain.urdf").unwrap();
@@ -37,14 +39,14 @@ fn pose_and_jacobian_grow_at_most_quadratically() {
             "{n:6} | {:10} | {:11} | {:.1}",
             sp.cone_nodes,
             sp.tape.len(),
-            sp.cone_nodes as f64 / (n * n) as f64
+            sp.cone_nodes as f64 / n as f64
         );
         counts.push(sp.cone_nodes);
     }
-    // Doubling the joints at most about quadruples the nodes (quadratic
-    // growth gives 4; a cubic blow-up would give 8).
+    // Doubling the joints about doubles the nodes (linear growth gives 2;
+    // differentiating the chain itself gave 3.0, 3.3 and 3.6 here).
     for w in counts.windows(2) {
         let ratio = w[1] as f64 / w[0] as f64;
-        assert!(ratio <= 4.5, "growth ratio {ratio:.2} between {:?}", w);
+        assert!(ratio <= 2.2, "growth ratio {ratio:.2} between {:?}", w);
     }
 }
