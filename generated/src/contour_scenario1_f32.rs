@@ -505,10 +505,8 @@ impl Params {
         let x4 = self.k3;
         let x5 = self.k4;
         let x6 = self.k5;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f32::INFINITY)
-            & (x1 > 0.0) & (x1 < f32::INFINITY) & (x2 > 0.0) & (x2 < f32::INFINITY)
-            & (x3 > 0.0) & (x3 < f32::INFINITY) & (x4 > 0.0) & (x4 < f32::INFINITY)
-            & (x5 > 0.0) & (x5 < f32::INFINITY) & (x6 > 0.0) & (x6 < f32::INFINITY)
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x1 > 0.0)
+            & (x2 > 0.0) & (x3 > 0.0) & (x4 > 0.0) & (x5 > 0.0) & (x6 > 0.0)
         {
             return Ok(());
         }

@@ -361,7 +361,7 @@ impl Params {
     pub fn check(&self) -> Result<(), Error> {
         let values = self.to_array();
         let x0 = self.k;
-        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) & (x0 < f64::INFINITY) {
+        if tfa_runtime::eval::all_finite(&values) & (x0 > 0.0) {
             return Ok(());
         }
         for (i, v) in values.iter().enumerate() {

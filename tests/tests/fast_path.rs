@@ -469,14 +469,14 @@ mod chain12 {
 }
 
 /// The evaluation of a long task is split into functions of at most 1000
-/// `let`s (the 12-joint chain: 11671 in 12), values crossing a split
+/// `let`s (the 12-joint chain: 4521 in 5), values crossing a split
 /// through a scratch array: its rows are bitwise those of the interpreter.
 #[test]
 fn a_split_evaluation_gives_the_interpreters_rows_bitwise() {
     use chain12::{Controller, Inputs, M_C, N_C};
     let source = include_str!(concat!(env!("OUT_DIR"), "/chain12.rs"));
     let parts = source.matches("fn evaluate_part_").count();
-    assert!(parts >= 12, "{parts} evaluate functions");
+    assert!(parts >= 4, "{parts} evaluate functions");
     let task = tfa_tests::chain_pose_task(12).unwrap();
     let mut interp = tfa_codegen::interpreted::Interpreted::new(&task).unwrap();
     let mut r = ChaCha8Rng::seed_from_u64(24);

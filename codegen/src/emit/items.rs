@@ -367,9 +367,15 @@ pub(super) fn params(s: &Shape) -> TokenStream {
         quote!(::tfa_runtime::eval::positive(#v, #index, #k)?;)
     });
     // The same tests without a branch each, for the common case.
+    // A gain that is a parameter itself is finite once `all_finite` holds;
+    // one computed from parameters can still overflow.
     let check_all = param_checks.iter().map(|c| {
         let v = check_body.expr(c.node);
-        quote!(& (#v > 0.0) & (#v < f64::INFINITY))
+        if matches!(s.g.node(c.node), crate::expr::Node::Sym(_)) {
+            quote!(& (#v > 0.0))
+        } else {
+            quote!(& (#v > 0.0) & (#v < f64::INFINITY))
+        }
     });
     quote! {
         #[doc = " Parameters: constants with defaults that may be changed at run time."]
