@@ -143,6 +143,21 @@ impl Graph {
         out
     }
 
+    /// `num / den` in a derivative: times the reciprocal of `den` where it
+    /// is not a constant. The same denominator serves every variable's
+    /// derivative (an `atan2`'s `x^2 + y^2` in each column of its row), so
+    /// the reciprocal is one node and each column a multiplication: one
+    /// division per node differentiated instead of one per column, at one
+    /// more rounding (the quotient within about 1.5 ulp instead of 0.5).
+    fn over(&mut self, num: Id, den: Id) -> Id {
+        if self.as_const(den).is_some() {
+            return self.div(num, den);
+        }
+        let one = self.constant(1.0);
+        let r = self.div(one, den);
+        self.mul(num, r)
+    }
+
     fn d(&self, id: Id, wrt: SymId, zero: Id) -> Id {
         self.derivatives.get(&(id, wrt)).copied().unwrap_or(zero)
     }
@@ -192,22 +207,22 @@ impl Graph {
                         let one = self.constant(1.0);
                         let r = self.sub(one, a2);
                         let s = self.sqrt(r);
-                        let q = self.div(da, s);
+                        let q = self.over(da, s);
                         if op == UnOp::Asin { q } else { self.neg(q) }
                     }
                     UnOp::Atan => {
                         let a2 = self.sqr(a);
                         let one = self.constant(1.0);
                         let den = self.add(one, a2);
-                        self.div(da, den)
+                        self.over(da, den)
                     }
                     UnOp::Sqrt => {
                         let two = self.constant(2.0);
                         let den = self.mul(two, id);
-                        self.div(da, den)
+                        self.over(da, den)
                     }
                     UnOp::Exp => self.mul(id, da),
-                    UnOp::Log => self.div(da, a),
+                    UnOp::Log => self.over(da, a),
                     UnOp::Abs => {
                         let nda = self.neg(da);
                         self.conditional(a, da, nda)
@@ -238,7 +253,7 @@ impl Graph {
                         // (da - (a/b) db) / b, reusing the quotient node.
                         let qdb = self.mul(id, db);
                         let num = self.sub(da, qdb);
-                        self.div(num, b)
+                        self.over(num, b)
                     }
                     BinOp::Atan2 => {
                         // atan2(y = a, x = b): (x dy - y dx) / (x^2 + y^2)
@@ -248,13 +263,13 @@ impl Graph {
                         let a2 = self.sqr(a);
                         let b2 = self.sqr(b);
                         let den = self.add(a2, b2);
-                        self.div(num, den)
+                        self.over(num, den)
                     }
                     BinOp::Hypot => {
                         let l = self.mul(a, da);
                         let r = self.mul(b, db);
                         let num = self.add(l, r);
-                        self.div(num, id)
+                        self.over(num, id)
                     }
                     BinOp::Min => {
                         let c = self.sub(b, a);

@@ -304,6 +304,62 @@ pub mod libm {
         ::libm::sincos(x)
     }
 
+    /// `sqrt(x^2 + y^2)`: directly where neither square can overflow and
+    /// the larger one is normal (both below `2^500`, one above `2^-500`),
+    /// `libm::hypot` elsewhere (zeros, NaN, infinities, huge and tiny
+    /// values). Within one unit in the last place of the exact value (two
+    /// roundings of the squares and one of the sum, each at most half a
+    /// unit relative, halved by the square root, and the root's own; libm's
+    /// scaling and split squares are within one unit too, at three times
+    /// the instructions). The generated code and the interpreter both call
+    /// it, so their rows stay bitwise equal.
+    ///
+    /// ```
+    /// use tfa_runtime::real::libm::hypot;
+    /// assert_eq!(hypot(3.0, -4.0), 5.0);
+    /// assert_eq!(hypot(1e300, 1e300), ::libm::hypot(1e300, 1e300));
+    /// assert!(hypot(f64::NAN, 1.0).is_nan());
+    /// assert_eq!(hypot(f64::INFINITY, f64::NAN), f64::INFINITY);
+    /// ```
+    #[inline]
+    #[must_use]
+    pub fn hypot(x: f64, y: f64) -> f64 {
+        // The magnitudes' bits, which order as the values do (NaN above
+        // infinity): integer comparisons, also where `f64` is software.
+        const BIG: u64 = (1023 + 500) << 52;
+        const SMALL: u64 = (1023 - 500) << 52;
+        let ax = x.to_bits() & !(1u64 << 63);
+        let ay = y.to_bits() & !(1u64 << 63);
+        if ax < BIG && ay < BIG && (ax > SMALL || ay > SMALL) {
+            ::libm::sqrt(x * x + y * y)
+        } else {
+            ::libm::hypot(x, y)
+        }
+    }
+
+    /// [`hypot`] in `f32` arithmetic (both below `2^60`, one above
+    /// `2^-60`; `libm::hypotf` elsewhere, which computes in `f64`: software
+    /// on a single-precision FPU). Within one unit in the last place.
+    ///
+    /// ```
+    /// use tfa_runtime::real::libm::hypotf;
+    /// assert_eq!(hypotf(3.0, -4.0), 5.0);
+    /// assert_eq!(hypotf(1e30, 1e30), ::libm::hypotf(1e30, 1e30));
+    /// ```
+    #[inline]
+    #[must_use]
+    pub fn hypotf(x: f32, y: f32) -> f32 {
+        const BIG: u32 = (127 + 60) << 23;
+        const SMALL: u32 = (127 - 60) << 23;
+        let ax = x.to_bits() & !(1u32 << 31);
+        let ay = y.to_bits() & !(1u32 << 31);
+        if ax < BIG && ay < BIG && (ax > SMALL || ay > SMALL) {
+            ::libm::sqrtf(x * x + y * y)
+        } else {
+            ::libm::hypotf(x, y)
+        }
+    }
+
     /// `(sin x, cos x)` in `f32` arithmetic: for `|x| < 8192` a three-part
     /// Cody-Waite reduction by `π/4` (each product with the first two parts
     /// exact) and Cephes' single-precision polynomials on `[-π/4, π/4]`;
@@ -459,6 +515,58 @@ mod tests {
         }
         assert_eq!(super::libm::sincosf(-0.0).0.to_bits(), (-0.0f32).to_bits());
         assert_eq!(super::libm::sincosf(0.0), (0.0, 1.0));
+    }
+
+    #[test]
+    fn hypot_is_within_one_ulp_of_libms_and_libms_beyond_its_range() {
+        let mut r = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            r
+        };
+        let ulp = |v: f64| f64::from_bits(v.to_bits() + 1) - v;
+        let ulpf = |v: f32| f32::from_bits(v.to_bits() + 1) - v;
+        let mut worst = 0.0f64;
+        let mut worst_f = 0.0f64;
+        for k in 0..200_000 {
+            // Magnitudes over 2^-520 .. 2^520 (both sides of the direct
+            // range), ratios from 1 to 2^-60, signs mixed.
+            let e = (next() % 1041) as i32 - 520;
+            let a = f64::from_bits((next() >> 12) | 0x3ff0_0000_0000_0000) * 2f64.powi(e);
+            let b = a
+                * f64::from_bits((next() >> 12) | 0x3ff0_0000_0000_0000)
+                * 2f64.powi(-((next() % 61) as i32));
+            let (x, y) = if k % 2 == 0 { (a, -b) } else { (-b, a) };
+            let (h, want) = (super::libm::hypot(x, y), ::libm::hypot(x, y));
+            worst = worst.max((h - want).abs() / ulp(want));
+            let (xf, yf) = (x as f32, y as f32);
+            let (hf, wantf) = (super::libm::hypotf(xf, yf), ::libm::hypotf(xf, yf));
+            if wantf.is_finite() && wantf > 0.0 {
+                worst_f = worst_f.max(f64::from((hf - wantf).abs() / ulpf(wantf)));
+            } else {
+                assert_eq!(hf.to_bits(), wantf.to_bits(), "hypotf({xf}, {yf})");
+            }
+        }
+        assert!(worst <= 1.0, "hypot off by {worst} ulp");
+        assert!(worst_f <= 1.0, "hypotf off by {worst_f} ulp");
+        for (x, y) in [
+            (0.0, 0.0),
+            (-0.0, 0.0),
+            (f64::INFINITY, f64::NAN),
+            (f64::NAN, f64::NEG_INFINITY),
+            (f64::NAN, 1.0),
+            (f64::MAX, f64::MAX),
+            (f64::MIN_POSITIVE, 5e-324),
+            (1e-310, 0.0),
+        ] {
+            assert_eq!(
+                super::libm::hypot(x, y).to_bits(),
+                ::libm::hypot(x, y).to_bits(),
+                "hypot({x}, {y})"
+            );
+        }
     }
 
     #[test]

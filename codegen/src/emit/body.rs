@@ -105,7 +105,7 @@ fn op_expr(
                 BinOp::Mul => quote!(#a * #b),
                 BinOp::Div => quote!(#a / #b),
                 BinOp::Atan2 => quote!(libm::atan2(#a, #b)),
-                BinOp::Hypot => quote!(libm::hypot(#a, #b)),
+                BinOp::Hypot => quote!(::tfa_runtime::real::libm::hypot(#a, #b)),
                 BinOp::Min => quote!(libm::fmin(#a, #b)),
                 BinOp::Max => quote!(libm::fmax(#a, #b)),
                 BinOp::AngleDiff => quote!(wrap_angle(#a - #b)),

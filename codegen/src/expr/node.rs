@@ -204,7 +204,7 @@ pub fn apply_bin(op: BinOp, a: f64, b: f64) -> f64 {
         BinOp::Mul => a * b,
         BinOp::Div => a / b,
         BinOp::Atan2 => libm::atan2(a, b),
-        BinOp::Hypot => libm::hypot(a, b),
+        BinOp::Hypot => tfa_runtime::real::libm::hypot(a, b),
         BinOp::Min => libm::fmin(a, b),
         BinOp::Max => libm::fmax(a, b),
         BinOp::AngleDiff => wrap_angle(a - b),
