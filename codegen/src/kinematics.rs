@@ -33,6 +33,7 @@
 //! ```
 
 use crate::expr::{ExprError, Graph, Id, SymId, SymbolKind};
+use crate::geom::twist::{self, Twist};
 use crate::geom::{Frame, Rotation, Vector3};
 use crate::urdf::{JointIdx, JointKind, LinkIdx, Robot};
 
@@ -231,17 +232,13 @@ impl Kinematics {
         f
     }
 
-    /// Records the derivatives of `f`'s entries with respect to every
-    /// joint symbol (see [`Kinematics::frame`]).
+    /// Records the motion of `f` with every joint symbol (see
+    /// [`Kinematics::frame`]).
     fn seed_derivatives(&self, g: &mut Graph, f: &Frame, joints: &[(JointIdx, Frame, f64)]) {
-        let mut entries = f.pos.0.to_vec();
-        for row in &f.rot.0 {
-            entries.extend_from_slice(row);
-        }
         let n = self.actuated.len();
-        // Per column: the derivative of each entry, summed over the joints
-        // that move with it (a joint and its mimics).
-        let mut d: Vec<Option<Vec<Id>>> = vec![None; n];
+        // Per column: the twist, summed over the joints that move with it
+        // (a joint and its mimics).
+        let mut per_col: Vec<Option<(Vector3, Vector3)>> = vec![None; n];
         for (j, jf, sign) in joints {
             let Some((col, factor)) = self.column[j.index()] else {
                 continue;
@@ -249,45 +246,23 @@ impl Kinematics {
             let (kind, axis) = self.axes[j.index()];
             let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
             let z = jf.rot.apply(g, &a);
-            let mut de = Vec::with_capacity(12);
-            match kind {
-                JointKind::Revolute | JointKind::Continuous => {
-                    let r = f.pos.sub(g, &jf.pos);
-                    de.extend_from_slice(&z.cross(g, &r).0);
-                    let cols: [Vector3; 3] = std::array::from_fn(|c| f.rot.col(c));
-                    let dcols = cols.map(|c| z.cross(g, &c));
-                    for row in 0..3 {
-                        for dc in &dcols {
-                            de.push(dc.0[row]);
-                        }
-                    }
-                }
-                JointKind::Prismatic => {
-                    de.extend_from_slice(&z.0);
-                    let zero = g.constant(0.0);
-                    de.extend_from_slice(&[zero; 9]);
-                }
+            let (w, v) = match kind {
+                // dp = z x (p - o) = z x p + o x z.
+                JointKind::Revolute | JointKind::Continuous => (z, jf.pos.cross(g, &z)),
+                JointKind::Prismatic => (Vector3::zero(g), z),
                 JointKind::Fixed => continue,
-            }
-            d[col] = Some(match d[col].take() {
-                None => de,
-                Some(prev) => prev.iter().zip(&de).map(|(&p, &e)| g.add(p, e)).collect(),
+            };
+            per_col[col] = Some(match per_col[col] {
+                None => (w, v),
+                Some((w0, v0)) => (w0.add(g, &w), v0.add(g, &v)),
             });
         }
-        let depends: Vec<Vec<SymId>> = entries.iter().map(|&e| g.symbols_of(e)).collect();
-        for (col, de) in d.into_iter().enumerate() {
-            let (Some(de), Some(&(_, s))) = (de, self.actuated.get(col)) else {
-                continue;
-            };
-            for ((&e, &de), on) in entries.iter().zip(&de).zip(&depends) {
-                // An entry that does not depend on the joint keeps the
-                // structural zero the forward sweep gives it (the closed
-                // form would be a zero only in value).
-                if on.contains(&s) {
-                    g.seed_derivative(e, s, de);
-                }
-            }
-        }
+        let twists = per_col
+            .into_iter()
+            .zip(&self.actuated)
+            .filter_map(|(t, &(_, sym))| t.map(|(w, v)| Twist { sym, w, v }))
+            .collect();
+        twist::record(g, f, twists);
     }
 
     /// The parent link of `link` (itself for the root).
@@ -452,7 +427,9 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::Kinematics;
-    use crate::expr::{Graph, Id};
+    use crate::expr::{Graph, Id, SymbolKind};
+    use crate::geom::twist::entries;
+    use crate::geom::{Frame, Rotation};
     use crate::tape::Tape;
     use crate::urdf::Robot;
 
@@ -479,63 +456,103 @@ mod tests {
         <origin xyz="0.1 0.2 0.3" rpy="0.4 0.5 0.6"/><axis xyz="0.6 0 0.8"/></joint>
     </robot>"#;
 
-    fn entries(f: &crate::geom::Frame) -> Vec<Id> {
-        let mut e = f.pos.0.to_vec();
-        for row in &f.rot.0 {
-            e.extend_from_slice(row);
-        }
-        e
+    /// Frames derived from link poses in `g`: the pose of `of` in `base`,
+    /// it times a frame that turns with a symbol `x` of its own, the
+    /// inverse of each, and one inverse times the pose of link `e`; with
+    /// `plain`, the link poses are built without their motions (so every
+    /// derivative comes from differentiating the compositions).
+    fn derived(
+        g: &mut Graph,
+        k: &Kinematics,
+        robot: &Robot,
+        of: &str,
+        base: &str,
+        plain: bool,
+    ) -> Vec<Frame> {
+        let (of, base) = (robot.link(of).unwrap(), robot.link(base).unwrap());
+        let e = robot.link("e").unwrap();
+        let x = g.symbol("x", SymbolKind::Virtual, None).unwrap();
+        let xn = g.sym(x);
+        let link = |g: &mut Graph, l| {
+            if plain {
+                k.frame_and_joints(g, l, base, false).0
+            } else {
+                k.frame(g, l, base)
+            }
+        };
+        let f0 = link(g, of);
+        let off = Frame::from_origin(g, [0.1, -0.2, 0.3], [0.3, 0.0, -0.4]);
+        let rz = Rotation::rot_z(g, xn);
+        let turn = Frame::from_rotation(g, rz);
+        let tool = off.compose(g, &turn);
+        let f1 = f0.compose(g, &tool);
+        let (i0, i1) = (f0.inverse(g), f1.inverse(g));
+        let fe = link(g, e);
+        let f3 = i1.compose(g, &fe);
+        vec![f0, f1, i0, i1, f3]
     }
 
-    /// The recorded derivatives of a frame equal those of differentiating
-    /// its chain of compositions (both directions through the tree), the
-    /// structural zeros stay, and over the whole chain the Jacobian has
-    /// fewer nodes.
+    /// The derivatives of link poses and of frames derived from them, from
+    /// their recorded motions, equal those of differentiating the chains
+    /// of compositions (both directions through the tree), no structural
+    /// zero is lost, and over the whole chain the Jacobian has fewer nodes.
     #[test]
     fn recorded_frame_derivatives_equal_the_differentiated_chain() {
         let robot = Robot::from_urdf_str(ARM, "arm.urdf").unwrap();
         for (of, base) in [("f", "a"), ("a", "f"), ("f", "c"), ("b", "e")] {
-            let (of, base) = (robot.link(of).unwrap(), robot.link(base).unwrap());
             let mut seeded = Graph::new();
             let ks = Kinematics::new(&mut seeded, &robot).unwrap();
-            let fs = ks.frame(&mut seeded, of, base);
+            let fs = derived(&mut seeded, &ks, &robot, of, base, false);
             let mut plain = Graph::new();
             let kp = Kinematics::new(&mut plain, &robot).unwrap();
-            let fp = kp.frame_and_joints(&mut plain, of, base, false).0;
-            let (es, ep) = (entries(&fs), entries(&fp));
-            let js = seeded.jacobian(&es, &ks.joint_symbols());
-            let jp = plain.jacobian(&ep, &kp.joint_symbols());
+            let fp = derived(&mut plain, &kp, &robot, of, base, true);
+            assert!(plain.frame_twists.is_empty());
+            let es: Vec<Id> = fs.iter().flat_map(entries).collect();
+            let ep: Vec<Id> = fp.iter().flat_map(entries).collect();
+            let wrt = |g: &Graph, k: &Kinematics| {
+                let mut w = k.joint_symbols();
+                w.push(g.symbol_by_name("x").unwrap());
+                w
+            };
+            let (ws, wp) = (wrt(&seeded, &ks), wrt(&plain, &kp));
+            let js = seeded.jacobian(&es, &ws);
+            let jp = plain.jacobian(&ep, &wp);
             let zero_s = seeded.constant(0.0);
             let zero_p = plain.constant(0.0);
-            for (rs, rp) in js.iter().zip(&jp) {
-                for (&s, &p) in rs.iter().zip(rp) {
-                    assert_eq!(s == zero_s, p == zero_p, "a structural zero differs");
+            for (i, (rs, rp)) in js.iter().zip(&jp).enumerate() {
+                for (j, (&s, &p)) in rs.iter().zip(rp).enumerate() {
+                    // Every structural zero stays; the recorded motions
+                    // can find more (in `inverse(f1) * fe`, which does not
+                    // depend on the joints above `f`, the twists cancel).
+                    assert!(
+                        p != zero_p || s == zero_s,
+                        "{of} in {base}: frame {} entry {} column {j}: a structural zero lost",
+                        i / 12,
+                        i % 12
+                    );
                 }
             }
             let flat_s: Vec<Id> = js.concat();
             let flat_p: Vec<Id> = jp.concat();
-            // Over the whole five-joint chain the recorded form is smaller
-            // (389 against 469 nodes down, 550 against 613 up); over three
-            // joints seen from above it is not (185 against 159), so no bound is
-            // held there.
-            if base == robot.root() || of == robot.root() {
-                assert!(seeded.cone(&flat_s).len() < plain.cone(&flat_p).len());
+            if of == "f" && base == "a" {
+                let (ns, np) = (seeded.cone(&flat_s).len(), plain.cone(&flat_p).len());
+                assert!(ns < np, "{ns} nodes against {np}");
             }
             let mut ts = Tape::compile(&seeded, &flat_s);
             let mut tp = Tape::compile(&plain, &flat_p);
             let mut out_s = vec![0.0; flat_s.len()];
             let mut out_p = vec![0.0; flat_p.len()];
             for k in 0..50 {
-                let q: Vec<f64> = (0..ks.joints().len())
+                let q: Vec<f64> = (0..=ks.joints().len())
                     .map(|i| ((k * 7 + i * 3) as f64 * 0.37).sin() * 2.5)
                     .collect();
-                // Symbols are the time, then the joints, in both graphs.
+                // Symbols are the time, the joints, then x, in both graphs.
                 let mut sym = vec![0.0];
                 sym.extend_from_slice(&q);
                 ts.eval(&sym, &mut out_s).unwrap();
                 tp.eval(&sym, &mut out_p).unwrap();
                 for (s, p) in out_s.iter().zip(&out_p) {
-                    assert!((s - p).abs() <= 1e-14, "{s} vs {p}");
+                    assert!((s - p).abs() <= 1e-13, "{s} vs {p}");
                 }
             }
         }

@@ -1833,37 +1833,37 @@ impl Controller {
         let x176 = x160 * x175;
         let x177 = x54 * x118;
         let x178 = x73 * x177;
-        let x179 = x30 * x118;
-        let x180 = x69 * x179;
-        let x181 = x178 - x180;
-        let x182 = x166 * x181;
-        let x183 = if x64 >= 0.0 { x176 } else { x182 };
-        let x184 = -x183;
-        let x185 = -x93;
-        let x186 = x185 * x41;
-        let x187 = -x39;
-        let x188 = x187 * x95;
-        let x189 = x186 - x188;
-        let x190 = x41 * x189;
-        let x191 = -x60;
-        let x192 = x191 * x95;
-        let x193 = x185 * x62;
-        let x194 = x192 - x193;
-        let x195 = x62 * x194;
-        let x196 = x190 - x195;
-        let x197 = x160 * x196;
-        let x198 = x191 * x118;
-        let x199 = x185 * x72;
-        let x200 = x198 - x199;
-        let x201 = x73 * x200;
-        let x202 = x185 * x69;
-        let x203 = x187 * x118;
-        let x204 = x202 - x203;
-        let x205 = -x204;
+        let x179 = x30 * x127;
+        let x180 = -x179;
+        let x181 = x69 * x180;
+        let x182 = x178 - x181;
+        let x183 = x166 * x182;
+        let x184 = if x64 >= 0.0 { x176 } else { x183 };
+        let x185 = -x184;
+        let x186 = -x93;
+        let x187 = x186 * x41;
+        let x188 = -x39;
+        let x189 = x188 * x95;
+        let x190 = x187 - x189;
+        let x191 = x41 * x190;
+        let x192 = -x60;
+        let x193 = x192 * x95;
+        let x194 = x186 * x62;
+        let x195 = x193 - x194;
+        let x196 = x62 * x195;
+        let x197 = x191 - x196;
+        let x198 = x160 * x197;
+        let x199 = x192 * x118;
+        let x200 = x186 * x72;
+        let x201 = x199 - x200;
+        let x202 = x73 * x201;
+        let x203 = x186 * x129;
+        let x204 = x188 * x127;
+        let x205 = x203 - x204;
         let x206 = x69 * x205;
-        let x207 = x201 - x206;
+        let x207 = x202 - x206;
         let x208 = x166 * x207;
-        let x209 = if x64 >= 0.0 { x197 } else { x208 };
+        let x209 = if x64 >= 0.0 { x198 } else { x208 };
         let x210 = -x209;
         let x211 = x88 * x41;
         let x212 = x99 * x95;
@@ -1879,412 +1879,371 @@ impl Controller {
         let x222 = x88 * x72;
         let x223 = x221 - x222;
         let x224 = x73 * x223;
-        let x225 = x88 * x69;
-        let x226 = x99 * x118;
+        let x225 = x88 * x129;
+        let x226 = x99 * x127;
         let x227 = x225 - x226;
-        let x228 = -x227;
-        let x229 = x69 * x228;
-        let x230 = x224 - x229;
-        let x231 = x166 * x230;
-        let x232 = if x64 >= 0.0 { x220 } else { x231 };
-        let x233 = -x232;
-        let x234 = params.k_stiff;
-        let x235 = state.xhat_u[1];
-        let x236 = state.x_v[0];
-        let x237 = x235 - x236;
-        let x238 = x234 * x237;
-        let x239 = inputs.f_d;
-        let x240 = x126 - x239;
-        let x241 = params.k2;
-        let x242 = x241 * x240;
-        let x243 = -x242;
-        let x244 = -x234;
-        let x245 = x16 * -0.612;
-        let x246 = 0.1273 + x245;
-        let x247 = -0.5723 * x81;
-        let x248 = x246 + x247;
-        let x249 = -0.1157 * x93;
-        let x250 = x248 + x249;
-        let x251 = 0.0922 * x88;
-        let x252 = x250 + x251;
-        let x253 = params.sensor_offset;
-        let x254 = x88 * x253;
-        let x255 = x252 + x254;
-        let x256 = params.tool_length;
-        let x257 = x88 * x256;
-        let x258 = x255 + x257;
-        let x259 = params.p_z_c;
-        let x260 = x258 - x259;
-        let x261 = params.k3;
-        let x262 = x261 * x260;
-        let x263 = -x262;
-        let x264 = -0.612 * x42;
-        let x265 = -0.5723 * x46;
-        let x266 = 0.163941 * x54;
-        let x267 = x265 + x266;
-        let x268 = x264 + x267;
-        let x269 = -0.1157 * x60;
-        let x270 = x268 + x269;
-        let x271 = 0.0922 * x103;
-        let x272 = x270 + x271;
-        let x273 = x30 * x272;
-        let x274 = -0.612 * x13;
-        let x275 = -0.5723 * x20;
-        let x276 = x30 * 0.163941;
-        let x277 = x275 + x276;
-        let x278 = x274 + x277;
-        let x279 = -0.1157 * x39;
+        let x228 = x69 * x227;
+        let x229 = x224 - x228;
+        let x230 = x166 * x229;
+        let x231 = if x64 >= 0.0 { x220 } else { x230 };
+        let x232 = -x231;
+        let x233 = params.k_stiff;
+        let x234 = state.xhat_u[1];
+        let x235 = state.x_v[0];
+        let x236 = x234 - x235;
+        let x237 = x233 * x236;
+        let x238 = inputs.f_d;
+        let x239 = x126 - x238;
+        let x240 = params.k2;
+        let x241 = x240 * x239;
+        let x242 = -x241;
+        let x243 = -x233;
+        let x244 = x16 * -0.612;
+        let x245 = 0.1273 + x244;
+        let x246 = -0.5723 * x81;
+        let x247 = x245 + x246;
+        let x248 = -0.1157 * x93;
+        let x249 = x247 + x248;
+        let x250 = 0.0922 * x88;
+        let x251 = x249 + x250;
+        let x252 = params.sensor_offset;
+        let x253 = x88 * x252;
+        let x254 = x251 + x253;
+        let x255 = params.tool_length;
+        let x256 = x88 * x255;
+        let x257 = x254 + x256;
+        let x258 = params.p_z_c;
+        let x259 = x257 - x258;
+        let x260 = params.k3;
+        let x261 = x260 * x259;
+        let x262 = -x261;
+        let x263 = -0.612 * x42;
+        let x264 = -0.5723 * x46;
+        let x265 = 0.163941 * x54;
+        let x266 = x264 + x265;
+        let x267 = x263 + x266;
+        let x268 = -0.1157 * x60;
+        let x269 = x267 + x268;
+        let x270 = 0.0922 * x103;
+        let x271 = x269 + x270;
+        let x272 = x103 * x252;
+        let x273 = x271 + x272;
+        let x274 = x103 * x255;
+        let x275 = x273 + x274;
+        let x276 = x30 * x275;
+        let x277 = -0.612 * x13;
+        let x278 = -0.5723 * x20;
+        let x279 = x30 * 0.163941;
         let x280 = x278 + x279;
-        let x281 = 0.0922 * x99;
-        let x282 = x280 + x281;
-        let x283 = x54 * x282;
-        let x284 = x273 - x283;
-        let x285 = x30 * x103;
-        let x286 = x54 * x99;
-        let x287 = x285 - x286;
-        let x288 = x253 * x287;
-        let x289 = x284 + x288;
-        let x290 = x256 * x287;
-        let x291 = x289 + x290;
-        let x292 = x272 - x264;
-        let x293 = x30 * x292;
-        let x294 = x282 - x274;
-        let x295 = x54 * x294;
-        let x296 = x293 - x295;
-        let x297 = x296 + x288;
-        let x298 = x290 + x297;
-        let x299 = x272 - x268;
-        let x300 = x30 * x299;
-        let x301 = x282 - x278;
-        let x302 = x54 * x301;
-        let x303 = x300 - x302;
-        let x304 = x303 + x288;
-        let x305 = x290 + x304;
-        let x306 = x272 - x270;
-        let x307 = x187 * x306;
-        let x308 = x282 - x280;
-        let x309 = x191 * x308;
-        let x310 = x307 - x309;
-        let x311 = x187 * x103;
-        let x312 = x191 * x99;
-        let x313 = x311 - x312;
-        let x314 = x253 * x313;
-        let x315 = x310 + x314;
-        let x316 = x256 * x313;
-        let x317 = x315 + x316;
-        let x318 = -x88;
-        let x319 = libm::atan2(x127, x318);
-        let x320 = if x64 >= 0.0 { x319 } else { 0.0 };
-        let x321 = params.k4;
-        let x322 = x321 * x320;
-        let x323 = -x322;
-        let x324 = x30 * x72;
-        let x325 = x54 * x69;
-        let x326 = x324 - x325;
-        let x327 = -x326;
-        let x328 = x318 * x327;
-        let x329 = -x287;
-        let x330 = x127 * x329;
-        let x331 = x328 - x330;
-        let x332 = x118 * x118;
-        let x333 = x88 * x88;
-        let x334 = x332 + x333;
-        let x335 = 1.0 / x334;
-        let x336 = x331 * x335;
-        let x337 = if x64 >= 0.0 { x336 } else { 0.0 };
-        let x338 = x187 * x72;
-        let x339 = x191 * x69;
-        let x340 = x338 - x339;
-        let x341 = -x340;
-        let x342 = x318 * x341;
-        let x343 = -x313;
-        let x344 = x127 * x343;
-        let x345 = x342 - x344;
-        let x346 = x335 * x345;
-        let x347 = if x64 >= 0.0 { x346 } else { 0.0 };
-        let x348 = x99 * x72;
-        let x349 = x103 * x69;
-        let x350 = x348 - x349;
+        let x281 = x277 + x280;
+        let x282 = -0.1157 * x39;
+        let x283 = x281 + x282;
+        let x284 = 0.0922 * x99;
+        let x285 = x283 + x284;
+        let x286 = x99 * x252;
+        let x287 = x285 + x286;
+        let x288 = x99 * x255;
+        let x289 = x287 + x288;
+        let x290 = x54 * x289;
+        let x291 = x276 - x290;
+        let x292 = x54 * x277;
+        let x293 = x30 * x263;
+        let x294 = x292 - x293;
+        let x295 = x294 + x291;
+        let x296 = x54 * x281;
+        let x297 = x30 * x267;
+        let x298 = x296 - x297;
+        let x299 = x298 + x291;
+        let x300 = x192 * x283;
+        let x301 = x188 * x269;
+        let x302 = x300 - x301;
+        let x303 = x188 * x275;
+        let x304 = x192 * x289;
+        let x305 = x303 - x304;
+        let x306 = x302 + x305;
+        let x307 = -x88;
+        let x308 = libm::atan2(x127, x307);
+        let x309 = if x64 >= 0.0 { x308 } else { 0.0 };
+        let x310 = params.k4;
+        let x311 = x310 * x309;
+        let x312 = -x311;
+        let x313 = x30 * x73;
+        let x314 = x54 * x129;
+        let x315 = x313 - x314;
+        let x316 = x307 * x315;
+        let x317 = -x103;
+        let x318 = x30 * x317;
+        let x319 = -x99;
+        let x320 = x54 * x319;
+        let x321 = x318 - x320;
+        let x322 = x127 * x321;
+        let x323 = x316 - x322;
+        let x324 = x118 * x118;
+        let x325 = x88 * x88;
+        let x326 = x324 + x325;
+        let x327 = 1.0 / x326;
+        let x328 = x323 * x327;
+        let x329 = if x64 >= 0.0 { x328 } else { 0.0 };
+        let x330 = x188 * x73;
+        let x331 = x192 * x129;
+        let x332 = x330 - x331;
+        let x333 = x307 * x332;
+        let x334 = x188 * x317;
+        let x335 = x192 * x319;
+        let x336 = x334 - x335;
+        let x337 = x127 * x336;
+        let x338 = x333 - x337;
+        let x339 = x327 * x338;
+        let x340 = if x64 >= 0.0 { x339 } else { 0.0 };
+        let x341 = x99 * x73;
+        let x342 = x103 * x129;
+        let x343 = x341 - x342;
+        let x344 = x307 * x343;
+        let x345 = x327 * x344;
+        let x346 = if x64 >= 0.0 { x345 } else { 0.0 };
+        let x347 = -x95;
+        let x348 = libm::atan2(x347, x63);
+        let x349 = params.k5;
+        let x350 = x349 * x348;
         let x351 = -x350;
-        let x352 = x318 * x351;
-        let x353 = x335 * x352;
-        let x354 = if x64 >= 0.0 { x353 } else { 0.0 };
-        let x355 = -x95;
-        let x356 = libm::atan2(x355, x63);
-        let x357 = params.k5;
-        let x358 = x357 * x356;
-        let x359 = -x358;
-        let x360 = x41 * x157;
-        let x361 = x41 * x62;
-        let x362 = x360 + x361;
-        let x363 = 1.0 / x63;
-        let x364 = x362 * x363;
-        let x365 = x355 * x364;
+        let x352 = x41 * x157;
+        let x353 = x41 * x62;
+        let x354 = x352 + x353;
+        let x355 = 1.0 / x63;
+        let x356 = x354 * x355;
+        let x357 = x347 * x356;
+        let x358 = -x357;
+        let x359 = x63 * x63;
+        let x360 = x109 + x359;
+        let x361 = 1.0 / x360;
+        let x362 = x358 * x361;
+        let x363 = x30 * x62;
+        let x364 = x54 * x41;
+        let x365 = x363 - x364;
         let x366 = -x365;
-        let x367 = x63 * x63;
-        let x368 = x109 + x367;
-        let x369 = 1.0 / x368;
-        let x370 = x366 * x369;
-        let x371 = x30 * x62;
-        let x372 = x54 * x41;
-        let x373 = x371 - x372;
-        let x374 = -x373;
-        let x375 = x63 * x374;
-        let x376 = x41 * x173;
-        let x377 = x62 * x171;
-        let x378 = x376 + x377;
-        let x379 = x363 * x378;
-        let x380 = x355 * x379;
-        let x381 = x375 - x380;
-        let x382 = x369 * x381;
-        let x383 = x187 * x62;
-        let x384 = x191 * x41;
-        let x385 = x383 - x384;
-        let x386 = -x385;
-        let x387 = x63 * x386;
-        let x388 = x41 * x194;
-        let x389 = x62 * x189;
-        let x390 = x388 + x389;
-        let x391 = x363 * x390;
-        let x392 = x355 * x391;
-        let x393 = x387 - x392;
-        let x394 = x369 * x393;
-        let x395 = x99 * x62;
-        let x396 = x103 * x41;
-        let x397 = x395 - x396;
-        let x398 = -x397;
-        let x399 = x63 * x398;
-        let x400 = x41 * x217;
-        let x401 = x62 * x213;
+        let x367 = x63 * x366;
+        let x368 = x41 * x173;
+        let x369 = x62 * x171;
+        let x370 = x368 + x369;
+        let x371 = x355 * x370;
+        let x372 = x347 * x371;
+        let x373 = x367 - x372;
+        let x374 = x361 * x373;
+        let x375 = x188 * x62;
+        let x376 = x192 * x41;
+        let x377 = x375 - x376;
+        let x378 = -x377;
+        let x379 = x63 * x378;
+        let x380 = x41 * x195;
+        let x381 = x62 * x190;
+        let x382 = x380 + x381;
+        let x383 = x355 * x382;
+        let x384 = x347 * x383;
+        let x385 = x379 - x384;
+        let x386 = x361 * x385;
+        let x387 = x99 * x62;
+        let x388 = x103 * x41;
+        let x389 = x387 - x388;
+        let x390 = -x389;
+        let x391 = x63 * x390;
+        let x392 = x41 * x217;
+        let x393 = x62 * x213;
+        let x394 = x392 + x393;
+        let x395 = x355 * x394;
+        let x396 = x347 * x395;
+        let x397 = x391 - x396;
+        let x398 = x361 * x397;
+        let x399 = x257 * x127;
+        let x400 = x289 * x129;
+        let x401 = x275 * x73;
         let x402 = x400 + x401;
-        let x403 = x363 * x402;
-        let x404 = x355 * x403;
-        let x405 = x399 - x404;
-        let x406 = x369 * x405;
-        let x407 = x258 * x127;
-        let x408 = x99 * x253;
-        let x409 = x282 + x408;
-        let x410 = x99 * x256;
-        let x411 = x409 + x410;
-        let x412 = x411 * x129;
-        let x413 = x103 * x253;
-        let x414 = x272 + x413;
-        let x415 = x103 * x256;
-        let x416 = x414 + x415;
-        let x417 = x416 * x73;
-        let x418 = x412 + x417;
-        let x419 = x407 + x418;
-        let x420 = inputs.v_d;
-        let x421 = if inputs.moving { 1.0 } else { 0.0 };
-        let x422 = x420 * x421;
-        let x423 = -x103;
-        let x424 = x253 * x423;
-        let x425 = x424 - x272;
-        let x426 = x256 * x423;
-        let x427 = x425 + x426;
-        let x428 = x129 * x427;
-        let x429 = x411 * x73;
-        let x430 = x428 + x429;
-        let x431 = x127 * x291;
-        let x432 = x252 - 0.1273;
-        let x433 = x54 * x432;
-        let x434 = x54 * x88;
-        let x435 = x253 * x434;
-        let x436 = x433 + x435;
-        let x437 = x256 * x434;
-        let x438 = x436 + x437;
-        let x439 = x129 * x438;
-        let x440 = x30 * x88;
-        let x441 = -x440;
-        let x442 = x253 * x441;
-        let x443 = x30 * x432;
-        let x444 = x442 - x443;
-        let x445 = x256 * x441;
-        let x446 = x444 + x445;
-        let x447 = x73 * x446;
-        let x448 = x439 + x447;
-        let x449 = x431 + x448;
-        let x450 = x127 * x298;
-        let x451 = x252 - x246;
-        let x452 = x54 * x451;
-        let x453 = x452 + x435;
-        let x454 = x437 + x453;
-        let x455 = x129 * x454;
-        let x456 = x30 * x451;
-        let x457 = x442 - x456;
-        let x458 = x445 + x457;
-        let x459 = x73 * x458;
-        let x460 = x455 + x459;
-        let x461 = x450 + x460;
-        let x462 = x127 * x305;
-        let x463 = x252 - x248;
-        let x464 = x54 * x463;
-        let x465 = x464 + x435;
-        let x466 = x437 + x465;
-        let x467 = x129 * x466;
-        let x468 = x30 * x463;
-        let x469 = x442 - x468;
-        let x470 = x445 + x469;
-        let x471 = x73 * x470;
-        let x472 = x467 + x471;
-        let x473 = x462 + x472;
-        let x474 = x127 * x317;
-        let x475 = x252 - x250;
-        let x476 = x191 * x475;
-        let x477 = x185 * x306;
-        let x478 = x476 - x477;
-        let x479 = x191 * x88;
-        let x480 = x185 * x103;
-        let x481 = x479 - x480;
-        let x482 = x253 * x481;
-        let x483 = x478 + x482;
-        let x484 = x256 * x481;
-        let x485 = x483 + x484;
-        let x486 = x129 * x485;
-        let x487 = x185 * x308;
-        let x488 = x187 * x475;
-        let x489 = x487 - x488;
-        let x490 = x185 * x99;
-        let x491 = x187 * x88;
-        let x492 = x490 - x491;
-        let x493 = x253 * x492;
-        let x494 = x489 + x493;
-        let x495 = x256 * x492;
-        let x496 = x494 + x495;
-        let x497 = x73 * x496;
-        let x498 = x486 + x497;
-        let x499 = x474 + x498;
-        let x500 = x258 * x95;
-        let x501 = x411 * x41;
-        let x502 = x416 * x62;
-        let x503 = x501 + x502;
-        let x504 = x500 + x503;
-        let x505 = x504 - x236;
-        let x506 = x41 * x427;
-        let x507 = x411 * x62;
-        let x508 = x506 + x507;
-        let x509 = x95 * x291;
-        let x510 = x41 * x438;
-        let x511 = x62 * x446;
-        let x512 = x510 + x511;
-        let x513 = x509 + x512;
-        let x514 = x95 * x298;
-        let x515 = x41 * x454;
-        let x516 = x62 * x458;
-        let x517 = x515 + x516;
-        let x518 = x514 + x517;
-        let x519 = x95 * x305;
-        let x520 = x41 * x466;
-        let x521 = x62 * x470;
-        let x522 = x520 + x521;
-        let x523 = x519 + x522;
-        let x524 = x95 * x317;
-        let x525 = x41 * x485;
-        let x526 = x62 * x496;
-        let x527 = x525 + x526;
-        let x528 = x524 + x527;
-        let x529 = x9 - -6.283185307179586;
-        let x530 = -x529;
-        let x531 = x9 - 6.283185307179586;
-        let x532 = -x531;
-        let x533 = x11 - -6.283185307179586;
-        let x534 = -x533;
-        let x535 = x11 - 6.283185307179586;
-        let x536 = -x535;
-        let x537 = x7 - -6.283185307179586;
-        let x538 = -x537;
-        let x539 = x7 - 6.283185307179586;
-        let x540 = -x539;
-        let x541 = x5 - -6.283185307179586;
-        let x542 = -x541;
-        let x543 = x5 - 6.283185307179586;
-        let x544 = -x543;
-        let x545 = x3 - -6.283185307179586;
-        let x546 = -x545;
-        let x547 = x3 - 6.283185307179586;
-        let x548 = -x547;
-        let x549 = x1 - -6.283185307179586;
-        let x550 = -x549;
-        let x551 = x1 - 6.283185307179586;
-        let x552 = -x551;
-        let x553 = x76 - x153;
-        let x554 = params.l1;
-        let x555 = x554 * x553;
-        let x556 = -x555;
-        let x557 = if x151 >= 0.0 { 0.0 } else { 1.0 };
-        let x558 = 1.0 - x557;
-        let x559 = x238 - x126;
-        let x560 = params.l2;
-        let x561 = x560 * x559;
-        let x562 = -x561;
-        let x563 = x77 * x77;
-        let x564 = x108 * x108;
-        let x565 = x115 * x115;
-        let x566 = x564 + x565;
-        let x567 = x563 + x566;
-        let x568 = libm::sqrt(x567);
-        let x569 = params.f_max;
-        let x570 = x568 - x569;
-        let x571 = x568 - 5.0;
-        let x572 = 1.0 - x568;
+        let x403 = x399 + x402;
+        let x404 = inputs.v_d;
+        let x405 = if inputs.moving { 1.0 } else { 0.0 };
+        let x406 = x404 * x405;
+        let x407 = -x275;
+        let x408 = x407 * x129;
+        let x409 = x289 * x73;
+        let x410 = x408 + x409;
+        let x411 = x291 * x127;
+        let x412 = x54 * x257;
+        let x413 = 0.1273 * x54;
+        let x414 = x412 - x413;
+        let x415 = x414 * x129;
+        let x416 = 0.1273 * x30;
+        let x417 = x30 * x257;
+        let x418 = x416 - x417;
+        let x419 = x418 * x73;
+        let x420 = x415 + x419;
+        let x421 = x411 + x420;
+        let x422 = x295 * x127;
+        let x423 = x54 * x245;
+        let x424 = x412 - x423;
+        let x425 = x424 * x129;
+        let x426 = x30 * x245;
+        let x427 = x426 - x417;
+        let x428 = x427 * x73;
+        let x429 = x425 + x428;
+        let x430 = x422 + x429;
+        let x431 = x299 * x127;
+        let x432 = x54 * x247;
+        let x433 = x412 - x432;
+        let x434 = x433 * x129;
+        let x435 = x30 * x247;
+        let x436 = x435 - x417;
+        let x437 = x436 * x73;
+        let x438 = x434 + x437;
+        let x439 = x431 + x438;
+        let x440 = x306 * x127;
+        let x441 = x186 * x269;
+        let x442 = x192 * x249;
+        let x443 = x441 - x442;
+        let x444 = x192 * x257;
+        let x445 = x186 * x275;
+        let x446 = x444 - x445;
+        let x447 = x443 + x446;
+        let x448 = x447 * x129;
+        let x449 = x188 * x249;
+        let x450 = x186 * x283;
+        let x451 = x449 - x450;
+        let x452 = x186 * x289;
+        let x453 = x188 * x257;
+        let x454 = x452 - x453;
+        let x455 = x451 + x454;
+        let x456 = x455 * x73;
+        let x457 = x448 + x456;
+        let x458 = x440 + x457;
+        let x459 = x257 * x95;
+        let x460 = x289 * x41;
+        let x461 = x275 * x62;
+        let x462 = x460 + x461;
+        let x463 = x459 + x462;
+        let x464 = x463 - x235;
+        let x465 = x407 * x41;
+        let x466 = x289 * x62;
+        let x467 = x465 + x466;
+        let x468 = x291 * x95;
+        let x469 = x414 * x41;
+        let x470 = x418 * x62;
+        let x471 = x469 + x470;
+        let x472 = x468 + x471;
+        let x473 = x295 * x95;
+        let x474 = x424 * x41;
+        let x475 = x427 * x62;
+        let x476 = x474 + x475;
+        let x477 = x473 + x476;
+        let x478 = x299 * x95;
+        let x479 = x433 * x41;
+        let x480 = x436 * x62;
+        let x481 = x479 + x480;
+        let x482 = x478 + x481;
+        let x483 = x306 * x95;
+        let x484 = x447 * x41;
+        let x485 = x455 * x62;
+        let x486 = x484 + x485;
+        let x487 = x483 + x486;
+        let x488 = x9 - -6.283185307179586;
+        let x489 = -x488;
+        let x490 = x9 - 6.283185307179586;
+        let x491 = -x490;
+        let x492 = x11 - -6.283185307179586;
+        let x493 = -x492;
+        let x494 = x11 - 6.283185307179586;
+        let x495 = -x494;
+        let x496 = x7 - -6.283185307179586;
+        let x497 = -x496;
+        let x498 = x7 - 6.283185307179586;
+        let x499 = -x498;
+        let x500 = x5 - -6.283185307179586;
+        let x501 = -x500;
+        let x502 = x5 - 6.283185307179586;
+        let x503 = -x502;
+        let x504 = x3 - -6.283185307179586;
+        let x505 = -x504;
+        let x506 = x3 - 6.283185307179586;
+        let x507 = -x506;
+        let x508 = x1 - -6.283185307179586;
+        let x509 = -x508;
+        let x510 = x1 - 6.283185307179586;
+        let x511 = -x510;
+        let x512 = x76 - x153;
+        let x513 = params.l1;
+        let x514 = x513 * x512;
+        let x515 = -x514;
+        let x516 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x517 = 1.0 - x516;
+        let x518 = x237 - x126;
+        let x519 = params.l2;
+        let x520 = x519 * x518;
+        let x521 = -x520;
+        let x522 = x77 * x77;
+        let x523 = x108 * x108;
+        let x524 = x115 * x115;
+        let x525 = x523 + x524;
+        let x526 = x522 + x525;
+        let x527 = libm::sqrt(x526);
+        let x528 = params.f_max;
+        let x529 = x527 - x528;
+        let x530 = x527 - 5.0;
+        let x531 = 1.0 - x527;
         let fine: bool = tfa_runtime::eval::all_finite(
             &[
                 x153,
                 x156,
                 x169,
-                x184,
+                x185,
                 x210,
-                x233,
-                x240,
+                x232,
+                x239,
+                x242,
                 x243,
-                x244,
-                x234,
-                x260,
-                x263,
+                x233,
+                x259,
+                x262,
                 x291,
-                x298,
-                x305,
-                x317,
-                x320,
-                x323,
-                x337,
-                x347,
-                x354,
-                x356,
-                x359,
-                x370,
-                x382,
-                x394,
+                x295,
+                x299,
+                x306,
+                x309,
+                x312,
+                x329,
+                x340,
+                x346,
+                x348,
+                x351,
+                x362,
+                x374,
+                x386,
+                x398,
                 x406,
-                x422,
+                x410,
+                x421,
                 x430,
-                x449,
-                x461,
-                x473,
-                x499,
-                x508,
-                x513,
-                x518,
-                x523,
-                x528,
+                x439,
+                x458,
+                x467,
+                x472,
+                x477,
+                x482,
+                x487,
                 x9,
                 x11,
                 x7,
                 x5,
                 x3,
                 x1,
-                x553,
-                x556,
-                x558,
-                x559,
-                x562,
+                x512,
+                x515,
+                x517,
+                x518,
+                x521,
             ],
-        ) & ((x530) < f64::INFINITY) & ((x532) > f64::NEG_INFINITY)
-            & ((x534) < f64::INFINITY) & ((x536) > f64::NEG_INFINITY)
-            & ((x538) < f64::INFINITY) & ((x540) > f64::NEG_INFINITY)
-            & ((x542) < f64::INFINITY) & ((x544) > f64::NEG_INFINITY)
-            & ((x546) < f64::INFINITY) & ((x548) > f64::NEG_INFINITY)
-            & ((x550) < f64::INFINITY) & ((x552) > f64::NEG_INFINITY);
+        ) & ((x489) < f64::INFINITY) & ((x491) > f64::NEG_INFINITY)
+            & ((x493) < f64::INFINITY) & ((x495) > f64::NEG_INFINITY)
+            & ((x497) < f64::INFINITY) & ((x499) > f64::NEG_INFINITY)
+            & ((x501) < f64::INFINITY) & ((x503) > f64::NEG_INFINITY)
+            & ((x505) < f64::INFINITY) & ((x507) > f64::NEG_INFINITY)
+            & ((x509) < f64::INFINITY) & ((x511) > f64::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -2301,113 +2260,113 @@ impl Controller {
         ev.controller.row_lower[0] = x156;
         ev.controller.row_upper[0] = x156;
         ev.controller.a[0][0] = x169;
-        ev.controller.a[0][1] = x184;
-        ev.controller.a[0][2] = x184;
-        ev.controller.a[0][3] = x184;
+        ev.controller.a[0][1] = x185;
+        ev.controller.a[0][2] = x185;
+        ev.controller.a[0][3] = x185;
         ev.controller.a[0][4] = x210;
-        ev.controller.a[0][5] = x233;
+        ev.controller.a[0][5] = x232;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x240;
-        ev.task_values[1] = x238;
-        ev.controller.row_lower[1] = x243;
-        ev.controller.row_upper[1] = x243;
-        ev.controller.a[1][6] = x244;
-        ev.j_u[1][1] = x234;
-        ev.task_errors[2] = x260;
-        ev.task_values[2] = x258;
-        ev.controller.row_lower[2] = x263;
-        ev.controller.row_upper[2] = x263;
+        ev.task_errors[1] = x239;
+        ev.task_values[1] = x237;
+        ev.controller.row_lower[1] = x242;
+        ev.controller.row_upper[1] = x242;
+        ev.controller.a[1][6] = x243;
+        ev.j_u[1][1] = x233;
+        ev.task_errors[2] = x259;
+        ev.task_values[2] = x257;
+        ev.controller.row_lower[2] = x262;
+        ev.controller.row_upper[2] = x262;
         ev.controller.a[2][1] = x291;
-        ev.controller.a[2][2] = x298;
-        ev.controller.a[2][3] = x305;
-        ev.controller.a[2][4] = x317;
-        ev.task_errors[3] = x320;
-        ev.task_values[3] = x320;
-        ev.controller.row_lower[3] = x323;
-        ev.controller.row_upper[3] = x323;
-        ev.controller.a[3][1] = x337;
-        ev.controller.a[3][2] = x337;
-        ev.controller.a[3][3] = x337;
-        ev.controller.a[3][4] = x347;
-        ev.controller.a[3][5] = x354;
-        ev.task_errors[4] = x356;
-        ev.task_values[4] = x356;
-        ev.controller.row_lower[4] = x359;
-        ev.controller.row_upper[4] = x359;
-        ev.controller.a[4][0] = x370;
-        ev.controller.a[4][1] = x382;
-        ev.controller.a[4][2] = x382;
-        ev.controller.a[4][3] = x382;
-        ev.controller.a[4][4] = x394;
-        ev.controller.a[4][5] = x406;
+        ev.controller.a[2][2] = x295;
+        ev.controller.a[2][3] = x299;
+        ev.controller.a[2][4] = x306;
+        ev.task_errors[3] = x309;
+        ev.task_values[3] = x309;
+        ev.controller.row_lower[3] = x312;
+        ev.controller.row_upper[3] = x312;
+        ev.controller.a[3][1] = x329;
+        ev.controller.a[3][2] = x329;
+        ev.controller.a[3][3] = x329;
+        ev.controller.a[3][4] = x340;
+        ev.controller.a[3][5] = x346;
+        ev.task_errors[4] = x348;
+        ev.task_values[4] = x348;
+        ev.controller.row_lower[4] = x351;
+        ev.controller.row_upper[4] = x351;
+        ev.controller.a[4][0] = x362;
+        ev.controller.a[4][1] = x374;
+        ev.controller.a[4][2] = x374;
+        ev.controller.a[4][3] = x374;
+        ev.controller.a[4][4] = x386;
+        ev.controller.a[4][5] = x398;
         ev.task_errors[5] = 0.0;
-        ev.task_values[5] = x419;
-        ev.controller.row_lower[5] = x422;
-        ev.controller.row_upper[5] = x422;
-        ev.controller.a[5][0] = x430;
-        ev.controller.a[5][1] = x449;
-        ev.controller.a[5][2] = x461;
-        ev.controller.a[5][3] = x473;
-        ev.controller.a[5][4] = x499;
+        ev.task_values[5] = x403;
+        ev.controller.row_lower[5] = x406;
+        ev.controller.row_upper[5] = x406;
+        ev.controller.a[5][0] = x410;
+        ev.controller.a[5][1] = x421;
+        ev.controller.a[5][2] = x430;
+        ev.controller.a[5][3] = x439;
+        ev.controller.a[5][4] = x458;
         ev.task_errors[6] = 0.0;
-        ev.task_values[6] = x505;
+        ev.task_values[6] = x464;
         ev.controller.row_lower[6] = 0.0;
         ev.controller.row_upper[6] = 0.0;
-        ev.controller.a[6][0] = x508;
-        ev.controller.a[6][1] = x513;
-        ev.controller.a[6][2] = x518;
-        ev.controller.a[6][3] = x523;
-        ev.controller.a[6][4] = x528;
+        ev.controller.a[6][0] = x467;
+        ev.controller.a[6][1] = x472;
+        ev.controller.a[6][2] = x477;
+        ev.controller.a[6][3] = x482;
+        ev.controller.a[6][4] = x487;
         ev.controller.a[6][6] = -1.0;
         ev.task_errors[7] = x9;
         ev.task_values[7] = x9;
-        ev.controller.row_lower[7] = x530;
-        ev.controller.row_upper[7] = x532;
+        ev.controller.row_lower[7] = x489;
+        ev.controller.row_upper[7] = x491;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x11;
         ev.task_values[8] = x11;
-        ev.controller.row_lower[8] = x534;
-        ev.controller.row_upper[8] = x536;
+        ev.controller.row_lower[8] = x493;
+        ev.controller.row_upper[8] = x495;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x7;
         ev.task_values[9] = x7;
-        ev.controller.row_lower[9] = x538;
-        ev.controller.row_upper[9] = x540;
+        ev.controller.row_lower[9] = x497;
+        ev.controller.row_upper[9] = x499;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x5;
         ev.task_values[10] = x5;
-        ev.controller.row_lower[10] = x542;
-        ev.controller.row_upper[10] = x544;
+        ev.controller.row_lower[10] = x501;
+        ev.controller.row_upper[10] = x503;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x3;
         ev.task_values[11] = x3;
-        ev.controller.row_lower[11] = x546;
-        ev.controller.row_upper[11] = x548;
+        ev.controller.row_lower[11] = x505;
+        ev.controller.row_upper[11] = x507;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x1;
         ev.task_values[12] = x1;
-        ev.controller.row_lower[12] = x550;
-        ev.controller.row_upper[12] = x552;
+        ev.controller.row_lower[12] = x509;
+        ev.controller.row_upper[12] = x511;
         ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x553;
+        ev.prediction_errors[0] = x512;
         ev.predictions[0] = x76;
-        ev.estimator.row_lower[0] = x556;
-        ev.estimator.row_upper[0] = x556;
-        ev.estimator.a[0][0] = x558;
-        ev.prediction_errors[1] = x559;
-        ev.predictions[1] = x238;
-        ev.estimator.row_lower[1] = x562;
-        ev.estimator.row_upper[1] = x562;
-        ev.estimator.a[1][1] = x234;
-        ev.events[0] = x570 > 0.0;
-        ev.events[1] = x571 > 0.0;
-        ev.events[2] = x572 > 0.0;
+        ev.estimator.row_lower[0] = x515;
+        ev.estimator.row_upper[0] = x515;
+        ev.estimator.a[0][0] = x517;
+        ev.prediction_errors[1] = x518;
+        ev.predictions[1] = x237;
+        ev.estimator.row_lower[1] = x521;
+        ev.estimator.row_upper[1] = x521;
+        ev.estimator.a[1][1] = x233;
+        ev.events[0] = x529 > 0.0;
+        ev.events[1] = x530 > 0.0;
+        ev.events[2] = x531 > 0.0;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -2625,37 +2584,37 @@ impl Controller {
         let x176 = x160 * x175;
         let x177 = x54 * x118;
         let x178 = x73 * x177;
-        let x179 = x30 * x118;
-        let x180 = x69 * x179;
-        let x181 = x178 - x180;
-        let x182 = x166 * x181;
-        let x183 = if x64 >= 0.0 { x176 } else { x182 };
-        let x184 = -x183;
-        let x185 = -x93;
-        let x186 = x185 * x41;
-        let x187 = -x39;
-        let x188 = x187 * x95;
-        let x189 = x186 - x188;
-        let x190 = x41 * x189;
-        let x191 = -x60;
-        let x192 = x191 * x95;
-        let x193 = x185 * x62;
-        let x194 = x192 - x193;
-        let x195 = x62 * x194;
-        let x196 = x190 - x195;
-        let x197 = x160 * x196;
-        let x198 = x191 * x118;
-        let x199 = x185 * x72;
-        let x200 = x198 - x199;
-        let x201 = x73 * x200;
-        let x202 = x185 * x69;
-        let x203 = x187 * x118;
-        let x204 = x202 - x203;
-        let x205 = -x204;
+        let x179 = x30 * x127;
+        let x180 = -x179;
+        let x181 = x69 * x180;
+        let x182 = x178 - x181;
+        let x183 = x166 * x182;
+        let x184 = if x64 >= 0.0 { x176 } else { x183 };
+        let x185 = -x184;
+        let x186 = -x93;
+        let x187 = x186 * x41;
+        let x188 = -x39;
+        let x189 = x188 * x95;
+        let x190 = x187 - x189;
+        let x191 = x41 * x190;
+        let x192 = -x60;
+        let x193 = x192 * x95;
+        let x194 = x186 * x62;
+        let x195 = x193 - x194;
+        let x196 = x62 * x195;
+        let x197 = x191 - x196;
+        let x198 = x160 * x197;
+        let x199 = x192 * x118;
+        let x200 = x186 * x72;
+        let x201 = x199 - x200;
+        let x202 = x73 * x201;
+        let x203 = x186 * x129;
+        let x204 = x188 * x127;
+        let x205 = x203 - x204;
         let x206 = x69 * x205;
-        let x207 = x201 - x206;
+        let x207 = x202 - x206;
         let x208 = x166 * x207;
-        let x209 = if x64 >= 0.0 { x197 } else { x208 };
+        let x209 = if x64 >= 0.0 { x198 } else { x208 };
         let x210 = -x209;
         let x211 = x88 * x41;
         let x212 = x99 * x95;
@@ -2671,356 +2630,315 @@ impl Controller {
         let x222 = x88 * x72;
         let x223 = x221 - x222;
         let x224 = x73 * x223;
-        let x225 = x88 * x69;
-        let x226 = x99 * x118;
+        let x225 = x88 * x129;
+        let x226 = x99 * x127;
         let x227 = x225 - x226;
-        let x228 = -x227;
-        let x229 = x69 * x228;
-        let x230 = x224 - x229;
-        let x231 = x166 * x230;
-        let x232 = if x64 >= 0.0 { x220 } else { x231 };
-        let x233 = -x232;
-        let x234 = params.k_stiff;
-        let x235 = state.xhat_u[1];
-        let x236 = state.x_v[0];
-        let x237 = x235 - x236;
-        let x238 = x234 * x237;
-        let x239 = inputs.f_d;
-        let x240 = x126 - x239;
-        let x241 = params.k2;
-        let x242 = x241 * x240;
-        let x243 = -x242;
-        let x244 = -x234;
-        let x245 = x16 * -0.612;
-        let x246 = 0.1273 + x245;
-        let x247 = -0.5723 * x81;
-        let x248 = x246 + x247;
-        let x249 = -0.1157 * x93;
-        let x250 = x248 + x249;
-        let x251 = 0.0922 * x88;
-        let x252 = x250 + x251;
-        let x253 = params.sensor_offset;
-        let x254 = x88 * x253;
-        let x255 = x252 + x254;
-        let x256 = params.tool_length;
-        let x257 = x88 * x256;
-        let x258 = x255 + x257;
-        let x259 = params.p_z_c;
-        let x260 = x258 - x259;
-        let x261 = params.k3;
-        let x262 = x261 * x260;
-        let x263 = -x262;
-        let x264 = -0.612 * x42;
-        let x265 = -0.5723 * x46;
-        let x266 = 0.163941 * x54;
-        let x267 = x265 + x266;
-        let x268 = x264 + x267;
-        let x269 = -0.1157 * x60;
-        let x270 = x268 + x269;
-        let x271 = 0.0922 * x103;
-        let x272 = x270 + x271;
-        let x273 = x30 * x272;
-        let x274 = -0.612 * x13;
-        let x275 = -0.5723 * x20;
-        let x276 = x30 * 0.163941;
-        let x277 = x275 + x276;
-        let x278 = x274 + x277;
-        let x279 = -0.1157 * x39;
+        let x228 = x69 * x227;
+        let x229 = x224 - x228;
+        let x230 = x166 * x229;
+        let x231 = if x64 >= 0.0 { x220 } else { x230 };
+        let x232 = -x231;
+        let x233 = params.k_stiff;
+        let x234 = state.xhat_u[1];
+        let x235 = state.x_v[0];
+        let x236 = x234 - x235;
+        let x237 = x233 * x236;
+        let x238 = inputs.f_d;
+        let x239 = x126 - x238;
+        let x240 = params.k2;
+        let x241 = x240 * x239;
+        let x242 = -x241;
+        let x243 = -x233;
+        let x244 = x16 * -0.612;
+        let x245 = 0.1273 + x244;
+        let x246 = -0.5723 * x81;
+        let x247 = x245 + x246;
+        let x248 = -0.1157 * x93;
+        let x249 = x247 + x248;
+        let x250 = 0.0922 * x88;
+        let x251 = x249 + x250;
+        let x252 = params.sensor_offset;
+        let x253 = x88 * x252;
+        let x254 = x251 + x253;
+        let x255 = params.tool_length;
+        let x256 = x88 * x255;
+        let x257 = x254 + x256;
+        let x258 = params.p_z_c;
+        let x259 = x257 - x258;
+        let x260 = params.k3;
+        let x261 = x260 * x259;
+        let x262 = -x261;
+        let x263 = -0.612 * x42;
+        let x264 = -0.5723 * x46;
+        let x265 = 0.163941 * x54;
+        let x266 = x264 + x265;
+        let x267 = x263 + x266;
+        let x268 = -0.1157 * x60;
+        let x269 = x267 + x268;
+        let x270 = 0.0922 * x103;
+        let x271 = x269 + x270;
+        let x272 = x103 * x252;
+        let x273 = x271 + x272;
+        let x274 = x103 * x255;
+        let x275 = x273 + x274;
+        let x276 = x30 * x275;
+        let x277 = -0.612 * x13;
+        let x278 = -0.5723 * x20;
+        let x279 = x30 * 0.163941;
         let x280 = x278 + x279;
-        let x281 = 0.0922 * x99;
-        let x282 = x280 + x281;
-        let x283 = x54 * x282;
-        let x284 = x273 - x283;
-        let x285 = x30 * x103;
-        let x286 = x54 * x99;
-        let x287 = x285 - x286;
-        let x288 = x253 * x287;
-        let x289 = x284 + x288;
-        let x290 = x256 * x287;
-        let x291 = x289 + x290;
-        let x292 = x272 - x264;
-        let x293 = x30 * x292;
-        let x294 = x282 - x274;
-        let x295 = x54 * x294;
-        let x296 = x293 - x295;
-        let x297 = x296 + x288;
-        let x298 = x290 + x297;
-        let x299 = x272 - x268;
-        let x300 = x30 * x299;
-        let x301 = x282 - x278;
-        let x302 = x54 * x301;
-        let x303 = x300 - x302;
-        let x304 = x303 + x288;
-        let x305 = x290 + x304;
-        let x306 = x272 - x270;
-        let x307 = x187 * x306;
-        let x308 = x282 - x280;
-        let x309 = x191 * x308;
-        let x310 = x307 - x309;
-        let x311 = x187 * x103;
-        let x312 = x191 * x99;
-        let x313 = x311 - x312;
-        let x314 = x253 * x313;
-        let x315 = x310 + x314;
-        let x316 = x256 * x313;
-        let x317 = x315 + x316;
-        let x318 = -x88;
-        let x319 = libm::atan2(x127, x318);
-        let x320 = if x64 >= 0.0 { x319 } else { 0.0 };
-        let x321 = params.k4;
-        let x322 = x321 * x320;
-        let x323 = -x322;
-        let x324 = x30 * x72;
-        let x325 = x54 * x69;
-        let x326 = x324 - x325;
-        let x327 = -x326;
-        let x328 = x318 * x327;
-        let x329 = -x287;
-        let x330 = x127 * x329;
-        let x331 = x328 - x330;
-        let x332 = x118 * x118;
-        let x333 = x88 * x88;
-        let x334 = x332 + x333;
-        let x335 = 1.0 / x334;
-        let x336 = x331 * x335;
-        let x337 = if x64 >= 0.0 { x336 } else { 0.0 };
-        let x338 = x187 * x72;
-        let x339 = x191 * x69;
-        let x340 = x338 - x339;
-        let x341 = -x340;
-        let x342 = x318 * x341;
-        let x343 = -x313;
-        let x344 = x127 * x343;
-        let x345 = x342 - x344;
-        let x346 = x335 * x345;
-        let x347 = if x64 >= 0.0 { x346 } else { 0.0 };
-        let x348 = x99 * x72;
-        let x349 = x103 * x69;
-        let x350 = x348 - x349;
+        let x281 = x277 + x280;
+        let x282 = -0.1157 * x39;
+        let x283 = x281 + x282;
+        let x284 = 0.0922 * x99;
+        let x285 = x283 + x284;
+        let x286 = x99 * x252;
+        let x287 = x285 + x286;
+        let x288 = x99 * x255;
+        let x289 = x287 + x288;
+        let x290 = x54 * x289;
+        let x291 = x276 - x290;
+        let x292 = x54 * x277;
+        let x293 = x30 * x263;
+        let x294 = x292 - x293;
+        let x295 = x294 + x291;
+        let x296 = x54 * x281;
+        let x297 = x30 * x267;
+        let x298 = x296 - x297;
+        let x299 = x298 + x291;
+        let x300 = x192 * x283;
+        let x301 = x188 * x269;
+        let x302 = x300 - x301;
+        let x303 = x188 * x275;
+        let x304 = x192 * x289;
+        let x305 = x303 - x304;
+        let x306 = x302 + x305;
+        let x307 = -x88;
+        let x308 = libm::atan2(x127, x307);
+        let x309 = if x64 >= 0.0 { x308 } else { 0.0 };
+        let x310 = params.k4;
+        let x311 = x310 * x309;
+        let x312 = -x311;
+        let x313 = x30 * x73;
+        let x314 = x54 * x129;
+        let x315 = x313 - x314;
+        let x316 = x307 * x315;
+        let x317 = -x103;
+        let x318 = x30 * x317;
+        let x319 = -x99;
+        let x320 = x54 * x319;
+        let x321 = x318 - x320;
+        let x322 = x127 * x321;
+        let x323 = x316 - x322;
+        let x324 = x118 * x118;
+        let x325 = x88 * x88;
+        let x326 = x324 + x325;
+        let x327 = 1.0 / x326;
+        let x328 = x323 * x327;
+        let x329 = if x64 >= 0.0 { x328 } else { 0.0 };
+        let x330 = x188 * x73;
+        let x331 = x192 * x129;
+        let x332 = x330 - x331;
+        let x333 = x307 * x332;
+        let x334 = x188 * x317;
+        let x335 = x192 * x319;
+        let x336 = x334 - x335;
+        let x337 = x127 * x336;
+        let x338 = x333 - x337;
+        let x339 = x327 * x338;
+        let x340 = if x64 >= 0.0 { x339 } else { 0.0 };
+        let x341 = x99 * x73;
+        let x342 = x103 * x129;
+        let x343 = x341 - x342;
+        let x344 = x307 * x343;
+        let x345 = x327 * x344;
+        let x346 = if x64 >= 0.0 { x345 } else { 0.0 };
+        let x347 = -x95;
+        let x348 = libm::atan2(x347, x63);
+        let x349 = params.k5;
+        let x350 = x349 * x348;
         let x351 = -x350;
-        let x352 = x318 * x351;
-        let x353 = x335 * x352;
-        let x354 = if x64 >= 0.0 { x353 } else { 0.0 };
-        let x355 = -x95;
-        let x356 = libm::atan2(x355, x63);
-        let x357 = params.k5;
-        let x358 = x357 * x356;
-        let x359 = -x358;
-        let x360 = x41 * x157;
-        let x361 = x41 * x62;
-        let x362 = x360 + x361;
-        let x363 = 1.0 / x63;
-        let x364 = x362 * x363;
-        let x365 = x355 * x364;
+        let x352 = x41 * x157;
+        let x353 = x41 * x62;
+        let x354 = x352 + x353;
+        let x355 = 1.0 / x63;
+        let x356 = x354 * x355;
+        let x357 = x347 * x356;
+        let x358 = -x357;
+        let x359 = x63 * x63;
+        let x360 = x109 + x359;
+        let x361 = 1.0 / x360;
+        let x362 = x358 * x361;
+        let x363 = x30 * x62;
+        let x364 = x54 * x41;
+        let x365 = x363 - x364;
         let x366 = -x365;
-        let x367 = x63 * x63;
-        let x368 = x109 + x367;
-        let x369 = 1.0 / x368;
-        let x370 = x366 * x369;
-        let x371 = x30 * x62;
-        let x372 = x54 * x41;
-        let x373 = x371 - x372;
-        let x374 = -x373;
-        let x375 = x63 * x374;
-        let x376 = x41 * x173;
-        let x377 = x62 * x171;
-        let x378 = x376 + x377;
-        let x379 = x363 * x378;
-        let x380 = x355 * x379;
-        let x381 = x375 - x380;
-        let x382 = x369 * x381;
-        let x383 = x187 * x62;
-        let x384 = x191 * x41;
-        let x385 = x383 - x384;
-        let x386 = -x385;
-        let x387 = x63 * x386;
-        let x388 = x41 * x194;
-        let x389 = x62 * x189;
-        let x390 = x388 + x389;
-        let x391 = x363 * x390;
-        let x392 = x355 * x391;
-        let x393 = x387 - x392;
-        let x394 = x369 * x393;
-        let x395 = x99 * x62;
-        let x396 = x103 * x41;
-        let x397 = x395 - x396;
-        let x398 = -x397;
-        let x399 = x63 * x398;
-        let x400 = x41 * x217;
-        let x401 = x62 * x213;
+        let x367 = x63 * x366;
+        let x368 = x41 * x173;
+        let x369 = x62 * x171;
+        let x370 = x368 + x369;
+        let x371 = x355 * x370;
+        let x372 = x347 * x371;
+        let x373 = x367 - x372;
+        let x374 = x361 * x373;
+        let x375 = x188 * x62;
+        let x376 = x192 * x41;
+        let x377 = x375 - x376;
+        let x378 = -x377;
+        let x379 = x63 * x378;
+        let x380 = x41 * x195;
+        let x381 = x62 * x190;
+        let x382 = x380 + x381;
+        let x383 = x355 * x382;
+        let x384 = x347 * x383;
+        let x385 = x379 - x384;
+        let x386 = x361 * x385;
+        let x387 = x99 * x62;
+        let x388 = x103 * x41;
+        let x389 = x387 - x388;
+        let x390 = -x389;
+        let x391 = x63 * x390;
+        let x392 = x41 * x217;
+        let x393 = x62 * x213;
+        let x394 = x392 + x393;
+        let x395 = x355 * x394;
+        let x396 = x347 * x395;
+        let x397 = x391 - x396;
+        let x398 = x361 * x397;
+        let x399 = x257 * x127;
+        let x400 = x289 * x129;
+        let x401 = x275 * x73;
         let x402 = x400 + x401;
-        let x403 = x363 * x402;
-        let x404 = x355 * x403;
-        let x405 = x399 - x404;
-        let x406 = x369 * x405;
-        let x407 = x258 * x127;
-        let x408 = x99 * x253;
-        let x409 = x282 + x408;
-        let x410 = x99 * x256;
-        let x411 = x409 + x410;
-        let x412 = x411 * x129;
-        let x413 = x103 * x253;
-        let x414 = x272 + x413;
-        let x415 = x103 * x256;
-        let x416 = x414 + x415;
-        let x417 = x416 * x73;
-        let x418 = x412 + x417;
-        let x419 = x407 + x418;
-        let x420 = inputs.v_d;
-        let x421 = if inputs.moving { 1.0 } else { 0.0 };
-        let x422 = x420 * x421;
-        let x423 = -x103;
-        let x424 = x253 * x423;
-        let x425 = x424 - x272;
-        let x426 = x256 * x423;
-        let x427 = x425 + x426;
-        let x428 = x129 * x427;
-        let x429 = x411 * x73;
-        let x430 = x428 + x429;
-        let x431 = x127 * x291;
-        let x432 = x252 - 0.1273;
-        let x433 = x54 * x432;
-        let x434 = x54 * x88;
-        let x435 = x253 * x434;
-        let x436 = x433 + x435;
-        let x437 = x256 * x434;
-        let x438 = x436 + x437;
-        let x439 = x129 * x438;
-        let x440 = x30 * x88;
-        let x441 = -x440;
-        let x442 = x253 * x441;
-        let x443 = x30 * x432;
-        let x444 = x442 - x443;
-        let x445 = x256 * x441;
-        let x446 = x444 + x445;
-        let x447 = x73 * x446;
-        let x448 = x439 + x447;
-        let x449 = x431 + x448;
-        let x450 = x127 * x298;
-        let x451 = x252 - x246;
-        let x452 = x54 * x451;
-        let x453 = x452 + x435;
-        let x454 = x437 + x453;
-        let x455 = x129 * x454;
-        let x456 = x30 * x451;
-        let x457 = x442 - x456;
-        let x458 = x445 + x457;
-        let x459 = x73 * x458;
-        let x460 = x455 + x459;
-        let x461 = x450 + x460;
-        let x462 = x127 * x305;
-        let x463 = x252 - x248;
-        let x464 = x54 * x463;
-        let x465 = x464 + x435;
-        let x466 = x437 + x465;
-        let x467 = x129 * x466;
-        let x468 = x30 * x463;
-        let x469 = x442 - x468;
-        let x470 = x445 + x469;
-        let x471 = x73 * x470;
-        let x472 = x467 + x471;
-        let x473 = x462 + x472;
-        let x474 = x127 * x317;
-        let x475 = x252 - x250;
-        let x476 = x191 * x475;
-        let x477 = x185 * x306;
-        let x478 = x476 - x477;
-        let x479 = x191 * x88;
-        let x480 = x185 * x103;
-        let x481 = x479 - x480;
-        let x482 = x253 * x481;
-        let x483 = x478 + x482;
-        let x484 = x256 * x481;
-        let x485 = x483 + x484;
-        let x486 = x129 * x485;
-        let x487 = x185 * x308;
-        let x488 = x187 * x475;
-        let x489 = x487 - x488;
-        let x490 = x185 * x99;
-        let x491 = x187 * x88;
-        let x492 = x490 - x491;
-        let x493 = x253 * x492;
-        let x494 = x489 + x493;
-        let x495 = x256 * x492;
-        let x496 = x494 + x495;
-        let x497 = x73 * x496;
-        let x498 = x486 + x497;
-        let x499 = x474 + x498;
-        let x500 = x258 * x95;
-        let x501 = x411 * x41;
-        let x502 = x416 * x62;
-        let x503 = x501 + x502;
-        let x504 = x500 + x503;
-        let x505 = x504 - x236;
-        let x506 = x41 * x427;
-        let x507 = x411 * x62;
-        let x508 = x506 + x507;
-        let x509 = x95 * x291;
-        let x510 = x41 * x438;
-        let x511 = x62 * x446;
-        let x512 = x510 + x511;
-        let x513 = x509 + x512;
-        let x514 = x95 * x298;
-        let x515 = x41 * x454;
-        let x516 = x62 * x458;
-        let x517 = x515 + x516;
-        let x518 = x514 + x517;
-        let x519 = x95 * x305;
-        let x520 = x41 * x466;
-        let x521 = x62 * x470;
-        let x522 = x520 + x521;
-        let x523 = x519 + x522;
-        let x524 = x95 * x317;
-        let x525 = x41 * x485;
-        let x526 = x62 * x496;
-        let x527 = x525 + x526;
-        let x528 = x524 + x527;
-        let x529 = x9 - -6.283185307179586;
-        let x530 = -x529;
-        let x531 = x9 - 6.283185307179586;
-        let x532 = -x531;
-        let x533 = x11 - -6.283185307179586;
-        let x534 = -x533;
-        let x535 = x11 - 6.283185307179586;
-        let x536 = -x535;
-        let x537 = x7 - -6.283185307179586;
-        let x538 = -x537;
-        let x539 = x7 - 6.283185307179586;
-        let x540 = -x539;
-        let x541 = x5 - -6.283185307179586;
-        let x542 = -x541;
-        let x543 = x5 - 6.283185307179586;
-        let x544 = -x543;
-        let x545 = x3 - -6.283185307179586;
-        let x546 = -x545;
-        let x547 = x3 - 6.283185307179586;
-        let x548 = -x547;
-        let x549 = x1 - -6.283185307179586;
-        let x550 = -x549;
-        let x551 = x1 - 6.283185307179586;
-        let x552 = -x551;
-        let x553 = x76 - x153;
-        let x554 = params.l1;
-        let x555 = x554 * x553;
-        let x556 = -x555;
-        let x557 = if x151 >= 0.0 { 0.0 } else { 1.0 };
-        let x558 = 1.0 - x557;
-        let x559 = x238 - x126;
-        let x560 = params.l2;
-        let x561 = x560 * x559;
-        let x562 = -x561;
-        let x563 = x77 * x77;
-        let x564 = x108 * x108;
-        let x565 = x115 * x115;
-        let x566 = x564 + x565;
-        let x567 = x563 + x566;
-        let x568 = libm::sqrt(x567);
-        let x569 = params.f_max;
-        let x570 = x568 - x569;
-        let x571 = x568 - 5.0;
-        let x572 = 1.0 - x568;
+        let x403 = x399 + x402;
+        let x404 = inputs.v_d;
+        let x405 = if inputs.moving { 1.0 } else { 0.0 };
+        let x406 = x404 * x405;
+        let x407 = -x275;
+        let x408 = x407 * x129;
+        let x409 = x289 * x73;
+        let x410 = x408 + x409;
+        let x411 = x291 * x127;
+        let x412 = x54 * x257;
+        let x413 = 0.1273 * x54;
+        let x414 = x412 - x413;
+        let x415 = x414 * x129;
+        let x416 = 0.1273 * x30;
+        let x417 = x30 * x257;
+        let x418 = x416 - x417;
+        let x419 = x418 * x73;
+        let x420 = x415 + x419;
+        let x421 = x411 + x420;
+        let x422 = x295 * x127;
+        let x423 = x54 * x245;
+        let x424 = x412 - x423;
+        let x425 = x424 * x129;
+        let x426 = x30 * x245;
+        let x427 = x426 - x417;
+        let x428 = x427 * x73;
+        let x429 = x425 + x428;
+        let x430 = x422 + x429;
+        let x431 = x299 * x127;
+        let x432 = x54 * x247;
+        let x433 = x412 - x432;
+        let x434 = x433 * x129;
+        let x435 = x30 * x247;
+        let x436 = x435 - x417;
+        let x437 = x436 * x73;
+        let x438 = x434 + x437;
+        let x439 = x431 + x438;
+        let x440 = x306 * x127;
+        let x441 = x186 * x269;
+        let x442 = x192 * x249;
+        let x443 = x441 - x442;
+        let x444 = x192 * x257;
+        let x445 = x186 * x275;
+        let x446 = x444 - x445;
+        let x447 = x443 + x446;
+        let x448 = x447 * x129;
+        let x449 = x188 * x249;
+        let x450 = x186 * x283;
+        let x451 = x449 - x450;
+        let x452 = x186 * x289;
+        let x453 = x188 * x257;
+        let x454 = x452 - x453;
+        let x455 = x451 + x454;
+        let x456 = x455 * x73;
+        let x457 = x448 + x456;
+        let x458 = x440 + x457;
+        let x459 = x257 * x95;
+        let x460 = x289 * x41;
+        let x461 = x275 * x62;
+        let x462 = x460 + x461;
+        let x463 = x459 + x462;
+        let x464 = x463 - x235;
+        let x465 = x407 * x41;
+        let x466 = x289 * x62;
+        let x467 = x465 + x466;
+        let x468 = x291 * x95;
+        let x469 = x414 * x41;
+        let x470 = x418 * x62;
+        let x471 = x469 + x470;
+        let x472 = x468 + x471;
+        let x473 = x295 * x95;
+        let x474 = x424 * x41;
+        let x475 = x427 * x62;
+        let x476 = x474 + x475;
+        let x477 = x473 + x476;
+        let x478 = x299 * x95;
+        let x479 = x433 * x41;
+        let x480 = x436 * x62;
+        let x481 = x479 + x480;
+        let x482 = x478 + x481;
+        let x483 = x306 * x95;
+        let x484 = x447 * x41;
+        let x485 = x455 * x62;
+        let x486 = x484 + x485;
+        let x487 = x483 + x486;
+        let x488 = x9 - -6.283185307179586;
+        let x489 = -x488;
+        let x490 = x9 - 6.283185307179586;
+        let x491 = -x490;
+        let x492 = x11 - -6.283185307179586;
+        let x493 = -x492;
+        let x494 = x11 - 6.283185307179586;
+        let x495 = -x494;
+        let x496 = x7 - -6.283185307179586;
+        let x497 = -x496;
+        let x498 = x7 - 6.283185307179586;
+        let x499 = -x498;
+        let x500 = x5 - -6.283185307179586;
+        let x501 = -x500;
+        let x502 = x5 - 6.283185307179586;
+        let x503 = -x502;
+        let x504 = x3 - -6.283185307179586;
+        let x505 = -x504;
+        let x506 = x3 - 6.283185307179586;
+        let x507 = -x506;
+        let x508 = x1 - -6.283185307179586;
+        let x509 = -x508;
+        let x510 = x1 - 6.283185307179586;
+        let x511 = -x510;
+        let x512 = x76 - x153;
+        let x513 = params.l1;
+        let x514 = x513 * x512;
+        let x515 = -x514;
+        let x516 = if x151 >= 0.0 { 0.0 } else { 1.0 };
+        let x517 = 1.0 - x516;
+        let x518 = x237 - x126;
+        let x519 = params.l2;
+        let x520 = x519 * x518;
+        let x521 = -x520;
+        let x522 = x77 * x77;
+        let x523 = x108 * x108;
+        let x524 = x115 * x115;
+        let x525 = x523 + x524;
+        let x526 = x522 + x525;
+        let x527 = libm::sqrt(x526);
+        let x528 = params.f_max;
+        let x529 = x527 - x528;
+        let x530 = x527 - 5.0;
+        let x531 = 1.0 - x527;
         let fine: bool = tfa_runtime::eval::all_finite(
-            &[x153, x240, x234, x260, x320, x356, x9, x11, x7, x5, x3, x1, x553, x559],
+            &[x153, x239, x233, x259, x309, x348, x9, x11, x7, x5, x3, x1, x512, x518],
         );
         let fast = 'fast: {
             if !fine {
@@ -3063,74 +2981,74 @@ impl Controller {
                 break 'fast None;
             }
             let b0_0 = x169 * d0;
-            let b0_1 = x184 * d1;
-            let b0_2 = x184 * d2;
-            let b0_3 = x184 * d3;
+            let b0_1 = x185 * d1;
+            let b0_2 = x185 * d2;
+            let b0_3 = x185 * d3;
             let b0_4 = x210 * d4;
-            let b0_5 = x233 * d5;
-            let b1_6 = x244 * d6;
+            let b0_5 = x232 * d5;
+            let b1_6 = x243 * d6;
             let b2_1 = x291 * d1;
-            let b2_2 = x298 * d2;
-            let b2_3 = x305 * d3;
-            let b2_4 = x317 * d4;
-            let b3_1 = x337 * d1;
-            let b3_2 = x337 * d2;
-            let b3_3 = x337 * d3;
-            let b3_4 = x347 * d4;
-            let b3_5 = x354 * d5;
-            let b4_0 = x370 * d0;
-            let b4_1 = x382 * d1;
-            let b4_2 = x382 * d2;
-            let b4_3 = x382 * d3;
-            let b4_4 = x394 * d4;
-            let b4_5 = x406 * d5;
-            let b5_0 = x430 * d0;
-            let b5_1 = x449 * d1;
-            let b5_2 = x461 * d2;
-            let b5_3 = x473 * d3;
-            let b5_4 = x499 * d4;
-            let b6_0 = x508 * d0;
-            let b6_1 = x513 * d1;
-            let b6_2 = x518 * d2;
-            let b6_3 = x523 * d3;
-            let b6_4 = x528 * d4;
+            let b2_2 = x295 * d2;
+            let b2_3 = x299 * d3;
+            let b2_4 = x306 * d4;
+            let b3_1 = x329 * d1;
+            let b3_2 = x329 * d2;
+            let b3_3 = x329 * d3;
+            let b3_4 = x340 * d4;
+            let b3_5 = x346 * d5;
+            let b4_0 = x362 * d0;
+            let b4_1 = x374 * d1;
+            let b4_2 = x374 * d2;
+            let b4_3 = x374 * d3;
+            let b4_4 = x386 * d4;
+            let b4_5 = x398 * d5;
+            let b5_0 = x410 * d0;
+            let b5_1 = x421 * d1;
+            let b5_2 = x430 * d2;
+            let b5_3 = x439 * d3;
+            let b5_4 = x458 * d4;
+            let b6_0 = x467 * d0;
+            let b6_1 = x472 * d1;
+            let b6_2 = x477 * d2;
+            let b6_3 = x482 * d3;
+            let b6_4 = x487 * d4;
             let b6_6 = -1.0 * d6;
-            let s0_0 = ((b0_0 * x169 + b0_1 * x184) + b0_2 * x184)
-                + ((b0_3 * x184 + b0_4 * x210) + b0_5 * x233);
-            let s1_1 = b1_6 * x244;
-            let s2_0 = (b2_1 * x184 + b2_2 * x184) + (b2_3 * x184 + b2_4 * x210);
-            let s2_2 = (b2_1 * x291 + b2_2 * x298) + (b2_3 * x305 + b2_4 * x317);
-            let s3_0 = ((b3_1 * x184 + b3_2 * x184) + b3_3 * x184)
-                + (b3_4 * x210 + b3_5 * x233);
-            let s3_2 = (b3_1 * x291 + b3_2 * x298) + (b3_3 * x305 + b3_4 * x317);
-            let s3_3 = ((b3_1 * x337 + b3_2 * x337) + b3_3 * x337)
-                + (b3_4 * x347 + b3_5 * x354);
-            let s4_0 = ((b4_0 * x169 + b4_1 * x184) + b4_2 * x184)
-                + ((b4_3 * x184 + b4_4 * x210) + b4_5 * x233);
-            let s4_2 = (b4_1 * x291 + b4_2 * x298) + (b4_3 * x305 + b4_4 * x317);
-            let s4_3 = ((b4_1 * x337 + b4_2 * x337) + b4_3 * x337)
-                + (b4_4 * x347 + b4_5 * x354);
-            let s4_4 = ((b4_0 * x370 + b4_1 * x382) + b4_2 * x382)
-                + ((b4_3 * x382 + b4_4 * x394) + b4_5 * x406);
-            let s5_0 = ((b5_0 * x169 + b5_1 * x184) + b5_2 * x184)
-                + (b5_3 * x184 + b5_4 * x210);
-            let s5_2 = (b5_1 * x291 + b5_2 * x298) + (b5_3 * x305 + b5_4 * x317);
-            let s5_3 = (b5_1 * x337 + b5_2 * x337) + (b5_3 * x337 + b5_4 * x347);
-            let s5_4 = ((b5_0 * x370 + b5_1 * x382) + b5_2 * x382)
-                + (b5_3 * x382 + b5_4 * x394);
-            let s5_5 = ((b5_0 * x430 + b5_1 * x449) + b5_2 * x461)
-                + (b5_3 * x473 + b5_4 * x499);
-            let s6_0 = ((b6_0 * x169 + b6_1 * x184) + b6_2 * x184)
-                + (b6_3 * x184 + b6_4 * x210);
-            let s6_1 = b6_6 * x244;
-            let s6_2 = (b6_1 * x291 + b6_2 * x298) + (b6_3 * x305 + b6_4 * x317);
-            let s6_3 = (b6_1 * x337 + b6_2 * x337) + (b6_3 * x337 + b6_4 * x347);
-            let s6_4 = ((b6_0 * x370 + b6_1 * x382) + b6_2 * x382)
-                + (b6_3 * x382 + b6_4 * x394);
-            let s6_5 = ((b6_0 * x430 + b6_1 * x449) + b6_2 * x461)
-                + (b6_3 * x473 + b6_4 * x499);
-            let s6_6 = ((b6_0 * x508 + b6_1 * x513) + b6_2 * x518)
-                + ((b6_3 * x523 + b6_4 * x528) + b6_6 * -1.0);
+            let s0_0 = ((b0_0 * x169 + b0_1 * x185) + b0_2 * x185)
+                + ((b0_3 * x185 + b0_4 * x210) + b0_5 * x232);
+            let s1_1 = b1_6 * x243;
+            let s2_0 = (b2_1 * x185 + b2_2 * x185) + (b2_3 * x185 + b2_4 * x210);
+            let s2_2 = (b2_1 * x291 + b2_2 * x295) + (b2_3 * x299 + b2_4 * x306);
+            let s3_0 = ((b3_1 * x185 + b3_2 * x185) + b3_3 * x185)
+                + (b3_4 * x210 + b3_5 * x232);
+            let s3_2 = (b3_1 * x291 + b3_2 * x295) + (b3_3 * x299 + b3_4 * x306);
+            let s3_3 = ((b3_1 * x329 + b3_2 * x329) + b3_3 * x329)
+                + (b3_4 * x340 + b3_5 * x346);
+            let s4_0 = ((b4_0 * x169 + b4_1 * x185) + b4_2 * x185)
+                + ((b4_3 * x185 + b4_4 * x210) + b4_5 * x232);
+            let s4_2 = (b4_1 * x291 + b4_2 * x295) + (b4_3 * x299 + b4_4 * x306);
+            let s4_3 = ((b4_1 * x329 + b4_2 * x329) + b4_3 * x329)
+                + (b4_4 * x340 + b4_5 * x346);
+            let s4_4 = ((b4_0 * x362 + b4_1 * x374) + b4_2 * x374)
+                + ((b4_3 * x374 + b4_4 * x386) + b4_5 * x398);
+            let s5_0 = ((b5_0 * x169 + b5_1 * x185) + b5_2 * x185)
+                + (b5_3 * x185 + b5_4 * x210);
+            let s5_2 = (b5_1 * x291 + b5_2 * x295) + (b5_3 * x299 + b5_4 * x306);
+            let s5_3 = (b5_1 * x329 + b5_2 * x329) + (b5_3 * x329 + b5_4 * x340);
+            let s5_4 = ((b5_0 * x362 + b5_1 * x374) + b5_2 * x374)
+                + (b5_3 * x374 + b5_4 * x386);
+            let s5_5 = ((b5_0 * x410 + b5_1 * x421) + b5_2 * x430)
+                + (b5_3 * x439 + b5_4 * x458);
+            let s6_0 = ((b6_0 * x169 + b6_1 * x185) + b6_2 * x185)
+                + (b6_3 * x185 + b6_4 * x210);
+            let s6_1 = b6_6 * x243;
+            let s6_2 = (b6_1 * x291 + b6_2 * x295) + (b6_3 * x299 + b6_4 * x306);
+            let s6_3 = (b6_1 * x329 + b6_2 * x329) + (b6_3 * x329 + b6_4 * x340);
+            let s6_4 = ((b6_0 * x362 + b6_1 * x374) + b6_2 * x374)
+                + (b6_3 * x374 + b6_4 * x386);
+            let s6_5 = ((b6_0 * x410 + b6_1 * x421) + b6_2 * x430)
+                + (b6_3 * x439 + b6_4 * x458);
+            let s6_6 = ((b6_0 * x467 + b6_1 * x472) + b6_2 * x477)
+                + ((b6_3 * x482 + b6_4 * x487) + b6_6 * -1.0);
             let dg0 = s0_0;
             if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                 break 'fast None;
@@ -3222,10 +3140,10 @@ impl Controller {
             let m6_3 = -((l6_3 + l6_4 * m4_3) + l6_5 * m5_3);
             let m6_4 = -(l6_4 + l6_5 * m5_4);
             let m6_5 = -(l6_5);
-            let lo_e0 = x556;
-            let up_e0 = x556;
-            let lo_e1 = x562;
-            let up_e1 = x562;
+            let lo_e0 = x515;
+            let up_e0 = x515;
+            let lo_e1 = x521;
+            let up_e1 = x521;
             let est = {
                 #[allow(dead_code)]
                 #[inline(always)]
@@ -3241,10 +3159,10 @@ impl Controller {
                 {
                     break 'fast None;
                 }
-                let b0_0 = x558 * d0;
-                let b1_1 = x234 * d1;
-                let s0_0 = b0_0 * x558;
-                let s1_1 = b1_1 * x234;
+                let b0_0 = x517 * d0;
+                let b1_1 = x233 * d1;
+                let s0_0 = b0_0 * x517;
+                let s1_1 = b1_1 * x233;
                 let dg0 = s0_0;
                 if !(dg0 > <f64 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                     break 'fast None;
@@ -3267,8 +3185,8 @@ impl Controller {
                 let wa_1 = za_1 * iv1;
                 let ya_0 = wa_0;
                 let ya_1 = wa_1;
-                let xa_0 = d0 * (x558 * ya_0);
-                let xa_1 = d1 * (x234 * ya_1);
+                let xa_0 = d0 * (x517 * ya_0);
+                let xa_1 = d1 * (x233 * ya_1);
                 let cert_t = iv0 * s0_0 + iv1 * s1_1;
                 let [xb_0, xb_1] = if cert_t
                     * (22.0 * (0.5 * <f64 as tfa_runtime::real::Real>::EPSILON))
@@ -3276,14 +3194,14 @@ impl Controller {
                 {
                     [xa_0, xa_1]
                 } else {
-                    let r0 = lo_e0 - (x558 * xa_0);
-                    let r1 = lo_e1 - (x234 * xa_1);
+                    let r0 = lo_e0 - (x517 * xa_0);
+                    let r1 = lo_e1 - (x233 * xa_1);
                     if !((libm::fabs(r0)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabs(lo_e0) + libm::fabs(x558 * xa_0)))
+                            * (libm::fabs(lo_e0) + libm::fabs(x517 * xa_0)))
                         & (libm::fabs(r1)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabs(lo_e1) + libm::fabs(x234 * xa_1))))
+                                * (libm::fabs(lo_e1) + libm::fabs(x233 * xa_1))))
                     {
                         break 'fast None;
                     }
@@ -3293,8 +3211,8 @@ impl Controller {
                     let wb_1 = zb_1 * iv1;
                     let yb_0 = wb_0;
                     let yb_1 = wb_1;
-                    let xc_0 = d0 * (x558 * yb_0);
-                    let xc_1 = d1 * (x234 * yb_1);
+                    let xc_0 = d0 * (x517 * yb_0);
+                    let xc_1 = d1 * (x233 * yb_1);
                     [xa_0 + xc_0, xa_1 + xc_1]
                 };
                 let xn: f64 = -0.0 + libm::fabs(xb_0) + libm::fabs(xb_1);
@@ -3342,37 +3260,37 @@ impl Controller {
                 if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
             ];
             let shift_c0 = 1.0 * dhat[0];
-            let shift_c1 = x234 * dhat[1];
+            let shift_c1 = x233 * dhat[1];
             let lo_c0 = x156;
             let lo_c0 = lo_c0 - shift_c0;
             let up_c0 = x156;
             let up_c0 = up_c0 - shift_c0;
-            let lo_c1 = x243;
+            let lo_c1 = x242;
             let lo_c1 = lo_c1 - shift_c1;
-            let up_c1 = x243;
+            let up_c1 = x242;
             let up_c1 = up_c1 - shift_c1;
-            let lo_c2 = x263;
-            let up_c2 = x263;
-            let lo_c3 = x323;
-            let up_c3 = x323;
-            let lo_c4 = x359;
-            let up_c4 = x359;
-            let lo_c5 = x422;
-            let up_c5 = x422;
+            let lo_c2 = x262;
+            let up_c2 = x262;
+            let lo_c3 = x312;
+            let up_c3 = x312;
+            let lo_c4 = x351;
+            let up_c4 = x351;
+            let lo_c5 = x406;
+            let up_c5 = x406;
             let lo_c6 = 0.0;
             let up_c6 = 0.0;
-            let lo_c7 = x530;
-            let up_c7 = x532;
-            let lo_c8 = x534;
-            let up_c8 = x536;
-            let lo_c9 = x538;
-            let up_c9 = x540;
-            let lo_c10 = x542;
-            let up_c10 = x544;
-            let lo_c11 = x546;
-            let up_c11 = x548;
-            let lo_c12 = x550;
-            let up_c12 = x552;
+            let lo_c7 = x489;
+            let up_c7 = x491;
+            let lo_c8 = x493;
+            let up_c8 = x495;
+            let lo_c9 = x497;
+            let up_c9 = x499;
+            let lo_c10 = x501;
+            let up_c10 = x503;
+            let lo_c11 = x505;
+            let up_c11 = x507;
+            let lo_c12 = x509;
+            let up_c12 = x511;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 == up_c6
@@ -3414,21 +3332,21 @@ impl Controller {
                 let ya_5 = wa_5 + m6_5 * wa_6;
                 let ya_6 = wa_6;
                 let xa_0 = d0
-                    * ((x169 * ya_0 + x370 * ya_4) + (x430 * ya_5 + x508 * ya_6));
+                    * ((x169 * ya_0 + x362 * ya_4) + (x410 * ya_5 + x467 * ya_6));
                 let xa_1 = d1
-                    * (((x184 * ya_0 + x291 * ya_2) + x337 * ya_3)
-                        + ((x382 * ya_4 + x449 * ya_5) + x513 * ya_6));
+                    * (((x185 * ya_0 + x291 * ya_2) + x329 * ya_3)
+                        + ((x374 * ya_4 + x421 * ya_5) + x472 * ya_6));
                 let xa_2 = d2
-                    * (((x184 * ya_0 + x298 * ya_2) + x337 * ya_3)
-                        + ((x382 * ya_4 + x461 * ya_5) + x518 * ya_6));
+                    * (((x185 * ya_0 + x295 * ya_2) + x329 * ya_3)
+                        + ((x374 * ya_4 + x430 * ya_5) + x477 * ya_6));
                 let xa_3 = d3
-                    * (((x184 * ya_0 + x305 * ya_2) + x337 * ya_3)
-                        + ((x382 * ya_4 + x473 * ya_5) + x523 * ya_6));
+                    * (((x185 * ya_0 + x299 * ya_2) + x329 * ya_3)
+                        + ((x374 * ya_4 + x439 * ya_5) + x482 * ya_6));
                 let xa_4 = d4
-                    * (((x210 * ya_0 + x317 * ya_2) + x347 * ya_3)
-                        + ((x394 * ya_4 + x499 * ya_5) + x528 * ya_6));
-                let xa_5 = d5 * ((x233 * ya_0 + x354 * ya_3) + x406 * ya_4);
-                let xa_6 = d6 * (x244 * ya_1 + -1.0 * ya_6);
+                    * (((x210 * ya_0 + x306 * ya_2) + x340 * ya_3)
+                        + ((x386 * ya_4 + x458 * ya_5) + x487 * ya_6));
+                let xa_5 = d5 * ((x232 * ya_0 + x346 * ya_3) + x398 * ya_4);
+                let xa_6 = d6 * (x243 * ya_1 + -1.0 * ya_6);
                 let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
                     + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
                         + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
@@ -3450,60 +3368,60 @@ impl Controller {
                     [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6]
                 } else {
                     let r0 = lo_c0
-                        - (((x169 * xa_0 + x184 * xa_1) + x184 * xa_2)
-                            + ((x184 * xa_3 + x210 * xa_4) + x233 * xa_5));
-                    let r1 = lo_c1 - (x244 * xa_6);
+                        - (((x169 * xa_0 + x185 * xa_1) + x185 * xa_2)
+                            + ((x185 * xa_3 + x210 * xa_4) + x232 * xa_5));
+                    let r1 = lo_c1 - (x243 * xa_6);
                     let r2 = lo_c2
-                        - ((x291 * xa_1 + x298 * xa_2) + (x305 * xa_3 + x317 * xa_4));
+                        - ((x291 * xa_1 + x295 * xa_2) + (x299 * xa_3 + x306 * xa_4));
                     let r3 = lo_c3
-                        - (((x337 * xa_1 + x337 * xa_2) + x337 * xa_3)
-                            + (x347 * xa_4 + x354 * xa_5));
+                        - (((x329 * xa_1 + x329 * xa_2) + x329 * xa_3)
+                            + (x340 * xa_4 + x346 * xa_5));
                     let r4 = lo_c4
-                        - (((x370 * xa_0 + x382 * xa_1) + x382 * xa_2)
-                            + ((x382 * xa_3 + x394 * xa_4) + x406 * xa_5));
+                        - (((x362 * xa_0 + x374 * xa_1) + x374 * xa_2)
+                            + ((x374 * xa_3 + x386 * xa_4) + x398 * xa_5));
                     let r5 = lo_c5
-                        - (((x430 * xa_0 + x449 * xa_1) + x461 * xa_2)
-                            + (x473 * xa_3 + x499 * xa_4));
+                        - (((x410 * xa_0 + x421 * xa_1) + x430 * xa_2)
+                            + (x439 * xa_3 + x458 * xa_4));
                     let r6 = lo_c6
-                        - (((x508 * xa_0 + x513 * xa_1) + x518 * xa_2)
-                            + ((x523 * xa_3 + x528 * xa_4) + -1.0 * xa_6));
+                        - (((x467 * xa_0 + x472 * xa_1) + x477 * xa_2)
+                            + ((x482 * xa_3 + x487 * xa_4) + -1.0 * xa_6));
                     if !((libm::fabs(r0)
                         <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                             * (((libm::fabs(lo_c0) + libm::fabs(x169 * xa_0))
-                                + (libm::fabs(x184 * xa_1) + libm::fabs(x184 * xa_2)))
-                                + ((libm::fabs(x184 * xa_3) + libm::fabs(x210 * xa_4))
-                                    + libm::fabs(x233 * xa_5))))
+                                + (libm::fabs(x185 * xa_1) + libm::fabs(x185 * xa_2)))
+                                + ((libm::fabs(x185 * xa_3) + libm::fabs(x210 * xa_4))
+                                    + libm::fabs(x232 * xa_5))))
                         & (libm::fabs(r1)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabs(lo_c1) + libm::fabs(x244 * xa_6)))
+                                * (libm::fabs(lo_c1) + libm::fabs(x243 * xa_6)))
                         & (libm::fabs(r2)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
                                 * (((libm::fabs(lo_c2) + libm::fabs(x291 * xa_1))
-                                    + libm::fabs(x298 * xa_2))
-                                    + (libm::fabs(x305 * xa_3) + libm::fabs(x317 * xa_4))))
+                                    + libm::fabs(x295 * xa_2))
+                                    + (libm::fabs(x299 * xa_3) + libm::fabs(x306 * xa_4))))
                         & (libm::fabs(r3)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c3) + libm::fabs(x337 * xa_1))
-                                    + libm::fabs(x337 * xa_2))
-                                    + ((libm::fabs(x337 * xa_3) + libm::fabs(x347 * xa_4))
-                                        + libm::fabs(x354 * xa_5))))
+                                * (((libm::fabs(lo_c3) + libm::fabs(x329 * xa_1))
+                                    + libm::fabs(x329 * xa_2))
+                                    + ((libm::fabs(x329 * xa_3) + libm::fabs(x340 * xa_4))
+                                        + libm::fabs(x346 * xa_5))))
                         & (libm::fabs(r4)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c4) + libm::fabs(x370 * xa_0))
-                                    + (libm::fabs(x382 * xa_1) + libm::fabs(x382 * xa_2)))
-                                    + ((libm::fabs(x382 * xa_3) + libm::fabs(x394 * xa_4))
-                                        + libm::fabs(x406 * xa_5))))
+                                * (((libm::fabs(lo_c4) + libm::fabs(x362 * xa_0))
+                                    + (libm::fabs(x374 * xa_1) + libm::fabs(x374 * xa_2)))
+                                    + ((libm::fabs(x374 * xa_3) + libm::fabs(x386 * xa_4))
+                                        + libm::fabs(x398 * xa_5))))
                         & (libm::fabs(r5)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c5) + libm::fabs(x430 * xa_0))
-                                    + libm::fabs(x449 * xa_1))
-                                    + ((libm::fabs(x461 * xa_2) + libm::fabs(x473 * xa_3))
-                                        + libm::fabs(x499 * xa_4))))
+                                * (((libm::fabs(lo_c5) + libm::fabs(x410 * xa_0))
+                                    + libm::fabs(x421 * xa_1))
+                                    + ((libm::fabs(x430 * xa_2) + libm::fabs(x439 * xa_3))
+                                        + libm::fabs(x458 * xa_4))))
                         & (libm::fabs(r6)
                             <= <f64 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabs(lo_c6) + libm::fabs(x508 * xa_0))
-                                    + (libm::fabs(x513 * xa_1) + libm::fabs(x518 * xa_2)))
-                                    + ((libm::fabs(x523 * xa_3) + libm::fabs(x528 * xa_4))
+                                * (((libm::fabs(lo_c6) + libm::fabs(x467 * xa_0))
+                                    + (libm::fabs(x472 * xa_1) + libm::fabs(x477 * xa_2)))
+                                    + ((libm::fabs(x482 * xa_3) + libm::fabs(x487 * xa_4))
                                         + libm::fabs(-1.0 * xa_6)))))
                     {
                         break 'fast None;
@@ -3533,21 +3451,21 @@ impl Controller {
                     let yb_5 = wb_5 + m6_5 * wb_6;
                     let yb_6 = wb_6;
                     let xc_0 = d0
-                        * ((x169 * yb_0 + x370 * yb_4) + (x430 * yb_5 + x508 * yb_6));
+                        * ((x169 * yb_0 + x362 * yb_4) + (x410 * yb_5 + x467 * yb_6));
                     let xc_1 = d1
-                        * (((x184 * yb_0 + x291 * yb_2) + x337 * yb_3)
-                            + ((x382 * yb_4 + x449 * yb_5) + x513 * yb_6));
+                        * (((x185 * yb_0 + x291 * yb_2) + x329 * yb_3)
+                            + ((x374 * yb_4 + x421 * yb_5) + x472 * yb_6));
                     let xc_2 = d2
-                        * (((x184 * yb_0 + x298 * yb_2) + x337 * yb_3)
-                            + ((x382 * yb_4 + x461 * yb_5) + x518 * yb_6));
+                        * (((x185 * yb_0 + x295 * yb_2) + x329 * yb_3)
+                            + ((x374 * yb_4 + x430 * yb_5) + x477 * yb_6));
                     let xc_3 = d3
-                        * (((x184 * yb_0 + x305 * yb_2) + x337 * yb_3)
-                            + ((x382 * yb_4 + x473 * yb_5) + x523 * yb_6));
+                        * (((x185 * yb_0 + x299 * yb_2) + x329 * yb_3)
+                            + ((x374 * yb_4 + x439 * yb_5) + x482 * yb_6));
                     let xc_4 = d4
-                        * (((x210 * yb_0 + x317 * yb_2) + x347 * yb_3)
-                            + ((x394 * yb_4 + x499 * yb_5) + x528 * yb_6));
-                    let xc_5 = d5 * ((x233 * yb_0 + x354 * yb_3) + x406 * yb_4);
-                    let xc_6 = d6 * (x244 * yb_1 + -1.0 * yb_6);
+                        * (((x210 * yb_0 + x306 * yb_2) + x340 * yb_3)
+                            + ((x386 * yb_4 + x458 * yb_5) + x487 * yb_6));
+                    let xc_5 = d5 * ((x232 * yb_0 + x346 * yb_3) + x398 * yb_4);
+                    let xc_6 = d6 * (x243 * yb_1 + -1.0 * yb_6);
                     [
                         xa_0 + xc_0,
                         xa_1 + xc_1,
@@ -3749,9 +3667,9 @@ impl Controller {
             return Err(Error::Declined);
         };
         let (task_errors, prediction_errors, events, named) = (
-            [x153, x240, x260, x320, x356, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
-            [x553, x559],
-            [x570 > 0.0, x571 > 0.0, x572 > 0.0],
+            [x153, x239, x259, x309, x348, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
+            [x512, x518],
+            [x529 > 0.0, x530 > 0.0, x531 > 0.0],
             [],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);

@@ -1876,588 +1876,482 @@ impl Controller {
         let x178 = x177 * x176;
         let x179 = -x178;
         let x180 = x52 * x52;
-        let x181 = -x73;
-        let x182 = x181 * x43;
-        let x183 = x77 * x50;
-        let x184 = x182 + x183;
-        let x185 = x80 * x184;
-        let x186 = x180 - x185;
-        let x187 = x80 * x80;
-        let x188 = x180 + x187;
-        let x189 = 1.0 / x188;
-        let x190 = x186 * x189;
-        let x191 = x181 * x84;
-        let x192 = x77 * x43;
-        let x193 = x191 + x192;
-        let x194 = -x193;
-        let x195 = x91 * x194;
-        let x196 = x87 * x88;
-        let x197 = x195 - x196;
-        let x198 = x87 * x87;
-        let x199 = x91 * x91;
-        let x200 = x198 + x199;
-        let x201 = 1.0 / x200;
-        let x202 = x197 * x201;
-        let x203 = if x82 >= 0.0 { x190 } else { x202 };
-        let x204 = -x203;
-        let x205 = x30 * x113;
-        let x206 = -x205;
-        let x207 = x206 * x43;
-        let x208 = x30 * x117;
-        let x209 = x208 * x50;
-        let x210 = x207 + x209;
-        let x211 = x52 * x210;
-        let x212 = x65 * x113;
-        let x213 = x212 * x43;
-        let x214 = x65 * x117;
-        let x215 = -x214;
-        let x216 = x50 * x215;
-        let x217 = x213 + x216;
-        let x218 = x80 * x217;
-        let x219 = x211 - x218;
-        let x220 = x189 * x219;
-        let x221 = x212 * x84;
-        let x222 = x43 * x215;
-        let x223 = x221 + x222;
-        let x224 = -x223;
-        let x225 = x91 * x224;
-        let x226 = x206 * x84;
-        let x227 = x208 * x43;
-        let x228 = x226 + x227;
-        let x229 = x88 * x228;
-        let x230 = x225 - x229;
-        let x231 = x201 * x230;
-        let x232 = if x82 >= 0.0 { x220 } else { x231 };
-        let x233 = -x232;
-        let x234 = -x111;
-        let x235 = x234 * x41;
-        let x236 = -x39;
-        let x237 = x236 * x113;
-        let x238 = x235 - x237;
-        let x239 = x238 * x43;
-        let x240 = x234 * x48;
-        let x241 = x236 * x117;
+        let x181 = -x80;
+        let x182 = x80 * x181;
+        let x183 = x180 - x182;
+        let x184 = x80 * x80;
+        let x185 = x180 + x184;
+        let x186 = 1.0 / x185;
+        let x187 = x183 * x186;
+        let x188 = x91 * x91;
+        let x189 = x87 * x88;
+        let x190 = x188 - x189;
+        let x191 = x87 * x87;
+        let x192 = x188 + x191;
+        let x193 = 1.0 / x192;
+        let x194 = x190 * x193;
+        let x195 = if x82 >= 0.0 { x187 } else { x194 };
+        let x196 = -x195;
+        let x197 = x30 * x120;
+        let x198 = -x197;
+        let x199 = x52 * x198;
+        let x200 = x65 * x120;
+        let x201 = x80 * x200;
+        let x202 = x199 - x201;
+        let x203 = x186 * x202;
+        let x204 = x65 * x151;
+        let x205 = -x204;
+        let x206 = x91 * x205;
+        let x207 = x30 * x151;
+        let x208 = -x207;
+        let x209 = x208 * x88;
+        let x210 = x206 - x209;
+        let x211 = x193 * x210;
+        let x212 = if x82 >= 0.0 { x203 } else { x211 };
+        let x213 = -x212;
+        let x214 = -x111;
+        let x215 = x214 * x52;
+        let x216 = -x39;
+        let x217 = x216 * x120;
+        let x218 = x215 - x217;
+        let x219 = x52 * x218;
+        let x220 = -x71;
+        let x221 = x220 * x120;
+        let x222 = x214 * x80;
+        let x223 = x221 - x222;
+        let x224 = x80 * x223;
+        let x225 = x219 - x224;
+        let x226 = x186 * x225;
+        let x227 = x220 * x151;
+        let x228 = x214 * x91;
+        let x229 = x227 - x228;
+        let x230 = -x229;
+        let x231 = x91 * x230;
+        let x232 = x214 * x87;
+        let x233 = x216 * x151;
+        let x234 = x232 - x233;
+        let x235 = x234 * x88;
+        let x236 = x231 - x235;
+        let x237 = x193 * x236;
+        let x238 = if x82 >= 0.0 { x226 } else { x237 };
+        let x239 = -x238;
+        let x240 = x106 * x52;
+        let x241 = x124 * x120;
         let x242 = x240 - x241;
-        let x243 = -x242;
-        let x244 = x50 * x243;
-        let x245 = x239 + x244;
-        let x246 = x52 * x245;
-        let x247 = -x71;
-        let x248 = x247 * x113;
-        let x249 = x234 * x73;
-        let x250 = x248 - x249;
-        let x251 = x250 * x43;
-        let x252 = x247 * x117;
-        let x253 = x234 * x77;
-        let x254 = x252 - x253;
-        let x255 = -x254;
-        let x256 = x50 * x255;
-        let x257 = x251 + x256;
-        let x258 = x80 * x257;
-        let x259 = x246 - x258;
-        let x260 = x189 * x259;
-        let x261 = x250 * x84;
-        let x262 = x43 * x255;
-        let x263 = x261 + x262;
-        let x264 = -x263;
-        let x265 = x91 * x264;
-        let x266 = x238 * x84;
-        let x267 = x43 * x243;
-        let x268 = x266 + x267;
-        let x269 = x88 * x268;
-        let x270 = x265 - x269;
-        let x271 = x201 * x270;
-        let x272 = if x82 >= 0.0 { x260 } else { x271 };
-        let x273 = -x272;
-        let x274 = x106 * x41;
-        let x275 = x124 * x113;
-        let x276 = x274 - x275;
-        let x277 = x276 * x43;
-        let x278 = x106 * x48;
-        let x279 = x124 * x117;
-        let x280 = x278 - x279;
-        let x281 = -x280;
-        let x282 = x50 * x281;
-        let x283 = x277 + x282;
-        let x284 = x52 * x283;
-        let x285 = x128 * x113;
-        let x286 = x106 * x73;
-        let x287 = x285 - x286;
-        let x288 = x287 * x43;
-        let x289 = x128 * x117;
-        let x290 = x106 * x77;
-        let x291 = x289 - x290;
-        let x292 = -x291;
-        let x293 = x50 * x292;
-        let x294 = x288 + x293;
-        let x295 = x80 * x294;
-        let x296 = x284 - x295;
-        let x297 = x189 * x296;
-        let x298 = x287 * x84;
-        let x299 = x43 * x292;
-        let x300 = x298 + x299;
-        let x301 = -x300;
-        let x302 = x91 * x301;
-        let x303 = x276 * x84;
-        let x304 = x43 * x281;
-        let x305 = x303 + x304;
-        let x306 = x88 * x305;
-        let x307 = x302 - x306;
-        let x308 = x201 * x307;
-        let x309 = if x82 >= 0.0 { x297 } else { x308 };
+        let x243 = x52 * x242;
+        let x244 = x128 * x120;
+        let x245 = x106 * x80;
+        let x246 = x244 - x245;
+        let x247 = x80 * x246;
+        let x248 = x243 - x247;
+        let x249 = x186 * x248;
+        let x250 = x128 * x151;
+        let x251 = x106 * x91;
+        let x252 = x250 - x251;
+        let x253 = -x252;
+        let x254 = x91 * x253;
+        let x255 = x106 * x87;
+        let x256 = x124 * x151;
+        let x257 = x255 - x256;
+        let x258 = x257 * x88;
+        let x259 = x254 - x258;
+        let x260 = x193 * x259;
+        let x261 = if x82 >= 0.0 { x249 } else { x260 };
+        let x262 = -x261;
+        let x263 = x52 * x91;
+        let x264 = x87 * x80;
+        let x265 = x263 - x264;
+        let x266 = x186 * x265;
+        let x267 = -x43;
+        let x268 = x41 * x267;
+        let x269 = x49 * x84;
+        let x270 = x268 + x269;
+        let x271 = -x270;
+        let x272 = x91 * x271;
+        let x273 = x73 * x267;
+        let x274 = x78 * x84;
+        let x275 = x273 + x274;
+        let x276 = x88 * x275;
+        let x277 = x272 - x276;
+        let x278 = x193 * x277;
+        let x279 = if x82 >= 0.0 { x266 } else { x278 };
+        let x280 = -x279;
+        let x281 = params.k_stiff;
+        let x282 = state.xhat_u[1];
+        let x283 = state.x_v[1];
+        let x284 = x282 - x283;
+        let x285 = x281 * x284;
+        let x286 = inputs.f_d;
+        let x287 = x148 - x286;
+        let x288 = params.k2;
+        let x289 = x288 * x287;
+        let x290 = -x289;
+        let x291 = -x281;
+        let x292 = x16 * -0.612;
+        let x293 = 0.1273 + x292;
+        let x294 = -0.5723 * x99;
+        let x295 = x293 + x294;
+        let x296 = -0.1157 * x111;
+        let x297 = x295 + x296;
+        let x298 = 0.0922 * x106;
+        let x299 = x297 + x298;
+        let x300 = params.sensor_offset;
+        let x301 = x106 * x300;
+        let x302 = x299 + x301;
+        let x303 = params.tool_length;
+        let x304 = x106 * x303;
+        let x305 = x302 + x304;
+        let x306 = params.p_z_c;
+        let x307 = x305 - x306;
+        let x308 = params.k3;
+        let x309 = x308 * x307;
         let x310 = -x309;
-        let x311 = x52 * x91;
-        let x312 = x87 * x80;
-        let x313 = x311 - x312;
-        let x314 = x189 * x313;
-        let x315 = -x43;
-        let x316 = x41 * x315;
-        let x317 = x49 * x84;
-        let x318 = x316 + x317;
-        let x319 = -x318;
-        let x320 = x91 * x319;
-        let x321 = x73 * x315;
-        let x322 = x78 * x84;
+        let x311 = -0.612 * x53;
+        let x312 = -0.5723 * x57;
+        let x313 = 0.163941 * x65;
+        let x314 = x312 + x313;
+        let x315 = x311 + x314;
+        let x316 = -0.1157 * x71;
+        let x317 = x315 + x316;
+        let x318 = 0.0922 * x128;
+        let x319 = x317 + x318;
+        let x320 = x128 * x300;
+        let x321 = x319 + x320;
+        let x322 = x128 * x303;
         let x323 = x321 + x322;
-        let x324 = x88 * x323;
-        let x325 = x320 - x324;
-        let x326 = x201 * x325;
-        let x327 = if x82 >= 0.0 { x314 } else { x326 };
-        let x328 = -x327;
-        let x329 = params.k_stiff;
-        let x330 = state.xhat_u[1];
-        let x331 = state.x_v[1];
-        let x332 = x330 - x331;
-        let x333 = x329 * x332;
-        let x334 = inputs.f_d;
-        let x335 = x148 - x334;
-        let x336 = params.k2;
-        let x337 = x336 * x335;
-        let x338 = -x337;
-        let x339 = -x329;
-        let x340 = x16 * -0.612;
-        let x341 = 0.1273 + x340;
-        let x342 = -0.5723 * x99;
-        let x343 = x341 + x342;
-        let x344 = -0.1157 * x111;
-        let x345 = x343 + x344;
-        let x346 = 0.0922 * x106;
-        let x347 = x345 + x346;
-        let x348 = params.sensor_offset;
-        let x349 = x106 * x348;
-        let x350 = x347 + x349;
-        let x351 = params.tool_length;
-        let x352 = x106 * x351;
-        let x353 = x350 + x352;
-        let x354 = params.p_z_c;
-        let x355 = x353 - x354;
-        let x356 = params.k3;
-        let x357 = x356 * x355;
-        let x358 = -x357;
-        let x359 = -0.612 * x53;
-        let x360 = -0.5723 * x57;
-        let x361 = 0.163941 * x65;
-        let x362 = x360 + x361;
-        let x363 = x359 + x362;
-        let x364 = -0.1157 * x71;
-        let x365 = x363 + x364;
-        let x366 = 0.0922 * x128;
-        let x367 = x365 + x366;
-        let x368 = x30 * x367;
-        let x369 = -0.612 * x13;
-        let x370 = -0.5723 * x20;
-        let x371 = x30 * 0.163941;
-        let x372 = x370 + x371;
-        let x373 = x369 + x372;
-        let x374 = -0.1157 * x39;
-        let x375 = x373 + x374;
-        let x376 = 0.0922 * x124;
-        let x377 = x375 + x376;
-        let x378 = x65 * x377;
-        let x379 = x368 - x378;
-        let x380 = x30 * x128;
-        let x381 = x65 * x124;
-        let x382 = x380 - x381;
-        let x383 = x348 * x382;
-        let x384 = x379 + x383;
-        let x385 = x351 * x382;
-        let x386 = x384 + x385;
-        let x387 = x367 - x359;
-        let x388 = x30 * x387;
-        let x389 = x377 - x369;
-        let x390 = x65 * x389;
-        let x391 = x388 - x390;
-        let x392 = x391 + x383;
-        let x393 = x385 + x392;
-        let x394 = x367 - x363;
-        let x395 = x30 * x394;
-        let x396 = x377 - x373;
-        let x397 = x65 * x396;
-        let x398 = x395 - x397;
-        let x399 = x398 + x383;
-        let x400 = x385 + x399;
-        let x401 = x367 - x365;
-        let x402 = x236 * x401;
-        let x403 = x377 - x375;
-        let x404 = x247 * x403;
-        let x405 = x402 - x404;
-        let x406 = x236 * x128;
-        let x407 = x247 * x124;
-        let x408 = x406 - x407;
-        let x409 = x348 * x408;
-        let x410 = x405 + x409;
-        let x411 = x351 * x408;
-        let x412 = x410 + x411;
-        let x413 = -x106;
-        let x414 = libm::atan2f(x151, x413);
-        let x415 = if x82 >= 0.0 { x414 } else { 0.0 };
-        let x416 = params.k4;
-        let x417 = x416 * x415;
-        let x418 = -x417;
-        let x419 = x30 * x73;
-        let x420 = x65 * x41;
-        let x421 = x419 - x420;
-        let x422 = x421 * x84;
-        let x423 = x30 * x77;
-        let x424 = x65 * x48;
-        let x425 = x423 - x424;
-        let x426 = -x425;
-        let x427 = x43 * x426;
-        let x428 = x422 + x427;
-        let x429 = x413 * x428;
-        let x430 = -x382;
-        let x431 = x151 * x430;
-        let x432 = x429 - x431;
-        let x433 = x151 * x151;
-        let x434 = x106 * x106;
-        let x435 = x433 + x434;
-        let x436 = 1.0 / x435;
-        let x437 = x432 * x436;
-        let x438 = if x82 >= 0.0 { x437 } else { 0.0 };
-        let x439 = x236 * x73;
-        let x440 = x247 * x41;
-        let x441 = x439 - x440;
-        let x442 = x441 * x84;
-        let x443 = x236 * x77;
-        let x444 = x247 * x48;
-        let x445 = x443 - x444;
-        let x446 = -x445;
-        let x447 = x43 * x446;
-        let x448 = x442 + x447;
-        let x449 = x413 * x448;
-        let x450 = -x408;
-        let x451 = x151 * x450;
-        let x452 = x449 - x451;
-        let x453 = x436 * x452;
-        let x454 = if x82 >= 0.0 { x453 } else { 0.0 };
-        let x455 = x124 * x73;
-        let x456 = x128 * x41;
-        let x457 = x455 - x456;
-        let x458 = x457 * x84;
-        let x459 = x124 * x77;
-        let x460 = x128 * x48;
-        let x461 = x459 - x460;
-        let x462 = -x461;
-        let x463 = x43 * x462;
-        let x464 = x458 + x463;
-        let x465 = x413 * x464;
-        let x466 = x436 * x465;
-        let x467 = if x82 >= 0.0 { x466 } else { 0.0 };
-        let x468 = x113 * x315;
-        let x469 = x118 * x84;
-        let x470 = x468 + x469;
-        let x471 = x413 * x470;
-        let x472 = x436 * x471;
-        let x473 = if x82 >= 0.0 { x472 } else { 0.0 };
-        let x474 = -x120;
-        let x475 = libm::atan2f(x474, x81);
-        let x476 = params.k5;
-        let x477 = x476 * x475;
-        let x478 = -x477;
-        let x479 = x52 * x184;
-        let x480 = x52 * x80;
-        let x481 = x479 + x480;
-        let x482 = 1.0 / x81;
-        let x483 = x481 * x482;
-        let x484 = x474 * x483;
-        let x485 = -x484;
-        let x486 = x120 * x120;
-        let x487 = x81 * x81;
-        let x488 = x486 + x487;
-        let x489 = 1.0 / x488;
-        let x490 = x485 * x489;
-        let x491 = x421 * x43;
-        let x492 = x50 * x426;
-        let x493 = x491 + x492;
-        let x494 = -x493;
-        let x495 = x81 * x494;
-        let x496 = x52 * x217;
-        let x497 = x80 * x210;
-        let x498 = x496 + x497;
-        let x499 = x482 * x498;
-        let x500 = x474 * x499;
-        let x501 = x495 - x500;
-        let x502 = x489 * x501;
-        let x503 = x441 * x43;
-        let x504 = x50 * x446;
-        let x505 = x503 + x504;
-        let x506 = -x505;
-        let x507 = x81 * x506;
-        let x508 = x52 * x257;
-        let x509 = x80 * x245;
-        let x510 = x508 + x509;
-        let x511 = x482 * x510;
-        let x512 = x474 * x511;
-        let x513 = x507 - x512;
-        let x514 = x489 * x513;
-        let x515 = x457 * x43;
-        let x516 = x50 * x462;
-        let x517 = x515 + x516;
-        let x518 = -x517;
-        let x519 = x81 * x518;
-        let x520 = x52 * x294;
-        let x521 = x80 * x283;
-        let x522 = x520 + x521;
-        let x523 = x482 * x522;
-        let x524 = x474 * x523;
-        let x525 = x519 - x524;
-        let x526 = x489 * x525;
-        let x527 = -x151;
-        let x528 = x81 * x527;
-        let x529 = x52 * x87;
-        let x530 = x80 * x91;
+        let x324 = x30 * x323;
+        let x325 = -0.612 * x13;
+        let x326 = -0.5723 * x20;
+        let x327 = x30 * 0.163941;
+        let x328 = x326 + x327;
+        let x329 = x325 + x328;
+        let x330 = -0.1157 * x39;
+        let x331 = x329 + x330;
+        let x332 = 0.0922 * x124;
+        let x333 = x331 + x332;
+        let x334 = x124 * x300;
+        let x335 = x333 + x334;
+        let x336 = x124 * x303;
+        let x337 = x335 + x336;
+        let x338 = x65 * x337;
+        let x339 = x324 - x338;
+        let x340 = x65 * x325;
+        let x341 = x30 * x311;
+        let x342 = x340 - x341;
+        let x343 = x342 + x339;
+        let x344 = x65 * x329;
+        let x345 = x30 * x315;
+        let x346 = x344 - x345;
+        let x347 = x346 + x339;
+        let x348 = x220 * x331;
+        let x349 = x216 * x317;
+        let x350 = x348 - x349;
+        let x351 = x216 * x323;
+        let x352 = x220 * x337;
+        let x353 = x351 - x352;
+        let x354 = x350 + x353;
+        let x355 = -x106;
+        let x356 = libm::atan2f(x151, x355);
+        let x357 = if x82 >= 0.0 { x356 } else { 0.0 };
+        let x358 = params.k4;
+        let x359 = x358 * x357;
+        let x360 = -x359;
+        let x361 = x30 * x91;
+        let x362 = x65 * x87;
+        let x363 = x361 - x362;
+        let x364 = x355 * x363;
+        let x365 = -x128;
+        let x366 = x30 * x365;
+        let x367 = -x124;
+        let x368 = x65 * x367;
+        let x369 = x366 - x368;
+        let x370 = x369 * x151;
+        let x371 = x364 - x370;
+        let x372 = x151 * x151;
+        let x373 = x106 * x106;
+        let x374 = x372 + x373;
+        let x375 = 1.0 / x374;
+        let x376 = x371 * x375;
+        let x377 = if x82 >= 0.0 { x376 } else { 0.0 };
+        let x378 = x216 * x91;
+        let x379 = x220 * x87;
+        let x380 = x378 - x379;
+        let x381 = x355 * x380;
+        let x382 = x216 * x365;
+        let x383 = x220 * x367;
+        let x384 = x382 - x383;
+        let x385 = x384 * x151;
+        let x386 = x381 - x385;
+        let x387 = x375 * x386;
+        let x388 = if x82 >= 0.0 { x387 } else { 0.0 };
+        let x389 = x124 * x91;
+        let x390 = x128 * x87;
+        let x391 = x389 - x390;
+        let x392 = x355 * x391;
+        let x393 = x375 * x392;
+        let x394 = if x82 >= 0.0 { x393 } else { 0.0 };
+        let x395 = x113 * x267;
+        let x396 = x118 * x84;
+        let x397 = x395 + x396;
+        let x398 = x355 * x397;
+        let x399 = x375 * x398;
+        let x400 = if x82 >= 0.0 { x399 } else { 0.0 };
+        let x401 = -x120;
+        let x402 = libm::atan2f(x401, x81);
+        let x403 = params.k5;
+        let x404 = x403 * x402;
+        let x405 = -x404;
+        let x406 = x52 * x181;
+        let x407 = x52 * x80;
+        let x408 = x406 + x407;
+        let x409 = 1.0 / x81;
+        let x410 = x408 * x409;
+        let x411 = x401 * x410;
+        let x412 = -x411;
+        let x413 = x120 * x120;
+        let x414 = x81 * x81;
+        let x415 = x413 + x414;
+        let x416 = 1.0 / x415;
+        let x417 = x412 * x416;
+        let x418 = x30 * x80;
+        let x419 = x65 * x52;
+        let x420 = x418 - x419;
+        let x421 = -x420;
+        let x422 = x81 * x421;
+        let x423 = x52 * x200;
+        let x424 = x80 * x198;
+        let x425 = x423 + x424;
+        let x426 = x409 * x425;
+        let x427 = x401 * x426;
+        let x428 = x422 - x427;
+        let x429 = x416 * x428;
+        let x430 = x216 * x80;
+        let x431 = x220 * x52;
+        let x432 = x430 - x431;
+        let x433 = -x432;
+        let x434 = x81 * x433;
+        let x435 = x52 * x223;
+        let x436 = x80 * x218;
+        let x437 = x435 + x436;
+        let x438 = x409 * x437;
+        let x439 = x401 * x438;
+        let x440 = x434 - x439;
+        let x441 = x416 * x440;
+        let x442 = x124 * x80;
+        let x443 = x128 * x52;
+        let x444 = x442 - x443;
+        let x445 = -x444;
+        let x446 = x81 * x445;
+        let x447 = x52 * x246;
+        let x448 = x80 * x242;
+        let x449 = x447 + x448;
+        let x450 = x409 * x449;
+        let x451 = x401 * x450;
+        let x452 = x446 - x451;
+        let x453 = x416 * x452;
+        let x454 = -x151;
+        let x455 = x81 * x454;
+        let x456 = x52 * x87;
+        let x457 = x80 * x91;
+        let x458 = x456 + x457;
+        let x459 = x409 * x458;
+        let x460 = x401 * x459;
+        let x461 = x455 - x460;
+        let x462 = x416 * x461;
+        let x463 = x305 * x151;
+        let x464 = x337 * x87;
+        let x465 = x323 * x91;
+        let x466 = x464 + x465;
+        let x467 = x463 + x466;
+        let x468 = inputs.v_d;
+        let x469 = if inputs.moving { 1.0 } else { 0.0 };
+        let x470 = x468 * x469;
+        let x471 = -x323;
+        let x472 = x471 * x87;
+        let x473 = x337 * x91;
+        let x474 = x472 + x473;
+        let x475 = x339 * x151;
+        let x476 = x65 * x305;
+        let x477 = 0.1273 * x65;
+        let x478 = x476 - x477;
+        let x479 = x478 * x87;
+        let x480 = 0.1273 * x30;
+        let x481 = x30 * x305;
+        let x482 = x480 - x481;
+        let x483 = x482 * x91;
+        let x484 = x479 + x483;
+        let x485 = x475 + x484;
+        let x486 = x343 * x151;
+        let x487 = x65 * x293;
+        let x488 = x476 - x487;
+        let x489 = x488 * x87;
+        let x490 = x30 * x293;
+        let x491 = x490 - x481;
+        let x492 = x491 * x91;
+        let x493 = x489 + x492;
+        let x494 = x486 + x493;
+        let x495 = x347 * x151;
+        let x496 = x65 * x295;
+        let x497 = x476 - x496;
+        let x498 = x497 * x87;
+        let x499 = x30 * x295;
+        let x500 = x499 - x481;
+        let x501 = x500 * x91;
+        let x502 = x498 + x501;
+        let x503 = x495 + x502;
+        let x504 = x354 * x151;
+        let x505 = x214 * x317;
+        let x506 = x220 * x297;
+        let x507 = x505 - x506;
+        let x508 = x220 * x305;
+        let x509 = x214 * x323;
+        let x510 = x508 - x509;
+        let x511 = x507 + x510;
+        let x512 = x511 * x87;
+        let x513 = x216 * x297;
+        let x514 = x214 * x331;
+        let x515 = x513 - x514;
+        let x516 = x214 * x337;
+        let x517 = x216 * x305;
+        let x518 = x516 - x517;
+        let x519 = x515 + x518;
+        let x520 = x519 * x91;
+        let x521 = x512 + x520;
+        let x522 = x504 + x521;
+        let x523 = x305 * x120;
+        let x524 = x337 * x52;
+        let x525 = x323 * x80;
+        let x526 = x524 + x525;
+        let x527 = x523 + x526;
+        let x528 = x527 - x283;
+        let x529 = x471 * x52;
+        let x530 = x337 * x80;
         let x531 = x529 + x530;
-        let x532 = x482 * x531;
-        let x533 = x474 * x532;
-        let x534 = x528 - x533;
-        let x535 = x489 * x534;
-        let x536 = x353 * x151;
-        let x537 = x124 * x348;
-        let x538 = x377 + x537;
-        let x539 = x124 * x351;
+        let x532 = x339 * x120;
+        let x533 = x478 * x52;
+        let x534 = x482 * x80;
+        let x535 = x533 + x534;
+        let x536 = x532 + x535;
+        let x537 = x343 * x120;
+        let x538 = x488 * x52;
+        let x539 = x491 * x80;
         let x540 = x538 + x539;
-        let x541 = x540 * x87;
-        let x542 = x128 * x348;
-        let x543 = x367 + x542;
-        let x544 = x128 * x351;
+        let x541 = x537 + x540;
+        let x542 = x347 * x120;
+        let x543 = x497 * x52;
+        let x544 = x500 * x80;
         let x545 = x543 + x544;
-        let x546 = x545 * x91;
-        let x547 = x541 + x546;
-        let x548 = x536 + x547;
-        let x549 = inputs.v_d;
-        let x550 = if inputs.moving { 1.0 } else { 0.0 };
-        let x551 = x549 * x550;
-        let x552 = -x128;
-        let x553 = x348 * x552;
-        let x554 = x553 - x367;
-        let x555 = x351 * x552;
-        let x556 = x554 + x555;
-        let x557 = x87 * x556;
-        let x558 = x540 * x91;
-        let x559 = x557 + x558;
-        let x560 = x151 * x386;
-        let x561 = x347 - 0.1273;
-        let x562 = x65 * x561;
-        let x563 = x65 * x106;
-        let x564 = x348 * x563;
-        let x565 = x562 + x564;
-        let x566 = x351 * x563;
-        let x567 = x565 + x566;
-        let x568 = x87 * x567;
-        let x569 = x30 * x106;
-        let x570 = -x569;
-        let x571 = x348 * x570;
-        let x572 = x30 * x561;
-        let x573 = x571 - x572;
-        let x574 = x351 * x570;
-        let x575 = x573 + x574;
-        let x576 = x91 * x575;
-        let x577 = x568 + x576;
-        let x578 = x560 + x577;
-        let x579 = x151 * x393;
-        let x580 = x347 - x341;
-        let x581 = x65 * x580;
-        let x582 = x581 + x564;
-        let x583 = x566 + x582;
-        let x584 = x87 * x583;
-        let x585 = x30 * x580;
-        let x586 = x571 - x585;
-        let x587 = x574 + x586;
-        let x588 = x91 * x587;
-        let x589 = x584 + x588;
-        let x590 = x579 + x589;
-        let x591 = x151 * x400;
-        let x592 = x347 - x343;
-        let x593 = x65 * x592;
-        let x594 = x593 + x564;
-        let x595 = x566 + x594;
-        let x596 = x87 * x595;
-        let x597 = x30 * x592;
-        let x598 = x571 - x597;
-        let x599 = x574 + x598;
-        let x600 = x91 * x599;
-        let x601 = x596 + x600;
-        let x602 = x591 + x601;
-        let x603 = x151 * x412;
-        let x604 = x347 - x345;
-        let x605 = x247 * x604;
-        let x606 = x234 * x401;
-        let x607 = x605 - x606;
-        let x608 = x247 * x106;
-        let x609 = x234 * x128;
-        let x610 = x608 - x609;
-        let x611 = x348 * x610;
-        let x612 = x607 + x611;
-        let x613 = x351 * x610;
-        let x614 = x612 + x613;
-        let x615 = x87 * x614;
-        let x616 = x234 * x403;
-        let x617 = x236 * x604;
-        let x618 = x616 - x617;
-        let x619 = x234 * x124;
-        let x620 = x236 * x106;
-        let x621 = x619 - x620;
-        let x622 = x348 * x621;
-        let x623 = x618 + x622;
-        let x624 = x351 * x621;
-        let x625 = x623 + x624;
-        let x626 = x91 * x625;
-        let x627 = x615 + x626;
-        let x628 = x603 + x627;
-        let x629 = x353 * x120;
-        let x630 = x540 * x52;
-        let x631 = x545 * x80;
-        let x632 = x630 + x631;
-        let x633 = x629 + x632;
-        let x634 = x633 - x331;
-        let x635 = x52 * x556;
-        let x636 = x540 * x80;
-        let x637 = x635 + x636;
-        let x638 = x120 * x386;
-        let x639 = x52 * x567;
-        let x640 = x80 * x575;
-        let x641 = x639 + x640;
-        let x642 = x638 + x641;
-        let x643 = x120 * x393;
-        let x644 = x52 * x583;
-        let x645 = x80 * x587;
-        let x646 = x644 + x645;
-        let x647 = x643 + x646;
-        let x648 = x120 * x400;
-        let x649 = x52 * x595;
-        let x650 = x80 * x599;
-        let x651 = x649 + x650;
-        let x652 = x648 + x651;
-        let x653 = x120 * x412;
-        let x654 = x52 * x614;
-        let x655 = x80 * x625;
-        let x656 = x654 + x655;
-        let x657 = x653 + x656;
-        let x658 = x9 - -6.2831855;
-        let x659 = -x658;
-        let x660 = x9 - 6.2831855;
-        let x661 = -x660;
-        let x662 = x11 - -6.2831855;
-        let x663 = -x662;
-        let x664 = x11 - 6.2831855;
-        let x665 = -x664;
-        let x666 = x7 - -6.2831855;
-        let x667 = -x666;
-        let x668 = x7 - 6.2831855;
-        let x669 = -x668;
-        let x670 = x5 - -6.2831855;
-        let x671 = -x670;
-        let x672 = x5 - 6.2831855;
-        let x673 = -x672;
-        let x674 = x3 - -6.2831855;
-        let x675 = -x674;
-        let x676 = x3 - 6.2831855;
-        let x677 = -x676;
-        let x678 = x1 - -6.2831855;
-        let x679 = -x678;
-        let x680 = x1 - 6.2831855;
-        let x681 = -x680;
-        let x682 = x94 - x176;
-        let x683 = params.l1;
-        let x684 = x683 * x682;
-        let x685 = -x684;
-        let x686 = if x174 >= 0.0 { 0.0 } else { 1.0 };
-        let x687 = 1.0 - x686;
-        let x688 = x333 - x148;
-        let x689 = params.l2;
-        let x690 = x689 * x688;
-        let x691 = -x690;
-        let x692 = x95 * x95;
-        let x693 = x133 * x133;
-        let x694 = x140 * x140;
-        let x695 = x693 + x694;
-        let x696 = x692 + x695;
-        let x697 = libm::sqrtf(x696);
-        let x698 = params.f_max;
-        let x699 = x697 - x698;
-        let x700 = x697 - 5.0;
-        let x701 = 1.0 - x697;
+        let x546 = x542 + x545;
+        let x547 = x354 * x120;
+        let x548 = x511 * x52;
+        let x549 = x519 * x80;
+        let x550 = x548 + x549;
+        let x551 = x547 + x550;
+        let x552 = x9 - -6.2831855;
+        let x553 = -x552;
+        let x554 = x9 - 6.2831855;
+        let x555 = -x554;
+        let x556 = x11 - -6.2831855;
+        let x557 = -x556;
+        let x558 = x11 - 6.2831855;
+        let x559 = -x558;
+        let x560 = x7 - -6.2831855;
+        let x561 = -x560;
+        let x562 = x7 - 6.2831855;
+        let x563 = -x562;
+        let x564 = x5 - -6.2831855;
+        let x565 = -x564;
+        let x566 = x5 - 6.2831855;
+        let x567 = -x566;
+        let x568 = x3 - -6.2831855;
+        let x569 = -x568;
+        let x570 = x3 - 6.2831855;
+        let x571 = -x570;
+        let x572 = x1 - -6.2831855;
+        let x573 = -x572;
+        let x574 = x1 - 6.2831855;
+        let x575 = -x574;
+        let x576 = x94 - x176;
+        let x577 = params.l1;
+        let x578 = x577 * x576;
+        let x579 = -x578;
+        let x580 = if x174 >= 0.0 { 0.0 } else { 1.0 };
+        let x581 = 1.0 - x580;
+        let x582 = x285 - x148;
+        let x583 = params.l2;
+        let x584 = x583 * x582;
+        let x585 = -x584;
+        let x586 = x95 * x95;
+        let x587 = x133 * x133;
+        let x588 = x140 * x140;
+        let x589 = x587 + x588;
+        let x590 = x586 + x589;
+        let x591 = libm::sqrtf(x590);
+        let x592 = params.f_max;
+        let x593 = x591 - x592;
+        let x594 = x591 - 5.0;
+        let x595 = 1.0 - x591;
         let fine: bool = tfa_runtime::eval::all_finite(
             &[
                 x176,
                 x179,
-                x204,
-                x233,
-                x273,
+                x196,
+                x213,
+                x239,
+                x262,
+                x280,
+                x287,
+                x290,
+                x291,
+                x281,
+                x307,
                 x310,
-                x328,
-                x335,
-                x338,
                 x339,
-                x329,
-                x355,
-                x358,
-                x386,
-                x393,
+                x343,
+                x347,
+                x354,
+                x357,
+                x360,
+                x377,
+                x388,
+                x394,
                 x400,
-                x412,
-                x415,
-                x418,
-                x438,
-                x454,
-                x467,
-                x473,
-                x475,
-                x478,
-                x490,
-                x502,
-                x514,
-                x526,
-                x535,
+                x402,
+                x405,
+                x417,
+                x429,
+                x441,
+                x453,
+                x462,
+                x470,
+                x474,
+                x485,
+                x494,
+                x503,
+                x522,
+                x531,
+                x536,
+                x541,
+                x546,
                 x551,
-                x559,
-                x578,
-                x590,
-                x602,
-                x628,
-                x637,
-                x642,
-                x647,
-                x652,
-                x657,
                 x9,
                 x11,
                 x7,
                 x5,
                 x3,
                 x1,
-                x682,
-                x685,
-                x687,
-                x688,
-                x691,
+                x576,
+                x579,
+                x581,
+                x582,
+                x585,
             ],
-        ) & ((x659) < f32::INFINITY) & ((x661) > f32::NEG_INFINITY)
-            & ((x663) < f32::INFINITY) & ((x665) > f32::NEG_INFINITY)
-            & ((x667) < f32::INFINITY) & ((x669) > f32::NEG_INFINITY)
-            & ((x671) < f32::INFINITY) & ((x673) > f32::NEG_INFINITY)
-            & ((x675) < f32::INFINITY) & ((x677) > f32::NEG_INFINITY)
-            & ((x679) < f32::INFINITY) & ((x681) > f32::NEG_INFINITY);
+        ) & ((x553) < f32::INFINITY) & ((x555) > f32::NEG_INFINITY)
+            & ((x557) < f32::INFINITY) & ((x559) > f32::NEG_INFINITY)
+            & ((x561) < f32::INFINITY) & ((x563) > f32::NEG_INFINITY)
+            & ((x565) < f32::INFINITY) & ((x567) > f32::NEG_INFINITY)
+            & ((x569) < f32::INFINITY) & ((x571) > f32::NEG_INFINITY)
+            & ((x573) < f32::INFINITY) & ((x575) > f32::NEG_INFINITY);
         let mut ev = Evaluation {
             controller: tfa_runtime::solver::Problem::new(),
             j_u: [[0.0; N_U]; M_C],
@@ -2473,117 +2367,117 @@ impl Controller {
         ev.task_values[0] = x94;
         ev.controller.row_lower[0] = x179;
         ev.controller.row_upper[0] = x179;
-        ev.controller.a[0][0] = x204;
-        ev.controller.a[0][1] = x233;
-        ev.controller.a[0][2] = x233;
-        ev.controller.a[0][3] = x233;
-        ev.controller.a[0][4] = x273;
-        ev.controller.a[0][5] = x310;
-        ev.controller.a[0][6] = x328;
+        ev.controller.a[0][0] = x196;
+        ev.controller.a[0][1] = x213;
+        ev.controller.a[0][2] = x213;
+        ev.controller.a[0][3] = x213;
+        ev.controller.a[0][4] = x239;
+        ev.controller.a[0][5] = x262;
+        ev.controller.a[0][6] = x280;
         ev.j_u[0][0] = 1.0;
-        ev.task_errors[1] = x335;
-        ev.task_values[1] = x333;
-        ev.controller.row_lower[1] = x338;
-        ev.controller.row_upper[1] = x338;
-        ev.controller.a[1][7] = x339;
-        ev.j_u[1][1] = x329;
-        ev.task_errors[2] = x355;
-        ev.task_values[2] = x353;
-        ev.controller.row_lower[2] = x358;
-        ev.controller.row_upper[2] = x358;
-        ev.controller.a[2][1] = x386;
-        ev.controller.a[2][2] = x393;
-        ev.controller.a[2][3] = x400;
-        ev.controller.a[2][4] = x412;
-        ev.task_errors[3] = x415;
-        ev.task_values[3] = x415;
-        ev.controller.row_lower[3] = x418;
-        ev.controller.row_upper[3] = x418;
-        ev.controller.a[3][1] = x438;
-        ev.controller.a[3][2] = x438;
-        ev.controller.a[3][3] = x438;
-        ev.controller.a[3][4] = x454;
-        ev.controller.a[3][5] = x467;
-        ev.controller.a[3][6] = x473;
-        ev.task_errors[4] = x475;
-        ev.task_values[4] = x475;
-        ev.controller.row_lower[4] = x478;
-        ev.controller.row_upper[4] = x478;
-        ev.controller.a[4][0] = x490;
-        ev.controller.a[4][1] = x502;
-        ev.controller.a[4][2] = x502;
-        ev.controller.a[4][3] = x502;
-        ev.controller.a[4][4] = x514;
-        ev.controller.a[4][5] = x526;
-        ev.controller.a[4][6] = x535;
+        ev.task_errors[1] = x287;
+        ev.task_values[1] = x285;
+        ev.controller.row_lower[1] = x290;
+        ev.controller.row_upper[1] = x290;
+        ev.controller.a[1][7] = x291;
+        ev.j_u[1][1] = x281;
+        ev.task_errors[2] = x307;
+        ev.task_values[2] = x305;
+        ev.controller.row_lower[2] = x310;
+        ev.controller.row_upper[2] = x310;
+        ev.controller.a[2][1] = x339;
+        ev.controller.a[2][2] = x343;
+        ev.controller.a[2][3] = x347;
+        ev.controller.a[2][4] = x354;
+        ev.task_errors[3] = x357;
+        ev.task_values[3] = x357;
+        ev.controller.row_lower[3] = x360;
+        ev.controller.row_upper[3] = x360;
+        ev.controller.a[3][1] = x377;
+        ev.controller.a[3][2] = x377;
+        ev.controller.a[3][3] = x377;
+        ev.controller.a[3][4] = x388;
+        ev.controller.a[3][5] = x394;
+        ev.controller.a[3][6] = x400;
+        ev.task_errors[4] = x402;
+        ev.task_values[4] = x402;
+        ev.controller.row_lower[4] = x405;
+        ev.controller.row_upper[4] = x405;
+        ev.controller.a[4][0] = x417;
+        ev.controller.a[4][1] = x429;
+        ev.controller.a[4][2] = x429;
+        ev.controller.a[4][3] = x429;
+        ev.controller.a[4][4] = x441;
+        ev.controller.a[4][5] = x453;
+        ev.controller.a[4][6] = x462;
         ev.task_errors[5] = 0.0;
-        ev.task_values[5] = x548;
-        ev.controller.row_lower[5] = x551;
-        ev.controller.row_upper[5] = x551;
-        ev.controller.a[5][0] = x559;
-        ev.controller.a[5][1] = x578;
-        ev.controller.a[5][2] = x590;
-        ev.controller.a[5][3] = x602;
-        ev.controller.a[5][4] = x628;
+        ev.task_values[5] = x467;
+        ev.controller.row_lower[5] = x470;
+        ev.controller.row_upper[5] = x470;
+        ev.controller.a[5][0] = x474;
+        ev.controller.a[5][1] = x485;
+        ev.controller.a[5][2] = x494;
+        ev.controller.a[5][3] = x503;
+        ev.controller.a[5][4] = x522;
         ev.task_errors[6] = 0.0;
-        ev.task_values[6] = x634;
+        ev.task_values[6] = x528;
         ev.controller.row_lower[6] = 0.0;
         ev.controller.row_upper[6] = 0.0;
-        ev.controller.a[6][0] = x637;
-        ev.controller.a[6][1] = x642;
-        ev.controller.a[6][2] = x647;
-        ev.controller.a[6][3] = x652;
-        ev.controller.a[6][4] = x657;
+        ev.controller.a[6][0] = x531;
+        ev.controller.a[6][1] = x536;
+        ev.controller.a[6][2] = x541;
+        ev.controller.a[6][3] = x546;
+        ev.controller.a[6][4] = x551;
         ev.controller.a[6][7] = -1.0;
         ev.task_errors[7] = x9;
         ev.task_values[7] = x9;
-        ev.controller.row_lower[7] = x659;
-        ev.controller.row_upper[7] = x661;
+        ev.controller.row_lower[7] = x553;
+        ev.controller.row_upper[7] = x555;
         ev.controller.relaxable[7] = false;
         ev.controller.a[7][0] = 1.0;
         ev.task_errors[8] = x11;
         ev.task_values[8] = x11;
-        ev.controller.row_lower[8] = x663;
-        ev.controller.row_upper[8] = x665;
+        ev.controller.row_lower[8] = x557;
+        ev.controller.row_upper[8] = x559;
         ev.controller.relaxable[8] = false;
         ev.controller.a[8][1] = 1.0;
         ev.task_errors[9] = x7;
         ev.task_values[9] = x7;
-        ev.controller.row_lower[9] = x667;
-        ev.controller.row_upper[9] = x669;
+        ev.controller.row_lower[9] = x561;
+        ev.controller.row_upper[9] = x563;
         ev.controller.relaxable[9] = false;
         ev.controller.a[9][2] = 1.0;
         ev.task_errors[10] = x5;
         ev.task_values[10] = x5;
-        ev.controller.row_lower[10] = x671;
-        ev.controller.row_upper[10] = x673;
+        ev.controller.row_lower[10] = x565;
+        ev.controller.row_upper[10] = x567;
         ev.controller.relaxable[10] = false;
         ev.controller.a[10][3] = 1.0;
         ev.task_errors[11] = x3;
         ev.task_values[11] = x3;
-        ev.controller.row_lower[11] = x675;
-        ev.controller.row_upper[11] = x677;
+        ev.controller.row_lower[11] = x569;
+        ev.controller.row_upper[11] = x571;
         ev.controller.relaxable[11] = false;
         ev.controller.a[11][4] = 1.0;
         ev.task_errors[12] = x1;
         ev.task_values[12] = x1;
-        ev.controller.row_lower[12] = x679;
-        ev.controller.row_upper[12] = x681;
+        ev.controller.row_lower[12] = x573;
+        ev.controller.row_upper[12] = x575;
         ev.controller.relaxable[12] = false;
         ev.controller.a[12][5] = 1.0;
-        ev.prediction_errors[0] = x682;
+        ev.prediction_errors[0] = x576;
         ev.predictions[0] = x94;
-        ev.estimator.row_lower[0] = x685;
-        ev.estimator.row_upper[0] = x685;
-        ev.estimator.a[0][0] = x687;
-        ev.prediction_errors[1] = x688;
-        ev.predictions[1] = x333;
-        ev.estimator.row_lower[1] = x691;
-        ev.estimator.row_upper[1] = x691;
-        ev.estimator.a[1][1] = x329;
-        ev.events[0] = x699 > 0.0;
-        ev.events[1] = x700 > 0.0;
-        ev.events[2] = x701 > 0.0;
+        ev.estimator.row_lower[0] = x579;
+        ev.estimator.row_upper[0] = x579;
+        ev.estimator.a[0][0] = x581;
+        ev.prediction_errors[1] = x582;
+        ev.predictions[1] = x285;
+        ev.estimator.row_lower[1] = x585;
+        ev.estimator.row_upper[1] = x585;
+        ev.estimator.a[1][1] = x281;
+        ev.events[0] = x593 > 0.0;
+        ev.events[1] = x594 > 0.0;
+        ev.events[2] = x595 > 0.0;
         for j in 0..N_C {
             ev.controller.x_lower[j] = -VELOCITY_LIMIT[j];
             ev.controller.x_upper[j] = VELOCITY_LIMIT[j];
@@ -2802,529 +2696,423 @@ impl Controller {
         let x178 = x177 * x176;
         let x179 = -x178;
         let x180 = x52 * x52;
-        let x181 = -x73;
-        let x182 = x181 * x43;
-        let x183 = x77 * x50;
-        let x184 = x182 + x183;
-        let x185 = x80 * x184;
-        let x186 = x180 - x185;
-        let x187 = x80 * x80;
-        let x188 = x180 + x187;
-        let x189 = 1.0 / x188;
-        let x190 = x186 * x189;
-        let x191 = x181 * x84;
-        let x192 = x77 * x43;
-        let x193 = x191 + x192;
-        let x194 = -x193;
-        let x195 = x91 * x194;
-        let x196 = x87 * x88;
-        let x197 = x195 - x196;
-        let x198 = x87 * x87;
-        let x199 = x91 * x91;
-        let x200 = x198 + x199;
-        let x201 = 1.0 / x200;
-        let x202 = x197 * x201;
-        let x203 = if x82 >= 0.0 { x190 } else { x202 };
-        let x204 = -x203;
-        let x205 = x30 * x113;
-        let x206 = -x205;
-        let x207 = x206 * x43;
-        let x208 = x30 * x117;
-        let x209 = x208 * x50;
-        let x210 = x207 + x209;
-        let x211 = x52 * x210;
-        let x212 = x65 * x113;
-        let x213 = x212 * x43;
-        let x214 = x65 * x117;
-        let x215 = -x214;
-        let x216 = x50 * x215;
-        let x217 = x213 + x216;
-        let x218 = x80 * x217;
-        let x219 = x211 - x218;
-        let x220 = x189 * x219;
-        let x221 = x212 * x84;
-        let x222 = x43 * x215;
-        let x223 = x221 + x222;
-        let x224 = -x223;
-        let x225 = x91 * x224;
-        let x226 = x206 * x84;
-        let x227 = x208 * x43;
-        let x228 = x226 + x227;
-        let x229 = x88 * x228;
-        let x230 = x225 - x229;
-        let x231 = x201 * x230;
-        let x232 = if x82 >= 0.0 { x220 } else { x231 };
-        let x233 = -x232;
-        let x234 = -x111;
-        let x235 = x234 * x41;
-        let x236 = -x39;
-        let x237 = x236 * x113;
-        let x238 = x235 - x237;
-        let x239 = x238 * x43;
-        let x240 = x234 * x48;
-        let x241 = x236 * x117;
+        let x181 = -x80;
+        let x182 = x80 * x181;
+        let x183 = x180 - x182;
+        let x184 = x80 * x80;
+        let x185 = x180 + x184;
+        let x186 = 1.0 / x185;
+        let x187 = x183 * x186;
+        let x188 = x91 * x91;
+        let x189 = x87 * x88;
+        let x190 = x188 - x189;
+        let x191 = x87 * x87;
+        let x192 = x188 + x191;
+        let x193 = 1.0 / x192;
+        let x194 = x190 * x193;
+        let x195 = if x82 >= 0.0 { x187 } else { x194 };
+        let x196 = -x195;
+        let x197 = x30 * x120;
+        let x198 = -x197;
+        let x199 = x52 * x198;
+        let x200 = x65 * x120;
+        let x201 = x80 * x200;
+        let x202 = x199 - x201;
+        let x203 = x186 * x202;
+        let x204 = x65 * x151;
+        let x205 = -x204;
+        let x206 = x91 * x205;
+        let x207 = x30 * x151;
+        let x208 = -x207;
+        let x209 = x208 * x88;
+        let x210 = x206 - x209;
+        let x211 = x193 * x210;
+        let x212 = if x82 >= 0.0 { x203 } else { x211 };
+        let x213 = -x212;
+        let x214 = -x111;
+        let x215 = x214 * x52;
+        let x216 = -x39;
+        let x217 = x216 * x120;
+        let x218 = x215 - x217;
+        let x219 = x52 * x218;
+        let x220 = -x71;
+        let x221 = x220 * x120;
+        let x222 = x214 * x80;
+        let x223 = x221 - x222;
+        let x224 = x80 * x223;
+        let x225 = x219 - x224;
+        let x226 = x186 * x225;
+        let x227 = x220 * x151;
+        let x228 = x214 * x91;
+        let x229 = x227 - x228;
+        let x230 = -x229;
+        let x231 = x91 * x230;
+        let x232 = x214 * x87;
+        let x233 = x216 * x151;
+        let x234 = x232 - x233;
+        let x235 = x234 * x88;
+        let x236 = x231 - x235;
+        let x237 = x193 * x236;
+        let x238 = if x82 >= 0.0 { x226 } else { x237 };
+        let x239 = -x238;
+        let x240 = x106 * x52;
+        let x241 = x124 * x120;
         let x242 = x240 - x241;
-        let x243 = -x242;
-        let x244 = x50 * x243;
-        let x245 = x239 + x244;
-        let x246 = x52 * x245;
-        let x247 = -x71;
-        let x248 = x247 * x113;
-        let x249 = x234 * x73;
-        let x250 = x248 - x249;
-        let x251 = x250 * x43;
-        let x252 = x247 * x117;
-        let x253 = x234 * x77;
-        let x254 = x252 - x253;
-        let x255 = -x254;
-        let x256 = x50 * x255;
-        let x257 = x251 + x256;
-        let x258 = x80 * x257;
-        let x259 = x246 - x258;
-        let x260 = x189 * x259;
-        let x261 = x250 * x84;
-        let x262 = x43 * x255;
-        let x263 = x261 + x262;
-        let x264 = -x263;
-        let x265 = x91 * x264;
-        let x266 = x238 * x84;
-        let x267 = x43 * x243;
-        let x268 = x266 + x267;
-        let x269 = x88 * x268;
-        let x270 = x265 - x269;
-        let x271 = x201 * x270;
-        let x272 = if x82 >= 0.0 { x260 } else { x271 };
-        let x273 = -x272;
-        let x274 = x106 * x41;
-        let x275 = x124 * x113;
-        let x276 = x274 - x275;
-        let x277 = x276 * x43;
-        let x278 = x106 * x48;
-        let x279 = x124 * x117;
-        let x280 = x278 - x279;
-        let x281 = -x280;
-        let x282 = x50 * x281;
-        let x283 = x277 + x282;
-        let x284 = x52 * x283;
-        let x285 = x128 * x113;
-        let x286 = x106 * x73;
-        let x287 = x285 - x286;
-        let x288 = x287 * x43;
-        let x289 = x128 * x117;
-        let x290 = x106 * x77;
-        let x291 = x289 - x290;
-        let x292 = -x291;
-        let x293 = x50 * x292;
-        let x294 = x288 + x293;
-        let x295 = x80 * x294;
-        let x296 = x284 - x295;
-        let x297 = x189 * x296;
-        let x298 = x287 * x84;
-        let x299 = x43 * x292;
-        let x300 = x298 + x299;
-        let x301 = -x300;
-        let x302 = x91 * x301;
-        let x303 = x276 * x84;
-        let x304 = x43 * x281;
-        let x305 = x303 + x304;
-        let x306 = x88 * x305;
-        let x307 = x302 - x306;
-        let x308 = x201 * x307;
-        let x309 = if x82 >= 0.0 { x297 } else { x308 };
+        let x243 = x52 * x242;
+        let x244 = x128 * x120;
+        let x245 = x106 * x80;
+        let x246 = x244 - x245;
+        let x247 = x80 * x246;
+        let x248 = x243 - x247;
+        let x249 = x186 * x248;
+        let x250 = x128 * x151;
+        let x251 = x106 * x91;
+        let x252 = x250 - x251;
+        let x253 = -x252;
+        let x254 = x91 * x253;
+        let x255 = x106 * x87;
+        let x256 = x124 * x151;
+        let x257 = x255 - x256;
+        let x258 = x257 * x88;
+        let x259 = x254 - x258;
+        let x260 = x193 * x259;
+        let x261 = if x82 >= 0.0 { x249 } else { x260 };
+        let x262 = -x261;
+        let x263 = x52 * x91;
+        let x264 = x87 * x80;
+        let x265 = x263 - x264;
+        let x266 = x186 * x265;
+        let x267 = -x43;
+        let x268 = x41 * x267;
+        let x269 = x49 * x84;
+        let x270 = x268 + x269;
+        let x271 = -x270;
+        let x272 = x91 * x271;
+        let x273 = x73 * x267;
+        let x274 = x78 * x84;
+        let x275 = x273 + x274;
+        let x276 = x88 * x275;
+        let x277 = x272 - x276;
+        let x278 = x193 * x277;
+        let x279 = if x82 >= 0.0 { x266 } else { x278 };
+        let x280 = -x279;
+        let x281 = params.k_stiff;
+        let x282 = state.xhat_u[1];
+        let x283 = state.x_v[1];
+        let x284 = x282 - x283;
+        let x285 = x281 * x284;
+        let x286 = inputs.f_d;
+        let x287 = x148 - x286;
+        let x288 = params.k2;
+        let x289 = x288 * x287;
+        let x290 = -x289;
+        let x291 = -x281;
+        let x292 = x16 * -0.612;
+        let x293 = 0.1273 + x292;
+        let x294 = -0.5723 * x99;
+        let x295 = x293 + x294;
+        let x296 = -0.1157 * x111;
+        let x297 = x295 + x296;
+        let x298 = 0.0922 * x106;
+        let x299 = x297 + x298;
+        let x300 = params.sensor_offset;
+        let x301 = x106 * x300;
+        let x302 = x299 + x301;
+        let x303 = params.tool_length;
+        let x304 = x106 * x303;
+        let x305 = x302 + x304;
+        let x306 = params.p_z_c;
+        let x307 = x305 - x306;
+        let x308 = params.k3;
+        let x309 = x308 * x307;
         let x310 = -x309;
-        let x311 = x52 * x91;
-        let x312 = x87 * x80;
-        let x313 = x311 - x312;
-        let x314 = x189 * x313;
-        let x315 = -x43;
-        let x316 = x41 * x315;
-        let x317 = x49 * x84;
-        let x318 = x316 + x317;
-        let x319 = -x318;
-        let x320 = x91 * x319;
-        let x321 = x73 * x315;
-        let x322 = x78 * x84;
+        let x311 = -0.612 * x53;
+        let x312 = -0.5723 * x57;
+        let x313 = 0.163941 * x65;
+        let x314 = x312 + x313;
+        let x315 = x311 + x314;
+        let x316 = -0.1157 * x71;
+        let x317 = x315 + x316;
+        let x318 = 0.0922 * x128;
+        let x319 = x317 + x318;
+        let x320 = x128 * x300;
+        let x321 = x319 + x320;
+        let x322 = x128 * x303;
         let x323 = x321 + x322;
-        let x324 = x88 * x323;
-        let x325 = x320 - x324;
-        let x326 = x201 * x325;
-        let x327 = if x82 >= 0.0 { x314 } else { x326 };
-        let x328 = -x327;
-        let x329 = params.k_stiff;
-        let x330 = state.xhat_u[1];
-        let x331 = state.x_v[1];
-        let x332 = x330 - x331;
-        let x333 = x329 * x332;
-        let x334 = inputs.f_d;
-        let x335 = x148 - x334;
-        let x336 = params.k2;
-        let x337 = x336 * x335;
-        let x338 = -x337;
-        let x339 = -x329;
-        let x340 = x16 * -0.612;
-        let x341 = 0.1273 + x340;
-        let x342 = -0.5723 * x99;
-        let x343 = x341 + x342;
-        let x344 = -0.1157 * x111;
-        let x345 = x343 + x344;
-        let x346 = 0.0922 * x106;
-        let x347 = x345 + x346;
-        let x348 = params.sensor_offset;
-        let x349 = x106 * x348;
-        let x350 = x347 + x349;
-        let x351 = params.tool_length;
-        let x352 = x106 * x351;
-        let x353 = x350 + x352;
-        let x354 = params.p_z_c;
-        let x355 = x353 - x354;
-        let x356 = params.k3;
-        let x357 = x356 * x355;
-        let x358 = -x357;
-        let x359 = -0.612 * x53;
-        let x360 = -0.5723 * x57;
-        let x361 = 0.163941 * x65;
-        let x362 = x360 + x361;
-        let x363 = x359 + x362;
-        let x364 = -0.1157 * x71;
-        let x365 = x363 + x364;
-        let x366 = 0.0922 * x128;
-        let x367 = x365 + x366;
-        let x368 = x30 * x367;
-        let x369 = -0.612 * x13;
-        let x370 = -0.5723 * x20;
-        let x371 = x30 * 0.163941;
-        let x372 = x370 + x371;
-        let x373 = x369 + x372;
-        let x374 = -0.1157 * x39;
-        let x375 = x373 + x374;
-        let x376 = 0.0922 * x124;
-        let x377 = x375 + x376;
-        let x378 = x65 * x377;
-        let x379 = x368 - x378;
-        let x380 = x30 * x128;
-        let x381 = x65 * x124;
-        let x382 = x380 - x381;
-        let x383 = x348 * x382;
-        let x384 = x379 + x383;
-        let x385 = x351 * x382;
-        let x386 = x384 + x385;
-        let x387 = x367 - x359;
-        let x388 = x30 * x387;
-        let x389 = x377 - x369;
-        let x390 = x65 * x389;
-        let x391 = x388 - x390;
-        let x392 = x391 + x383;
-        let x393 = x385 + x392;
-        let x394 = x367 - x363;
-        let x395 = x30 * x394;
-        let x396 = x377 - x373;
-        let x397 = x65 * x396;
-        let x398 = x395 - x397;
-        let x399 = x398 + x383;
-        let x400 = x385 + x399;
-        let x401 = x367 - x365;
-        let x402 = x236 * x401;
-        let x403 = x377 - x375;
-        let x404 = x247 * x403;
-        let x405 = x402 - x404;
-        let x406 = x236 * x128;
-        let x407 = x247 * x124;
-        let x408 = x406 - x407;
-        let x409 = x348 * x408;
-        let x410 = x405 + x409;
-        let x411 = x351 * x408;
-        let x412 = x410 + x411;
-        let x413 = -x106;
-        let x414 = libm::atan2f(x151, x413);
-        let x415 = if x82 >= 0.0 { x414 } else { 0.0 };
-        let x416 = params.k4;
-        let x417 = x416 * x415;
-        let x418 = -x417;
-        let x419 = x30 * x73;
-        let x420 = x65 * x41;
-        let x421 = x419 - x420;
-        let x422 = x421 * x84;
-        let x423 = x30 * x77;
-        let x424 = x65 * x48;
-        let x425 = x423 - x424;
-        let x426 = -x425;
-        let x427 = x43 * x426;
-        let x428 = x422 + x427;
-        let x429 = x413 * x428;
-        let x430 = -x382;
-        let x431 = x151 * x430;
-        let x432 = x429 - x431;
-        let x433 = x151 * x151;
-        let x434 = x106 * x106;
-        let x435 = x433 + x434;
-        let x436 = 1.0 / x435;
-        let x437 = x432 * x436;
-        let x438 = if x82 >= 0.0 { x437 } else { 0.0 };
-        let x439 = x236 * x73;
-        let x440 = x247 * x41;
-        let x441 = x439 - x440;
-        let x442 = x441 * x84;
-        let x443 = x236 * x77;
-        let x444 = x247 * x48;
-        let x445 = x443 - x444;
-        let x446 = -x445;
-        let x447 = x43 * x446;
-        let x448 = x442 + x447;
-        let x449 = x413 * x448;
-        let x450 = -x408;
-        let x451 = x151 * x450;
-        let x452 = x449 - x451;
-        let x453 = x436 * x452;
-        let x454 = if x82 >= 0.0 { x453 } else { 0.0 };
-        let x455 = x124 * x73;
-        let x456 = x128 * x41;
-        let x457 = x455 - x456;
-        let x458 = x457 * x84;
-        let x459 = x124 * x77;
-        let x460 = x128 * x48;
-        let x461 = x459 - x460;
-        let x462 = -x461;
-        let x463 = x43 * x462;
-        let x464 = x458 + x463;
-        let x465 = x413 * x464;
-        let x466 = x436 * x465;
-        let x467 = if x82 >= 0.0 { x466 } else { 0.0 };
-        let x468 = x113 * x315;
-        let x469 = x118 * x84;
-        let x470 = x468 + x469;
-        let x471 = x413 * x470;
-        let x472 = x436 * x471;
-        let x473 = if x82 >= 0.0 { x472 } else { 0.0 };
-        let x474 = -x120;
-        let x475 = libm::atan2f(x474, x81);
-        let x476 = params.k5;
-        let x477 = x476 * x475;
-        let x478 = -x477;
-        let x479 = x52 * x184;
-        let x480 = x52 * x80;
-        let x481 = x479 + x480;
-        let x482 = 1.0 / x81;
-        let x483 = x481 * x482;
-        let x484 = x474 * x483;
-        let x485 = -x484;
-        let x486 = x120 * x120;
-        let x487 = x81 * x81;
-        let x488 = x486 + x487;
-        let x489 = 1.0 / x488;
-        let x490 = x485 * x489;
-        let x491 = x421 * x43;
-        let x492 = x50 * x426;
-        let x493 = x491 + x492;
-        let x494 = -x493;
-        let x495 = x81 * x494;
-        let x496 = x52 * x217;
-        let x497 = x80 * x210;
-        let x498 = x496 + x497;
-        let x499 = x482 * x498;
-        let x500 = x474 * x499;
-        let x501 = x495 - x500;
-        let x502 = x489 * x501;
-        let x503 = x441 * x43;
-        let x504 = x50 * x446;
-        let x505 = x503 + x504;
-        let x506 = -x505;
-        let x507 = x81 * x506;
-        let x508 = x52 * x257;
-        let x509 = x80 * x245;
-        let x510 = x508 + x509;
-        let x511 = x482 * x510;
-        let x512 = x474 * x511;
-        let x513 = x507 - x512;
-        let x514 = x489 * x513;
-        let x515 = x457 * x43;
-        let x516 = x50 * x462;
-        let x517 = x515 + x516;
-        let x518 = -x517;
-        let x519 = x81 * x518;
-        let x520 = x52 * x294;
-        let x521 = x80 * x283;
-        let x522 = x520 + x521;
-        let x523 = x482 * x522;
-        let x524 = x474 * x523;
-        let x525 = x519 - x524;
-        let x526 = x489 * x525;
-        let x527 = -x151;
-        let x528 = x81 * x527;
-        let x529 = x52 * x87;
-        let x530 = x80 * x91;
+        let x324 = x30 * x323;
+        let x325 = -0.612 * x13;
+        let x326 = -0.5723 * x20;
+        let x327 = x30 * 0.163941;
+        let x328 = x326 + x327;
+        let x329 = x325 + x328;
+        let x330 = -0.1157 * x39;
+        let x331 = x329 + x330;
+        let x332 = 0.0922 * x124;
+        let x333 = x331 + x332;
+        let x334 = x124 * x300;
+        let x335 = x333 + x334;
+        let x336 = x124 * x303;
+        let x337 = x335 + x336;
+        let x338 = x65 * x337;
+        let x339 = x324 - x338;
+        let x340 = x65 * x325;
+        let x341 = x30 * x311;
+        let x342 = x340 - x341;
+        let x343 = x342 + x339;
+        let x344 = x65 * x329;
+        let x345 = x30 * x315;
+        let x346 = x344 - x345;
+        let x347 = x346 + x339;
+        let x348 = x220 * x331;
+        let x349 = x216 * x317;
+        let x350 = x348 - x349;
+        let x351 = x216 * x323;
+        let x352 = x220 * x337;
+        let x353 = x351 - x352;
+        let x354 = x350 + x353;
+        let x355 = -x106;
+        let x356 = libm::atan2f(x151, x355);
+        let x357 = if x82 >= 0.0 { x356 } else { 0.0 };
+        let x358 = params.k4;
+        let x359 = x358 * x357;
+        let x360 = -x359;
+        let x361 = x30 * x91;
+        let x362 = x65 * x87;
+        let x363 = x361 - x362;
+        let x364 = x355 * x363;
+        let x365 = -x128;
+        let x366 = x30 * x365;
+        let x367 = -x124;
+        let x368 = x65 * x367;
+        let x369 = x366 - x368;
+        let x370 = x369 * x151;
+        let x371 = x364 - x370;
+        let x372 = x151 * x151;
+        let x373 = x106 * x106;
+        let x374 = x372 + x373;
+        let x375 = 1.0 / x374;
+        let x376 = x371 * x375;
+        let x377 = if x82 >= 0.0 { x376 } else { 0.0 };
+        let x378 = x216 * x91;
+        let x379 = x220 * x87;
+        let x380 = x378 - x379;
+        let x381 = x355 * x380;
+        let x382 = x216 * x365;
+        let x383 = x220 * x367;
+        let x384 = x382 - x383;
+        let x385 = x384 * x151;
+        let x386 = x381 - x385;
+        let x387 = x375 * x386;
+        let x388 = if x82 >= 0.0 { x387 } else { 0.0 };
+        let x389 = x124 * x91;
+        let x390 = x128 * x87;
+        let x391 = x389 - x390;
+        let x392 = x355 * x391;
+        let x393 = x375 * x392;
+        let x394 = if x82 >= 0.0 { x393 } else { 0.0 };
+        let x395 = x113 * x267;
+        let x396 = x118 * x84;
+        let x397 = x395 + x396;
+        let x398 = x355 * x397;
+        let x399 = x375 * x398;
+        let x400 = if x82 >= 0.0 { x399 } else { 0.0 };
+        let x401 = -x120;
+        let x402 = libm::atan2f(x401, x81);
+        let x403 = params.k5;
+        let x404 = x403 * x402;
+        let x405 = -x404;
+        let x406 = x52 * x181;
+        let x407 = x52 * x80;
+        let x408 = x406 + x407;
+        let x409 = 1.0 / x81;
+        let x410 = x408 * x409;
+        let x411 = x401 * x410;
+        let x412 = -x411;
+        let x413 = x120 * x120;
+        let x414 = x81 * x81;
+        let x415 = x413 + x414;
+        let x416 = 1.0 / x415;
+        let x417 = x412 * x416;
+        let x418 = x30 * x80;
+        let x419 = x65 * x52;
+        let x420 = x418 - x419;
+        let x421 = -x420;
+        let x422 = x81 * x421;
+        let x423 = x52 * x200;
+        let x424 = x80 * x198;
+        let x425 = x423 + x424;
+        let x426 = x409 * x425;
+        let x427 = x401 * x426;
+        let x428 = x422 - x427;
+        let x429 = x416 * x428;
+        let x430 = x216 * x80;
+        let x431 = x220 * x52;
+        let x432 = x430 - x431;
+        let x433 = -x432;
+        let x434 = x81 * x433;
+        let x435 = x52 * x223;
+        let x436 = x80 * x218;
+        let x437 = x435 + x436;
+        let x438 = x409 * x437;
+        let x439 = x401 * x438;
+        let x440 = x434 - x439;
+        let x441 = x416 * x440;
+        let x442 = x124 * x80;
+        let x443 = x128 * x52;
+        let x444 = x442 - x443;
+        let x445 = -x444;
+        let x446 = x81 * x445;
+        let x447 = x52 * x246;
+        let x448 = x80 * x242;
+        let x449 = x447 + x448;
+        let x450 = x409 * x449;
+        let x451 = x401 * x450;
+        let x452 = x446 - x451;
+        let x453 = x416 * x452;
+        let x454 = -x151;
+        let x455 = x81 * x454;
+        let x456 = x52 * x87;
+        let x457 = x80 * x91;
+        let x458 = x456 + x457;
+        let x459 = x409 * x458;
+        let x460 = x401 * x459;
+        let x461 = x455 - x460;
+        let x462 = x416 * x461;
+        let x463 = x305 * x151;
+        let x464 = x337 * x87;
+        let x465 = x323 * x91;
+        let x466 = x464 + x465;
+        let x467 = x463 + x466;
+        let x468 = inputs.v_d;
+        let x469 = if inputs.moving { 1.0 } else { 0.0 };
+        let x470 = x468 * x469;
+        let x471 = -x323;
+        let x472 = x471 * x87;
+        let x473 = x337 * x91;
+        let x474 = x472 + x473;
+        let x475 = x339 * x151;
+        let x476 = x65 * x305;
+        let x477 = 0.1273 * x65;
+        let x478 = x476 - x477;
+        let x479 = x478 * x87;
+        let x480 = 0.1273 * x30;
+        let x481 = x30 * x305;
+        let x482 = x480 - x481;
+        let x483 = x482 * x91;
+        let x484 = x479 + x483;
+        let x485 = x475 + x484;
+        let x486 = x343 * x151;
+        let x487 = x65 * x293;
+        let x488 = x476 - x487;
+        let x489 = x488 * x87;
+        let x490 = x30 * x293;
+        let x491 = x490 - x481;
+        let x492 = x491 * x91;
+        let x493 = x489 + x492;
+        let x494 = x486 + x493;
+        let x495 = x347 * x151;
+        let x496 = x65 * x295;
+        let x497 = x476 - x496;
+        let x498 = x497 * x87;
+        let x499 = x30 * x295;
+        let x500 = x499 - x481;
+        let x501 = x500 * x91;
+        let x502 = x498 + x501;
+        let x503 = x495 + x502;
+        let x504 = x354 * x151;
+        let x505 = x214 * x317;
+        let x506 = x220 * x297;
+        let x507 = x505 - x506;
+        let x508 = x220 * x305;
+        let x509 = x214 * x323;
+        let x510 = x508 - x509;
+        let x511 = x507 + x510;
+        let x512 = x511 * x87;
+        let x513 = x216 * x297;
+        let x514 = x214 * x331;
+        let x515 = x513 - x514;
+        let x516 = x214 * x337;
+        let x517 = x216 * x305;
+        let x518 = x516 - x517;
+        let x519 = x515 + x518;
+        let x520 = x519 * x91;
+        let x521 = x512 + x520;
+        let x522 = x504 + x521;
+        let x523 = x305 * x120;
+        let x524 = x337 * x52;
+        let x525 = x323 * x80;
+        let x526 = x524 + x525;
+        let x527 = x523 + x526;
+        let x528 = x527 - x283;
+        let x529 = x471 * x52;
+        let x530 = x337 * x80;
         let x531 = x529 + x530;
-        let x532 = x482 * x531;
-        let x533 = x474 * x532;
-        let x534 = x528 - x533;
-        let x535 = x489 * x534;
-        let x536 = x353 * x151;
-        let x537 = x124 * x348;
-        let x538 = x377 + x537;
-        let x539 = x124 * x351;
+        let x532 = x339 * x120;
+        let x533 = x478 * x52;
+        let x534 = x482 * x80;
+        let x535 = x533 + x534;
+        let x536 = x532 + x535;
+        let x537 = x343 * x120;
+        let x538 = x488 * x52;
+        let x539 = x491 * x80;
         let x540 = x538 + x539;
-        let x541 = x540 * x87;
-        let x542 = x128 * x348;
-        let x543 = x367 + x542;
-        let x544 = x128 * x351;
+        let x541 = x537 + x540;
+        let x542 = x347 * x120;
+        let x543 = x497 * x52;
+        let x544 = x500 * x80;
         let x545 = x543 + x544;
-        let x546 = x545 * x91;
-        let x547 = x541 + x546;
-        let x548 = x536 + x547;
-        let x549 = inputs.v_d;
-        let x550 = if inputs.moving { 1.0 } else { 0.0 };
-        let x551 = x549 * x550;
-        let x552 = -x128;
-        let x553 = x348 * x552;
-        let x554 = x553 - x367;
-        let x555 = x351 * x552;
-        let x556 = x554 + x555;
-        let x557 = x87 * x556;
-        let x558 = x540 * x91;
-        let x559 = x557 + x558;
-        let x560 = x151 * x386;
-        let x561 = x347 - 0.1273;
-        let x562 = x65 * x561;
-        let x563 = x65 * x106;
-        let x564 = x348 * x563;
-        let x565 = x562 + x564;
-        let x566 = x351 * x563;
-        let x567 = x565 + x566;
-        let x568 = x87 * x567;
-        let x569 = x30 * x106;
-        let x570 = -x569;
-        let x571 = x348 * x570;
-        let x572 = x30 * x561;
-        let x573 = x571 - x572;
-        let x574 = x351 * x570;
-        let x575 = x573 + x574;
-        let x576 = x91 * x575;
-        let x577 = x568 + x576;
-        let x578 = x560 + x577;
-        let x579 = x151 * x393;
-        let x580 = x347 - x341;
-        let x581 = x65 * x580;
-        let x582 = x581 + x564;
-        let x583 = x566 + x582;
-        let x584 = x87 * x583;
-        let x585 = x30 * x580;
-        let x586 = x571 - x585;
-        let x587 = x574 + x586;
-        let x588 = x91 * x587;
-        let x589 = x584 + x588;
-        let x590 = x579 + x589;
-        let x591 = x151 * x400;
-        let x592 = x347 - x343;
-        let x593 = x65 * x592;
-        let x594 = x593 + x564;
-        let x595 = x566 + x594;
-        let x596 = x87 * x595;
-        let x597 = x30 * x592;
-        let x598 = x571 - x597;
-        let x599 = x574 + x598;
-        let x600 = x91 * x599;
-        let x601 = x596 + x600;
-        let x602 = x591 + x601;
-        let x603 = x151 * x412;
-        let x604 = x347 - x345;
-        let x605 = x247 * x604;
-        let x606 = x234 * x401;
-        let x607 = x605 - x606;
-        let x608 = x247 * x106;
-        let x609 = x234 * x128;
-        let x610 = x608 - x609;
-        let x611 = x348 * x610;
-        let x612 = x607 + x611;
-        let x613 = x351 * x610;
-        let x614 = x612 + x613;
-        let x615 = x87 * x614;
-        let x616 = x234 * x403;
-        let x617 = x236 * x604;
-        let x618 = x616 - x617;
-        let x619 = x234 * x124;
-        let x620 = x236 * x106;
-        let x621 = x619 - x620;
-        let x622 = x348 * x621;
-        let x623 = x618 + x622;
-        let x624 = x351 * x621;
-        let x625 = x623 + x624;
-        let x626 = x91 * x625;
-        let x627 = x615 + x626;
-        let x628 = x603 + x627;
-        let x629 = x353 * x120;
-        let x630 = x540 * x52;
-        let x631 = x545 * x80;
-        let x632 = x630 + x631;
-        let x633 = x629 + x632;
-        let x634 = x633 - x331;
-        let x635 = x52 * x556;
-        let x636 = x540 * x80;
-        let x637 = x635 + x636;
-        let x638 = x120 * x386;
-        let x639 = x52 * x567;
-        let x640 = x80 * x575;
-        let x641 = x639 + x640;
-        let x642 = x638 + x641;
-        let x643 = x120 * x393;
-        let x644 = x52 * x583;
-        let x645 = x80 * x587;
-        let x646 = x644 + x645;
-        let x647 = x643 + x646;
-        let x648 = x120 * x400;
-        let x649 = x52 * x595;
-        let x650 = x80 * x599;
-        let x651 = x649 + x650;
-        let x652 = x648 + x651;
-        let x653 = x120 * x412;
-        let x654 = x52 * x614;
-        let x655 = x80 * x625;
-        let x656 = x654 + x655;
-        let x657 = x653 + x656;
-        let x658 = x9 - -6.2831855;
-        let x659 = -x658;
-        let x660 = x9 - 6.2831855;
-        let x661 = -x660;
-        let x662 = x11 - -6.2831855;
-        let x663 = -x662;
-        let x664 = x11 - 6.2831855;
-        let x665 = -x664;
-        let x666 = x7 - -6.2831855;
-        let x667 = -x666;
-        let x668 = x7 - 6.2831855;
-        let x669 = -x668;
-        let x670 = x5 - -6.2831855;
-        let x671 = -x670;
-        let x672 = x5 - 6.2831855;
-        let x673 = -x672;
-        let x674 = x3 - -6.2831855;
-        let x675 = -x674;
-        let x676 = x3 - 6.2831855;
-        let x677 = -x676;
-        let x678 = x1 - -6.2831855;
-        let x679 = -x678;
-        let x680 = x1 - 6.2831855;
-        let x681 = -x680;
-        let x682 = x94 - x176;
-        let x683 = params.l1;
-        let x684 = x683 * x682;
-        let x685 = -x684;
-        let x686 = if x174 >= 0.0 { 0.0 } else { 1.0 };
-        let x687 = 1.0 - x686;
-        let x688 = x333 - x148;
-        let x689 = params.l2;
-        let x690 = x689 * x688;
-        let x691 = -x690;
-        let x692 = x95 * x95;
-        let x693 = x133 * x133;
-        let x694 = x140 * x140;
-        let x695 = x693 + x694;
-        let x696 = x692 + x695;
-        let x697 = libm::sqrtf(x696);
-        let x698 = params.f_max;
-        let x699 = x697 - x698;
-        let x700 = x697 - 5.0;
-        let x701 = 1.0 - x697;
+        let x546 = x542 + x545;
+        let x547 = x354 * x120;
+        let x548 = x511 * x52;
+        let x549 = x519 * x80;
+        let x550 = x548 + x549;
+        let x551 = x547 + x550;
+        let x552 = x9 - -6.2831855;
+        let x553 = -x552;
+        let x554 = x9 - 6.2831855;
+        let x555 = -x554;
+        let x556 = x11 - -6.2831855;
+        let x557 = -x556;
+        let x558 = x11 - 6.2831855;
+        let x559 = -x558;
+        let x560 = x7 - -6.2831855;
+        let x561 = -x560;
+        let x562 = x7 - 6.2831855;
+        let x563 = -x562;
+        let x564 = x5 - -6.2831855;
+        let x565 = -x564;
+        let x566 = x5 - 6.2831855;
+        let x567 = -x566;
+        let x568 = x3 - -6.2831855;
+        let x569 = -x568;
+        let x570 = x3 - 6.2831855;
+        let x571 = -x570;
+        let x572 = x1 - -6.2831855;
+        let x573 = -x572;
+        let x574 = x1 - 6.2831855;
+        let x575 = -x574;
+        let x576 = x94 - x176;
+        let x577 = params.l1;
+        let x578 = x577 * x576;
+        let x579 = -x578;
+        let x580 = if x174 >= 0.0 { 0.0 } else { 1.0 };
+        let x581 = 1.0 - x580;
+        let x582 = x285 - x148;
+        let x583 = params.l2;
+        let x584 = x583 * x582;
+        let x585 = -x584;
+        let x586 = x95 * x95;
+        let x587 = x133 * x133;
+        let x588 = x140 * x140;
+        let x589 = x587 + x588;
+        let x590 = x586 + x589;
+        let x591 = libm::sqrtf(x590);
+        let x592 = params.f_max;
+        let x593 = x591 - x592;
+        let x594 = x591 - 5.0;
+        let x595 = 1.0 - x591;
         let fine: bool = tfa_runtime::eval::all_finite(
-            &[x176, x335, x329, x355, x415, x475, x9, x11, x7, x5, x3, x1, x682, x688],
+            &[x176, x287, x281, x307, x357, x402, x9, x11, x7, x5, x3, x1, x576, x582],
         );
         let fast = 'fast: {
             if !fine {
@@ -3371,78 +3159,78 @@ impl Controller {
             {
                 break 'fast None;
             }
-            let b0_0 = x204 * d0;
-            let b0_1 = x233 * d1;
-            let b0_2 = x233 * d2;
-            let b0_3 = x233 * d3;
-            let b0_4 = x273 * d4;
-            let b0_5 = x310 * d5;
-            let b0_6 = x328 * d6;
-            let b1_7 = x339 * d7;
-            let b2_1 = x386 * d1;
-            let b2_2 = x393 * d2;
-            let b2_3 = x400 * d3;
-            let b2_4 = x412 * d4;
-            let b3_1 = x438 * d1;
-            let b3_2 = x438 * d2;
-            let b3_3 = x438 * d3;
-            let b3_4 = x454 * d4;
-            let b3_5 = x467 * d5;
-            let b3_6 = x473 * d6;
-            let b4_0 = x490 * d0;
-            let b4_1 = x502 * d1;
-            let b4_2 = x502 * d2;
-            let b4_3 = x502 * d3;
-            let b4_4 = x514 * d4;
-            let b4_5 = x526 * d5;
-            let b4_6 = x535 * d6;
-            let b5_0 = x559 * d0;
-            let b5_1 = x578 * d1;
-            let b5_2 = x590 * d2;
-            let b5_3 = x602 * d3;
-            let b5_4 = x628 * d4;
-            let b6_0 = x637 * d0;
-            let b6_1 = x642 * d1;
-            let b6_2 = x647 * d2;
-            let b6_3 = x652 * d3;
-            let b6_4 = x657 * d4;
+            let b0_0 = x196 * d0;
+            let b0_1 = x213 * d1;
+            let b0_2 = x213 * d2;
+            let b0_3 = x213 * d3;
+            let b0_4 = x239 * d4;
+            let b0_5 = x262 * d5;
+            let b0_6 = x280 * d6;
+            let b1_7 = x291 * d7;
+            let b2_1 = x339 * d1;
+            let b2_2 = x343 * d2;
+            let b2_3 = x347 * d3;
+            let b2_4 = x354 * d4;
+            let b3_1 = x377 * d1;
+            let b3_2 = x377 * d2;
+            let b3_3 = x377 * d3;
+            let b3_4 = x388 * d4;
+            let b3_5 = x394 * d5;
+            let b3_6 = x400 * d6;
+            let b4_0 = x417 * d0;
+            let b4_1 = x429 * d1;
+            let b4_2 = x429 * d2;
+            let b4_3 = x429 * d3;
+            let b4_4 = x441 * d4;
+            let b4_5 = x453 * d5;
+            let b4_6 = x462 * d6;
+            let b5_0 = x474 * d0;
+            let b5_1 = x485 * d1;
+            let b5_2 = x494 * d2;
+            let b5_3 = x503 * d3;
+            let b5_4 = x522 * d4;
+            let b6_0 = x531 * d0;
+            let b6_1 = x536 * d1;
+            let b6_2 = x541 * d2;
+            let b6_3 = x546 * d3;
+            let b6_4 = x551 * d4;
             let b6_7 = -1.0 * d7;
-            let s0_0 = ((b0_0 * x204 + b0_1 * x233) + (b0_2 * x233 + b0_3 * x233))
-                + ((b0_4 * x273 + b0_5 * x310) + b0_6 * x328);
-            let s1_1 = b1_7 * x339;
-            let s2_0 = (b2_1 * x233 + b2_2 * x233) + (b2_3 * x233 + b2_4 * x273);
-            let s2_2 = (b2_1 * x386 + b2_2 * x393) + (b2_3 * x400 + b2_4 * x412);
-            let s3_0 = ((b3_1 * x233 + b3_2 * x233) + b3_3 * x233)
-                + ((b3_4 * x273 + b3_5 * x310) + b3_6 * x328);
-            let s3_2 = (b3_1 * x386 + b3_2 * x393) + (b3_3 * x400 + b3_4 * x412);
-            let s3_3 = ((b3_1 * x438 + b3_2 * x438) + b3_3 * x438)
-                + ((b3_4 * x454 + b3_5 * x467) + b3_6 * x473);
-            let s4_0 = ((b4_0 * x204 + b4_1 * x233) + (b4_2 * x233 + b4_3 * x233))
-                + ((b4_4 * x273 + b4_5 * x310) + b4_6 * x328);
-            let s4_2 = (b4_1 * x386 + b4_2 * x393) + (b4_3 * x400 + b4_4 * x412);
-            let s4_3 = ((b4_1 * x438 + b4_2 * x438) + b4_3 * x438)
-                + ((b4_4 * x454 + b4_5 * x467) + b4_6 * x473);
-            let s4_4 = ((b4_0 * x490 + b4_1 * x502) + (b4_2 * x502 + b4_3 * x502))
-                + ((b4_4 * x514 + b4_5 * x526) + b4_6 * x535);
-            let s5_0 = ((b5_0 * x204 + b5_1 * x233) + b5_2 * x233)
-                + (b5_3 * x233 + b5_4 * x273);
-            let s5_2 = (b5_1 * x386 + b5_2 * x393) + (b5_3 * x400 + b5_4 * x412);
-            let s5_3 = (b5_1 * x438 + b5_2 * x438) + (b5_3 * x438 + b5_4 * x454);
-            let s5_4 = ((b5_0 * x490 + b5_1 * x502) + b5_2 * x502)
-                + (b5_3 * x502 + b5_4 * x514);
-            let s5_5 = ((b5_0 * x559 + b5_1 * x578) + b5_2 * x590)
-                + (b5_3 * x602 + b5_4 * x628);
-            let s6_0 = ((b6_0 * x204 + b6_1 * x233) + b6_2 * x233)
-                + (b6_3 * x233 + b6_4 * x273);
-            let s6_1 = b6_7 * x339;
-            let s6_2 = (b6_1 * x386 + b6_2 * x393) + (b6_3 * x400 + b6_4 * x412);
-            let s6_3 = (b6_1 * x438 + b6_2 * x438) + (b6_3 * x438 + b6_4 * x454);
-            let s6_4 = ((b6_0 * x490 + b6_1 * x502) + b6_2 * x502)
-                + (b6_3 * x502 + b6_4 * x514);
-            let s6_5 = ((b6_0 * x559 + b6_1 * x578) + b6_2 * x590)
-                + (b6_3 * x602 + b6_4 * x628);
-            let s6_6 = ((b6_0 * x637 + b6_1 * x642) + b6_2 * x647)
-                + ((b6_3 * x652 + b6_4 * x657) + b6_7 * -1.0);
+            let s0_0 = ((b0_0 * x196 + b0_1 * x213) + (b0_2 * x213 + b0_3 * x213))
+                + ((b0_4 * x239 + b0_5 * x262) + b0_6 * x280);
+            let s1_1 = b1_7 * x291;
+            let s2_0 = (b2_1 * x213 + b2_2 * x213) + (b2_3 * x213 + b2_4 * x239);
+            let s2_2 = (b2_1 * x339 + b2_2 * x343) + (b2_3 * x347 + b2_4 * x354);
+            let s3_0 = ((b3_1 * x213 + b3_2 * x213) + b3_3 * x213)
+                + ((b3_4 * x239 + b3_5 * x262) + b3_6 * x280);
+            let s3_2 = (b3_1 * x339 + b3_2 * x343) + (b3_3 * x347 + b3_4 * x354);
+            let s3_3 = ((b3_1 * x377 + b3_2 * x377) + b3_3 * x377)
+                + ((b3_4 * x388 + b3_5 * x394) + b3_6 * x400);
+            let s4_0 = ((b4_0 * x196 + b4_1 * x213) + (b4_2 * x213 + b4_3 * x213))
+                + ((b4_4 * x239 + b4_5 * x262) + b4_6 * x280);
+            let s4_2 = (b4_1 * x339 + b4_2 * x343) + (b4_3 * x347 + b4_4 * x354);
+            let s4_3 = ((b4_1 * x377 + b4_2 * x377) + b4_3 * x377)
+                + ((b4_4 * x388 + b4_5 * x394) + b4_6 * x400);
+            let s4_4 = ((b4_0 * x417 + b4_1 * x429) + (b4_2 * x429 + b4_3 * x429))
+                + ((b4_4 * x441 + b4_5 * x453) + b4_6 * x462);
+            let s5_0 = ((b5_0 * x196 + b5_1 * x213) + b5_2 * x213)
+                + (b5_3 * x213 + b5_4 * x239);
+            let s5_2 = (b5_1 * x339 + b5_2 * x343) + (b5_3 * x347 + b5_4 * x354);
+            let s5_3 = (b5_1 * x377 + b5_2 * x377) + (b5_3 * x377 + b5_4 * x388);
+            let s5_4 = ((b5_0 * x417 + b5_1 * x429) + b5_2 * x429)
+                + (b5_3 * x429 + b5_4 * x441);
+            let s5_5 = ((b5_0 * x474 + b5_1 * x485) + b5_2 * x494)
+                + (b5_3 * x503 + b5_4 * x522);
+            let s6_0 = ((b6_0 * x196 + b6_1 * x213) + b6_2 * x213)
+                + (b6_3 * x213 + b6_4 * x239);
+            let s6_1 = b6_7 * x291;
+            let s6_2 = (b6_1 * x339 + b6_2 * x343) + (b6_3 * x347 + b6_4 * x354);
+            let s6_3 = (b6_1 * x377 + b6_2 * x377) + (b6_3 * x377 + b6_4 * x388);
+            let s6_4 = ((b6_0 * x417 + b6_1 * x429) + b6_2 * x429)
+                + (b6_3 * x429 + b6_4 * x441);
+            let s6_5 = ((b6_0 * x474 + b6_1 * x485) + b6_2 * x494)
+                + (b6_3 * x503 + b6_4 * x522);
+            let s6_6 = ((b6_0 * x531 + b6_1 * x536) + b6_2 * x541)
+                + ((b6_3 * x546 + b6_4 * x551) + b6_7 * -1.0);
             let dg0 = s0_0;
             if !(dg0 > <f32 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                 break 'fast None;
@@ -3534,10 +3322,10 @@ impl Controller {
             let m6_3 = -((l6_3 + l6_4 * m4_3) + l6_5 * m5_3);
             let m6_4 = -(l6_4 + l6_5 * m5_4);
             let m6_5 = -(l6_5);
-            let lo_e0 = x685;
-            let up_e0 = x685;
-            let lo_e1 = x691;
-            let up_e1 = x691;
+            let lo_e0 = x579;
+            let up_e0 = x579;
+            let lo_e1 = x585;
+            let up_e1 = x585;
             let est = {
                 #[allow(dead_code)]
                 #[inline(always)]
@@ -3553,10 +3341,10 @@ impl Controller {
                 {
                     break 'fast None;
                 }
-                let b0_0 = x687 * d0;
-                let b1_1 = x329 * d1;
-                let s0_0 = b0_0 * x687;
-                let s1_1 = b1_1 * x329;
+                let b0_0 = x581 * d0;
+                let b1_1 = x281 * d1;
+                let s0_0 = b0_0 * x581;
+                let s1_1 = b1_1 * x281;
                 let dg0 = s0_0;
                 if !(dg0 > <f32 as tfa_runtime::real::Real>::SCHUR_PIVOT_TOL * s0_0) {
                     break 'fast None;
@@ -3579,8 +3367,8 @@ impl Controller {
                 let wa_1 = za_1 * iv1;
                 let ya_0 = wa_0;
                 let ya_1 = wa_1;
-                let xa_0 = d0 * (x687 * ya_0);
-                let xa_1 = d1 * (x329 * ya_1);
+                let xa_0 = d0 * (x581 * ya_0);
+                let xa_1 = d1 * (x281 * ya_1);
                 let cert_t = iv0 * s0_0 + iv1 * s1_1;
                 let [xb_0, xb_1] = if cert_t
                     * (22.0 * (0.5 * <f32 as tfa_runtime::real::Real>::EPSILON))
@@ -3588,14 +3376,14 @@ impl Controller {
                 {
                     [xa_0, xa_1]
                 } else {
-                    let r0 = lo_e0 - (x687 * xa_0);
-                    let r1 = lo_e1 - (x329 * xa_1);
+                    let r0 = lo_e0 - (x581 * xa_0);
+                    let r1 = lo_e1 - (x281 * xa_1);
                     if !((libm::fabsf(r0)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (libm::fabsf(lo_e0) + libm::fabsf(x687 * xa_0)))
+                            * (libm::fabsf(lo_e0) + libm::fabsf(x581 * xa_0)))
                         & (libm::fabsf(r1)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabsf(lo_e1) + libm::fabsf(x329 * xa_1))))
+                                * (libm::fabsf(lo_e1) + libm::fabsf(x281 * xa_1))))
                     {
                         break 'fast None;
                     }
@@ -3605,8 +3393,8 @@ impl Controller {
                     let wb_1 = zb_1 * iv1;
                     let yb_0 = wb_0;
                     let yb_1 = wb_1;
-                    let xc_0 = d0 * (x687 * yb_0);
-                    let xc_1 = d1 * (x329 * yb_1);
+                    let xc_0 = d0 * (x581 * yb_0);
+                    let xc_1 = d1 * (x281 * yb_1);
                     [xa_0 + xc_0, xa_1 + xc_1]
                 };
                 let xn: f32 = -0.0 + libm::fabsf(xb_0) + libm::fabsf(xb_1);
@@ -3654,37 +3442,37 @@ impl Controller {
                 if inputs.reject_d2 { xhat_u_dot[1] } else { 0.0 },
             ];
             let shift_c0 = 1.0 * dhat[0];
-            let shift_c1 = x329 * dhat[1];
+            let shift_c1 = x281 * dhat[1];
             let lo_c0 = x179;
             let lo_c0 = lo_c0 - shift_c0;
             let up_c0 = x179;
             let up_c0 = up_c0 - shift_c0;
-            let lo_c1 = x338;
+            let lo_c1 = x290;
             let lo_c1 = lo_c1 - shift_c1;
-            let up_c1 = x338;
+            let up_c1 = x290;
             let up_c1 = up_c1 - shift_c1;
-            let lo_c2 = x358;
-            let up_c2 = x358;
-            let lo_c3 = x418;
-            let up_c3 = x418;
-            let lo_c4 = x478;
-            let up_c4 = x478;
-            let lo_c5 = x551;
-            let up_c5 = x551;
+            let lo_c2 = x310;
+            let up_c2 = x310;
+            let lo_c3 = x360;
+            let up_c3 = x360;
+            let lo_c4 = x405;
+            let up_c4 = x405;
+            let lo_c5 = x470;
+            let up_c5 = x470;
             let lo_c6 = 0.0;
             let up_c6 = 0.0;
-            let lo_c7 = x659;
-            let up_c7 = x661;
-            let lo_c8 = x663;
-            let up_c8 = x665;
-            let lo_c9 = x667;
-            let up_c9 = x669;
-            let lo_c10 = x671;
-            let up_c10 = x673;
-            let lo_c11 = x675;
-            let up_c11 = x677;
-            let lo_c12 = x679;
-            let up_c12 = x681;
+            let lo_c7 = x553;
+            let up_c7 = x555;
+            let lo_c8 = x557;
+            let up_c8 = x559;
+            let lo_c9 = x561;
+            let up_c9 = x563;
+            let lo_c10 = x565;
+            let up_c10 = x567;
+            let lo_c11 = x569;
+            let up_c11 = x571;
+            let lo_c12 = x573;
+            let up_c12 = x575;
             let sol = {
                 if !(lo_c0 == up_c0 && lo_c1 == up_c1 && lo_c2 == up_c2 && lo_c3 == up_c3
                     && lo_c4 == up_c4 && lo_c5 == up_c5 && lo_c6 == up_c6
@@ -3727,22 +3515,22 @@ impl Controller {
                 let ya_5 = wa_5 + m6_5 * wa_6;
                 let ya_6 = wa_6;
                 let xa_0 = d0
-                    * ((x204 * ya_0 + x490 * ya_4) + (x559 * ya_5 + x637 * ya_6));
+                    * ((x196 * ya_0 + x417 * ya_4) + (x474 * ya_5 + x531 * ya_6));
                 let xa_1 = d1
-                    * (((x233 * ya_0 + x386 * ya_2) + x438 * ya_3)
-                        + ((x502 * ya_4 + x578 * ya_5) + x642 * ya_6));
+                    * (((x213 * ya_0 + x339 * ya_2) + x377 * ya_3)
+                        + ((x429 * ya_4 + x485 * ya_5) + x536 * ya_6));
                 let xa_2 = d2
-                    * (((x233 * ya_0 + x393 * ya_2) + x438 * ya_3)
-                        + ((x502 * ya_4 + x590 * ya_5) + x647 * ya_6));
+                    * (((x213 * ya_0 + x343 * ya_2) + x377 * ya_3)
+                        + ((x429 * ya_4 + x494 * ya_5) + x541 * ya_6));
                 let xa_3 = d3
-                    * (((x233 * ya_0 + x400 * ya_2) + x438 * ya_3)
-                        + ((x502 * ya_4 + x602 * ya_5) + x652 * ya_6));
+                    * (((x213 * ya_0 + x347 * ya_2) + x377 * ya_3)
+                        + ((x429 * ya_4 + x503 * ya_5) + x546 * ya_6));
                 let xa_4 = d4
-                    * (((x273 * ya_0 + x412 * ya_2) + x454 * ya_3)
-                        + ((x514 * ya_4 + x628 * ya_5) + x657 * ya_6));
-                let xa_5 = d5 * ((x310 * ya_0 + x467 * ya_3) + x526 * ya_4);
-                let xa_6 = d6 * ((x328 * ya_0 + x473 * ya_3) + x535 * ya_4);
-                let xa_7 = d7 * (x339 * ya_1 + -1.0 * ya_6);
+                    * (((x239 * ya_0 + x354 * ya_2) + x388 * ya_3)
+                        + ((x441 * ya_4 + x522 * ya_5) + x551 * ya_6));
+                let xa_5 = d5 * ((x262 * ya_0 + x394 * ya_3) + x453 * ya_4);
+                let xa_6 = d6 * ((x280 * ya_0 + x400 * ya_3) + x462 * ya_4);
+                let xa_7 = d7 * (x291 * ya_1 + -1.0 * ya_6);
                 let cert_t = ((iv0 * s0_0 + iv1 * s1_1)
                     + (iv2 * (s2_2 + s0_0 * (m2_0 * m2_0))
                         + iv3 * ((s3_3 + s0_0 * (m3_0 * m3_0)) + s2_2 * (m3_2 * m3_2))))
@@ -3764,60 +3552,60 @@ impl Controller {
                     [xa_0, xa_1, xa_2, xa_3, xa_4, xa_5, xa_6, xa_7]
                 } else {
                     let r0 = lo_c0
-                        - (((x204 * xa_0 + x233 * xa_1) + (x233 * xa_2 + x233 * xa_3))
-                            + ((x273 * xa_4 + x310 * xa_5) + x328 * xa_6));
-                    let r1 = lo_c1 - (x339 * xa_7);
+                        - (((x196 * xa_0 + x213 * xa_1) + (x213 * xa_2 + x213 * xa_3))
+                            + ((x239 * xa_4 + x262 * xa_5) + x280 * xa_6));
+                    let r1 = lo_c1 - (x291 * xa_7);
                     let r2 = lo_c2
-                        - ((x386 * xa_1 + x393 * xa_2) + (x400 * xa_3 + x412 * xa_4));
+                        - ((x339 * xa_1 + x343 * xa_2) + (x347 * xa_3 + x354 * xa_4));
                     let r3 = lo_c3
-                        - (((x438 * xa_1 + x438 * xa_2) + x438 * xa_3)
-                            + ((x454 * xa_4 + x467 * xa_5) + x473 * xa_6));
+                        - (((x377 * xa_1 + x377 * xa_2) + x377 * xa_3)
+                            + ((x388 * xa_4 + x394 * xa_5) + x400 * xa_6));
                     let r4 = lo_c4
-                        - (((x490 * xa_0 + x502 * xa_1) + (x502 * xa_2 + x502 * xa_3))
-                            + ((x514 * xa_4 + x526 * xa_5) + x535 * xa_6));
+                        - (((x417 * xa_0 + x429 * xa_1) + (x429 * xa_2 + x429 * xa_3))
+                            + ((x441 * xa_4 + x453 * xa_5) + x462 * xa_6));
                     let r5 = lo_c5
-                        - (((x559 * xa_0 + x578 * xa_1) + x590 * xa_2)
-                            + (x602 * xa_3 + x628 * xa_4));
+                        - (((x474 * xa_0 + x485 * xa_1) + x494 * xa_2)
+                            + (x503 * xa_3 + x522 * xa_4));
                     let r6 = lo_c6
-                        - (((x637 * xa_0 + x642 * xa_1) + x647 * xa_2)
-                            + ((x652 * xa_3 + x657 * xa_4) + -1.0 * xa_7));
+                        - (((x531 * xa_0 + x536 * xa_1) + x541 * xa_2)
+                            + ((x546 * xa_3 + x551 * xa_4) + -1.0 * xa_7));
                     if !((libm::fabsf(r0)
                         <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                            * (((libm::fabsf(lo_c0) + libm::fabsf(x204 * xa_0))
-                                + (libm::fabsf(x233 * xa_1) + libm::fabsf(x233 * xa_2)))
-                                + ((libm::fabsf(x233 * xa_3) + libm::fabsf(x273 * xa_4))
-                                    + (libm::fabsf(x310 * xa_5) + libm::fabsf(x328 * xa_6)))))
+                            * (((libm::fabsf(lo_c0) + libm::fabsf(x196 * xa_0))
+                                + (libm::fabsf(x213 * xa_1) + libm::fabsf(x213 * xa_2)))
+                                + ((libm::fabsf(x213 * xa_3) + libm::fabsf(x239 * xa_4))
+                                    + (libm::fabsf(x262 * xa_5) + libm::fabsf(x280 * xa_6)))))
                         & (libm::fabsf(r1)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (libm::fabsf(lo_c1) + libm::fabsf(x339 * xa_7)))
+                                * (libm::fabsf(lo_c1) + libm::fabsf(x291 * xa_7)))
                         & (libm::fabsf(r2)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabsf(lo_c2) + libm::fabsf(x386 * xa_1))
-                                    + libm::fabsf(x393 * xa_2))
-                                    + (libm::fabsf(x400 * xa_3) + libm::fabsf(x412 * xa_4))))
+                                * (((libm::fabsf(lo_c2) + libm::fabsf(x339 * xa_1))
+                                    + libm::fabsf(x343 * xa_2))
+                                    + (libm::fabsf(x347 * xa_3) + libm::fabsf(x354 * xa_4))))
                         & (libm::fabsf(r3)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabsf(lo_c3) + libm::fabsf(x438 * xa_1))
-                                    + (libm::fabsf(x438 * xa_2) + libm::fabsf(x438 * xa_3)))
-                                    + ((libm::fabsf(x454 * xa_4) + libm::fabsf(x467 * xa_5))
-                                        + libm::fabsf(x473 * xa_6))))
+                                * (((libm::fabsf(lo_c3) + libm::fabsf(x377 * xa_1))
+                                    + (libm::fabsf(x377 * xa_2) + libm::fabsf(x377 * xa_3)))
+                                    + ((libm::fabsf(x388 * xa_4) + libm::fabsf(x394 * xa_5))
+                                        + libm::fabsf(x400 * xa_6))))
                         & (libm::fabsf(r4)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabsf(lo_c4) + libm::fabsf(x490 * xa_0))
-                                    + (libm::fabsf(x502 * xa_1) + libm::fabsf(x502 * xa_2)))
-                                    + ((libm::fabsf(x502 * xa_3) + libm::fabsf(x514 * xa_4))
-                                        + (libm::fabsf(x526 * xa_5) + libm::fabsf(x535 * xa_6)))))
+                                * (((libm::fabsf(lo_c4) + libm::fabsf(x417 * xa_0))
+                                    + (libm::fabsf(x429 * xa_1) + libm::fabsf(x429 * xa_2)))
+                                    + ((libm::fabsf(x429 * xa_3) + libm::fabsf(x441 * xa_4))
+                                        + (libm::fabsf(x453 * xa_5) + libm::fabsf(x462 * xa_6)))))
                         & (libm::fabsf(r5)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabsf(lo_c5) + libm::fabsf(x559 * xa_0))
-                                    + libm::fabsf(x578 * xa_1))
-                                    + ((libm::fabsf(x590 * xa_2) + libm::fabsf(x602 * xa_3))
-                                        + libm::fabsf(x628 * xa_4))))
+                                * (((libm::fabsf(lo_c5) + libm::fabsf(x474 * xa_0))
+                                    + libm::fabsf(x485 * xa_1))
+                                    + ((libm::fabsf(x494 * xa_2) + libm::fabsf(x503 * xa_3))
+                                        + libm::fabsf(x522 * xa_4))))
                         & (libm::fabsf(r6)
                             <= <f32 as tfa_runtime::real::Real>::SCHUR_RESIDUAL_TOL
-                                * (((libm::fabsf(lo_c6) + libm::fabsf(x637 * xa_0))
-                                    + (libm::fabsf(x642 * xa_1) + libm::fabsf(x647 * xa_2)))
-                                    + ((libm::fabsf(x652 * xa_3) + libm::fabsf(x657 * xa_4))
+                                * (((libm::fabsf(lo_c6) + libm::fabsf(x531 * xa_0))
+                                    + (libm::fabsf(x536 * xa_1) + libm::fabsf(x541 * xa_2)))
+                                    + ((libm::fabsf(x546 * xa_3) + libm::fabsf(x551 * xa_4))
                                         + libm::fabsf(-1.0 * xa_7)))))
                     {
                         break 'fast None;
@@ -3847,22 +3635,22 @@ impl Controller {
                     let yb_5 = wb_5 + m6_5 * wb_6;
                     let yb_6 = wb_6;
                     let xc_0 = d0
-                        * ((x204 * yb_0 + x490 * yb_4) + (x559 * yb_5 + x637 * yb_6));
+                        * ((x196 * yb_0 + x417 * yb_4) + (x474 * yb_5 + x531 * yb_6));
                     let xc_1 = d1
-                        * (((x233 * yb_0 + x386 * yb_2) + x438 * yb_3)
-                            + ((x502 * yb_4 + x578 * yb_5) + x642 * yb_6));
+                        * (((x213 * yb_0 + x339 * yb_2) + x377 * yb_3)
+                            + ((x429 * yb_4 + x485 * yb_5) + x536 * yb_6));
                     let xc_2 = d2
-                        * (((x233 * yb_0 + x393 * yb_2) + x438 * yb_3)
-                            + ((x502 * yb_4 + x590 * yb_5) + x647 * yb_6));
+                        * (((x213 * yb_0 + x343 * yb_2) + x377 * yb_3)
+                            + ((x429 * yb_4 + x494 * yb_5) + x541 * yb_6));
                     let xc_3 = d3
-                        * (((x233 * yb_0 + x400 * yb_2) + x438 * yb_3)
-                            + ((x502 * yb_4 + x602 * yb_5) + x652 * yb_6));
+                        * (((x213 * yb_0 + x347 * yb_2) + x377 * yb_3)
+                            + ((x429 * yb_4 + x503 * yb_5) + x546 * yb_6));
                     let xc_4 = d4
-                        * (((x273 * yb_0 + x412 * yb_2) + x454 * yb_3)
-                            + ((x514 * yb_4 + x628 * yb_5) + x657 * yb_6));
-                    let xc_5 = d5 * ((x310 * yb_0 + x467 * yb_3) + x526 * yb_4);
-                    let xc_6 = d6 * ((x328 * yb_0 + x473 * yb_3) + x535 * yb_4);
-                    let xc_7 = d7 * (x339 * yb_1 + -1.0 * yb_6);
+                        * (((x239 * yb_0 + x354 * yb_2) + x388 * yb_3)
+                            + ((x441 * yb_4 + x522 * yb_5) + x551 * yb_6));
+                    let xc_5 = d5 * ((x262 * yb_0 + x394 * yb_3) + x453 * yb_4);
+                    let xc_6 = d6 * ((x280 * yb_0 + x400 * yb_3) + x462 * yb_4);
+                    let xc_7 = d7 * (x291 * yb_1 + -1.0 * yb_6);
                     [
                         xa_0 + xc_0,
                         xa_1 + xc_1,
@@ -4075,9 +3863,9 @@ impl Controller {
             return Err(Error::Declined);
         };
         let (task_errors, prediction_errors, events, named) = (
-            [x176, x335, x355, x415, x475, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
-            [x682, x688],
-            [x699 > 0.0, x700 > 0.0, x701 > 0.0],
+            [x176, x287, x307, x357, x402, 0.0, 0.0, x9, x11, x7, x5, x3, x1],
+            [x576, x582],
+            [x593 > 0.0, x594 > 0.0, x595 > 0.0],
             [],
         );
         let (relaxed_task_rows, relaxed_measurement_rows) = ([false; M_C], [false; M_E]);

@@ -88,6 +88,9 @@ pub struct Graph {
     time: SymId,
     /// Memoized partial derivatives: `(node, variable) -> derivative`.
     pub(crate) derivatives: HashMap<(Id, SymId), Id>,
+    /// Known motions of frames, by their twelve entries (see
+    /// `geom::twist`).
+    pub(crate) frame_twists: HashMap<[Id; 12], Vec<crate::geom::twist::Twist>>,
     /// Hash-consing lookups made (see [`Graph::lookups`]).
     lookups: u64,
     /// Known time rates of input symbols (see [`Graph::set_rate`]).
@@ -117,6 +120,7 @@ impl Graph {
             symbol_by_name,
             time,
             derivatives: HashMap::new(),
+            frame_twists: HashMap::new(),
             lookups: 0,
             rates: HashMap::new(),
         }

@@ -58,21 +58,29 @@ impl Frame {
     }
 
     /// The composition `self * other`: `(R1 R2, R1 p2 + p1)`.
+    ///
+    /// Where the operands' motions with a symbol are known (see
+    /// [`twist`](super::twist)), the result's is recorded too.
     pub fn compose(&self, g: &mut Graph, other: &Frame) -> Frame {
         let rot = self.rot.compose(g, &other.rot);
         let rp = self.rot.apply(g, &other.pos);
         let pos = rp.add(g, &self.pos);
-        Frame { rot, pos }
+        let f = Frame { rot, pos };
+        super::twist::compose(g, self, other, &f);
+        f
     }
 
-    /// The inverse `(R^T, -R^T p)`.
+    /// The inverse `(R^T, -R^T p)` (with its motions, as
+    /// [`Frame::compose`]).
     pub fn inverse(&self, g: &mut Graph) -> Frame {
         let rot = self.rot.transpose();
         let rp = rot.apply(g, &self.pos);
-        Frame {
+        let f = Frame {
             rot,
             pos: rp.neg(g),
-        }
+        };
+        super::twist::inverse(g, self, &f);
+        f
     }
 
     /// The image of the point `v`: `R v + p`.

@@ -50,6 +50,7 @@
 mod frame;
 mod rotation;
 mod rotvec;
+pub(crate) mod twist;
 mod vector;
 
 pub use frame::Frame;
