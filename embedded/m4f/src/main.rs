@@ -291,11 +291,12 @@ fn run<C: Controller + Default>(name: &str, cases: &[Case<'_>], invalid: &[Case<
     !cases.is_empty() && equal == cases.len() && refused == invalid.len()
 }
 
-/// Times the f32 functions of libm that the f32 contour tick calls, on the
-/// joint angles of `cases` rounded to f32 (the first input slots), and
-/// prints the mean instructions per call. `sincosf` and `hypotf` compute
-/// in f64 inside (musl's kernels), which is software on this FPU;
-/// `atan2f` and `sqrtf` stay in f32.
+/// Times the f32 functions the f32 contour tick calls, on the joint
+/// angles of `cases` rounded to f32 (the first input slots), and prints
+/// the mean instructions per call: libm's (`sincosf` and `hypotf` compute
+/// in f64 inside, musl's kernels, which is software on this FPU; `atan2f`
+/// and `sqrtf` stay in f32), and `tfa_runtime`'s `sincosf` and `hypotf`,
+/// which compute in f32 and are the ones generated code calls.
 fn libm_costs(cases: &[Case<'_>]) {
     let angles = || {
         cases
@@ -329,10 +330,16 @@ fn libm_costs(cases: &[Case<'_>]) {
     let hypotf = time(&|x, y| libm::hypotf(x, y));
     let atan2f = time(&|x, y| libm::atan2f(x, y));
     let sqrtf = time(&|x, _| libm::sqrtf(libm::fabsf(x)));
+    let own_sincosf = time(&|x, _| {
+        let (s, c) = tfa_runtime::real::libm::sincosf(x);
+        s + c
+    });
+    let own_hypotf = time(&|x, y| tfa_runtime::real::libm::hypotf(x, y));
     hprintln!(
         "libm f32 functions, mean instructions per call on the contour joint angles \
          (call and timer reading included): sincosf {sincosf}, hypotf {hypotf} (both compute \
-         in f64 inside: software here), atan2f {atan2f}, sqrtf {sqrtf}"
+         in f64 inside: software here), atan2f {atan2f}, sqrtf {sqrtf}; tfa_runtime's, in f32 \
+         (what generated code calls): sincosf {own_sincosf}, hypotf {own_hypotf}"
     );
 }
 
