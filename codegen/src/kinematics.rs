@@ -225,7 +225,11 @@ impl Kinematics {
     /// differentiated from the frame's entries up, at a cost per joint of a
     /// few products per entry it uses, instead of through the whole chain
     /// of compositions (which grows with the joints below it). An entry
-    /// that does not depend on a joint keeps its structural zero.
+    /// that does not depend on a joint keeps its structural zero. The
+    /// motion is recorded as a twist per joint, which [`Frame::compose`]
+    /// and [`Frame::inverse`] carry to the frames built on this one (a
+    /// tool frame, a task frame), so those are differentiated from their
+    /// own entries too.
     pub fn frame(&self, g: &mut Graph, of: LinkIdx, base: LinkIdx) -> Frame {
         let (f, joints) = self.frame_and_joints(g, of, base, true);
         self.seed_derivatives(g, &f, &joints);

@@ -59,8 +59,10 @@ impl Frame {
 
     /// The composition `self * other`: `(R1 R2, R1 p2 + p1)`.
     ///
-    /// Where the operands' motions with a symbol are known (see
-    /// [`twist`](super::twist)), the result's is recorded too.
+    /// Where the operands' motions with a symbol are known (link poses
+    /// from [`Kinematics::frame`](crate::kinematics::Kinematics::frame),
+    /// and frames built from them), the result's is derived (`V_A + Ad_A
+    /// V_B`) and recorded with it, with the derivatives of its entries.
     pub fn compose(&self, g: &mut Graph, other: &Frame) -> Frame {
         let rot = self.rot.compose(g, &other.rot);
         let rp = self.rot.apply(g, &other.pos);
@@ -70,8 +72,8 @@ impl Frame {
         f
     }
 
-    /// The inverse `(R^T, -R^T p)` (with its motions, as
-    /// [`Frame::compose`]).
+    /// The inverse `(R^T, -R^T p)` (with its motions, `-Ad_(A^-1) V_A`,
+    /// as [`Frame::compose`]).
     pub fn inverse(&self, g: &mut Graph) -> Frame {
         let rot = self.rot.transpose();
         let rp = rot.apply(g, &self.pos);
