@@ -82,18 +82,6 @@ impl Graph {
         true
     }
 
-    /// The symbols in the cone of `f`: those its derivative with respect
-    /// to is not structurally zero.
-    pub(crate) fn symbols_of(&self, f: Id) -> Vec<SymId> {
-        self.cone(&[f])
-            .into_iter()
-            .filter_map(|id| match self.node(id) {
-                Node::Sym(s) => Some(*s),
-                _ => None,
-            })
-            .collect()
-    }
-
     fn cached_derivative(&mut self, f: Id, wrt: SymId) -> Id {
         match self.derivatives.get(&(f, wrt)) {
             Some(&d) => d,
@@ -125,22 +113,7 @@ impl Graph {
     /// a node whose derivative is known (computed or seeded), so a seeded
     /// link pose's chain is never differentiated.
     fn unknown_cone(&self, roots: &[Id], wrt: SymId) -> Vec<Id> {
-        let mut seen = vec![false; self.len()];
-        let mut stack: Vec<Id> = roots.to_vec();
-        let mut out = Vec::new();
-        while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.index()], true)
-                || self.derivatives.contains_key(&(id, wrt))
-            {
-                continue;
-            }
-            out.push(id);
-            stack.extend(self.children(id));
-        }
-        // Ids are made children first, so increasing ids are an order in
-        // which every operand comes before its user.
-        out.sort_unstable();
-        out
+        self.cone_above(roots, |id| self.derivatives.contains_key(&(id, wrt)))
     }
 
     /// `num / den` in a derivative: times the reciprocal of `den` where it
@@ -463,8 +436,8 @@ mod tests {
         assert_eq!(df, g.mul(f, d));
         // The sweep did not go below the recorded node.
         assert!(!g.derivatives.contains_key(&(s, q)));
-        assert_eq!(g.symbols_of(ss), vec![q]);
-        assert!(g.symbols_of(one).is_empty());
+        assert_eq!(g.symbols_of(&[ss]), vec![q]);
+        assert!(g.symbols_of(&[one]).is_empty());
     }
 
     #[test]

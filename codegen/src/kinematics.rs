@@ -187,6 +187,29 @@ impl Kinematics {
         })
     }
 
+    /// For each joint of `joints` (from [`Kinematics::frame_and_joints`])
+    /// that moves a column: the column,
+    /// the joint's kind, its axis in the base scaled by its factor and
+    /// sign (a mimic's multiplier, -1 on the base's branch), and the joint
+    /// frame's origin in the base.
+    fn joint_axes(
+        &self,
+        g: &mut Graph,
+        joints: &[(JointIdx, Frame, f64)],
+    ) -> Vec<(usize, JointKind, Vector3, Vector3)> {
+        let mut out = Vec::with_capacity(joints.len());
+        for (j, jf, sign) in joints {
+            let (Some((col, factor)), (kind, axis)) =
+                (self.column[j.index()], self.axes[j.index()])
+            else {
+                continue;
+            };
+            let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
+            out.push((col, kind, jf.rot.apply(g, &a), jf.pos));
+        }
+        out
+    }
+
     /// The independent movable joints and their symbols, in URDF document
     /// order (the robot's configuration vector).
     pub fn joints(&self) -> &[(JointIdx, SymId)] {
@@ -232,27 +255,21 @@ impl Kinematics {
     /// own entries too.
     pub fn frame(&self, g: &mut Graph, of: LinkIdx, base: LinkIdx) -> Frame {
         let (f, joints) = self.frame_and_joints(g, of, base, true);
-        self.seed_derivatives(g, &f, &joints);
+        self.record_motion(g, &f, &joints);
         f
     }
 
     /// Records the motion of `f` with every joint symbol (see
     /// [`Kinematics::frame`]).
-    fn seed_derivatives(&self, g: &mut Graph, f: &Frame, joints: &[(JointIdx, Frame, f64)]) {
+    fn record_motion(&self, g: &mut Graph, f: &Frame, joints: &[(JointIdx, Frame, f64)]) {
         let n = self.actuated.len();
         // Per column: the twist, summed over the joints that move with it
         // (a joint and its mimics).
         let mut per_col: Vec<Option<(Vector3, Vector3)>> = vec![None; n];
-        for (j, jf, sign) in joints {
-            let Some((col, factor)) = self.column[j.index()] else {
-                continue;
-            };
-            let (kind, axis) = self.axes[j.index()];
-            let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
-            let z = jf.rot.apply(g, &a);
+        for (col, kind, z, o) in self.joint_axes(g, joints) {
             let (w, v) = match kind {
                 // dp = z x (p - o) = z x p + o x z.
-                JointKind::Revolute | JointKind::Continuous => (z, jf.pos.cross(g, &z)),
+                JointKind::Revolute | JointKind::Continuous => (z, o.cross(g, &z)),
                 JointKind::Prismatic => (Vector3::zero(g), z),
                 JointKind::Fixed => continue,
             };
@@ -363,16 +380,10 @@ impl Kinematics {
         let n = self.actuated.len();
         let zero = g.constant(0.0);
         let mut rows: [Vec<Id>; 6] = std::array::from_fn(|_| vec![zero; n]);
-        for (j, jf, sign) in joints {
-            let Some((col, factor)) = self.column[j.index()] else {
-                continue;
-            };
-            let (kind, axis) = self.axes[j.index()];
-            let a = Vector3::constant(g, axis.map(|v| v * factor * sign));
-            let z = jf.rot.apply(g, &a);
+        for (col, kind, z, o) in self.joint_axes(g, &joints) {
             let (v, w) = match kind {
                 JointKind::Revolute | JointKind::Continuous => {
-                    let r = f.pos.sub(g, &jf.pos);
+                    let r = f.pos.sub(g, &o);
                     (z.cross(g, &r), z)
                 }
                 JointKind::Prismatic => (z, Vector3::zero(g)),

@@ -313,21 +313,24 @@ fn fill_rows(
         // An equality row's one side is both: below +∞ and above -∞ is
         // finite.
         let equality = set.lower[i].is_some() && set.lower[i] == set.upper[i];
-        if let Some(lo) = set.lower[i] {
-            if equality {
-                checks.finite(g, body, lo, !switched);
-            }
-            let lo = body.expr(lo);
-            if !equality {
+        match (set.lower[i], equality) {
+            (Some(lo), true) => checks.finite(g, body, lo, !switched),
+            (Some(lo), false) => {
+                let lo = body.expr(lo);
                 checks.push(quote!(((#lo) < f64::INFINITY)), !switched);
             }
+            (None, _) => {}
+        }
+        if let (Some(hi), false) = (set.upper[i], equality) {
+            let hi = body.expr(hi);
+            checks.push(quote!(((#hi) > f64::NEG_INFINITY)), !switched);
+        }
+        if let Some(lo) = set.lower[i] {
+            let lo = body.expr(lo);
             ts.extend(quote!(#p.row_lower[#ii] = #lo;));
         }
         if let Some(hi) = set.upper[i] {
             let hi = body.expr(hi);
-            if !equality {
-                checks.push(quote!(((#hi) > f64::NEG_INFINITY)), !switched);
-            }
             ts.extend(quote!(#p.row_upper[#ii] = #hi;));
         }
         if let Some(on) = set.enabled[i] {

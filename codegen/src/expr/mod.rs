@@ -548,18 +548,38 @@ impl Graph {
     /// Every node that `roots` depend on (roots included), in increasing id
     /// order: children before parents.
     pub fn cone(&self, roots: &[Id]) -> Vec<Id> {
+        self.cone_above(roots, |_| false)
+    }
+
+    /// [`Graph::cone`] without the nodes where `stop` holds and what only
+    /// they lead to: the walk does not enter them.
+    pub(crate) fn cone_above(&self, roots: &[Id], stop: impl Fn(Id) -> bool) -> Vec<Id> {
         let mut seen = vec![false; self.nodes.len()];
         let mut stack: Vec<Id> = roots.to_vec();
         let mut out = Vec::new();
         while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.index()], true) {
+            if std::mem::replace(&mut seen[id.index()], true) || stop(id) {
                 continue;
             }
             out.push(id);
             stack.extend(self.children(id));
         }
+        // Ids are made children first, so increasing ids are an order in
+        // which every operand comes before its user.
         out.sort_unstable();
         out
+    }
+
+    /// The symbols in the cone of `roots` (each once, a symbol being one
+    /// node): those a derivative of theirs is not structurally zero for.
+    pub(crate) fn symbols_of(&self, roots: &[Id]) -> Vec<SymId> {
+        self.cone(roots)
+            .into_iter()
+            .filter_map(|id| match self.nodes[id.index()] {
+                Node::Sym(s) => Some(s),
+                _ => None,
+            })
+            .collect()
     }
 }
 

@@ -56,7 +56,7 @@ pub(crate) fn record(g: &mut Graph, f: &Frame, twists: Vec<Twist>) {
     if twists.is_empty() {
         return;
     }
-    let depends: Vec<Vec<SymId>> = key.iter().map(|&e| g.symbols_of(e)).collect();
+    let depends: Vec<Vec<SymId>> = key.iter().map(|&e| g.symbols_of(&[e])).collect();
     for t in &twists {
         if !depends.iter().any(|d| d.contains(&t.sym)) {
             continue;
@@ -78,14 +78,6 @@ pub(crate) fn record(g: &mut Graph, f: &Frame, twists: Vec<Twist>) {
         }
     }
     g.frame_twists.entry(key).or_default().extend(twists);
-}
-
-/// The symbols any entry of `f` depends on.
-fn symbols(g: &Graph, f: &Frame) -> Vec<SymId> {
-    let mut s: Vec<SymId> = entries(f).iter().flat_map(|&e| g.symbols_of(e)).collect();
-    s.sort_unstable();
-    s.dedup();
-    s
 }
 
 /// The twist with `s` of a frame that moves by `known` and depends on
@@ -117,7 +109,7 @@ pub(crate) fn compose(g: &mut Graph, a: &Frame, b: &Frame, f: &Frame) {
     let mut syms: Vec<SymId> = ta.iter().chain(&tb).map(|t| t.sym).collect();
     syms.sort_unstable();
     syms.dedup();
-    let (da, db) = (symbols(g, a), symbols(g, b));
+    let (da, db) = (g.symbols_of(&entries(a)), g.symbols_of(&entries(b)));
     let mut out = Vec::with_capacity(syms.len());
     for s in syms {
         let (Some(x), Some(y)) = (twist_of(g, &ta, &da, s), twist_of(g, &tb, &db, s)) else {

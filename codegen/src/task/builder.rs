@@ -727,15 +727,6 @@ impl TaskBuilder {
                 || task.inputs.iter().any(|i| i.syms.contains(&s))
                 || task.params.iter().any(|p| &p.name == name && p.sym == s)
         };
-        let symbols_of = |ids: &[Id]| -> Vec<SymId> {
-            g.cone(ids)
-                .into_iter()
-                .filter_map(|id| match g.node(id) {
-                    Node::Sym(s) => Some(*s),
-                    _ => None,
-                })
-                .collect()
-        };
         for c in &task.constraints {
             let mut roots = vec![c.expr];
             roots.extend(c.meas);
@@ -748,7 +739,7 @@ impl TaskBuilder {
             if let Priority::Soft(w) = c.priority {
                 roots.push(w);
             }
-            if let Some(s) = symbols_of(&roots).into_iter().find(|&s| !declared(s)) {
+            if let Some(s) = g.symbols_of(&roots).into_iter().find(|&s| !declared(s)) {
                 return Err(TaskError::Undeclared {
                     symbol: g.symbol_info(s).name.clone(),
                     constraint: c.name.clone(),
@@ -764,7 +755,7 @@ impl TaskBuilder {
                 Target::Range(lo, hi) => error_of.extend(lo.into_iter().chain(hi)),
                 Target::Velocity(_) => {}
             }
-            let model = symbols_of(&error_of);
+            let model = g.symbols_of(&error_of);
             let kind_in = |k: SymbolKind| model.iter().any(|&s| g.symbol_info(s).kind == k);
             let ok = match c.kind {
                 ConstraintKind::Task => {
@@ -785,7 +776,7 @@ impl TaskBuilder {
             }
         }
         for o in &task.outputs {
-            if let Some(s) = symbols_of(&[o.value]).into_iter().find(|&s| !declared(s)) {
+            if let Some(s) = g.symbols_of(&[o.value]).into_iter().find(|&s| !declared(s)) {
                 return Err(TaskError::Undeclared {
                     symbol: g.symbol_info(s).name.clone(),
                     constraint: o.name.clone(),

@@ -2,7 +2,7 @@
 //! graph. Built by [`TaskBuilder`](super::TaskBuilder), from Rust or from a
 //! task file.
 
-use crate::expr::{Graph, Id, Node, SymId, SymbolKind};
+use crate::expr::{Graph, Id, SymId, SymbolKind};
 use crate::kinematics::Kinematics;
 use crate::urdf::{JointIdx, Robot};
 
@@ -508,11 +508,8 @@ impl Task {
 
 /// The parameter symbols in the cone of `id`.
 fn params_of(g: &Graph, id: Id) -> Vec<SymId> {
-    g.cone(&[id])
+    g.symbols_of(&[id])
         .into_iter()
-        .filter_map(|n| match g.node(n) {
-            Node::Sym(s) if g.symbol_info(*s).kind == SymbolKind::Parameter => Some(*s),
-            _ => None,
-        })
+        .filter(|&s| g.symbol_info(s).kind == SymbolKind::Parameter)
         .collect()
 }
